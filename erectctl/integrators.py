@@ -1,4 +1,4 @@
-"""Compiled ODE integrators: RODAS4 (stiff) and DOPRI5 (non-stiff).
+"""Compiled ODE integrators: BDF and RODAS4 (stiff), DOPRI5 (non-stiff).
 
 The whole stepping loop runs in numba.  This is the integrator of the
 package's "compiled" simulation engine, for the stiff plant of
@@ -8,6 +8,25 @@ needs millions of right-hand-side evaluations.
 
 Methods
 -------
+``"bdf"``
+    The variable-order (1 to 5), quasi-constant step size numerical
+    differentiation formulas (NDF) of Shampine & Reichelt, "The MATLAB ODE
+    suite", *SIAM J. Sci. Comput.* 18 (1997) 1-22, Sec. 2 (the method of
+    MATLAB's ``ode15s``), in the formulation of scipy's
+    ``scipy.integrate.BDF`` (Byrne & Hindmarsh 1975 for the backward
+    differences; error constants and order selection as there): each step
+    solves ``y - c f(t_new, y) = psi`` by a simplified Newton iteration with
+    the iteration matrix ``I - c J`` (at most 4 iterations, stopped early
+    when the observed contraction rate predicts failure), estimates the local
+    error from the corrector's change, and every ``order + 1`` equal steps
+    considers the orders ``k - 1, k, k + 1``.  The Jacobian (forward
+    differences, as for RODAS4) is **reused across steps**: it is
+    re-formed only when the Newton iteration fails to converge with the
+    current one, and ``I - c J`` is re-factored only when the step or the
+    order changes.  Dense output: the interpolating polynomial of the step
+    just taken (its backward differences).  On this package's closed loop
+    it needs 13-29 thousand RHS evaluations per run, where DOPRI5 needs
+    110-310 thousand (``benchmarks/README.md``).
 ``"rodas4"``
     The stiffly accurate, L-stable Rosenbrock method RODAS of order 4 with an
     embedded order-3 solution (6 stages, 5 new RHS evaluations per step, one
@@ -44,7 +63,7 @@ Output
 ------
 The solution is reported on a user-given increasing grid ``t_out`` by the
 methods' own continuous extensions, never by stepping onto the grid points:
-RODAS4 uses its third-order dense output (``CONTRO`` of ``rodas.f``, built
+BDF its interpolating polynomial, RODAS4 uses its third-order dense output (``CONTRO`` of ``rodas.f``, built
 from the stages, no extra RHS evaluations) and DOPRI5 the fourth-order
 dense output of Shampine (1986) (``CONTD5`` of ``dopri5.f``).  The last grid
 point is hit exactly by the last step.  The step-size control bounds the
@@ -59,7 +78,10 @@ Error control
 -------------
 Hairer's norm ``err = sqrt(mean((e_i / sk_i)**2))`` with
 ``sk_i = atol_i + rtol_i * max(|x_i|, |x_new_i|)``; a step is accepted when
-``err <= 1``.  New step ``h_new = h * clip(0.9 * err**(-1/q), 0.2, 6)``
+``err <= 1`` (BDF: weights ``atol_i + rtol_i * |x_new_i|`` as in scipy, and
+the Newton tolerance ``max(10 eps / rtol, min(0.03, sqrt(rtol)))`` with the
+smallest ``rtol``; step factors in ``[0.2, 10]``, halving after a Newton
+failure).  New step ``h_new = h * clip(0.9 * err**(-1/q), 0.2, 6)``
 (``q = 4`` for RODAS4, with Gustafsson's predictive controller as in
 ``rodas.f``; ``q = 5`` with the PI correction for DOPRI5), no increase right
 after a rejection, ``h <= max_step``.  The initial step is chosen by Hairer's
@@ -74,24 +96,24 @@ The right-hand side and numba caching
 -------------------------------------
 ``rhs`` is a numba-jitted function ``rhs(t, x, p) -> ndarray`` returning a
 fresh C-contiguous float64 array of the size of ``x``.  It is passed to the
-compiled driver :func:`integrate` as a *first-class function* of the fixed
-type :data:`RhsType` (``float64[::1](float64, float64[::1], float64[::1])``),
-not as a dispatcher specialisation.  The reason is numba's cache: a jitted
+compiled driver of :func:`integrate` (:func:`driver`) as a *first-class
+function* of the fixed type :data:`RhsType` (``float64[::1](float64,
+float64[::1], float64[::1])``), not as a dispatcher specialisation.  The reason is numba's cache: a jitted
 function that takes a dispatcher argument is specialised on the type of that
 dispatcher, and that type is keyed by the identity of the dispatcher object,
 which differs in every process.  With ``cache=True`` such a driver is
 therefore recompiled in every new process and, worse, writes a new entry to
 ``__pycache__`` each time (the cache grows without bound; numba issues
-#2956/#6264).  With the fixed function type the driver is compiled once for
-every right-hand side (eagerly, when this module is first imported) and
-loaded from the on-disk cache afterwards; calling it with a new ``rhs`` only
-compiles that ``rhs`` (itself cached).  The price is that the RHS is called
-through a function pointer and cannot be inlined into the stepping loop,
-which is negligible next to the cost of one RHS evaluation that allocates
-its result.  A jitted caller can call :func:`integrate` with a global jitted
-``rhs``; that caller itself is then not cacheable (numba bakes the function
-address in as a "dynamic global"), so call it from Python or through
-:func:`solve`.
+#2956/#6264).  With the fixed function type each method's driver is compiled once for
+every right-hand side, the first time :func:`driver` is asked for it (so a
+process pays only for the methods it uses), and loaded from the on-disk cache
+afterwards; calling it with a new ``rhs`` only compiles that ``rhs`` (itself
+cached).  The price is that the RHS is called through a function pointer and
+cannot be inlined into the stepping loop, which is negligible next to the
+cost of one RHS evaluation that allocates its result.  :func:`integrate` and
+:func:`solve` are Python functions; jitted code can call the dispatcher
+returned by :func:`driver` with a global jitted ``rhs`` (that caller is then
+not cacheable: numba bakes the function address in as a "dynamic global").
 
 Examples
 --------
@@ -111,7 +133,11 @@ plain ``numba.njit`` does:
 """
 
 import math
+import os
+import subprocess
+import sys
 from dataclasses import dataclass
+from pathlib import Path
 
 import numba
 import numpy as np
@@ -121,10 +147,12 @@ from numba.extending import is_jitted
 from ._jit import njit
 
 __all__ = [
-    "RHS_SIGNATURE", "RhsType", "METHODS", "METHOD_RODAS4", "METHOD_DOPRI5",
+    "RHS_SIGNATURE", "RhsType", "METHODS", "METHODS_BY_CODE", "METHOD_RODAS4", "METHOD_DOPRI5",
+    "METHOD_BDF",
     "STATS_FIELDS", "STATUS_SUCCESS", "STATUS_MAX_STEPS", "STATUS_STEP_TOO_SMALL",
     "STATUS_SINGULAR", "STATUS_NONFINITE", "STATUS_BAD_INPUT", "STATUS_MESSAGES",
-    "DEFAULT_MAX_STEPS", "IntegrationResult", "integrate", "solve",
+    "DEFAULT_MAX_STEPS", "BACKGROUND_COMPILE_ENV", "IntegrationResult", "driver", "precompile",
+    "integrate", "solve",
 ]
 
 #: Numba signature every right-hand side is compiled for: ``rhs(t, x, p) -> dx/dt``.
@@ -135,7 +163,10 @@ RhsType = types.FunctionType(RHS_SIGNATURE)
 #: Method codes of the compiled driver, by name.
 METHOD_RODAS4 = 0
 METHOD_DOPRI5 = 1
-METHODS = {"rodas4": METHOD_RODAS4, "dopri5": METHOD_DOPRI5}
+METHOD_BDF = 2
+METHODS = {"rodas4": METHOD_RODAS4, "dopri5": METHOD_DOPRI5, "bdf": METHOD_BDF}
+#: Method names, by code.
+METHODS_BY_CODE = {code: name for name, code in METHODS.items()}
 
 #: Meaning of the entries of the ``stats`` array returned by :func:`integrate`.
 STATS_FIELDS = ("n_rhs", "n_steps", "n_accepted", "n_rejected", "n_jacobians", "n_lu",
@@ -255,6 +286,12 @@ _P_D5 = 701980252875.0 / 199316789632.0
 _P_D6 = -1453857185.0 / 822651844.0
 _P_D7 = 69997945.0 / 29380423.0
 _P_BETA = 0.04
+
+# --- BDF: Shampine & Reichelt (1997); scipy.integrate.BDF -------------------
+_B_MAX_ORDER = 5
+_B_NEWTON_MAXITER = 4
+_B_MIN_FACTOR = 0.2
+_B_MAX_FACTOR = 10.0
 
 
 # --------------------------------------------------------------------------
@@ -813,17 +850,476 @@ def _dopri5(rhs, x0, p, t_out, rtol, atol, max_step, max_steps, first_step, X, s
 
 
 # --------------------------------------------------------------------------
+# BDF (variable-order NDF, quasi-constant step size)
+# --------------------------------------------------------------------------
+@njit
+def _bdf_change_d(D, order, factor):
+    """Rescale the backward differences ``D[:order+1]`` to the step ``factor * h``.
+
+    ``D[:order+1] <- (R(factor) U)^T D[:order+1]`` with ``R`` and ``U = R(1)``
+    the matrices of Shampine & Reichelt (1997), Sec. 2.3 (``change_D`` of
+    scipy's ``bdf.py``): the same interpolating polynomial, differenced on
+    the new, equally spaced grid.
+    """
+    m = order + 1
+    R = np.empty((m, m))
+    U = np.empty((m, m))
+    for j in range(m):
+        R[0, j] = 1.0
+        U[0, j] = 1.0
+    for i in range(1, m):
+        R[i, 0] = 0.0
+        U[i, 0] = 0.0
+        for j in range(1, m):
+            R[i, j] = R[i - 1, j] * (i - 1 - factor * j) / i
+            U[i, j] = U[i - 1, j] * (i - 1 - j) / i
+    RU = np.zeros((m, m))
+    for i in range(m):
+        for k in range(m):
+            for j in range(m):
+                RU[i, j] += R[i, k] * U[k, j]
+    n = D.shape[1]
+    old = D[:m].copy()
+    for i in range(m):
+        for k in range(n):
+            s = 0.0
+            for j in range(m):
+                s += RU[j, i] * old[j, k]
+            D[i, k] = s
+
+
+@njit
+def _rms_scaled(v, coef, scale):
+    """``sqrt(mean((coef * v / scale)**2))``; ``inf`` if not finite."""
+    n = v.shape[0]
+    acc = 0.0
+    for i in range(n):
+        r = coef * v[i] / scale[i]
+        acc += r * r
+    out = math.sqrt(acc / n)
+    if not math.isfinite(out):
+        return math.inf
+    return out
+
+
+@njit
+def _bdf_newton(rhs, t_new, y_predict, c, psi, lu, piv, scale, tol, p, y, d, stats):
+    """Simplified Newton iteration of one NDF step (``solve_bdf_system`` of scipy).
+
+    Solves ``y - c f(t_new, y) - psi = 0`` from ``y_predict`` with the frozen
+    iteration matrix ``I - c J`` (factors ``lu``, ``piv``), at most
+    :data:`_B_NEWTON_MAXITER` iterations, stopping early when the observed
+    contraction rate predicts that convergence will not be reached.  Fills
+    ``y`` (solution) and ``d`` (``y - y_predict``); returns
+    ``(converged, n_iter)``.
+    """
+    n = y.shape[0]
+    for i in range(n):
+        y[i] = y_predict[i]
+        d[i] = 0.0
+    dy_norm_old = -1.0
+    k = 0
+    for k in range(_B_NEWTON_MAXITER):
+        f = rhs(t_new, y, p)
+        stats[_N_RHS] += 1
+        if not _all_finite(f):
+            return False, k + 1
+        b = np.empty(n)
+        for i in range(n):
+            b[i] = c * f[i] - psi[i] - d[i]
+        _lu_solve(lu, piv, b)
+        dy_norm = _rms_scaled(b, 1.0, scale)
+        if not math.isfinite(dy_norm):
+            return False, k + 1
+        rate = -1.0
+        if dy_norm_old > 0.0:
+            rate = dy_norm / dy_norm_old
+            if rate >= 1.0 or rate ** (_B_NEWTON_MAXITER - k) / (1.0 - rate) * dy_norm > tol:
+                return False, k + 1
+        for i in range(n):
+            y[i] += b[i]
+            d[i] += b[i]
+        if dy_norm == 0.0 or (rate >= 0.0 and rate / (1.0 - rate) * dy_norm < tol):
+            return True, k + 1
+        dy_norm_old = dy_norm
+    return False, k + 1
+
+
+@njit
+def _bdf(rhs, x0, p, t_out, rtol, atol, typ, max_step, max_steps, first_step, X, stats):
+    """Variable-order NDF/BDF stepping loop; fills ``X[1:]`` and ``stats`` (see :func:`integrate`)."""
+    n = x0.shape[0]
+    nout = t_out.shape[0]
+    t = t_out[0]
+    tend = t_out[nout - 1]
+    hmax = min(max_step, tend - t)
+    rt = rtol[0]
+    for i in range(n):
+        rt = min(rt, rtol[i])
+    newton_tol = max(10.0 * _EPS / rt, min(0.03, math.sqrt(rt)))
+
+    kappa = np.array([0.0, -0.1850, -1.0 / 9.0, -0.0823, -0.0415, 0.0])
+    gamma = np.zeros(_B_MAX_ORDER + 1)
+    for k in range(1, _B_MAX_ORDER + 1):
+        gamma[k] = gamma[k - 1] + 1.0 / k
+    alpha = (1.0 - kappa) * gamma
+    error_const = np.empty(_B_MAX_ORDER + 1)
+    for k in range(_B_MAX_ORDER + 1):
+        error_const[k] = kappa[k] * gamma[k] + 1.0 / (k + 1)
+
+    f0 = rhs(t, x0, p)
+    stats[_N_RHS] += 1
+    if not _all_finite(f0):
+        stats[_STATUS] = STATUS_NONFINITE
+        return
+    if first_step > 0.0:
+        h_abs = min(first_step, hmax)
+    else:
+        h_abs = _initial_step(rhs, t, x0, f0, p, rtol, atol, hmax, 2.0, stats)
+    J = np.empty((n, n))
+    if not _jacobian(rhs, t, x0, f0, p, typ, J, stats):
+        stats[_STATUS] = STATUS_NONFINITE
+        return
+    D = np.zeros((_B_MAX_ORDER + 3, n))
+    for i in range(n):
+        D[0, i] = x0[i]
+        D[1, i] = f0[i] * h_abs
+    order = np.int64(1)   # not the literal 1, which would compile _bdf_change_d twice
+    n_equal_steps = 0
+    lu = np.empty((n, n))
+    piv = np.zeros(n, dtype=np.int64)
+    lu_valid = False
+    n_singular = 0
+    y_predict = np.empty(n)
+    psi = np.empty(n)
+    scale = np.empty(n)
+    y_new = np.empty(n)
+    d = np.empty(n)
+    iout = 1
+    while True:
+        min_step = max(10.0 * _EPS * abs(t), _H_TINY)
+        if h_abs > hmax:
+            _bdf_change_d(D, order, hmax / h_abs)
+            h_abs = hmax
+            n_equal_steps = 0
+            lu_valid = False
+        elif h_abs < min_step:
+            _bdf_change_d(D, order, min_step / h_abs)
+            h_abs = min_step
+            n_equal_steps = 0
+            lu_valid = False
+        current_jac = False
+        n_iter = 0
+        h = h_abs
+        t_new = t + h
+        last = False
+        while True:
+            if stats[_N_STEPS] >= max_steps:
+                stats[_STATUS] = STATUS_MAX_STEPS
+                return
+            if h_abs < min_step:
+                stats[_STATUS] = STATUS_STEP_TOO_SMALL
+                return
+            stats[_N_STEPS] += 1
+            t_new = t + h_abs
+            last = False
+            if t_new >= tend:
+                _bdf_change_d(D, order, (tend - t) / h_abs)
+                t_new = tend
+                n_equal_steps = 0
+                lu_valid = False
+                last = True
+            h = t_new - t
+            h_abs = h
+            for i in range(n):
+                s = 0.0
+                for j in range(order + 1):
+                    s += D[j, i]
+                y_predict[i] = s
+                scale[i] = atol[i] + rtol[i] * abs(s)
+                s = 0.0
+                for j in range(1, order + 1):
+                    s += gamma[j] * D[j, i]
+                psi[i] = s / alpha[order]
+            c = h / alpha[order]
+            converged = False
+            while not converged:
+                if not lu_valid:
+                    for i in range(n):
+                        for j in range(n):
+                            lu[i, j] = -c * J[i, j]
+                        lu[i, i] += 1.0
+                    stats[_N_LU] += 1
+                    if not _lu_factor(lu, piv):
+                        n_singular += 1
+                        if n_singular >= _MAX_SINGULAR:
+                            stats[_STATUS] = STATUS_SINGULAR
+                            return
+                        break
+                    n_singular = 0
+                    lu_valid = True
+                converged, n_iter = _bdf_newton(rhs, t_new, y_predict, c, psi, lu, piv, scale,
+                                                newton_tol, p, y_new, d, stats)
+                if not converged:
+                    if current_jac:
+                        break
+                    fp = rhs(t_new, y_predict, p)
+                    stats[_N_RHS] += 1
+                    if not (_all_finite(fp)
+                            and _jacobian(rhs, t_new, y_predict, fp, p, typ, J, stats)):
+                        break
+                    lu_valid = False
+                    current_jac = True
+            if not converged:
+                stats[_N_REJ] += 1
+                h_abs *= 0.5
+                _bdf_change_d(D, order, 0.5)
+                n_equal_steps = 0
+                lu_valid = False
+                continue
+            safety = 0.9 * (2 * _B_NEWTON_MAXITER + 1) / (2 * _B_NEWTON_MAXITER + n_iter)
+            for i in range(n):
+                scale[i] = atol[i] + rtol[i] * abs(y_new[i])
+            error_norm = _rms_scaled(d, error_const[order], scale)
+            if error_norm > 1.0:
+                stats[_N_REJ] += 1
+                factor = max(_B_MIN_FACTOR, safety * error_norm ** (-1.0 / (order + 1)))
+                h_abs *= factor
+                _bdf_change_d(D, order, factor)
+                n_equal_steps = 0
+                continue
+            break
+
+        stats[_N_ACC] += 1
+        n_equal_steps += 1
+        t_old = t
+        t = t_new
+        for i in range(n):
+            D[order + 2, i] = d[i] - D[order + 1, i]
+            D[order + 1, i] = d[i]
+        for j in range(order, -1, -1):
+            for i in range(n):
+                D[j, i] += D[j + 1, i]
+        # Dense output: the interpolating polynomial of the step just taken,
+        # y(tq) = D[0] + sum_j D[j] prod_{m<j} (tq - (t - m h)) / ((m + 1) h).
+        while iout < nout and t_out[iout] <= t:
+            tq = t_out[iout]
+            for i in range(n):
+                X[iout, i] = D[0, i]
+            prod = 1.0
+            for j in range(1, order + 1):
+                prod *= (tq - (t - (j - 1) * h)) / (j * h)
+                for i in range(n):
+                    X[iout, i] += D[j, i] * prod
+            iout += 1
+        if last:
+            stats[_STATUS] = STATUS_SUCCESS
+            return
+        if t_old >= t:
+            stats[_STATUS] = STATUS_STEP_TOO_SMALL
+            return
+        if n_equal_steps < order + 1:
+            continue
+        # Order and step selection (Shampine & Reichelt 1997; scipy's bdf.py).
+        if order > 1:
+            err_m = _rms_scaled(D[order], error_const[order - 1], scale)
+        else:
+            err_m = math.inf
+        if order < _B_MAX_ORDER:
+            err_p = _rms_scaled(D[order + 2], error_const[order + 1], scale)
+        else:
+            err_p = math.inf
+        best = -1.0
+        delta = 0
+        for k in range(3):
+            e = err_m if k == 0 else (error_norm if k == 1 else err_p)
+            if e == 0.0:
+                fk = math.inf
+            elif e == math.inf:
+                fk = 0.0
+            else:
+                fk = e ** (-1.0 / (order + k))
+            if fk > best:
+                best = fk
+                delta = k - 1
+        order += delta
+        factor = min(_B_MAX_FACTOR, safety * best)
+        h_abs *= factor
+        _bdf_change_d(D, order, factor)
+        n_equal_steps = 0
+        lu_valid = False
+
+
+# --------------------------------------------------------------------------
 # compiled entry point
 # --------------------------------------------------------------------------
-_INTEGRATE_SIGNATURE = types.Tuple((types.float64[:, ::1], types.int64[::1]))(
+_DRIVER_SIGNATURE = types.Tuple((types.float64[:, ::1], types.int64[::1]))(
     RhsType, types.float64[::1], types.float64[::1], types.float64[::1], types.float64[::1],
-    types.float64[::1], types.float64[::1], types.float64, types.int64, types.int64,
-    types.float64)
+    types.float64[::1], types.float64[::1], types.float64, types.int64, types.float64)
 
 
-@njit(_INTEGRATE_SIGNATURE)
+@njit
+def _prologue(x0, t_out, rtol, atol, typ, max_step):
+    """Output array, stats, broadcast tolerances and the validity of the arguments."""
+    n = x0.shape[0]
+    nout = t_out.shape[0]
+    X = np.full((nout, n), np.nan)
+    stats = np.zeros(7, dtype=np.int64)
+    rt = _broadcast(rtol, n)
+    at = _broadcast(atol, n)
+    ty = _broadcast(typ, n)
+    ok = nout >= 1 and rt.shape[0] == n and at.shape[0] == n and ty.shape[0] == n
+    ok = ok and max_step > 0.0
+    if ok:
+        for k in range(1, nout):
+            if not (t_out[k] > t_out[k - 1]):
+                ok = False
+        for i in range(rt.shape[0]):
+            if not (rt[i] > 0.0 and at[i] > 0.0 and ty[i] > 0.0):
+                ok = False
+    if not ok:
+        stats[_STATUS] = STATUS_BAD_INPUT
+        return X, stats, rt, at, ty, False
+    for i in range(n):
+        X[0, i] = x0[i]
+    if nout == 1:
+        stats[_STATUS] = STATUS_SUCCESS
+        return X, stats, rt, at, ty, False
+    return X, stats, rt, at, ty, True
+
+
+@njit
+def _drive_bdf(rhs, x0, p, t_out, rtol, atol, typ, max_step, max_steps, first_step):
+    """Compiled driver of the BDF method (see :func:`integrate`)."""
+    X, stats, rt, at, ty, go = _prologue(x0, t_out, rtol, atol, typ, max_step)
+    if go:
+        _bdf(rhs, x0, p, t_out, rt, at, ty, max_step, max_steps, first_step, X, stats)
+    return X, stats
+
+
+@njit
+def _drive_rodas4(rhs, x0, p, t_out, rtol, atol, typ, max_step, max_steps, first_step):
+    """Compiled driver of RODAS4 (see :func:`integrate`)."""
+    X, stats, rt, at, ty, go = _prologue(x0, t_out, rtol, atol, typ, max_step)
+    if go:
+        _rodas4(rhs, x0, p, t_out, rt, at, ty, max_step, max_steps, first_step, X, stats)
+    return X, stats
+
+
+@njit
+def _drive_dopri5(rhs, x0, p, t_out, rtol, atol, typ, max_step, max_steps, first_step):
+    """Compiled driver of DOPRI5 (see :func:`integrate`)."""
+    X, stats, rt, at, ty, go = _prologue(x0, t_out, rtol, atol, typ, max_step)
+    if go:
+        _dopri5(rhs, x0, p, t_out, rt, at, max_step, max_steps, first_step, X, stats)
+    return X, stats
+
+
+_DRIVERS = {METHOD_BDF: _drive_bdf, METHOD_RODAS4: _drive_rodas4, METHOD_DOPRI5: _drive_dopri5}
+
+
+def driver(method):
+    """The compiled stepping loop of ``method`` (a ``METHOD_*`` code or a name).
+
+    Each method has its own driver, compiled for :data:`RhsType` the first
+    time it is asked for (or loaded from numba's on-disk cache), so a process
+    only pays for the methods it uses.  Compilation is then disabled, so that
+    a call with a jitted ``rhs`` converts it to :data:`RhsType` instead of
+    compiling a specialisation keyed by that dispatcher (see the module notes).
+
+    Returns
+    -------
+    numba dispatcher
+        ``driver(rhs, x0, p, t_out, rtol, atol, typ, max_step, max_steps,
+        first_step) -> (X, stats)`` with the arguments of :func:`integrate`.
+    """
+    code = _method_code(method)
+    disp = _DRIVERS[code]
+    if not disp.signatures:
+        helper = _PENDING.pop(code, None)
+        if helper is not None:
+            # compiled by precompile()'s helper process: wait, then load it
+            # from the disk cache (or compile it here if the helper failed)
+            try:
+                helper.wait(timeout=_HELPER_TIMEOUT)
+            except subprocess.TimeoutExpired:
+                helper.kill()
+        disp.compile(_DRIVER_SIGNATURE)
+        disp.disable_compile()
+    return disp
+
+
+def _method_code(method):
+    code = METHODS.get(method, method) if isinstance(method, str) else method
+    if isinstance(code, bool) or code not in _DRIVERS:
+        raise ValueError(f"method must be one of {sorted(METHODS)} or their codes, "
+                         f"got {method!r}")
+    return code
+
+
+def _in_disk_cache(disp):
+    """True when numba's on-disk cache holds the driver ``disp`` (best effort).
+
+    Reads the cache index the way numba's own lookup does
+    (``numba.core.caching``); any failure of these internals answers False,
+    which only costs a helper process.
+    """
+    try:
+        cache = disp._cache
+        key = cache._index_key(_DRIVER_SIGNATURE, disp.targetctx.codegen())
+        return key in cache._cache_file._load_index()
+    except Exception:
+        return False
+
+
+#: Helper processes started by :func:`precompile`, by method code.
+_PENDING = {}
+#: Longest wait for a helper process [s] before compiling in this process.
+_HELPER_TIMEOUT = 600.0
+#: Environment variable that, set to "0", keeps :func:`precompile` from
+#: starting helper processes.
+BACKGROUND_COMPILE_ENV = "ERECTCTL_BACKGROUND_COMPILE"
+
+
+def precompile(method):
+    """Compile the driver of ``method`` in a helper process, if it is not cached yet.
+
+    A cold numba cache makes the first run pay for compiling both the model
+    and the stepping loop (about 10 s each on a 2-core machine).  Call this
+    before compiling the right-hand side, and the driver compiles on another
+    core at the same time: the helper (``python -c`` importing this package)
+    writes it to the on-disk cache, and :func:`driver` waits for the helper
+    and loads it from there.  Nothing is started when the driver is already
+    compiled in this process or present in the cache, when a helper for it
+    is running, or when the environment variable ``ERECTCTL_BACKGROUND_COMPILE``
+    is ``"0"``.
+
+    Returns
+    -------
+    bool
+        True when a helper process was started.
+    """
+    code = _method_code(method)
+    disp = _DRIVERS[code]
+    if (disp.signatures or code in _PENDING
+            or os.environ.get(BACKGROUND_COMPILE_ENV, "1") == "0" or _in_disk_cache(disp)):
+        return False
+    env = dict(os.environ)
+    root = str(Path(__file__).resolve().parents[1])
+    env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    command = f"import erectctl.integrators as I; I.driver({int(code)})"
+    try:
+        _PENDING[code] = subprocess.Popen([sys.executable, "-c", command], env=env,
+                                          stdin=subprocess.DEVNULL,
+                                          stdout=subprocess.DEVNULL,
+                                          stderr=subprocess.DEVNULL)
+    except OSError:
+        return False
+    return True
+
+
 def integrate(rhs, x0, p, t_out, rtol, atol, typ, max_step, method, max_steps, first_step):
-    """Integrate ``dx/dt = rhs(t, x, p)`` and sample the solution on ``t_out`` (compiled).
+    """Integrate ``dx/dt = rhs(t, x, p)`` and sample the solution on ``t_out``.
 
     Parameters
     ----------
@@ -844,12 +1340,13 @@ def integrate(rhs, x0, p, t_out, rtol, atol, typ, max_step, method, max_steps, f
         for all; ``rtol > 0``, ``atol > 0``.
     typ : ndarray, shape (1,) or (n,)
         Typical magnitude of each state component (state units, > 0), used for
-        the finite-difference increments of the Jacobian (RODAS4 only):
+        the finite-difference increments of the Jacobian (BDF, RODAS4):
         ``h_j = sqrt(eps) * max(|x_j|, typ_j)``.
     max_step : float
         Largest step [s] (``inf`` for no limit).
     method : int
-        :data:`METHOD_RODAS4` or :data:`METHOD_DOPRI5`.
+        :data:`METHOD_BDF`, :data:`METHOD_RODAS4` or :data:`METHOD_DOPRI5`;
+        any other value returns status :data:`STATUS_BAD_INPUT`.
     max_steps : int
         Budget of attempted steps (accepted plus rejected).
     first_step : float
@@ -866,35 +1363,12 @@ def integrate(rhs, x0, p, t_out, rtol, atol, typ, max_step, method, max_steps, f
         every RHS evaluation including those for the Jacobian and ``df/dt``,
         ``n_steps`` every attempted step.
     """
-    n = x0.shape[0]
-    nout = t_out.shape[0]
-    X = np.full((nout, n), np.nan)
-    stats = np.zeros(7, dtype=np.int64)
-    rt = _broadcast(rtol, n)
-    at = _broadcast(atol, n)
-    ty = _broadcast(typ, n)
-    ok = nout >= 1 and rt.shape[0] == n and at.shape[0] == n and ty.shape[0] == n
-    ok = ok and (method == METHOD_RODAS4 or method == METHOD_DOPRI5) and max_step > 0.0
-    if ok:
-        for k in range(1, nout):
-            if not (t_out[k] > t_out[k - 1]):
-                ok = False
-        for i in range(rt.shape[0]):
-            if not (rt[i] > 0.0 and at[i] > 0.0):
-                ok = False
-    if not ok:
+    if method not in _DRIVERS:
+        X = np.full((np.shape(t_out)[0], np.shape(x0)[0]), np.nan)
+        stats = np.zeros(7, dtype=np.int64)
         stats[_STATUS] = STATUS_BAD_INPUT
         return X, stats
-    for i in range(n):
-        X[0, i] = x0[i]
-    if nout == 1:
-        stats[_STATUS] = STATUS_SUCCESS
-        return X, stats
-    if method == METHOD_RODAS4:
-        _rodas4(rhs, x0, p, t_out, rt, at, ty, max_step, max_steps, first_step, X, stats)
-    else:
-        _dopri5(rhs, x0, p, t_out, rt, at, max_step, max_steps, first_step, X, stats)
-    return X, stats
+    return driver(method)(rhs, x0, p, t_out, rtol, atol, typ, max_step, max_steps, first_step)
 
 
 # --------------------------------------------------------------------------
@@ -913,7 +1387,7 @@ class IntegrationResult:
     stats : ndarray of int64, shape (7,)
         ``[n_rhs, n_steps, n_accepted, n_rejected, n_jacobians, n_lu, status]``.
     method : str
-        ``"rodas4"`` or ``"dopri5"``.
+        ``"rodas4"``, ``"bdf"`` or ``"dopri5"``.
     status : int
         0 on success, otherwise one of the ``STATUS_*`` codes.
     success : bool
@@ -952,12 +1426,12 @@ class IntegrationResult:
 
     @property
     def n_jacobians(self):
-        """Number of finite-difference Jacobians (RODAS4)."""
+        """Number of finite-difference Jacobians (BDF, RODAS4)."""
         return int(self.stats[_N_JAC])
 
     @property
     def n_lu(self):
-        """Number of LU decompositions (RODAS4)."""
+        """Number of LU decompositions (BDF, RODAS4)."""
         return int(self.stats[_N_LU])
 
 
@@ -1020,8 +1494,10 @@ def solve(rhs, x0, p, t_out, method="rodas4", rtol=1e-6, atol=1e-8, typ=None,
     t_out : array_like, shape (m,)
         Output times [s], finite and strictly increasing; ``t_out[0]`` is the
         initial time.  With ``m == 1`` the result is just ``x0``.
-    method : {"rodas4", "dopri5"}
-        RODAS4 (stiff, L-stable Rosenbrock 4(3)) or DOPRI5 (explicit 5(4)).
+    method : {"rodas4", "bdf", "dopri5"}
+        RODAS4 (stiff, L-stable Rosenbrock 4(3)), BDF (stiff, variable-order
+        NDF reusing its Jacobian; the fastest on large stiff problems) or
+        DOPRI5 (explicit 5(4)).
     rtol : float or array_like, shape (n,)
         Relative tolerance, ``>= 10*eps`` (and < 1).
     atol : float or array_like, shape (n,)
@@ -1029,7 +1505,7 @@ def solve(rhs, x0, p, t_out, method="rodas4", rtol=1e-6, atol=1e-8, typ=None,
     typ : float or array_like, shape (n,), optional
         Typical magnitude of each component (state units, > 0) for the
         Jacobian increments ``h_j = sqrt(eps) * max(|x_j|, typ_j)`` of
-        RODAS4, e.g. 1e7 for pressures in Pa and 1e-3 for positions in m.
+        BDF and RODAS4, e.g. 1e7 for pressures in Pa and 1e-3 for positions in m.
         Default ``atol / rtol``, the magnitude below which a component is
         controlled absolutely (the "threshold" of MATLAB's ``numjac``).  The
         increments matter: a Rosenbrock method multiplies the Jacobian error

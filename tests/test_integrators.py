@@ -18,7 +18,7 @@ from erectctl import integrators as I
 from erectctl._jit import njit
 
 REPO = Path(__file__).resolve().parents[1]
-METHODS = ("rodas4", "dopri5")
+METHODS = ("rodas4", "dopri5", "bdf")
 
 
 # --------------------------------------------------------------------------
@@ -137,8 +137,32 @@ def test_linear_system_matches_matrix_exponential(method, tol):
     assert res.success, res.message
     assert res.x.shape == (26, 4)
     np.testing.assert_array_equal(res.x[0], x0)
-    # global error within a small multiple of the local tolerance
-    assert scaled_error(res.x, exact, tol, tol) < 5.0
+    # global error within a small multiple of the local tolerance; the
+    # low-order BDF steps accumulate more (scipy's BDF: 17.8 at 1e-9 here)
+    assert scaled_error(res.x, exact, tol, tol) < (25.0 if method == "bdf" else 5.0)
+
+
+@pytest.mark.parametrize("tol", [1e-4, 1e-6, 1e-9])
+def test_bdf_is_scipys_ndf_algorithm(tol):
+    # the same NDF formulas, step/order selection and Newton test as
+    # scipy.integrate.BDF: on a linear problem (exact Jacobian either way)
+    # the two take the same number of evaluations, and the error on the grid
+    # is no worse (ours samples each step's own interpolant, scipy samples it
+    # after the order change, which is a polynomial of another degree)
+    A = np.array([[-1.0, 2.0, 0.0, 0.0], [-2.0, -1.0, 0.0, 0.0],
+                  [0.0, 0.0, -10.0, 1.0], [1.0, 0.0, 0.0, -0.3]])
+    x0 = np.array([1.0, -0.5, 2.0, 0.3])
+    t = np.linspace(0.0, 5.0, 26)
+    exact = np.array([expm(A * tk) @ x0 for tk in t])
+    ref = solve_ivp(lambda tk, x: A @ x, (0.0, 5.0), x0, method="BDF", rtol=tol, atol=tol,
+                    t_eval=t, jac=A)
+    res = I.solve(linear, x0, A.ravel(), t, method="bdf", rtol=tol, atol=tol)
+    assert res.success
+    ours = res.n_rhs - res.n_jacobians * len(x0) - 2   # scipy counts neither the FD
+    assert abs(ours - ref.nfev) <= 0.05 * ref.nfev + 5  # Jacobian nor the start step
+    e_ref = scaled_error(ref.y.T, exact, tol, tol)
+    e_ours = scaled_error(res.x, exact, tol, tol)
+    assert e_ours < 1.1 * e_ref + 0.5, (e_ours, e_ref)
 
 
 @pytest.fixture(scope="module")
@@ -168,15 +192,30 @@ def test_stiff_van_der_pol_against_radau(vdp_reference):
     assert np.max(np.abs(res.x[:, 1] - ref[:, 1])) < 2e-5
 
 
-def test_robertson_against_radau():
+def test_bdf_stiff_van_der_pol_reuses_its_jacobian(vdp_reference):
+    t, ref = vdp_reference
+    res = I.solve(van_der_pol, [2.0, 0.0], [1000.0], t, method="bdf", rtol=1e-7, atol=1e-7)
+    assert res.success, res.message
+    assert res.n_steps < 5000
+    # one Jacobian (and one LU) serves many steps: refreshed only when the
+    # Newton iteration stalls, refactored when the step or order changes
+    assert res.n_jacobians * 10 < res.n_accepted
+    assert res.n_lu < res.n_steps
+    assert np.max(np.abs(res.x[:, 0] - ref[:, 0])) < 1e-3
+    assert np.max(np.abs(res.x[:, 1] - ref[:, 1])) < 1e-4
+
+
+@pytest.mark.parametrize("method", ["rodas4", "bdf"])
+def test_robertson_against_radau(method):
     t = np.concatenate([[0.0], np.logspace(-6, 11, 18)])
     atol = np.array([1e-8, 1e-12, 1e-8])
     ref = solve_ivp(lambda tk, y: robertson(tk, y, np.zeros(0)), (0.0, t[-1]), [1.0, 0.0, 0.0],
                     method="Radau", rtol=1e-11, atol=atol * 1e-4, t_eval=t)
     assert ref.success
-    res = I.solve(robertson, [1.0, 0.0, 0.0], np.zeros(0), t, rtol=1e-6, atol=atol)
+    res = I.solve(robertson, [1.0, 0.0, 0.0], np.zeros(0), t, method=method, rtol=1e-6,
+                  atol=atol, typ=[1.0, 1e-5, 1.0])
     assert res.success, res.message
-    assert res.n_steps < 2000          # ~300 for 17 decades of time
+    assert res.n_steps < 2000          # hundreds for 17 decades of time
     assert scaled_error(res.x, ref.y.T, 1e-6, atol) < 10.0
     # the linear invariant y1 + y2 + y3 = 1 is kept to rounding
     np.testing.assert_allclose(res.x.sum(axis=1), 1.0, rtol=0.0, atol=1e-12)
@@ -293,7 +332,9 @@ def test_blow_up_returns_failure_status(method):
     assert not res.success
     assert res.status in (I.STATUS_STEP_TOO_SMALL, I.STATUS_MAX_STEPS)
     assert res.message == I.STATUS_MESSAGES[res.status]
-    np.testing.assert_allclose(res.x[:3, 0], 1.0 / (1.0 - t[:3]), rtol=1e-4)
+    # the blow-up amplifies the global error ~ (1 - t)**-2, most for BDF's low orders
+    np.testing.assert_allclose(res.x[:3, 0], 1.0 / (1.0 - t[:3]),
+                               rtol=1e-3 if method == "bdf" else 1e-4)
     assert np.all(np.isnan(res.x[3]))
 
 
@@ -411,9 +452,9 @@ _CACHE_SCRIPT = textwrap.dedent("""
 
     res = I.solve(rhs, np.ones(2), np.array([1.0]), np.linspace(0.0, 1.0, 3))
     assert res.success
-    path = I.integrate.stats.cache_path
+    path = I.driver("rodas4").stats.cache_path
     files = sorted(f for f in __import__("os").listdir(path) if f.startswith("integrators."))
-    print(sum(I.integrate.stats.cache_hits.values()), len(files))
+    print(sum(I.driver("rodas4").stats.cache_hits.values()), len(files))
 """)
 
 
@@ -432,6 +473,66 @@ def test_compiled_driver_is_loaded_from_cache_and_cache_does_not_grow(tmp_path):
         runs.append((hits, files))
     assert runs[1][0] >= 1, runs          # second process: loaded, not compiled
     assert runs[1][1] == runs[0][1], runs  # and nothing new written
+
+
+def test_only_the_requested_method_is_compiled(tmp_path):
+    script = tmp_path / "one_method.py"
+    script.write_text(textwrap.dedent("""
+        import numpy as np
+        from erectctl._jit import njit
+        from erectctl import integrators as I
+
+        @njit
+        def rhs(t, x, p):
+            return -x
+
+        before = [len(d.signatures) for d in I._DRIVERS.values()]
+        assert I.solve(rhs, np.ones(1), np.zeros(0), [0.0, 1.0], method="bdf").success
+        print(before, {I.METHODS_BY_CODE[c]: len(d.signatures) for c, d in I._DRIVERS.items()})
+    """))
+    env = dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    out = subprocess.run([sys.executable, str(script)], cwd=tmp_path, env=env,
+                         capture_output=True, text=True, timeout=600, check=True)
+    assert out.stdout.split("\n")[0] == "[0, 0, 0] {'bdf': 1, 'rodas4': 0, 'dopri5': 0}"
+
+
+_PRECOMPILE_SCRIPT = textwrap.dedent("""
+    import os
+    import numpy as np
+    from erectctl._jit import njit
+    from erectctl import integrators as I
+
+    @njit
+    def rhs(t, x, p):
+        return -x
+
+    started = I.precompile("dopri5")
+    again = I.precompile("dopri5")           # a helper is already at work
+    disp = I.driver("dopri5")                 # waits for it, loads its result
+    hits = sum(disp.stats.cache_hits.values())
+    assert I.solve(rhs, np.ones(1), np.zeros(0), [0.0, 1.0], method="dopri5").success
+    os.environ[I.BACKGROUND_COMPILE_ENV] = "0"
+    off = I.precompile("rodas4")
+    print(started, again, hits, I.precompile("dopri5"), off)
+""")
+
+
+def test_precompile_compiles_the_driver_in_a_helper_process(tmp_path):
+    script = tmp_path / "precompile_user.py"
+    script.write_text(_PRECOMPILE_SCRIPT)
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"),
+               PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    env.pop(I.BACKGROUND_COMPILE_ENV, None)
+    first = subprocess.run([sys.executable, str(script)], cwd=tmp_path, env=env,
+                           capture_output=True, text=True, timeout=600, check=True)
+    # a helper was started, the driver came from the disk cache the helper
+    # wrote (a cache hit, not a compile here), and nothing more is started
+    # once it is compiled or when the environment variable says no
+    assert first.stdout.split() == ["True", "False", "1", "False", "False"], first.stdout
+    second = subprocess.run([sys.executable, str(script)], cwd=tmp_path, env=env,
+                            capture_output=True, text=True, timeout=600, check=True)
+    # a warm cache: no helper, the driver is loaded directly
+    assert second.stdout.split() == ["False", "False", "1", "False", "False"], second.stdout
 
 
 # --------------------------------------------------------------------------
