@@ -156,6 +156,20 @@ def _cylinder(k, x, xp, xp_dot, u, p, dx):
 
 
 @njit
+def _cylinders(x, xp1, xp2, xp1_dot, xp2_dot, u1, u2, p, dx):
+    """Both cylinders (rates into dx): net thrusts, thrusts, frictions and F_N of each.
+
+    A loop over k rather than two calls with the constants 0 and 1, which
+    numba would type as two literals and compile :func:`_cylinder` twice.
+    """
+    xp, xpd, u = (xp1, xp2), (xp1_dot, xp2_dot), (u1, u2)
+    f = np.empty(6)
+    for k in range(2):
+        f[k], f[2 + k], f[4 + k] = _cylinder(k, x, xp[k], xpd[k], u[k], p, dx)
+    return f[0] - f[2], f[1] - f[3], f[0], f[1], f[2], f[3], f[4], f[5]
+
+
+@njit
 def plant_rhs(t, x, u1, u2, d, p):
     """State derivative of the plant.
 
@@ -178,9 +192,7 @@ def plant_rhs(t, x, u1, u2, d, p):
     """
     dx = np.empty(N_STATES)
     xp1, xp2, xp1_dot, xp2_dot, tau, _dtau, _xi, _xi_dot = cylinder_kinematics(x, p)
-    F1, Fr1, _ = _cylinder(0, x, xp1, xp1_dot, u1, p, dx)
-    F2, Fr2, _ = _cylinder(1, x, xp2, xp2_dot, u2, p, dx)
-    net1, net2 = F1 - Fr1, F2 - Fr2
+    net1, net2 = _cylinders(x, xp1, xp2, xp1_dot, xp2_dot, u1, u2, p, dx)[:2]
     theta_dot = x[1]
     moment = (tau * (net1 + net2) - gravity_moment(x[0], p) - p[L.LOAD_B] * theta_dot
               - p[L.LOAD_A_f] * smooth_sign(theta_dot, p[L.LOAD_eps_f]) - d)
@@ -205,8 +217,8 @@ def plant_outputs(x, p):
     y = np.empty(N_OUTPUTS)
     scratch = np.empty(N_STATES)
     xp1, xp2, xp1_dot, xp2_dot, _tau, _dtau, xi, _xi_dot = cylinder_kinematics(x, p)
-    F1, Fr1, FN1 = _cylinder(0, x, xp1, xp1_dot, 0.0, p, scratch)
-    F2, Fr2, FN2 = _cylinder(1, x, xp2, xp2_dot, 0.0, p, scratch)
+    _n1, _n2, F1, F2, Fr1, Fr2, FN1, FN2 = _cylinders(x, xp1, xp2, xp1_dot, xp2_dot, 0.0, 0.0,
+                                                       p, scratch)
     o1, o2 = _CYL0, _CYL0 + _NCYL
     y[0], y[1] = x[0], x[1]
     y[2], y[3], y[4], y[5] = xp1, xp2, xp1_dot, xp2_dot

@@ -127,8 +127,10 @@ def closed_loop_rhs(t, x, p):
     pp = p[int(p[H_PLANT]):int(p[H_PLANT]) + L.N_PARAMS]
     dxs = plant_rhs(t, x[:N_STATES], sig[4], sig[5], sig[14], pp)
     dx = np.empty(x.shape[0])
-    dx[:N_STATES] = dxs
-    dx[N_STATES:] = dxc
+    for i in range(N_STATES):
+        dx[i] = dxs[i]
+    for i in range(dxc.shape[0]):
+        dx[N_STATES + i] = dxc[i]
     return dx
 
 
@@ -151,7 +153,12 @@ def closed_loop_series(ts, X, p):
     pp = p[int(p[H_PLANT]):int(p[H_PLANT]) + L.N_PARAMS]
     n_out = plant_outputs(X[0, :N_STATES], pp).shape[0]
     out = np.empty((ts.shape[0], n_out + N_SIGNALS))
+    sig = np.empty(N_SIGNALS)
     for i in range(ts.shape[0]):
-        out[i, :n_out] = plant_outputs(X[i, :N_STATES], pp)
-        out[i, n_out:] = closed_loop_signals(ts[i], X[i], p)
+        y = plant_outputs(X[i, :N_STATES], pp)
+        _loop(ts[i], X[i], p, sig)
+        for j in range(n_out):
+            out[i, j] = y[j]
+        for j in range(N_SIGNALS):
+            out[i, n_out + j] = sig[j]
     return out

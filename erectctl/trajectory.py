@@ -38,7 +38,7 @@ import functools
 import math
 from dataclasses import dataclass, field, fields
 
-import control
+from ._lazy import control
 import numpy as np
 from scipy.optimize import brentq
 
@@ -349,7 +349,9 @@ def reference_from(t, knots, coeffs, theta0, theta_end):
 def _reference_many(ts, knots, coeffs):
     out = np.empty((4, ts.shape[0]))
     for i in range(ts.shape[0]):
-        out[:, i] = reference_eval(ts[i], knots, coeffs)
+        r = reference_eval(ts[i], knots, coeffs)
+        for j in range(4):
+            out[j, i] = r[j]
     return out
 
 
