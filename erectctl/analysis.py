@@ -57,7 +57,7 @@ import re
 import warnings
 from dataclasses import dataclass, field
 
-import control
+from ._lazy import control
 import numpy as np
 
 from . import layout as L

@@ -17,7 +17,7 @@ Plant block::
 
 import math
 
-import control
+from ._lazy import control
 import numpy as np
 
 from . import layout as L

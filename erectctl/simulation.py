@@ -32,7 +32,7 @@ Examples
 import math
 from dataclasses import dataclass, field
 
-import control
+from ._lazy import control
 import numpy as np
 
 from .blocks import disturbance as _disturbance_block
