@@ -6,12 +6,15 @@ Run from the repository root::
     python benchmarks/bench_engines.py --quick    # compiled engine only
 
 It prints, for each of the eight runs (2 cases x 4 controllers) and both
-engines, the wall time, the right-hand-side evaluations and the time per
-evaluation, and the speed-up compiled/control measured in this process; the
-compile time of a cold and the start-up of a warm process (on-disk cache);
-the total wall time of the eight warm compiled runs; and the cost of one
-evaluation of the fused right-hand side inside compiled code, called from
-Python, and of the python-control closed loop's right-hand side.
+engines, the wall time of the integration, the right-hand-side evaluations
+and the time per evaluation, the speed-up compiled/control measured in this
+process, and how far the two engines' error series are apart; the compile
+time of a cold and the start-up of a warm process (on-disk cache), with and
+without the helper process that compiles the integrator in parallel; the
+total wall time of the eight warm compiled runs (integration alone and whole
+``simulate`` calls); the cost of one evaluation of the fused right-hand side
+inside compiled code, called from Python, and of the python-control closed
+loop's right-hand side; and the work of the three compiled methods on case 1.
 """
 
 import argparse
@@ -26,14 +29,16 @@ import numpy as np
 import erectctl
 from erectctl import fused
 from erectctl.blocks import closed_loop, closed_loop_initial_state
+from erectctl.integrators import BACKGROUND_COMPILE_ENV
 from erectctl.simulation import closed_loop_problem
 
 CASES = (1, 2)
 CONTROLLERS = erectctl.CONTROLLER_NAMES
 
 
-def _process_time(code, cache_dir):
+def _process_time(code, cache_dir, background=True):
     env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir)
+    env[BACKGROUND_COMPILE_ENV] = "1" if background else "0"
     start = time.perf_counter()
     subprocess.run([sys.executable, "-c", code], check=True, env=env,
                    stdout=subprocess.DEVNULL)
@@ -51,7 +56,32 @@ def compile_times():
     with tempfile.TemporaryDirectory() as cache:
         cli_cold = _process_time(cli, cache)
         cli_warm = _process_time(cli, cache)
-    return cold, warm, cli_cold, cli_warm
+    with tempfile.TemporaryDirectory() as cache:
+        cli_serial = _process_time(cli, cache, background=False)
+    return cold, warm, cli_cold, cli_warm, cli_serial
+
+
+def solver_work(case=1):
+    """RHS evaluations and integration wall time of each compiled method."""
+    print(f"compiled methods on case {case} (rtol 1e-6): RHS evaluations / steps / "
+          "Jacobians / wall [s]")
+    for kind in CONTROLLERS:
+        cells = []
+        for solver in ("bdf", "dopri5", "rodas4"):
+            res = erectctl.simulate(kind, case, solver=solver)
+            cells.append(f"{solver} {res.n_rhs:>7d} / {res.wall_s:.3f}")
+        print(f"  {kind:<12} " + "   ".join(cells), flush=True)
+
+
+def series_gap(comp, ctrl):
+    """Largest |compiled - control| of the error series, relative to that run's M_e."""
+    gaps = []
+    # the series are in rad and m, the metrics in deg and mm
+    for name, metric, unit in (("tracking_error", "tracking", np.degrees(1.0)),
+                               ("sync_error", "sync", 1e3)):
+        diff = unit * np.max(np.abs(comp.signals[name] - ctrl.signals[name]))
+        gaps.append(diff / getattr(ctrl, metric).Me)
+    return max(gaps)
 
 
 def rhs_costs(n=20000):
@@ -94,11 +124,12 @@ def main(argv=None):
     parser.add_argument("--quick", action="store_true", help="compiled engine only")
     args = parser.parse_args(argv)
 
-    cold, warm, cli_cold, cli_warm = compile_times()
+    cold, warm, cli_cold, cli_warm, cli_serial = compile_times()
     print(f"process with one short run: cold cache {cold:.1f} s, warm cache {warm:.1f} s "
           f"(compile time ~ {cold - warm:.1f} s)")
-    print(f"'erectctl simulate --case 1 --controller all --json': cold cache {cli_cold:.1f} s, "
-          f"warm cache {cli_warm:.1f} s")
+    print(f"'erectctl simulate --case 1 --controller all --json': cold cache {cli_cold:.1f} s "
+          f"({cli_serial:.1f} s with {BACKGROUND_COMPILE_ENV}=0, all compiled in one "
+          f"process), warm cache {cli_warm:.1f} s")
     compiled, from_python, control_path = rhs_costs()
     print(f"one fused RHS evaluation: {compiled * 1e6:.2f} us in a compiled loop, "
           f"{from_python * 1e6:.2f} us called from Python; python-control closed-loop "
@@ -107,13 +138,15 @@ def main(argv=None):
     for case in CASES:
         for kind in CONTROLLERS:
             erectctl.simulate(kind, case, t_final=0.05)
-    rows, total = [], 0.0
+    rows, total, total_calls = [], 0.0, 0.0
     header = (f"{'case':>4} {'controller':<12} {'engine':<9} {'wall [s]':>9} {'RHS evals':>10} "
-              f"{'us/eval':>8} {'speed-up':>9}")
+              f"{'us/eval':>8} {'speed-up':>9} {'series gap / M_e':>17}")
     print(header)
     for case in CASES:
         for kind in CONTROLLERS:
+            start = time.perf_counter()
             comp = erectctl.simulate(kind, case, engine="compiled")
+            total_calls += time.perf_counter() - start
             total += comp.wall_s
             line = (f"{case:>4} {kind:<12} {'compiled':<9} {comp.wall_s:>9.3f} "
                     f"{comp.n_rhs:>10d} {comp.wall_s / comp.n_rhs * 1e6:>8.2f}")
@@ -124,9 +157,11 @@ def main(argv=None):
             speed = ctrl.wall_s / comp.wall_s
             print(line, flush=True)
             print(f"{case:>4} {kind:<12} {'control':<9} {ctrl.wall_s:>9.3f} {ctrl.n_rhs:>10d} "
-                  f"{ctrl.wall_s / ctrl.n_rhs * 1e6:>8.1f} {speed:>8.1f}x", flush=True)
+                  f"{ctrl.wall_s / ctrl.n_rhs * 1e6:>8.1f} {speed:>8.1f}x "
+                  f"{series_gap(comp, ctrl):>17.1e}", flush=True)
             rows.append((case, kind, comp, ctrl, speed))
-    print(f"total wall time of the eight compiled runs (warm): {total:.2f} s")
+    print(f"total wall time of the eight compiled runs (warm): {total:.2f} s integrating, "
+          f"{total_calls:.2f} s of whole erectctl.simulate calls")
     if rows:
         speeds = [r[4] for r in rows]
         print(f"speed-up compiled/control: min {min(speeds):.0f}x, median "
@@ -134,6 +169,8 @@ def main(argv=None):
         worst = max(max(abs(r[2].tracking.Me - r[3].tracking.Me) / r[3].tracking.Me,
                         abs(r[2].sync.Me - r[3].sync.Me) / r[3].sync.Me) for r in rows)
         print(f"largest relative difference of M_e between engines: {worst:.2e}")
+    if not args.quick:
+        solver_work()
 
 
 if __name__ == "__main__":

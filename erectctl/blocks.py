@@ -17,10 +17,10 @@ Plant block::
 
 import math
 
-from ._lazy import control
 import numpy as np
 
 from . import layout as L
+from ._lazy import control
 from .controllers import (C_EPS_STAGE, C_K3, C_K4, C_NN_N, C_NOMINAL, CONTROLLER_NAMES, Gains,
                           PIDGains, allocation_law, controller_vector, flow_law, pid_cc_law,
                           pid_vector, rise_law)

@@ -43,7 +43,7 @@ def _positive_float(text):
 def _add_common(parser):
     from .simulation import ENGINES
     parser.add_argument("--engine", choices=ENGINES, default="compiled",
-                        help="'compiled': fused closed loop and compiled RODAS4 (fast); "
+                        help="'compiled': fused closed loop and compiled BDF (fast); "
                              "'control': control.input_output_response on "
                              "erectctl.closed_loop (default: %(default)s)")
     # Shorter horizon for tests and quick looks; not part of the documented interface.

@@ -32,9 +32,9 @@ Examples
 import math
 from dataclasses import dataclass, field
 
-from ._lazy import control
 import numpy as np
 
+from ._lazy import control
 from .blocks import disturbance as _disturbance_block
 from .blocks import plant as _plant_block
 from .blocks import rest_state
@@ -666,7 +666,10 @@ def _simulate_compiled(kind, case, params, nominal, gains, centres, t_final, rto
     import time
 
     from . import fused
-    from .integrators import solve
+    from .integrators import precompile, solve
+    # with a cold numba cache, compile the integrator on the other core
+    # while this process compiles the model
+    precompile(solver)
     prob = closed_loop_problem(kind, case, params, nominal, gains, centres, disturbance)
     x0, p, names, traj = prob.x0, prob.p, prob.names, prob.traj
     t_final = traj.duration + SETTLE if t_final is None else t_final
@@ -752,9 +755,11 @@ def simulate(controller, case=1, engine="compiled", params=None, nominal=None, g
     disturbance : bool
         Include d(t) = 5e4 sin t N m.
     solver : str, optional
-        Integration method.  Compiled engine: ``"dopri5"`` (default; Dormand &
-        Prince 5(4), with error control and dense output) or ``"rodas4"``
-        (stiff, L-stable Rosenbrock); control engine: a
+        Integration method.  Compiled engine: ``"bdf"`` (default; variable-order
+        NDF/BDF of Shampine & Reichelt, the algorithm of scipy's ``BDF``, with
+        the Jacobian reused across steps), ``"dopri5"`` (Dormand & Prince 5(4))
+        or ``"rodas4"`` (L-stable Rosenbrock), all with error control and
+        dense output; control engine: a
         :func:`scipy.integrate.solve_ivp` method, default ``"LSODA"``
         (stiff-capable, switching between Adams and BDF).
 
@@ -766,7 +771,7 @@ def simulate(controller, case=1, engine="compiled", params=None, nominal=None, g
         from .errors import ParameterError
         raise ParameterError(f"engine = {engine!r} is not one of {list(ENGINES)}")
     if engine == "compiled":
-        solver = "dopri5" if solver is None else solver
+        solver = "bdf" if solver is None else solver
         run = _simulate_compiled
     else:
         solver = "LSODA" if solver is None else solver

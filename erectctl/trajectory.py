@@ -38,11 +38,11 @@ import functools
 import math
 from dataclasses import dataclass, field, fields
 
-from ._lazy import control
 import numpy as np
 from scipy.optimize import brentq
 
 from ._jit import njit
+from ._lazy import control
 from .errors import ParameterError
 
 __all__ = ["TrajectorySpec", "Trajectory", "build_trajectory", "reference_eval",

@@ -2,7 +2,7 @@
 
 Both run the same equation functions; they differ in how the loop is wired
 (one fused numba right-hand side against control.interconnect of the named
-blocks) and in the integrator (compiled DOPRI5 against scipy's LSODA), so
+blocks) and in the integrator (compiled BDF against scipy's LSODA), so
 agreement to the solvers' tolerance checks the wiring of both paths.  The
 control path is slow, so the horizon is shortened to 3 s (start-up from the
 stops, lift-off and the first acceleration of the reference); the full
@@ -33,10 +33,11 @@ def test_engines_agree(kind, case):
             assert getattr(ma, field) == pytest.approx(getattr(mb, field), rel=0.02), field
 
 
-def test_compiled_engine_solvers_agree():
-    """DOPRI5 and the stiff RODAS4 integrate the same fused system alike."""
-    a = erectctl.simulate("RISE-TAS", 1, t_final=HORIZON, solver="dopri5")
-    b = erectctl.simulate("RISE-TAS", 1, t_final=HORIZON, solver="rodas4")
+@pytest.mark.parametrize("solver", ["dopri5", "rodas4"])
+def test_compiled_engine_solvers_agree(solver):
+    """BDF (the default), DOPRI5 and the stiff RODAS4 integrate the fused system alike."""
+    a = erectctl.simulate("RISE-TAS", 1, t_final=HORIZON)
+    b = erectctl.simulate("RISE-TAS", 1, t_final=HORIZON, solver=solver)
     scale = np.max(np.abs(b.signals["tracking_error"]))
     assert np.max(np.abs(a.signals["tracking_error"] - b.signals["tracking_error"])) < 0.01 * scale
 
