@@ -57,15 +57,17 @@ import re
 import warnings
 from dataclasses import dataclass, field
 
-from ._lazy import control
 import numpy as np
 
 from . import layout as L
+from ._jit import njit
+from ._lazy import control
 from .blocks import _controller_vector
 from .controllers import (C_BETA, C_CENTRES, C_EPS_STAGE, C_K2, C_K3, C_K4, C_NN_N,
                           C_NN_WIDTH, C_NOMINAL, CONTROLLER_NAMES, Gains, PIDGains,
-                          allocation_law, flow_law, nominal_inertia, nominal_thrust,
-                          pid_cc_law, pid_vector, rise_law)
+                          allocation_law, flow_law, nominal_acceleration, nominal_inertia,
+                          nominal_stop_force, nominal_thrust, pid_cc_law, pid_vector,
+                          rise_law)
 from .dynamics import (N_STATES, OUTPUT_NAMES, STATE_NAMES, cylinder_kinematics,
                        cylinder_offset, plant_outputs, plant_rhs)
 from .errors import OperatingPointError, ParameterError
@@ -77,7 +79,7 @@ __all__ = [
     "OperatingPoint", "operating_point", "linearize", "margins", "margins_table",
     "plot_margins", "bode_by_angle", "LambdaCheck", "lyapunov_matrix", "feasibility_map",
     "plot_feasibility", "RiseBoundCheck", "rise_bound_check", "bound_estimates",
-    "REDUCED_STATE_NAMES", "LOOPS", "LAMBDA_GAINS", "PAPER_LAMBDA_GAINS", "DEFAULT_ANGLES_DEG",
+    "acceleration_residual", "REDUCED_STATE_NAMES", "LOOPS", "LAMBDA_GAINS", "PAPER_LAMBDA_GAINS", "DEFAULT_ANGLES_DEG",
 ]
 
 # ---------------------------------------------------------------------------
@@ -516,6 +518,45 @@ def _memory_decoupled(op):
 
 _MEAS_INDEX = np.array([0, 1, cylinder_offset(0) + 2, cylinder_offset(0) + 3,
                         cylinder_offset(1) + 2, cylinder_offset(1) + 3])
+_PZ1, _PF1 = cylinder_offset(0) + 2, cylinder_offset(0) + 3
+_PZ2, _PF2 = cylinder_offset(1) + 2, cylinder_offset(1) + 3
+
+
+@njit
+def acceleration_residual(t, x, u1, u2, d, v0_end, v0_base, pp, pn, eps_stage):
+    """What the nominal model does not explain of the erection acceleration [rad/s^2].
+
+    ``theta_ddot`` of the true plant (:func:`erectctl.dynamics.plant_rhs`)
+    minus the nominal model's estimate from the measured angle, rate and
+    chamber pressures with its own stop model
+    (:func:`erectctl.controllers.nominal_acceleration`, the estimate the RISE
+    law uses): the lumped uncertainty in the controller's normalisation
+    (divided by Jbar0).  Shared by :func:`rise_bound_check` and
+    :func:`erectctl.reports.lumped_uncertainty`.
+
+    Parameters
+    ----------
+    t : float
+        Time [s].
+    x : ndarray, shape (22,)
+        Plant state.
+    u1, u2 : float
+        Pump commands [V].
+    d : float
+        External moment [N m].
+    v0_end, v0_base : float
+        The controller's remembered impact speeds of its stop model [m/s].
+    pp, pn : ndarray
+        Packed true and nominal parameters.
+    eps_stage : float
+        Width of the controller's smoothed stage switch [m].
+    """
+    acc = plant_rhs(t, x, u1, u2, d, pp)[1]
+    xp = cylinder_extension(x[0], pn[L.MECH_L1:L.MECH_L6 + 1])
+    x3 = nominal_thrust(xp, x[_PZ1], x[_PF1], pn, eps_stage)
+    x4 = nominal_thrust(xp, x[_PZ2], x[_PF2], pn, eps_stage)
+    f0n = nominal_stop_force(x[0], x[1], v0_end, v0_base, pn)[0]
+    return acc - nominal_acceleration(x[0], x[1], x3, x4, f0n, pn)
 
 
 @dataclass(frozen=True, eq=False)
@@ -1710,7 +1751,6 @@ def rise_bound_check(controller="RISE-NN-TAS", case=1, gains=None, params=None, 
     if controller not in ("RISE-NN-TAS", "RISE-TAS", "RFC-TAS"):
         raise ParameterError(f"rise_bound_check needs a model-based controller "
                              f"(RISE-NN-TAS, RISE-TAS, RFC-TAS), got {controller!r}")
-    from .controllers import nominal_acceleration, nominal_stop_force
     from .fused import SIGNAL_NAMES, closed_loop_signals
     from .nn import network_input, rbf_features, rbf_features_rate
 
@@ -1728,12 +1768,9 @@ def rise_bound_check(controller="RISE-NN-TAS", case=1, gains=None, params=None, 
     for i in range(t.size):
         x = X[:, i]
         sig = closed_loop_signals(t[i], x, p)
-        acc = plant_rhs(t[i], x[:N_STATES], sig[i_u1], sig[i_u2], sig[i_d], pp)[1]
-        xp = cylinder_extension(x[0], geo)
-        x3 = nominal_thrust(xp, x[_MEAS_INDEX[2]], x[_MEAS_INDEX[3]], pn, cp[C_EPS_STAGE])
-        x4 = nominal_thrust(xp, x[_MEAS_INDEX[4]], x[_MEAS_INDEX[5]], pn, cp[C_EPS_STAGE])
-        f0n = nominal_stop_force(x[0], x[1], x[N_STATES + 1], x[N_STATES + 2], pn)[0]
-        delta[i] = acc - nominal_acceleration(x[0], x[1], x3, x4, f0n, pn)
+        delta[i] = acceleration_residual(t[i], x[:N_STATES], sig[i_u1], sig[i_u2], sig[i_d],
+                                         x[N_STATES + 1], x[N_STATES + 2], pp, pn,
+                                         cp[C_EPS_STAGE])
         if n:
             chi = network_input(sig[0], sig[1], sig[2])
             chi_dot = np.array([0.0, sig[1], sig[2], sig[3]])

@@ -356,11 +356,9 @@ def lumped_uncertainty(result, params=None, nominal=None, gains=None, disturbanc
     ValueError
         For a PID-CC run (it has no nominal model of the dynamics).
     """
+    from .analysis import acceleration_residual
     from .blocks import disturbance as disturbance_block
-    from .controllers import (Gains, nominal_acceleration, nominal_inertia,
-                              nominal_stop_force, nominal_thrust)
-    from .dynamics import plant_rhs
-    from .kinematics import cylinder_extension
+    from .controllers import Gains, nominal_inertia
     from .nominal import nominal_parameters
     from .parameters import Parameters
     if result.controller == "PID-CC":
@@ -370,21 +368,15 @@ def lumped_uncertainty(result, params=None, nominal=None, gains=None, disturbanc
     gains = Gains() if gains is None else gains
     plant, ctrl = _states(result, params, nominal)
     pp, pn = params._packed, nominal._packed
-    geo = nominal.mechanism.geometry
     sig, t = result.signals, result.t
     dist = disturbance_block(params)
     out = np.empty(t.shape)
     for i, ti in enumerate(t):
         d = float(dist.output(ti, [], [])[0]) if disturbance else 0.0
-        x = plant[i]
-        acc_true = plant_rhs(ti, x, sig["u1"][i], sig["u2"][i], d, pp)[1]
-        theta, theta_dot = x[0], x[1]
-        xp = cylinder_extension(theta, geo)
-        x3 = nominal_thrust(xp, sig["P_Z1"][i], sig["P_F1"][i], pn, gains.eps_stage)
-        x4 = nominal_thrust(xp, sig["P_Z2"][i], sig["P_F2"][i], pn, gains.eps_stage)
-        stop = nominal_stop_force(theta, theta_dot, ctrl[i, 1], ctrl[i, 2], pn)[0]
-        acc_nom = nominal_acceleration(theta, theta_dot, x3, x4, stop, pn)
-        out[i] = nominal_inertia(theta, pn)[0] * (acc_true - acc_nom)
+        x = np.ascontiguousarray(plant[i])
+        residual = acceleration_residual(ti, x, sig["u1"][i], sig["u2"][i], d, ctrl[i, 1],
+                                         ctrl[i, 2], pp, pn, gains.eps_stage)
+        out[i] = nominal_inertia(x[0], pn)[0] * residual
     return out
 
 
