@@ -63,8 +63,8 @@ def compile_times():
 
 def solver_work(case=1):
     """RHS evaluations and integration wall time of each compiled method."""
-    print(f"compiled methods on case {case} (rtol 1e-6): RHS evaluations / steps / "
-          "Jacobians / wall [s]")
+    print(f"compiled methods on case {case} (rtol 1e-6): RHS evaluations / integration "
+          "wall [s]")
     for kind in CONTROLLERS:
         cells = []
         for solver in ("bdf", "dopri5", "rodas4"):
