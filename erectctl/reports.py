@@ -874,6 +874,30 @@ def _primary(runs):
     return "RISE-NN-TAS" if "RISE-NN-TAS" in runs.results else next(iter(runs.results))
 
 
+def _whole_and_stage_change(fig, t, ev, draw, ylabel):
+    """Two panels of ``fig``: the whole run and +-TRANSIENT_WINDOW around the stage change.
+
+    ``draw(ax, t_masked, mask)`` plots the curves of one panel; this adds the
+    event marks, labels, grid and limits.  Without a stage change the second
+    panel repeats the whole run.  Returns the two axes.
+    """
+    whole = np.ones(t.shape, dtype=bool)
+    near = (_window(t, ev.stage_change, TRANSIENT_WINDOW) if math.isfinite(ev.stage_change)
+            else whole)
+    axes = fig.subplots(2, 1)
+    for ax, mask in zip(axes, (whole, near)):
+        tm = t[mask]
+        draw(ax, tm, mask)
+        _mark_events(ax, ev)
+        ax.set_ylabel(ylabel)
+        ax.set_xlabel("time [s]")
+        ax.grid(True, alpha=0.3)
+        ax.set_xlim(tm[0], tm[-1])
+    axes[1].set_title(f"+-{TRANSIENT_WINDOW:g} s around the stage change", fontsize="medium",
+                      loc="left")
+    return axes[0], axes[1]
+
+
 def _fig_ref(case, name):
     number = PAPER_FIGURES.get(case, {}).get(name)
     return f" (cf. paper Fig. {number})" if number else ""
@@ -974,27 +998,19 @@ def plot_nn_estimate(runs):
     ev = event_times(r, runs.params)
     nn = r.signals["nn_thrust"]
     fig = _figure((10.0, 8.0))
-    ax1, ax2 = fig.subplots(2, 1)
-    for ax, mask in ((ax1, np.ones(r.t.shape, dtype=bool)),
-                     (ax2, _window(r.t, ev.stage_change, TRANSIENT_WINDOW)
-                      if math.isfinite(ev.stage_change) else np.ones(r.t.shape, dtype=bool))):
-        t = r.t[mask]
+
+    def draw(ax, t, mask):
         ax.plot(t, actual[mask] * _KN, color="k", linewidth=1.1,
                 label="lumped uncertainty Delta_d = Jbar0 (theta_ddot - theta_ddot_nominal)")
         ax.plot(t, nn[mask] * _KN, color="C0", linewidth=1.0,
                 label="network estimate Jbar0 W_hat^T h")
         ax.plot(t, (nn[mask] + rise[mask]) * _KN, color="C1", linewidth=0.7, alpha=0.8,
                 label="network + RISE integral Jbar0 (W_hat^T h + I)")
-        _mark_events(ax, ev)
-        ax.set_ylabel("thrust [kN]")
-        ax.set_xlabel("time [s]")
-        ax.grid(True, alpha=0.3)
-        ax.set_xlim(t[0], t[-1])
+
+    ax1, _ax2 = _whole_and_stage_change(fig, r.t, ev, draw, "thrust [kN]")
     ax1.legend(loc="lower left", fontsize="small")
     ax1.set_title(f"whole run: correlation network / lumped uncertainty r = {rho:.3f} over "
                   f"{NN_SKIP:g} s <= t <= {r.t_end:.1f} s", fontsize="medium", loc="left")
-    ax2.set_title(f"+-{TRANSIENT_WINDOW:g} s around the stage change", fontsize="medium",
-                  loc="left")
     fig.suptitle(f"Case {runs.case}: RBF network estimate of the lumped uncertainty, "
                  f"RISE-NN-TAS{_fig_ref(runs.case, 'nn_estimate')}\nDelta_d = thrust the "
                  f"nominal model needs for the actual motion - thrust produced")
@@ -1015,25 +1031,17 @@ def plot_inputs(runs, controller=None):
     ev = event_times(r, runs.params)
     u_max = runs.params.pump.u_max
     fig = _figure((10.0, 7.0))
-    ax1, ax2 = fig.subplots(2, 1)
-    for ax, mask in ((ax1, np.ones(r.t.shape, dtype=bool)),
-                     (ax2, _window(r.t, ev.stage_change, TRANSIENT_WINDOW)
-                      if math.isfinite(ev.stage_change) else np.ones(r.t.shape, dtype=bool))):
-        t = r.t[mask]
+
+    def draw(ax, t, mask):
         ax.plot(t, r.signals["u1"][mask], color="C0", linewidth=0.9, label="u1 (cylinder 1)")
         ax.plot(t, r.signals["u2"][mask], color="C2", linewidth=0.9, label="u2 (cylinder 2)")
         for y in (u_max, -u_max):
             ax.axhline(y, color="gray", linestyle="-.", linewidth=0.8)
-        _mark_events(ax, ev)
-        ax.set_ylabel("pump command [V]")
-        ax.set_xlabel("time [s]")
-        ax.grid(True, alpha=0.3)
-        ax.set_xlim(t[0], t[-1])
+
+    ax1, _ax2 = _whole_and_stage_change(fig, r.t, ev, draw, "pump command [V]")
     ax1.legend(loc="upper right", fontsize="small")
     ax1.set_title(f"whole run (dash-dot: pump saturation +-{u_max:g} V; commands shown "
                   f"before saturation)", fontsize="medium", loc="left")
-    ax2.set_title(f"+-{TRANSIENT_WINDOW:g} s around the stage change", fontsize="medium",
-                  loc="left")
     fig.suptitle(f"Case {runs.case}: control inputs of {name}{_fig_ref(runs.case, 'inputs')}")
     return fig
 
