@@ -162,7 +162,9 @@ def _cylinders(x, xp1, xp2, xp1_dot, xp2_dot, u1, u2, p, dx):
     A loop over k rather than two calls with the constants 0 and 1, which
     numba would type as two literals and compile :func:`_cylinder` twice.
     """
-    xp, xpd, u = (xp1, xp2), (xp1_dot, xp2_dot), (u1, u2)
+    # float(): a tuple indexed by a loop variable must be homogeneous, and
+    # the commands may come in as integers
+    xp, xpd, u = (xp1, xp2), (xp1_dot, xp2_dot), (float(u1), float(u2))
     f = np.empty(6)
     for k in range(2):
         f[k], f[2 + k], f[4 + k] = _cylinder(k, x, xp[k], xpd[k], u[k], p, dx)

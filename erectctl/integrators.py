@@ -22,9 +22,15 @@ Methods
     considers the orders ``k - 1, k, k + 1``.  The Jacobian (forward
     differences, as for RODAS4) is **reused across steps**: it is
     re-formed only when the Newton iteration fails to converge with the
-    current one, and ``I - c J`` is re-factored only when the step or the
-    order changes.  Dense output: the interpolating polynomial of the step
-    just taken (its backward differences).  On this package's closed loop
+    current one, and ``I - c J`` is re-factored when the order or the step
+    changes after an accepted step, after a Newton failure, and for the
+    last step; after a rejection on the error estimate the old
+    factorisation is kept for the smaller step, as in scipy.  Where
+    ``t + h`` rounds (large ``t``), the differences are rescaled to the
+    step actually taken (scipy fails there with "step size too small").
+    The starting step is Hairer's (below), not scipy's.  Dense output: the
+    interpolating polynomial of the step just taken (its backward
+    differences).  On this package's closed loop
     it needs 13-29 thousand RHS evaluations per run, where DOPRI5 needs
     110-310 thousand (``benchmarks/README.md``).
 ``"rodas4"``
@@ -87,7 +93,9 @@ failure).  New step ``h_new = h * clip(0.9 * err**(-1/q), 0.2, 6)``
 after a rejection, ``h <= max_step``.  The initial step is chosen by Hairer's
 algorithm (``HINIT`` of ``dopri5.f``) unless given.  A non-finite value
 anywhere in a step (stages, error estimate, derivative at the new point)
-rejects the step and shrinks it by 5; integration stops with a failure
+rejects the step and shrinks it by 5 (BDF: it counts as a Newton failure,
+so the Jacobian is re-formed first and then the step halved); integration
+stops with a failure
 status when the step size underflows, when the iteration matrix is
 repeatedly singular, or when the step budget ``max_steps`` (attempted steps,
 accepted or rejected) is used up, so that a failing problem never hangs.
@@ -132,12 +140,12 @@ plain ``numba.njit`` does:
 (True, True)
 """
 
+import atexit
 import math
 import os
 import subprocess
 import sys
 from dataclasses import dataclass
-from pathlib import Path
 
 import numba
 import numpy as np
@@ -1002,12 +1010,10 @@ def _bdf(rhs, x0, p, t_out, rtol, atol, typ, max_step, max_steps, first_step, X,
             _bdf_change_d(D, order, hmax / h_abs)
             h_abs = hmax
             n_equal_steps = 0
-            lu_valid = False
         elif h_abs < min_step:
             _bdf_change_d(D, order, min_step / h_abs)
             h_abs = min_step
             n_equal_steps = 0
-            lu_valid = False
         current_jac = False
         n_iter = 0
         h = h_abs
@@ -1030,6 +1036,9 @@ def _bdf(rhs, x0, p, t_out, rtol, atol, typ, max_step, max_steps, first_step, X,
                 lu_valid = False
                 last = True
             h = t_new - t
+            if h != h_abs and not last:
+                # t + h_abs is rounded at large t: difference for the step taken
+                _bdf_change_d(D, order, h / h_abs)
             h_abs = h
             for i in range(n):
                 s = 0.0
@@ -1053,6 +1062,7 @@ def _bdf(rhs, x0, p, t_out, rtol, atol, typ, max_step, max_steps, first_step, X,
                     if not _lu_factor(lu, piv):
                         n_singular += 1
                         if n_singular >= _MAX_SINGULAR:
+                            stats[_N_REJ] += 1
                             stats[_STATUS] = STATUS_SINGULAR
                             return
                         break
@@ -1244,17 +1254,37 @@ def driver(method):
                 helper.wait(timeout=_HELPER_TIMEOUT)
             except subprocess.TimeoutExpired:
                 helper.kill()
+                helper.wait()
         disp.compile(_DRIVER_SIGNATURE)
         disp.disable_compile()
     return disp
 
 
+def _is_code(method):
+    return (isinstance(method, (int, np.integer)) and not isinstance(method, bool)
+            and int(method) in _DRIVERS)
+
+
 def _method_code(method):
-    code = METHODS.get(method, method) if isinstance(method, str) else method
-    if isinstance(code, bool) or code not in _DRIVERS:
-        raise ValueError(f"method must be one of {sorted(METHODS)} or their codes, "
-                         f"got {method!r}")
-    return code
+    if isinstance(method, str) and method in METHODS:
+        return METHODS[method]
+    if _is_code(method):
+        return int(method)
+    raise ValueError(f"method must be one of {sorted(METHODS)} or their codes "
+                     f"{sorted(METHODS_BY_CODE)}, got {method!r}")
+
+
+def _end_helpers():
+    """At exit: stop helper processes nobody waited for (their work is then lost)."""
+    for helper in _PENDING.values():
+        if helper.poll() is None:
+            helper.terminate()
+            try:
+                helper.wait(timeout=5.0)
+            except subprocess.TimeoutExpired:
+                helper.kill()
+                helper.wait()
+    _PENDING.clear()
 
 
 def _in_disk_cache(disp):
@@ -1274,6 +1304,7 @@ def _in_disk_cache(disp):
 
 #: Helper processes started by :func:`precompile`, by method code.
 _PENDING = {}
+atexit.register(_end_helpers)
 #: Longest wait for a helper process [s] before compiling in this process.
 _HELPER_TIMEOUT = 600.0
 #: Environment variable that, set to "0", keeps :func:`precompile` from
@@ -1292,7 +1323,9 @@ def precompile(method):
     and loads it from there.  Nothing is started when the driver is already
     compiled in this process or present in the cache, when a helper for it
     is running, or when the environment variable ``ERECTCTL_BACKGROUND_COMPILE``
-    is ``"0"``.
+    is ``"0"``.  A helper nobody waited for is stopped when this process
+    exits.  Several processes starting cold at once each start their own
+    helper (numba writes its cache entries atomically, so they do not clash).
 
     Returns
     -------
@@ -1304,12 +1337,14 @@ def precompile(method):
     if (disp.signatures or code in _PENDING
             or os.environ.get(BACKGROUND_COMPILE_ENV, "1") == "0" or _in_disk_cache(disp)):
         return False
-    env = dict(os.environ)
-    root = str(Path(__file__).resolve().parents[1])
-    env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
-    command = f"import erectctl.integrators as I; I.driver({int(code)})"
+    # The helper must import this very copy of the package, under the same
+    # path string (numba names cache entries by it): the root goes first on
+    # sys.path, ahead of the working directory that ``python -c`` puts there.
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    command = (f"import sys; sys.path.insert(0, {root!r}); "
+               f"import erectctl.integrators as I; I.driver({int(code)})")
     try:
-        _PENDING[code] = subprocess.Popen([sys.executable, "-c", command], env=env,
+        _PENDING[code] = subprocess.Popen([sys.executable, "-c", command],
                                           stdin=subprocess.DEVNULL,
                                           stdout=subprocess.DEVNULL,
                                           stderr=subprocess.DEVNULL)
@@ -1363,7 +1398,7 @@ def integrate(rhs, x0, p, t_out, rtol, atol, typ, max_step, method, max_steps, f
         every RHS evaluation including those for the Jacobian and ``df/dt``,
         ``n_steps`` every attempted step.
     """
-    if method not in _DRIVERS:
+    if not _is_code(method):
         X = np.full((np.shape(t_out)[0], np.shape(x0)[0]), np.nan)
         stats = np.zeros(7, dtype=np.int64)
         stats[_STATUS] = STATUS_BAD_INPUT

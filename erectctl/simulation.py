@@ -593,15 +593,21 @@ def _result(kind, case, engine, t, signals, wall, n_rhs, t_end, states):
         t_end=t_end, states=states)
 
 
+def _check_run(kind, case):
+    """Refuse an unknown controller or case before any work is done."""
+    from .blocks import _check_name
+    from .errors import ParameterError
+    _check_name(kind)
+    if case not in (1, 2):
+        raise ParameterError(f"case = {case!r} is not one of [1, 2]")
+
+
 def _loop_setup(kind, case, params, nominal, gains, centres):
-    from .blocks import _check_name, _controller_vector
+    from .blocks import _controller_vector
     from .controllers import PIDGains, pid_vector
     from .nominal import nominal_parameters
     from .trajectory import TrajectorySpec, build_trajectory
-    _check_name(kind)
-    if case not in (1, 2):
-        from .errors import ParameterError
-        raise ParameterError(f"case = {case!r} is not one of [1, 2]")
+    _check_run(kind, case)
     params = Parameters() if params is None else params
     nominal = nominal_parameters(params) if nominal is None else nominal
     traj = build_trajectory(TrajectorySpec.for_case(case, params))
@@ -666,7 +672,13 @@ def _simulate_compiled(kind, case, params, nominal, gains, centres, t_final, rto
     import time
 
     from . import fused
-    from .integrators import precompile, solve
+    from .errors import ParameterError
+    from .integrators import METHODS, precompile, solve
+    _check_run(kind, case)
+    if solver not in METHODS:
+        raise ParameterError(f"solver = {solver!r} is not a method of the compiled engine "
+                             f"({', '.join(sorted(METHODS))}); scipy's methods go with "
+                             f"engine='control'")
     # with a cold numba cache, compile the integrator on the other core
     # while this process compiles the model
     precompile(solver)

@@ -558,3 +558,11 @@ def test_pump_command_drives_the_piston_side():
     assert (a1 - a0)[O1 + PF] == pytest.approx(-beta * Q / VF, rel=1e-9)
     # the other cylinder does not see u1
     assert np.array_equal(a1[O2:O2 + 8], a0[O2:O2 + 8])
+
+
+def test_integer_commands_are_the_float_commands():
+    """plant_rhs takes pump commands as any real number, integers included."""
+    pk = DEFAULT.packed()
+    x = hold_state(DEFAULT, math.radians(30.0))
+    np.testing.assert_array_equal(dyn.plant_rhs(0.0, x, 2, 0, 0, pk),
+                                  dyn.plant_rhs(0.0, x, 2.0, 0.0, 0.0, pk))

@@ -45,3 +45,17 @@ def test_compiled_engine_solvers_agree(solver):
 def test_unknown_engine_is_a_clear_error():
     with pytest.raises(erectctl.ParameterError, match="engine"):
         erectctl.simulate("RISE-TAS", 1, engine="fortran")
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(solver="LSODA"), "compiled engine"),
+    (dict(case=3), "case"),
+])
+def test_bad_compiled_run_is_refused_before_any_work(kwargs, match, monkeypatch):
+    from erectctl import integrators
+    started = []
+    monkeypatch.setattr(integrators, "precompile", lambda method: started.append(method))
+    args = dict(controller="RISE-TAS", case=1) | kwargs
+    with pytest.raises(erectctl.ParameterError, match=match):
+        erectctl.simulate(**args)
+    assert started == []        # no helper process for a run that cannot start

@@ -158,8 +158,10 @@ def test_bdf_is_scipys_ndf_algorithm(tol):
                     t_eval=t, jac=A)
     res = I.solve(linear, x0, A.ravel(), t, method="bdf", rtol=tol, atol=tol)
     assert res.success
-    ours = res.n_rhs - res.n_jacobians * len(x0) - 2   # scipy counts neither the FD
-    assert abs(ours - ref.nfev) <= 0.05 * ref.nfev + 5  # Jacobian nor the start step
+    # ours forms its Jacobian by differences (n columns each), scipy is given A;
+    # the start (Hairer's HINIT against scipy's norm) differs by a step or two
+    ours = res.n_rhs - res.n_jacobians * len(x0)
+    assert abs(ours - ref.nfev) <= 0.05 * ref.nfev + 5
     e_ref = scaled_error(ref.y.T, exact, tol, tol)
     e_ours = scaled_error(res.x, exact, tol, tol)
     assert e_ours < 1.1 * e_ref + 0.5, (e_ours, e_ref)
@@ -313,6 +315,20 @@ def test_dense_output_order_at_midpoints(method, order):
         errors.append(np.max(np.abs(res.x[1::2, 0] - forced_exact(t[1::2]))))
     orders = observed_orders(errors)
     assert np.all(orders > order - 0.4), orders
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_large_initial_time(method):
+    # at t ~ 1e9 the time resolution is ~1e-7 s: t + h is rounded, and the
+    # BDF differences must be those of the step actually taken (scipy's BDF
+    # fails here with "step size too small")
+    A = np.array([[-1.0, 2.0], [-2.0, -1.0]])
+    t0 = 1e9
+    res = I.solve(linear, [1.0, 0.0], A.ravel(), [t0, t0 + 1.0, t0 + 2.0], method=method,
+                  rtol=1e-6, atol=1e-8)
+    assert res.success, res.message
+    exact = expm(A * 2.0) @ np.array([1.0, 0.0])
+    assert np.max(np.abs(res.x[-1] - exact)) < 1e-4
 
 
 def test_max_step_is_honoured():
@@ -523,13 +539,18 @@ def test_precompile_compiles_the_driver_in_a_helper_process(tmp_path):
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"),
                PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     env.pop(I.BACKGROUND_COMPILE_ENV, None)
-    first = subprocess.run([sys.executable, str(script)], cwd=tmp_path, env=env,
+    # run from a folder holding another "erectctl" (a checkout beside an
+    # installed copy): the helper must compile the caller's copy, not this one
+    work = tmp_path / "work"
+    (work / "erectctl").mkdir(parents=True)
+    (work / "erectctl" / "__init__.py").write_text("raise ImportError('decoy package')\n")
+    first = subprocess.run([sys.executable, str(script)], cwd=work, env=env,
                            capture_output=True, text=True, timeout=600, check=True)
     # a helper was started, the driver came from the disk cache the helper
     # wrote (a cache hit, not a compile here), and nothing more is started
     # once it is compiled or when the environment variable says no
     assert first.stdout.split() == ["True", "False", "1", "False", "False"], first.stdout
-    second = subprocess.run([sys.executable, str(script)], cwd=tmp_path, env=env,
+    second = subprocess.run([sys.executable, str(script)], cwd=work, env=env,
                             capture_output=True, text=True, timeout=600, check=True)
     # a warm cache: no helper, the driver is loaded directly
     assert second.stdout.split() == ["False", "False", "1", "False", "False"], second.stdout
