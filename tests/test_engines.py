@@ -59,3 +59,42 @@ def test_bad_compiled_run_is_refused_before_any_work(kwargs, match, monkeypatch)
     with pytest.raises(erectctl.ParameterError, match=match):
         erectctl.simulate(**args)
     assert started == []        # no helper process for a run that cannot start
+
+
+_CACHE_SCRIPT = """
+import importlib, json, erectctl
+res = erectctl.simulate("RISE-NN-TAS", 1, t_final=0.05)
+assert res.engine == "compiled"
+hits, misses = {}, {}
+for mod in ("integrators", "fused", "dynamics", "controllers", "kinematics", "hydraulics",
+            "collision", "nn", "trajectory", "smoothing"):
+    m = importlib.import_module("erectctl." + mod)
+    for name, obj in vars(m).items():
+        stats = getattr(getattr(obj, "stats", None), "cache_hits", None)
+        if stats is not None and getattr(obj, "py_func", None) is not None:
+            hits[mod + "." + name] = sum(obj.stats.cache_hits.values())
+            misses[mod + "." + name] = sum(obj.stats.cache_misses.values())
+print(json.dumps({"hits": hits, "misses": misses}))
+"""
+
+
+def test_second_process_compiles_nothing(tmp_path):
+    """numba's on-disk cache serves every compiled function of a run to the next process."""
+    import json
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+    repo = Path(__file__).resolve().parents[1]
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"),
+               PYTHONPATH=str(repo) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    runs = []
+    for _ in range(2):
+        out = subprocess.run([sys.executable, "-c", _CACHE_SCRIPT], cwd=tmp_path, env=env,
+                             capture_output=True, text=True, timeout=900, check=True)
+        runs.append(json.loads(out.stdout.strip().splitlines()[-1]))
+    first, second = runs
+    assert sum(first["misses"].values()) > 0                 # the first one compiled
+    assert {k: v for k, v in second["misses"].items() if v} == {}
+    for name in ("fused.closed_loop_rhs", "fused.closed_loop_series", "integrators._drive_bdf"):
+        assert second["hits"][name] >= 1, name
