@@ -1325,7 +1325,8 @@ def precompile(method):
     is running, or when the environment variable ``ERECTCTL_BACKGROUND_COMPILE``
     is ``"0"``.  A helper nobody waited for is stopped when this process
     exits.  Several processes starting cold at once each start their own
-    helper (numba writes its cache entries atomically, so they do not clash).
+    helper; numba writes its cache files atomically (write, then rename), so
+    a lost race costs a recompile, never a broken cache.
 
     Returns
     -------
