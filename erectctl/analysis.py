@@ -79,7 +79,8 @@ __all__ = [
     "OperatingPoint", "operating_point", "linearize", "margins", "margins_table",
     "plot_margins", "bode_by_angle", "LambdaCheck", "lyapunov_matrix", "feasibility_map",
     "plot_feasibility", "RiseBoundCheck", "rise_bound_check", "bound_estimates",
-    "acceleration_residual", "REDUCED_STATE_NAMES", "LOOPS", "LAMBDA_GAINS", "PAPER_LAMBDA_GAINS", "DEFAULT_ANGLES_DEG",
+    "acceleration_residual", "REDUCED_STATE_NAMES", "LOOPS", "LAMBDA_GAINS",
+    "PAPER_LAMBDA_GAINS", "DEFAULT_ANGLES_DEG",
 ]
 
 # ---------------------------------------------------------------------------
@@ -518,8 +519,7 @@ def _memory_decoupled(op):
 
 _MEAS_INDEX = np.array([0, 1, cylinder_offset(0) + 2, cylinder_offset(0) + 3,
                         cylinder_offset(1) + 2, cylinder_offset(1) + 3])
-_PZ1, _PF1 = cylinder_offset(0) + 2, cylinder_offset(0) + 3
-_PZ2, _PF2 = cylinder_offset(1) + 2, cylinder_offset(1) + 3
+_PZ1, _PF1, _PZ2, _PF2 = (int(i) for i in _MEAS_INDEX[2:])
 
 
 @njit
