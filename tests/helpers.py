@@ -1,8 +1,26 @@
 """Helpers shared by the test modules (imported as ``helpers``)."""
 
+import os
+from pathlib import Path
+
 from erectctl import cli
 
-__all__ = ["run_cli"]
+__all__ = ["REPO", "repo_env", "run_cli"]
+
+#: Root of this checkout.
+REPO = Path(__file__).resolve().parents[1]
+
+
+def repo_env(cache_dir=None):
+    """Environment for a child Python that imports this checkout's erectctl.
+
+    ``cache_dir``: numba's cache folder for the child (``NUMBA_CACHE_DIR``);
+    default the inherited one.
+    """
+    env = dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    if cache_dir is not None:
+        env["NUMBA_CACHE_DIR"] = str(cache_dir)
+    return env
 
 
 def run_cli(argv, capsys):

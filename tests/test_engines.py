@@ -81,13 +81,11 @@ print(json.dumps({"hits": hits, "misses": misses}))
 def test_second_process_compiles_nothing(tmp_path):
     """numba's on-disk cache serves every compiled function of a run to the next process."""
     import json
-    import os
     import subprocess
     import sys
-    from pathlib import Path
-    repo = Path(__file__).resolve().parents[1]
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"),
-               PYTHONPATH=str(repo) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+
+    from helpers import repo_env
+    env = repo_env(cache_dir=tmp_path / "cache")
     runs = []
     for _ in range(2):
         out = subprocess.run([sys.executable, "-c", _CACHE_SCRIPT], cwd=tmp_path, env=env,

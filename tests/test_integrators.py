@@ -3,11 +3,9 @@ solutions and scipy's Radau, empirical orders, stiffness, dense output, the
 df/dt term, failure statuses, input validation and the on-disk cache."""
 
 import math
-import os
 import subprocess
 import sys
 import textwrap
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,8 +14,8 @@ from scipy.linalg import expm
 
 from erectctl import integrators as I
 from erectctl._jit import njit
+from helpers import repo_env
 
-REPO = Path(__file__).resolve().parents[1]
 METHODS = ("rodas4", "dopri5", "bdf")
 
 
@@ -480,7 +478,7 @@ def test_compiled_driver_is_loaded_from_cache_and_cache_does_not_grow(tmp_path):
     # RhsType keeps one cached driver for every rhs.
     script = tmp_path / "user_model.py"
     script.write_text(_CACHE_SCRIPT)
-    env = dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    env = repo_env()
     runs = []
     for _ in range(2):
         out = subprocess.run([sys.executable, str(script)], cwd=tmp_path, env=env,
@@ -506,7 +504,7 @@ def test_only_the_requested_method_is_compiled(tmp_path):
         assert I.solve(rhs, np.ones(1), np.zeros(0), [0.0, 1.0], method="bdf").success
         print(before, {I.METHODS_BY_CODE[c]: len(d.signatures) for c, d in I._DRIVERS.items()})
     """))
-    env = dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    env = repo_env()
     out = subprocess.run([sys.executable, str(script)], cwd=tmp_path, env=env,
                          capture_output=True, text=True, timeout=600, check=True)
     assert out.stdout.split("\n")[0] == "[0, 0, 0] {'bdf': 1, 'rodas4': 0, 'dopri5': 0}"
@@ -536,8 +534,7 @@ _PRECOMPILE_SCRIPT = textwrap.dedent("""
 def test_precompile_compiles_the_driver_in_a_helper_process(tmp_path):
     script = tmp_path / "precompile_user.py"
     script.write_text(_PRECOMPILE_SCRIPT)
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"),
-               PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    env = repo_env(cache_dir=tmp_path / "cache")
     env.pop(I.BACKGROUND_COMPILE_ENV, None)
     # run from a folder holding another "erectctl" (a checkout beside an
     # installed copy): the helper must compile the caller's copy, not this one

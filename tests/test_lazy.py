@@ -4,13 +4,14 @@ import subprocess
 import sys
 
 from erectctl import _lazy
+from helpers import repo_env
 
 
 def test_import_erectctl_does_not_import_control():
     code = ("import sys, erectctl; loaded = 'control' in sys.modules; "
             "erectctl.plant(); print(loaded, 'control' in sys.modules)")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         timeout=600, check=True)
+    out = subprocess.run([sys.executable, "-c", code], env=repo_env(), capture_output=True,
+                         text=True, timeout=600, check=True)
     assert out.stdout.split() == ["False", "True"]
 
 
