@@ -1250,11 +1250,7 @@ def driver(method):
         if helper is not None:
             # compiled by precompile()'s helper process: wait, then load it
             # from the disk cache (or compile it here if the helper failed)
-            try:
-                helper.wait(timeout=_HELPER_TIMEOUT)
-            except subprocess.TimeoutExpired:
-                helper.kill()
-                helper.wait()
+            _reap(helper, _HELPER_TIMEOUT)
         disp.compile(_DRIVER_SIGNATURE)
         disp.disable_compile()
     return disp
@@ -1274,16 +1270,21 @@ def _method_code(method):
                      f"{sorted(METHODS_BY_CODE)}, got {method!r}")
 
 
+def _reap(helper, timeout):
+    """Wait up to ``timeout`` [s] for a helper process; kill it if it is still running."""
+    try:
+        helper.wait(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        helper.kill()
+        helper.wait()
+
+
 def _end_helpers():
     """At exit: stop helper processes nobody waited for (their work is then lost)."""
     for helper in _PENDING.values():
         if helper.poll() is None:
             helper.terminate()
-            try:
-                helper.wait(timeout=5.0)
-            except subprocess.TimeoutExpired:
-                helper.kill()
-                helper.wait()
+            _reap(helper, 5.0)
     _PENDING.clear()
 
 
