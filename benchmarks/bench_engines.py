@@ -75,13 +75,10 @@ def solver_work(case=1):
 
 def series_gap(comp, ctrl):
     """Largest |compiled - control| of the error series, relative to that run's M_e."""
-    gaps = []
-    # the series are in rad and m, the metrics in deg and mm
-    for name, metric, unit in (("tracking_error", "tracking", np.degrees(1.0)),
-                               ("sync_error", "sync", 1e3)):
-        diff = unit * np.max(np.abs(comp.signals[name] - ctrl.signals[name]))
-        gaps.append(diff / getattr(ctrl, metric).Me)
-    return max(gaps)
+    # M_e is the largest |error| of the series, so the ratio needs no units
+    return max(np.max(np.abs(comp.signals[name] - ctrl.signals[name]))
+               / np.max(np.abs(ctrl.signals[name]))
+               for name in ("tracking_error", "sync_error"))
 
 
 def rhs_costs(n=20000):
