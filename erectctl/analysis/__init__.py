@@ -14,6 +14,17 @@ frequency
     Frequency domain: :func:`margins` (loop-at-a-time, common/differential
     mode, disk margins), :func:`margins_table`, :func:`bode_data` and
     :func:`bode_by_angle`; :func:`plot_margins` draws a table.
+discrete
+    The sampled-data loop of a digital controller (sample time T, delay
+    tau): the plant and the controller linearized separately
+    (:func:`linearize_parts`), the exact zero-order-hold and delay
+    discretisation (:func:`sample_with_delay`), the encoder's rate estimate
+    (:func:`rate_estimate`), the discrete loop (:func:`sampled_loop`,
+    :func:`discretize_loop`), its margins on the unit circle
+    (:func:`discrete_margins`, :func:`discrete_margins_table`,
+    :func:`loop_margins`), the sample time where it loses stability
+    (:func:`stability_limit`) and the sensor noise on the commands
+    (:func:`measurement_noise`).
 lyapunov
     The matrix Lambda of Eq. 60 (:func:`lyapunov_matrix`,
     :class:`LambdaCheck`, :func:`feasibility_map`, :func:`plot_feasibility`).
@@ -56,6 +67,9 @@ True
 from ..figures import plot_margins
 from .describing import LimitCycle, limit_cycle_table, limit_cycles, oscillation
 from .linear import linearize
+from .discrete import (LoopParts, discrete_margins, discrete_margins_table, discretize_loop,
+                       linearize_parts, loop_margins, measurement_noise, rate_estimate,
+                       sample_with_delay, sampled_loop, stability_limit)
 from .lyapunov import (LAMBDA_GAINS, PAPER_LAMBDA_GAINS, LambdaCheck, feasibility_map,
                        lyapunov_matrix, plot_feasibility)
 from .frequency import LOOPS, BodeData, bode_by_angle, bode_data, margins, margins_table
@@ -72,5 +86,7 @@ __all__ = [
     "LOOPS", "LAMBDA_GAINS", "PAPER_LAMBDA_GAINS", "DEFAULT_ANGLES_DEG", "LimitCycle",
     "limit_cycles", "limit_cycle_table", "oscillation", "PowerBalance",
     "power_balance", "plot_power_balance",
-    "diagnose", "gain_matched_gains", "designed_network",
+    "diagnose", "gain_matched_gains", "designed_network", "LoopParts", "linearize_parts",
+    "sample_with_delay", "rate_estimate", "discretize_loop", "sampled_loop", "loop_margins",
+    "discrete_margins", "discrete_margins_table", "stability_limit", "measurement_noise",
 ]

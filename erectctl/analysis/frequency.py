@@ -111,10 +111,15 @@ def _disk(alpha):
     return ((1.0 - a) / (1.0 + a), (1.0 + a) / (1.0 - a)), math.degrees(2.0 * math.atan(a))
 
 
-def _response(A, B, C, D, omega):
-    """Frequency response C (jw - A)^-1 B + D, shape (n_out, n_in, n_omega)."""
+def _response(A, B, C, D, omega, dt=0.0):
+    """Frequency response C (s - A)^-1 B + D, shape (n_out, n_in, n_omega).
+
+    s = jw (``dt`` = 0), or z = exp(jw dt) for a discrete system of sample
+    time ``dt`` [s].
+    """
     n = A.shape[0]
-    M = 1j * omega[:, None, None] * np.eye(n)[None, :, :] - A[None, :, :]
+    s = np.exp(1j * omega * dt) if dt else 1j * omega
+    M = s[:, None, None] * np.eye(n)[None, :, :] - A[None, :, :]
     X = np.linalg.solve(M, np.broadcast_to(B, (omega.size,) + B.shape))
     H = np.einsum("ij,wjk->wik", C, X) + D[None, :, :]
     return np.moveaxis(H, 0, -1)
@@ -135,19 +140,51 @@ def _grid(omega, *pole_sets):
     return np.unique(grid[(grid >= lo) & (grid <= hi)])
 
 
-def _siso_margins(A, B, C, D, omega, closed_stable):
-    """Classical and disk margins of the SISO negative-feedback loop L = (A, B, C, D)."""
+def _s_poles(poles, dt):
+    """Poles as rates [1/s]: the poles themselves, or log(z) / dt of discrete ones.
+
+    A discrete pole at z = 0 (a pure delay) maps to -inf.
+    """
+    if not dt:
+        return poles
+    z = np.asarray(poles, dtype=complex)
+    out = np.full(z.shape, -np.inf + 0j)
+    nz = z != 0
+    out[nz] = np.log(z[nz]) / dt
+    return out
+
+
+def _siso_margins(A, B, C, D, omega, closed_stable, dt=0.0):
+    """Classical and disk margins of the SISO negative-feedback loop L = (A, B, C, D).
+
+    ``dt`` > 0: a discrete loop of sample time ``dt`` [s], its response on
+    the unit circle for ``omega`` up to the Nyquist frequency pi / dt.  Its
+    response is real at pi / dt, where the phase may cross -180 deg; the
+    classical margins are read from the response mirrored a little beyond
+    pi / dt (H(e^{j(2 pi/dt - w) dt}) = conj H(e^{j w dt})), so that a
+    crossing there is found like any other.
+    """
     ol = np.linalg.eigvals(A)
     cl = np.linalg.eigvals(A - B @ C / (1.0 + D[0, 0]))
-    w = _grid(omega, ol, cl)
-    H = _response(A, B, C, D, w)[0, 0]
+    ol_s = _s_poles(ol, dt)
+    w = _grid(omega, ol_s, _s_poles(cl, dt))
+    H = _response(A, B, C, D, w, dt)[0, 0]
+    wm, Hm = w, H
+    if dt:
+        nyq = math.pi / dt
+        below = w < nyq
+        wm = np.concatenate([w, 2.0 * nyq - w[below][-8:][::-1]])
+        Hm = np.concatenate([H, np.conj(H[below][-8:][::-1])])
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        gm, pm, _sm, w180, wc, _wms = control.stability_margins(control.frd(H, w))
-        dm, _dgm, _dpm = control.disk_margins(control.ss(A, B, C, D), w, skew=0.0)
+        gm, pm, _sm, w180, wc, _wms = control.stability_margins(control.frd(Hm, wm))
+        dm, _dgm, _dpm = control.disk_margins(control.ss(A, B, C, D, dt), w, skew=0.0)
+    if dt:
+        w180, wc = (min(float(v), math.pi / dt) if np.isfinite(v) else v for v in (w180, wc))
     alpha = float(dm) if closed_stable else 0.0
     (gmin, gmax), dpm = _disk(alpha)
-    scale = max(1.0, float(np.max(np.abs(ol))))
+    finite = ol_s[np.isfinite(ol_s)]
+    scale = max(1.0, float(np.max(np.abs(finite)))) if finite.size else 1.0
     gm = float(gm)
     return {
         "gain_margin": gm,
@@ -160,18 +197,18 @@ def _siso_margins(A, B, C, D, omega, closed_stable):
         "disk_margin": alpha,
         "disk_gain_margin": [gmin, gmax],
         "disk_phase_margin_deg": dpm,
-        "open_loop_unstable_poles": int(np.sum(ol.real > 1e-9 * scale)),
+        "open_loop_unstable_poles": int(np.sum(ol_s.real > 1e-9 * scale)),
     }
 
 
-def _mimo_disk(A, B, C, D, omega):
+def _mimo_disk(A, B, C, D, omega, dt=0.0):
     """Multiloop disk margin of L = (A, B, C, D), or the reason it is skipped."""
     try:
         import slycot  # noqa: F401
     except ImportError:
         return {"skipped": "slycot is not importable: control.disk_margins needs its "
                            "mu upper bound (AB13MD) for MIMO loops"}
-    dm, _dgm, _dpm = control.disk_margins(control.ss(A, B, C, D), omega, skew=0.0)
+    dm, _dgm, _dpm = control.disk_margins(control.ss(A, B, C, D, dt), omega, skew=0.0)
     (gmin, gmax), dpm = _disk(float(dm))
     return {"disk_margin": float(dm), "disk_gain_margin": [gmin, gmax],
             "disk_phase_margin_deg": dpm}

@@ -162,8 +162,10 @@ class _HeldController:
 
     ``evaluate(xc, x)`` returns the pump commands (u1, u2) [V] and the
     controller-state derivative for the full controller state ``xc`` and
-    plant state ``x``; ``keep`` lists the controller states of the linear
-    model and ``xc0`` the controller state at the hold.
+    plant state ``x``; ``law(xc, meas)`` the same for the declared
+    measurements ``meas`` (``measurements``, their values at the hold
+    ``meas0``); ``keep`` lists the controller states of the linear model and
+    ``xc0`` the controller state at the hold.
     """
 
     kind: str
@@ -173,6 +175,9 @@ class _HeldController:
     names: tuple
     scales: np.ndarray
     all_scales: np.ndarray
+    law: object = None
+    measurements: tuple = ()
+    meas0: np.ndarray = None
 
 
 def _least_squares_hold(op, evaluate, n_states, scales):
@@ -213,10 +218,13 @@ def _held_controller(controller, op, gains=None, nominal=None, weights=None):
     index = ctrl.measurement_index
     full = np.empty(N_MEASUREMENTS)
 
+    def law(xc, meas):
+        y, dxc = ctrl.evaluate(0.0, xc, ref, meas)
+        return y[:2].copy(), dxc
+
     def evaluate(xc, x):
         true_measurements(np.ascontiguousarray(x, dtype=float), pp, full)
-        y, dxc = ctrl.evaluate(0.0, xc, ref, full[index])
-        return y[:2].copy(), dxc
+        return law(xc, full[index])
 
     x_hold = np.array(op.x)
     true_measurements(x_hold, pp, full)
@@ -232,7 +240,26 @@ def _held_controller(controller, op, gains=None, nominal=None, weights=None):
     keep = np.array([ctrl.states.index(s) for s in ctrl.linear_states], dtype=int)
     return _HeldController(kind=ctrl.name, evaluate=evaluate, xc0=xc0, keep=keep,
                            names=tuple(ctrl.linear_states), scales=ctrl.state_scales[keep],
-                           all_scales=ctrl.state_scales)
+                           all_scales=ctrl.state_scales, law=law,
+                           measurements=tuple(ctrl.measurements), meas0=meas0)
+
+
+def _check_left_out(op, ctrl, x0, xc0):
+    """The controller states left out of the linear model must not act at the hold.
+
+    They are the nominal stops' impact-speed memories, which at a hold do
+    not touch their stops (OperatingPointError otherwise).
+    """
+    u0, dxc0 = ctrl.evaluate(xc0, x0)
+    for i in sorted(set(range(ctrl.xc0.size)) - set(ctrl.keep.tolist())):
+        for sign in (1.0, -1.0):
+            xc = xc0.copy()
+            xc[i] += sign * _REL_STEP * ctrl.all_scales[i]
+            u, dxc = ctrl.evaluate(xc, x0)
+            if np.any(u != u0) or np.any(dxc[ctrl.keep] != dxc0[ctrl.keep]):
+                raise OperatingPointError(
+                    f"the states {ctrl.kind} leaves out of its linear model act at theta0 = "
+                    f"{math.degrees(op.theta0):.3f} deg; no linear model without them")
 
 
 def _loop_linear(op, ctrl):
@@ -264,17 +291,7 @@ def _loop_linear(op, ctrl):
 
     # The controller states left out (the nominal stops' impact-speed
     # memories) must not act: at a hold the nominal stops are not touched.
-    x0, xc0 = split(z0)
-    u0, dxc0 = ctrl.evaluate(xc0, x0)
-    for i in sorted(set(range(ctrl.xc0.size)) - set(ctrl.keep.tolist())):
-        for sign in (1.0, -1.0):
-            xc = xc0.copy()
-            xc[i] += sign * _REL_STEP * ctrl.all_scales[i]
-            u, dxc = ctrl.evaluate(xc, x0)
-            if np.any(u != u0) or np.any(dxc[ctrl.keep] != dxc0[ctrl.keep]):
-                raise OperatingPointError(
-                    f"the states {ctrl.kind} leaves out of its linear model act at theta0 = "
-                    f"{math.degrees(op.theta0):.3f} deg; no linear model without them")
+    _check_left_out(op, ctrl, *split(z0))
 
     steps = _REL_STEP * np.concatenate([xs, us])
     jf = _jacobian(rhs, z0, steps)
@@ -297,14 +314,20 @@ def _check_linearize(theta0, controller, params, nominal):
     return theta0
 
 
-def _linear_model(theta0, controller=None, params=None, gains=None, nominal=None,
-                  weights=None):
+def _checked_hold(theta0, controller=None, params=None, nominal=None):
+    """The hold at ``theta0`` after the argument checks, its memories checked inert."""
     theta0 = _check_linearize(theta0, controller, params, nominal)
     op = operating_point(theta0, params)
     if not _memory_decoupled(op):
         raise OperatingPointError(
             f"the impact-speed memories act at theta0 = {math.degrees(op.theta0):.3f} deg "
             f"(a stop is being struck); no linear model without them")
+    return op
+
+
+def _linear_model(theta0, controller=None, params=None, gains=None, nominal=None,
+                  weights=None):
+    op = _checked_hold(theta0, controller, params, nominal)
     if controller is None:
         return _plant_linear(op)
     return _loop_linear(op, _held_controller(controller, op, gains, nominal, weights))
@@ -427,7 +450,12 @@ def linearize(theta0, controller=None, params=None, *, gains=None, nominal=None,
     """
     lin = _linear_model(theta0, controller, params, gains, nominal, weights)
     what = "plant" if controller is None else f"{getattr(controller, 'name', controller)} loop at u"
-    return lin.statespace(name=f"{what} at {math.degrees(lin.op.theta0):.6g} deg")
+    return lin.statespace(name=_system_name(f"{what} at {math.degrees(lin.op.theta0):.6g} deg"))
+
+
+def _system_name(text):
+    """``text`` as a python-control system name: '.' (its hierarchy separator) becomes ','."""
+    return text.replace(".", ",")
 
 
 # ---------------------------------------------------------------------------

@@ -27,7 +27,8 @@ from .dynamics import cylinder_kinematics, cylinder_offset
 from .parameters import _check_float
 
 __all__ = ["MEASUREMENT_NAMES", "MEASUREMENT_UNITS", "N_MEASUREMENTS", "true_measurements",
-           "sensor_reading", "Sensor", "Sensors", "encoder", "SENSOR_FIELDS"]
+           "sensor_reading", "Sensor", "Sensors", "encoder", "SENSOR_FIELDS",
+           "realistic_sensors", "PRESSURE_FULL_SCALE", "RATE_FILTER"]
 
 #: The signals a controller may read, in the order of :func:`true_measurements`.
 MEASUREMENT_NAMES = ("theta", "theta_dot", "P_Z1", "P_F1", "P_Z2", "P_F2", "xp1", "xp2")
@@ -211,3 +212,50 @@ class Sensors:
             if s is not None:
                 out[i] = (s.noise_sd, s.bias, s.resolution)
         return out
+
+
+#: Full scale of the realistic pressure transducers [Pa] (400 bar).
+PRESSURE_FULL_SCALE = 40e6
+#: Time constant of the realistic rate estimate's low-pass [s].
+RATE_FILTER = 5e-3
+
+
+def realistic_sensors(seed=0):
+    """Sensors typical of an industrial erection mechanism, without a rate sensor.
+
+    * theta: a 17-bit absolute encoder (:func:`encoder`, 47.9 urad), no
+      noise or bias (a calibrated encoder's error is its count);
+    * theta_dot: none; the controller gets the encoder's difference through
+      a low-pass of :data:`RATE_FILTER` = 5 ms;
+    * P_Z1, P_F1, P_Z2, P_F2: transducers of 40 MPa full scale read by a
+      16-bit converter (resolution 40 MPa / 2^16 = 610 Pa) with white noise
+      of 0.1 % of full scale (40 kPa standard deviation);
+    * xp1, xp2: extension transducers (magnetostrictive, in the cylinder)
+      with 1 um resolution and 1 um noise.
+
+    docs/model.md (Sensors of the sampled loop) gives the source or the
+    assumption behind each value and why 5 ms.
+
+    Parameters
+    ----------
+    seed : int
+        Seed of the noise.
+
+    Returns
+    -------
+    Sensors
+
+    Examples
+    --------
+    >>> s = realistic_sensors()
+    >>> s.rate_sensor, s.rate_filter
+    (False, 0.005)
+    >>> round(s.P_Z1.resolution, 1)
+    610.4
+    """
+    fs = PRESSURE_FULL_SCALE
+    pressure = Sensor(noise_sd=1e-3 * fs, resolution=fs / 2.0 ** 16)
+    extension = Sensor(noise_sd=1e-6, resolution=1e-6)
+    return Sensors(theta=encoder(17), theta_dot=None, P_Z1=pressure, P_F1=pressure,
+                   P_Z2=pressure, P_F2=pressure, xp1=extension, xp2=extension,
+                   rate_filter=RATE_FILTER, seed=seed)
