@@ -24,7 +24,7 @@ import numpy as np
 from ._io import save_figure
 
 __all__ = ["agg_figure", "NOTEBOOK_DPI", "open_loop_figure", "plot_margins", "bode_figure",
-           "feasibility_figure", "energy_flow_figure"]
+           "feasibility_figure", "energy_flow_figure", "sampled_margins_figure"]
 
 
 _FIGURE_CLASS = None
@@ -267,6 +267,67 @@ def plot_margins(table, path=None):
     axes[0, 0].legend(title="loop broken at", fontsize="small")
     fig.suptitle(f"Loop-at-a-time margins of {rows[0]['controller']} at holds "
                  f"(loop broken at the plant input)")
+    if path is not None:
+        save_figure(fig, path, dpi=120)
+    return fig
+
+
+def sampled_margins_figure(cases, path=None):
+    """Margins of continuous and sampled loops against the erection angle.
+
+    One row of two panels per controller: the smallest disk margin alpha
+    over the four loops [-] and the common-mode phase margin [deg], one line
+    per case (e.g. continuous, 1 kHz, 500 Hz); hollow markers where the
+    closed loop is unstable.
+
+    Parameters
+    ----------
+    cases : dict
+        Label -> margins rows (:func:`erectctl.analysis.margins_table` or
+        :func:`erectctl.analysis.discrete_margins_table` of one sample
+        time), any number of controllers.
+    path : str or path-like, optional
+        If given, the figure is saved there.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    cases = {label: _rows_of(rows) for label, rows in cases.items()}
+    names = []
+    for rows in cases.values():
+        for r in rows:
+            if r["controller"] not in names:
+                names.append(r["controller"])
+    if not names:
+        raise ValueError("sampled_margins_figure needs non-empty margins tables")
+    fig = agg_figure(figsize=(11.0, 2.9 * len(names) + 0.6))
+    axes = np.atleast_2d(fig.subplots(len(names), 2, sharex=True, squeeze=False))
+    for row, name in zip(axes, names):
+        for i, (label, rows) in enumerate(cases.items()):
+            mine = [r for r in rows if r["controller"] == name]
+            angles = sorted({r["angle_deg"] for r in mine})
+            at = {a: [r for r in mine if r["angle_deg"] == a] for a in angles}
+            alpha = np.array([min(r["disk_margin"] for r in at[a]) for a in angles])
+            pm = np.array([next((r["phase_margin_deg"] for r in at[a] if r["loop"] == "common"),
+                                math.nan) for a in angles], dtype=float)
+            ok = np.array([all(bool(r["closed_loop_stable"]) for r in at[a]) for a in angles])
+            style = dict(color=f"C{i}", marker="osd^v"[i % 5])
+            for ax, val in zip(row, (alpha, pm)):
+                ax.plot(angles, np.where(np.isfinite(val), val, np.nan), label=label, **style)
+                if np.any(~ok):
+                    ax.plot(np.array(angles)[~ok], val[~ok], linestyle="none",
+                            marker=style["marker"], markerfacecolor="white",
+                            color=style["color"])
+        row[0].set_ylabel(f"{name}\nsmallest alpha [-]")
+        row[1].set_ylabel("common-mode PM [deg]")
+        for ax in row:
+            ax.grid(True, alpha=0.3)
+    for ax in axes[-1]:
+        ax.set_xlabel("erection angle theta0 [deg]")
+    axes[0, 0].legend(fontsize="small")
+    fig.suptitle("Continuous and sampled-data loops: smallest disk margin and common-mode "
+                 "phase margin")
     if path is not None:
         save_figure(fig, path, dpi=120)
     return fig

@@ -55,11 +55,24 @@ def test_html_is_self_contained(report):
 def test_html_has_every_section(report):
     text = report.html.read_text(encoding="utf-8")
     for heading in ("1. Holds", "2. Bode diagrams", "3. Stability margins",
-                    "4. The gain condition", "5. Linear model against the nonlinear plant",
+                    "3b. Sampled-data control", "4. The gain condition",
+                    "5. Linear model against the nonlinear plant",
                     "6. Time-domain comparison"):
         assert heading in text
     assert "Lambda is positive definite" in text
-    assert text.count("<table>") >= 9
+    assert text.count("<table>") >= 14
+
+
+def test_sampled_section_has_continuous_and_sampled_margins(report):
+    md = report.markdown.read_text(encoding="utf-8")
+    section = md.split("## 3b.")[1].split("## 4.")[0]
+    assert "PM [deg] cont / 1 kHz / 500 Hz" in section
+    assert "realistic_sensors()" in section and "no rate sensor" in section
+    # every hold and loop of the reduced report, continuous / 1 kHz / 500 Hz
+    rows = [ln for ln in section.splitlines()
+            if ln.startswith("| 15 |") or ln.startswith("| 60 |")]
+    assert len(rows) == 8 and all(ln.count(" / ") == 8 for ln in rows)
+    assert "breaks first" in section or "No loop loses stability" in section
 
 
 def test_markdown_twin_links_resolve(report):

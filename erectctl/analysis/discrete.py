@@ -596,7 +596,15 @@ def _omega(T, omega):
     return np.unique(np.append(omega, nyq))
 
 
-def _margins_of(G, T, omega):
+def _check_loops(loops):
+    loops = tuple(LOOPS) if loops is None else tuple(loops)
+    unknown = [lp for lp in loops if lp not in LOOPS]
+    if unknown or not loops:
+        raise ParameterError(f"unknown loop(s) {unknown or loops!r}; choose from {list(LOOPS)}")
+    return loops
+
+
+def _margins_of(G, T, omega, loops=None):
     """Closed-loop stability and the margins of the scaled loop G = (A, B, C, D) at dt T."""
     A, B, C, D = G
     Acl = _close(A, B, C, D, [0, 1])[0]
@@ -607,7 +615,9 @@ def _margins_of(G, T, omega):
     else:
         radius = math.nan
         stable = bool(np.all(cl.real < 0.0))
-    loops = {name: _siso_margins(*m, omega, stable, dt=T) for name, m in _loops(G).items()}
+    want = _check_loops(loops)
+    loops = {name: _siso_margins(*m, omega, stable, dt=T) for name, m in _loops(G).items()
+             if name in want}
     return {"closed_loop_stable": stable, "closed_loop_spectral_radius": radius,
             "closed_loop_eigenvalues": cl, "loops": loops,
             "mimo": _mimo_disk(A, -B, C, -D, omega, dt=T)}
@@ -655,9 +665,9 @@ def loop_margins(loop, omega=None):
     return _margins_of(G, T, w)
 
 
-def _discrete(P, K, T, tau, sensors, omega):
+def _discrete(P, K, T, tau, sensors, omega, loops=None):
     loop = _sampled_from(P, K, T, tau, sensors, reduce=True)
-    out = _margins_of((loop.A, loop.B, loop.C, loop.D), T, _omega(T, omega))
+    out = _margins_of((loop.A, loop.B, loop.C, loop.D), T, _omega(T, omega), loops)
     out.update(sample_time=T, delay=tau, nyquist=math.pi / T,
                rate_estimate=(not sensors.rate_sensor) and "theta_dot" in K.inputs,
                rate_filter=None if sensors.rate_sensor else sensors.rate_filter)
@@ -665,7 +675,7 @@ def _discrete(P, K, T, tau, sensors, omega):
 
 
 def discrete_margins(theta0, controller, sample_time, delay=0.0, sensors=None, params=None, *,
-                     omega=None, gains=None, nominal=None, weights=None):
+                     omega=None, loops=None, gains=None, nominal=None, weights=None):
     """Stability margins of the sampled-data loop at the hold of angle ``theta0``.
 
     The margins of :func:`erectctl.analysis.margins` (loop-at-a-time at u1
@@ -689,6 +699,8 @@ def discrete_margins(theta0, controller, sample_time, delay=0.0, sensors=None, p
     omega : array_like, optional
         Frequencies [rad/s] (default 1e-4 rad/s .. pi/T, 100 per decade, pi/T
         included), refined around lightly damped poles.
+    loops : sequence of str, optional
+        The loops of :data:`~erectctl.analysis.LOOPS` to compute (default all).
     gains, nominal, weights
         As in :func:`erectctl.analysis.linearize`.
 
@@ -717,8 +729,9 @@ def discrete_margins(theta0, controller, sample_time, delay=0.0, sensors=None, p
     """
     T, tau = _check_sampling(sample_time, delay)
     sensors = _check_sensors(sensors)
+    loops = _check_loops(loops)
     P, K = _parts(theta0, controller, params, gains, nominal, weights)
-    out = _discrete(P, K, T, tau, sensors, omega)
+    out = _discrete(P, K, T, tau, sensors, omega, loops)
     out.update(angle_deg=math.degrees(P.op.theta0), controller=_name(controller),
                u_hold=[float(v) for v in P.op.u], u_ctrl_at_hold=[float(v) for v in K.u_ctrl])
     return out
@@ -789,10 +802,12 @@ def discrete_margins_table(angles=DEFAULT_ANGLES_DEG, controller="RISE-NN-TAS",
     return pd.DataFrame(rows)
 
 
-def _radius(P, K, T, tau, sensors):
+def _critical(P, K, T, tau, sensors):
+    """The closed-loop eigenvalue of largest modulus of the sampled loop."""
     loop = _sampled_from(P, K, T, tau, sensors, reduce=True)
     Acl = _close(loop.A, loop.B, loop.C, loop.D, [0, 1])[0]
-    return float(np.max(np.abs(np.linalg.eigvals(Acl))))
+    ev = np.linalg.eigvals(Acl)
+    return ev[np.argmax(np.abs(ev))]
 
 
 def stability_limit(theta0, controller, delay_fraction=0.5, sensors=None, params=None, *,
@@ -829,7 +844,9 @@ def stability_limit(theta0, controller, delay_fraction=0.5, sensors=None, params
         ``sample_time`` [s]: the limit (inf if the loop is stable up to
         ``t_max``; ``t_min`` or below it if unstable already there: then
         ``stable_at_t_min`` is False), ``bracket`` (last stable, first
-        unstable T) [s], ``angle_deg``, ``controller``, ``delay_fraction``.
+        unstable T) [s], ``mode_frequency`` [rad/s]: |arg z| / T of the
+        eigenvalue that leaves the unit circle (0: a real one; NaN if none
+        did), ``angle_deg``, ``controller``, ``delay_fraction``.
     """
     frac = check_real("delay_fraction", delay_fraction, 0.0, 1.0)
     t_min = check_real("t_min", t_min, 0.0, SAMPLE_TIME_MAX, lo_open=True, unit="s")
@@ -838,12 +855,12 @@ def stability_limit(theta0, controller, delay_fraction=0.5, sensors=None, params
     P, K = _parts(theta0, controller, params, gains, nominal, weights)
 
     def stable(T):
-        return _radius(P, K, T, frac * T, sensors) < 1.0
+        return abs(_critical(P, K, T, frac * T, sensors)) < 1.0
 
     out = {"angle_deg": math.degrees(P.op.theta0), "controller": _name(controller),
            "delay_fraction": frac, "stable_at_t_min": stable(t_min)}
     if not out["stable_at_t_min"]:
-        return dict(out, sample_time=t_min, bracket=(0.0, t_min))
+        return dict(out, sample_time=t_min, bracket=(0.0, t_min), mode_frequency=math.nan)
     n = max(int(math.ceil(per_decade * math.log10(t_max / t_min))), 1)
     grid = t_min * (t_max / t_min) ** (np.arange(1, n + 1) / n)
     lo = t_min
@@ -853,14 +870,16 @@ def stability_limit(theta0, controller, delay_fraction=0.5, sensors=None, params
             break
         lo = float(T)
     else:
-        return dict(out, sample_time=math.inf, bracket=(lo, math.inf))
+        return dict(out, sample_time=math.inf, bracket=(lo, math.inf), mode_frequency=math.nan)
     while hi - lo > rtol * hi:
         mid = math.sqrt(lo * hi)
         if stable(mid):
             lo = mid
         else:
             hi = mid
-    return dict(out, sample_time=hi, bracket=(lo, hi))
+    z = _critical(P, K, hi, frac * hi, sensors)
+    return dict(out, sample_time=hi, bracket=(lo, hi),
+                mode_frequency=abs(float(np.angle(z))) / hi)
 
 
 # ---------------------------------------------------------------------------

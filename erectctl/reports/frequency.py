@@ -21,6 +21,14 @@ Sections:
 3. loop-at-a-time margins at u1, u2, common and differential mode
    (:func:`erectctl.analysis.margins_table`) and their plot against the angle
    (:func:`erectctl.analysis.plot_margins`);
+3b. the same margins of the sampled-data loop at :data:`SAMPLE_TIMES` (1 kHz,
+   500 Hz) with :func:`erectctl.model.sensors.realistic_sensors` and a
+   computation delay of :data:`DELAY_FRACTION` T
+   (:func:`erectctl.analysis.discrete_margins_table`), what the hold, the
+   delay and the rate estimate each cost, the rate filter's trade-off, the
+   sample time at which each loop loses stability
+   (:func:`erectctl.analysis.stability_limit`) and the sensor noise on the
+   commands (:func:`erectctl.analysis.measurement_noise`);
 4. the matrix Lambda of Eq. 60 for the paper's gains
    (:func:`erectctl.analysis.lyapunov_matrix`) and feasibility maps
    (:func:`erectctl.analysis.plot_feasibility`);
@@ -64,9 +72,10 @@ from ..analysis import (
     plot_feasibility,
     plot_margins,
 )
-from ..figures import agg_figure
+from ..figures import agg_figure, sampled_margins_figure
 from ..model.dynamics import OUTPUT_NAMES, STATE_NAMES, plant_outputs, plant_rhs
 from ..model.parameters import Parameters
+from ..model.sensors import MEASUREMENT_UNITS, SENSOR_FIELDS, Sensors, realistic_sensors
 from ..simulation.limits import T_FINAL_MAX
 from .comparison_figures import plot_errors
 from .document import Document, Figure, render_html, render_markdown
@@ -76,7 +85,8 @@ from .runs import PAPER_TABLE_NUMBERS, PAPER_TABLES, run_case
 
 __all__ = ["build_frequency_report", "FrequencyReport", "linear_step_validation",
            "StepValidation", "DEFAULT_ANGLES", "VALIDATION_ANGLES", "VALIDATION_STEP",
-           "VALIDATION_HORIZON", "HTML_NAME", "MARKDOWN_NAME", "FIGURE_DIR"]
+           "VALIDATION_HORIZON", "HTML_NAME", "MARKDOWN_NAME", "FIGURE_DIR", "SAMPLE_TIMES",
+           "DELAY_FRACTION", "RATE_FILTERS", "STABILITY_SEARCH"]
 
 #: Erection angles of the report [deg].
 DEFAULT_ANGLES = (5, 15, 30, 45, 60, 75, 85)
@@ -89,6 +99,16 @@ VALIDATION_ANGLES = (15.0, 70.0)
 VALIDATION_STEP = 2e-4
 #: Horizon of the step responses [s].
 VALIDATION_HORIZON = 1.0
+#: Sample times of the sampled-data margins [s] (1 kHz and 500 Hz).
+SAMPLE_TIMES = (1e-3, 2e-3)
+#: Computation delay of the sampled-data margins as a fraction of T: the
+#: command is applied half a period after the sample (docs/model.md).
+DELAY_FRACTION = 0.5
+#: Time constants of the rate-filter trade-off [s].
+RATE_FILTERS = (1e-3, 2e-3, 5e-3, 10e-3)
+#: Range of the search for the sample time at which a loop loses stability [s]
+#: (from the report's shortest sample time up).
+STABILITY_SEARCH = (1e-3, 0.1)
 #: File names inside the output directory.
 HTML_NAME = "frequency_domain.html"
 MARKDOWN_NAME = "frequency_domain.md"
@@ -391,6 +411,245 @@ def _section_margins(doc, angles, controllers, params, progress):
     return all_rows
 
 
+def _hz(T):
+    f = 1.0 / T
+    return f"{f / 1e3:.3g} kHz" if f >= 1e3 else f"{f:.3g} Hz"
+
+
+def _ms(T):
+    return "inf" if math.isinf(T) else f"{T * 1e3:.3g}"
+
+
+def _sensor_rows(sensors):
+    rows = []
+    for name, unit in zip(SENSOR_FIELDS, MEASUREMENT_UNITS):
+        sn = getattr(sensors, name)
+        if sn is None:
+            rows.append([name, "-", "-", "-", f"no rate sensor: filtered encoder difference, "
+                                              f"low-pass {sensors.rate_filter * 1e3:g} ms"])
+        else:
+            rows.append([name, unit, _g(sn.resolution), _g(sn.noise_sd), _g(sn.bias)])
+    return rows
+
+
+def _pm_at(rows, deg, loop):
+    return next(r for r in rows if r["angle_deg"] == deg and r["loop"] == loop)
+
+
+def _tradeoff_angle(angles):
+    return min(angles, key=lambda a: abs(a - 30.0))
+
+
+def _section_sampled(doc, angles, controllers, params, progress, continuous):
+    """Section 3b: the sampled-data loop (margins, costs, limits, noise)."""
+    doc.h(2, "3b. Sampled-data control: discrete-time margins")
+    sensors = realistic_sensors()
+    frac = DELAY_FRACTION
+    doc.p(f"The controller as a digital one (`simulate(..., sample_time=T, delay=tau)`): it "
+          f"reads its measurements at t_k = k T, steps its states by forward Euler, and its "
+          f"command is held from t_k + tau to t_{{k+1}} + tau, here with tau = {frac:g} T.  "
+          "Its linear model (`erectctl.analysis.sampled_loop`, docs/model.md): the plant "
+          "and the controller linearized separately at the hold, the plant sampled exactly "
+          "with the zero-order hold and the delay (modified z-transform), the controller by "
+          "forward Euler and, with no rate sensor, the encoder's filtered difference "
+          "(1 - a)/T (1 - 1/z)/(1 - a/z), a = exp(-T / rate_filter), in front of its "
+          "theta_dot input.  Margins as in Section 3 on the unit circle z = exp(j w T) up "
+          "to the Nyquist frequency pi/T; a discrete loop's response is real at pi/T, so "
+          "every loop has a finite gain margin there (it grows by 6 dB per halving of T).  "
+          "The sensors are `erectctl.model.sensors.realistic_sensors()` (below; sources in "
+          "docs/model.md).  Their noise, bias and quantization do not enter a linear model "
+          "(a quantizer has no slope, a bias shifts the hold, noise is an input): only "
+          "the missing rate sensor, i.e. the rate estimate, changes the margins; the "
+          "noise is carried to the commands separately at the end of this section.")
+    doc.table(["signal", "unit", "resolution", "noise sd", "bias"], _sensor_rows(sensors),
+              "Realistic sensors of the sampled loop (SI units).")
+    times = tuple(SAMPLE_TIMES)
+    delay = (lambda T: frac * T)
+    sampled, limits, noise = {}, {}, {}
+    for name in controllers:
+        t0 = time.perf_counter()
+        rows = an.discrete_margins_table(angles, name, times, delay, sensors, params,
+                                         as_frame=False)
+        sampled[name] = rows
+        for key, f, sens in ((name, frac, sensors), (name + " ideal", 0.0, Sensors())):
+            limits[key] = [dict(an.stability_limit(math.radians(a), name, f, sens, params,
+                                                   t_min=STABILITY_SEARCH[0],
+                                                   t_max=STABILITY_SEARCH[1], per_decade=6),
+                                angle_deg=a)
+                           for a in angles]
+        noise[name] = [dict(an.measurement_noise(math.radians(a), name, times[0],
+                                                 frac * times[0], sensors, params),
+                            angle_deg=a) for a in angles]
+        if progress is not None:
+            progress(f"sampled-data margins of {name} at {len(angles)} angles in "
+                     f"{time.perf_counter() - t0:.1f} s")
+        cont = continuous[name]
+        at = {T: [r for r in rows if r["sample_time"] == T] for T in times}
+        doc.h(3, f"{name}: continuous, {' and '.join(_hz(T) for T in times)}")
+        body = []
+        for r0 in cont:
+            d = [_pm_at(at[T], r0["angle_deg"], r0["loop"]) for T in times]
+            body.append([f"{r0['angle_deg']:g}", r0["loop"]]
+                        + [" / ".join(_g(r["phase_margin_deg"], 3) for r in [r0] + d)]
+                        + [" / ".join(_g(r["disk_margin"], 3) for r in [r0] + d)]
+                        + [" / ".join(_g(r["gain_margin_db"], 3) for r in d)]
+                        + [" / ".join(_g(r["gain_crossover"], 3) for r in [r0] + d)]
+                        + [" / ".join(_yes(r["closed_loop_stable"]) for r in d)])
+        lab = " / ".join(["cont"] + [_hz(T) for T in times])
+        labd = " / ".join(_hz(T) for T in times)
+        doc.table(["theta0 [deg]", "loop", f"PM [deg] {lab}", f"alpha [-] {lab}",
+                   f"GM [dB] {labd}", f"w_gc [rad/s] {lab}", f"CL stable {labd}"], body,
+                  f"{name}: margins of the continuous loop and of the sampled loops "
+                  f"(tau = {frac:g} T, realistic sensors).")
+
+    # What the sampling costs and where it breaks first.
+    summary = []
+    for name in controllers:
+        cont = continuous[name]
+        row = [name]
+        worst_c = min(cont, key=lambda r: r["disk_margin"])
+        row.append(f"{_g(worst_c['disk_margin'], 3)} ({worst_c['loop']}, "
+                   f"{worst_c['angle_deg']:g} deg)")
+        for T in times:
+            rows = [r for r in sampled[name] if r["sample_time"] == T]
+            worst = min(rows, key=lambda r: r["disk_margin"])
+            row.append(f"{_g(worst['disk_margin'], 3)} ({worst['loop']}, "
+                       f"{worst['angle_deg']:g} deg)")
+        for T in times:
+            rows = [r for r in sampled[name] if r["sample_time"] == T]
+            loss = [(r0["phase_margin_deg"] - _pm_at(rows, r0["angle_deg"], r0["loop"])[
+                "phase_margin_deg"], r0) for r0 in cont]
+            loss = [x for x in loss if math.isfinite(x[0])]
+            if loss:
+                big, r0 = max(loss, key=lambda x: x[0])
+                row.append(f"{_g(big, 3)} ({r0['loop']}, {r0['angle_deg']:g} deg)")
+            else:
+                row.append("-")
+        first = min(limits[name], key=lambda m: m["sample_time"])
+        ideal = min(limits[name + " ideal"], key=lambda m: m["sample_time"])
+        for lim in (first, ideal):
+            if not lim["stable_at_t_min"]:
+                row.append(f"<= {_ms(lim['sample_time'])} ({lim['angle_deg']:g} deg)")
+                continue
+            where = ("" if math.isinf(lim["sample_time"])
+                     else f" ({lim['angle_deg']:g} deg, mode {_g(lim['mode_frequency'], 3)} "
+                          f"rad/s)")
+            row.append(_ms(lim["sample_time"]) + where)
+        loud = max(noise[name], key=lambda m: max(m["u_rms"]))
+        row.append(f"{_g(max(loud['u_rms']), 3)} ({loud['angle_deg']:g} deg)")
+        summary.append(row)
+    doc.table(["controller", "smallest alpha, continuous"]
+              + [f"smallest alpha, {_hz(T)}" for T in times]
+              + [f"largest PM loss [deg], {_hz(T)}" for T in times]
+              + [f"unstable from T [ms], realistic, tau = {frac:g} T",
+                 "unstable from T [ms], rate sensor, tau = 0",
+                 f"command noise RMS [V] at {_hz(times[0])} (largest)"],
+              summary,
+              "What sampling costs: the weakest loop continuous and sampled, the largest "
+              "loss of phase margin, the shortest sample time at which the closed loop has "
+              "an eigenvalue outside the unit circle (search from "
+              f"{STABILITY_SEARCH[0] * 1e3:g} to {STABILITY_SEARCH[1] * 1e3:g} ms; inf: "
+              "stable throughout) with the frequency |arg z|/T of the escaping mode, "
+              "and the largest RMS of the pump commands from the sensors' noise.")
+
+    # The costs one by one, at one hold.
+    deg = _tradeoff_angle(angles)
+    th = math.radians(deg)
+    steps = [("rate sensor, tau = 0", 0.0, Sensors()),
+             (f"rate sensor, tau = {frac:g} T", frac, Sensors()),
+             (f"realistic (rate estimate), tau = {frac:g} T", frac, sensors)]
+    body = []
+    for name in controllers:
+        c = _pm_at(continuous[name], deg, "common")
+        for T in times:
+            cells = [name, _hz(T), _g(c["phase_margin_deg"], 3)]
+            for _label, f, sens in steps[:-1]:
+                m = an.discrete_margins(th, name, T, f * T, sens, params, loops=("common",))
+                cells.append(_g(m["loops"]["common"]["phase_margin_deg"], 3))
+            cells.append(_g(_pm_at([r for r in sampled[name] if r["sample_time"] == T], deg,
+                                   "common")["phase_margin_deg"], 3))
+            cells.append(_g(math.degrees(c["gain_crossover"] * T * (0.5 + frac)), 3))
+            body.append(cells)
+    doc.table(["controller", "rate", "continuous"] + [lab for lab, _f, _s in steps]
+              + ["w_gc (T/2 + tau) [deg]"], body,
+              f"Common-mode phase margin [deg] at {deg:g} deg, step by step: the hold and "
+              f"Euler alone, then the delay, then the rate estimate in place of a rate "
+              f"sensor; the last column is the first-order phase lag of hold and delay at "
+              f"the continuous crossover.")
+
+    # The rate filter's trade-off.
+    T = times[0]
+    body = []
+    for name in controllers:
+        for tf in RATE_FILTERS:
+            sens = Sensors(**{k: getattr(sensors, k) for k in ("theta", "P_Z1", "P_F1", "P_Z2",
+                                                               "P_F2", "xp1", "xp2")},
+                           theta_dot=None, rate_filter=tf)
+            m = an.discrete_margins(th, name, T, frac * T, sens, params, loops=("common",))
+            n = an.measurement_noise(th, name, T, frac * T, sens, params)
+            body.append([name, f"{tf * 1e3:g}" + (" (used)" if tf == sensors.rate_filter
+                                                   else ""),
+                         _g(m["loops"]["common"]["phase_margin_deg"], 3),
+                         _g(m["loops"]["common"]["disk_margin"], 3),
+                         _g(n["rate_estimate_rms"], 3), _g(max(n["u_rms"]), 3)])
+    doc.table(["controller", "rate filter [ms]", "common PM [deg]", "common alpha [-]",
+               "rate estimate noise RMS [rad/s]", "command noise RMS [V]"], body,
+              f"The rate estimate's low-pass at {deg:g} deg, {_hz(T)}, tau = {frac:g} T: "
+              "margin against the encoder's quantization noise in the estimate and on the "
+              "commands (white-noise model of the 17-bit encoder, linear small-signal "
+              "propagation: an upper estimate where a smoothed term saturates).")
+    doc.figure("sampled_margins", sampled_margins_figure(
+        {"continuous": [r for n in controllers for r in continuous[n]]}
+        | {f"{_hz(T)}, tau = {frac:g} T": [r for n in controllers for r in sampled[n]
+                                          if r["sample_time"] == T] for T in times}),
+        f"Smallest disk margin over the four loops and common-mode phase margin, continuous "
+        f"and sampled (realistic sensors, tau = {frac:g} T), against the hold angle.")
+    doc.p(_sampled_verdict(controllers, continuous, sampled, limits, times))
+    return sampled
+
+
+def _sampled_verdict(controllers, continuous, sampled, limits, times):
+    """One paragraph of what the numbers of Section 3b say."""
+    T1 = times[0]
+    parts = []
+    for name in controllers:
+        rows = [r for r in sampled[name] if r["sample_time"] == T1]
+        common = [(_pm_at(continuous[name], r["angle_deg"], "common")["phase_margin_deg"]
+                   - r["phase_margin_deg"]) for r in rows if r["loop"] == "common"]
+        common = [x for x in common if math.isfinite(x)]
+        if common:
+            lo, hi = _g(min(common), 3), _g(max(common), 3)
+            parts.append(f"{name} {lo if lo == hi else lo + '-' + hi} deg")
+    text = (f"At {_hz(T1)} with the realistic sensors the common-mode phase margin drops by "
+            + ", ".join(parts) + " over the holds.  ")
+    first = [(min(limits[n], key=lambda m: m["sample_time"]), n) for n in controllers]
+    lim, name = min(first, key=lambda x: x[0]["sample_time"])
+    if math.isinf(lim["sample_time"]):
+        text += ("No loop loses stability for T up to "
+                 f"{STABILITY_SEARCH[1] * 1e3:g} ms.")
+    elif not lim["stable_at_t_min"]:
+        text += (f"{name} is unstable already at T = {_ms(lim['sample_time'])} ms at the "
+                 f"{lim['angle_deg']:g} deg hold.")
+    else:
+        ideal = min(limits[name + " ideal"], key=lambda m: m["sample_time"])
+        wc = _pm_at(continuous[name], lim["angle_deg"], "common")["gain_crossover"]
+        text += (f"As T grows, {name} breaks first: at the {lim['angle_deg']:g} deg hold "
+                 f"its sampled loop is unstable from T = {_ms(lim['sample_time'])} ms "
+                 f"({_hz(lim['sample_time'])}; the eigenvalue leaving the unit circle "
+                 f"oscillates at {_g(lim['mode_frequency'], 3)} rad/s, the continuous "
+                 f"common-mode crossover there is {_g(wc, 3)} rad/s), against "
+                 f"{_ms(ideal['sample_time'])} ms with a rate sensor and no delay.")
+    unstable = [(n, T) for n in controllers for T in times
+                if any(not r["closed_loop_stable"] for r in sampled[n] if r["sample_time"] == T)]
+    if unstable:
+        text += "  Unstable sampled loops: " + ", ".join(f"{n} at {_hz(T)}"
+                                                         for n, T in unstable) + "."
+    else:
+        text += (f"  Every sampled loop at {' and '.join(_hz(T) for T in times)} is "
+                 "stable at every hold.")
+    return text
+
+
 def _section_lambda(doc):
     doc.h(2, "4. The gain condition Lambda > 0 (Eq. 60)")
     g = PAPER_LAMBDA_GAINS
@@ -555,8 +814,10 @@ def build_frequency_report(out="reports", angles=DEFAULT_ANGLES, controllers=CON
     if good:
         _section_bode(doc, good, controllers, params)
         step("Bode diagrams")
-        _section_margins(doc, good, controllers, params, progress)
+        continuous = _section_margins(doc, good, controllers, params, progress)
         step("margins")
+        _section_sampled(doc, good, controllers, params, progress, continuous)
+        step("sampled-data margins")
     else:
         doc.p("No hold was found at any of the angles: no Bode diagrams or margins.")
     _section_lambda(doc)
