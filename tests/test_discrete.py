@@ -146,8 +146,8 @@ def test_rate_estimate_is_the_filtered_difference_recursion():
     assert np.allclose(control.forced_response(R0, np.arange(3) * T, [[0.0, 1.0, 3.0]],
                                                X0=[0.0, 0.0]).outputs, [0.0, 1e3, 2e3])
     w = 10.0
-    Rs = an.rate_estimate(1e-6, tf)
-    assert Rs(np.exp(1j * w * 1e-6)) == pytest.approx(1j * w / (1 + 1j * w * tf), rel=1e-4)
+    Rs = an.rate_estimate(1e-5, tf)
+    assert Rs(np.exp(1j * w * 1e-5)) == pytest.approx(1j * w / (1 + 1j * w * tf), rel=1e-3)
 
 
 def test_assembled_loop_is_the_interconnect_of_its_parts():
@@ -328,7 +328,8 @@ def test_measurement_noise_adds_up_and_has_the_rate_estimate_in_closed_form():
 
 
 @pytest.mark.parametrize("kwargs, match", [
-    (dict(sample_time=0.0), "sample_time = 0 s is outside"),
+    (dict(sample_time=0.0), r"sample_time = 0 s is outside \[1e-05, 0.1\] s"),
+    (dict(sample_time=0.5), "sample_time = 0.5 s is outside"),
     (dict(sample_time=-1e-3), "sample_time"),
     (dict(sample_time=1e-3, delay=2e-3), r"delay = 0.002 s is outside \[0, 0.001\]"),
     (dict(sample_time=1e-3, sensors="realistic"), "sensors must be an erectctl.Sensors"),

@@ -51,6 +51,7 @@ from .._lazy import control
 from .._validate import check_real
 from ..errors import ParameterError
 from ..model.sensors import MEASUREMENT_NAMES, N_MEASUREMENTS, Sensors, true_measurements
+from ..simulation.sampled import SAMPLE_TIME_MAX, SAMPLE_TIME_MIN
 from .frequency import (LOOPS, _close, _effective_integrators, _loops, _mimo_disk, _name,
                         _siso_margins)
 from .linear import (_checked_hold, _check_left_out, _held_controller, _jacobian, _Linear,
@@ -60,10 +61,8 @@ from .operating import (_INPUT_SCALE, _OUTPUT_SCALE, _REDUCED, _REL_STEP, _STATE
 
 __all__ = ["LoopParts", "linearize_parts", "sample_with_delay", "rate_estimate",
            "discretize_loop", "sampled_loop", "loop_margins", "discrete_margins",
-           "discrete_margins_table", "stability_limit", "measurement_noise", "SAMPLE_TIME_MAX"]
+           "discrete_margins_table", "stability_limit", "measurement_noise"]
 
-#: Largest sample time the functions accept [s].
-SAMPLE_TIME_MAX = 1.0
 #: Points per decade of the default frequency grid of the discrete margins.
 _PER_DECADE = 100
 #: Lowest frequency of the default grid [rad/s] (as the continuous margins').
@@ -75,7 +74,8 @@ _OMEGA_LO = 1e-4
 # ---------------------------------------------------------------------------
 
 def _check_sampling(sample_time, delay):
-    T = check_real("sample_time", sample_time, 0.0, SAMPLE_TIME_MAX, lo_open=True, unit="s")
+    """T and tau checked against the bounds of the sampled runs (``simulate``)."""
+    T = check_real("sample_time", sample_time, SAMPLE_TIME_MIN, SAMPLE_TIME_MAX, unit="s")
     tau = check_real("delay", delay, 0.0, T, unit="s")
     return T, tau
 
@@ -276,7 +276,8 @@ def sample_with_delay(sys, sample_time, delay=0.0, *, name=None):
     sys : control.StateSpace
         Continuous-time system.
     sample_time : float
-        T [s], in (0, :data:`SAMPLE_TIME_MAX`].
+        T [s], within the bounds of the sampled runs
+        (:data:`erectctl.simulation.sampled.SAMPLE_TIME_MIN` .. ``SAMPLE_TIME_MAX``).
     delay : float
         tau [s], in [0, T].
     name : str, optional
@@ -547,7 +548,8 @@ def sampled_loop(theta0, controller, sample_time, delay=0.0, sensors=None, param
         Erection angle of the hold [rad].
     controller : str or Controller
     sample_time : float
-        T [s], in (0, :data:`SAMPLE_TIME_MAX`].
+        T [s], within the bounds of the sampled runs
+        (:data:`erectctl.simulation.sampled.SAMPLE_TIME_MIN` .. ``SAMPLE_TIME_MAX``).
     delay : float
         Computation delay tau [s], in [0, T].
     sensors : Sensors, optional
@@ -849,7 +851,7 @@ def stability_limit(theta0, controller, delay_fraction=0.5, sensors=None, params
         did), ``angle_deg``, ``controller``, ``delay_fraction``.
     """
     frac = check_real("delay_fraction", delay_fraction, 0.0, 1.0)
-    t_min = check_real("t_min", t_min, 0.0, SAMPLE_TIME_MAX, lo_open=True, unit="s")
+    t_min = check_real("t_min", t_min, SAMPLE_TIME_MIN, SAMPLE_TIME_MAX, unit="s")
     t_max = check_real("t_max", t_max, t_min, SAMPLE_TIME_MAX, lo_open=True, unit="s")
     sensors = _check_sensors(sensors)
     P, K = _parts(theta0, controller, params, gains, nominal, weights)
