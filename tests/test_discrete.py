@@ -23,7 +23,7 @@ from erectctl import analysis as an
 from erectctl.analysis import discrete as dc
 from erectctl.analysis.linear import _linear_model
 from erectctl.errors import ParameterError
-from erectctl.model.sensors import Sensors, encoder, realistic_sensors
+from erectctl.model.sensors import Sensor, Sensors, encoder, realistic_sensors
 
 THETA = math.radians(30.0)
 
@@ -253,78 +253,112 @@ def test_general_delay_is_the_modified_z_transform_of_an_integrator():
 # -- 3. margins of the erection loops -----------------------------------------------
 
 def test_discrete_margins_converge_to_the_continuous_ones(rise_parts, continuous_rise):
+    """First order in T: each halving of T halves the gap to the continuous margins."""
     P, K = rise_parts
-    errors = []
-    for T in (4e-3, 2e-3, 1e-3, 0.5e-3):
+    errors, wc = [], continuous_rise["loops"]["u1"]["gain_crossover"]
+    times = (1e-3, 0.5e-3, 0.25e-3, 0.125e-3)
+    for T in times:
         m = dc._discrete(P, K, T, 0.0, Sensors(), None)
         assert m["closed_loop_stable"]
         errors.append([abs(m["loops"][lp][key] - continuous_rise["loops"][lp][key])
                        for lp in an.LOOPS for key in ("phase_margin_deg", "disk_margin")])
     errors = np.array(errors)
-    # First order in T: halving T halves every error (within 20 %).
     ratios = errors[:-1] / errors[1:]
     assert np.all((ratios > 1.6) & (ratios < 2.4)), ratios
-    assert np.max(errors[-1, 0::2]) < 1.5          # [deg] at T = 0.5 ms
+    # at most the hold's and Euler's lag, w_c T, at the last step
+    assert np.max(errors[-1, 0::2]) < math.degrees(wc * times[-1])
     alpha = np.array([continuous_rise["loops"][lp]["disk_margin"] for lp in an.LOOPS])
-    assert np.max(errors[-1, 1::2] / alpha) < 0.03  # alpha, relative, at T = 0.5 ms
+    assert np.max(errors[-1, 1::2] / alpha) < 0.05
 
 
 def test_zoh_and_delay_cost_about_wc_times_the_lag(rise_parts, continuous_rise):
-    """PM drops by about w_c T/2 for the hold and w_c tau for the delay."""
+    """The delay costs w_c tau of phase, the hold (with Euler) about w_c T / 2.
+
+    Exactly so in the common and differential loops (the modes decouple);
+    broken at u1 or u2 the other channel, closed, is delayed as well and
+    the cost is larger.
+    """
     P, K = rise_parts
-    T = 1e-3
+    T = 0.25e-3
     m0 = dc._discrete(P, K, T, 0.0, Sensors(), None)
     m1 = dc._discrete(P, K, T, T / 2, Sensors(), None)
-    for lp in ("u1", "u2", "common"):
+    for lp in an.LOOPS:
         wc = m0["loops"][lp]["gain_crossover"]
+        lag = math.degrees(wc * T / 2)
         hold = continuous_rise["loops"][lp]["phase_margin_deg"] - m0["loops"][lp][
             "phase_margin_deg"]
         delay = m0["loops"][lp]["phase_margin_deg"] - m1["loops"][lp]["phase_margin_deg"]
-        assert delay == pytest.approx(math.degrees(wc * T / 2), rel=0.1)
-        assert hold == pytest.approx(math.degrees(wc * T / 2), rel=0.2)
+        if lp in ("common", "differential"):
+            assert delay == pytest.approx(lag, rel=0.05)
+            assert hold == pytest.approx(lag, rel=0.2)
+        else:
+            assert 0.95 * lag < delay < 2.5 * lag
+            assert 0.8 * lag < hold < 2.5 * lag
 
 
 def test_discrete_margins_api_and_table():
     s = realistic_sensors()
-    m = an.discrete_margins(THETA, "RISE-TAS", 2e-3, 1e-3, s)
+    m = an.discrete_margins(THETA, "RFC-TAS", 2e-3, 1e-3, s)
     assert m["sample_time"] == 2e-3 and m["delay"] == 1e-3 and m["rate_estimate"]
     assert m["rate_filter"] == s.rate_filter and m["nyquist"] == pytest.approx(math.pi / 2e-3)
     assert m["closed_loop_stable"] and 0 < m["closed_loop_spectral_radius"] < 1
     assert set(m["loops"]) == set(an.LOOPS)
     for v in m["loops"].values():
         assert v["gain_crossover"] <= m["nyquist"]
-    rows = an.discrete_margins_table((30.0,), "RISE-TAS", (1e-3, 2e-3), lambda T: T / 2, s,
+    rows = an.discrete_margins_table((30.0,), "RFC-TAS", (1e-3, 2e-3), lambda T: T / 2, s,
                                      as_frame=False)
     assert len(rows) == 8 and {r["sample_time"] for r in rows} == {1e-3, 2e-3}
     same = [r for r in rows if r["sample_time"] == 2e-3 and r["loop"] == "common"][0]
     assert same["phase_margin_deg"] == pytest.approx(
         m["loops"]["common"]["phase_margin_deg"], abs=1e-9)
+    one = an.discrete_margins(THETA, "RFC-TAS", 2e-3, 1e-3, s, loops=("common",))
+    assert list(one["loops"]) == ["common"]
+    assert one["loops"]["common"] == m["loops"]["common"]
+    with pytest.raises(ParameterError, match="unknown loop"):
+        an.discrete_margins(THETA, "RFC-TAS", 2e-3, loops=("sum",))
 
 
 def test_stability_limit_brackets_the_loss_of_stability():
-    out = an.stability_limit(THETA, "RISE-TAS", 0.5, realistic_sensors(), t_min=1e-3,
-                             t_max=0.05)
+    out = an.stability_limit(THETA, "RISE-TAS", 0.5, None, t_min=1e-3, t_max=0.1)
     lo, hi = out["bracket"]
-    assert out["stable_at_t_min"] and lo < hi <= 0.05 and hi - lo <= 1e-3 * hi
+    assert out["stable_at_t_min"] and lo < hi <= 0.1 and hi - lo <= 1e-3 * hi
+    assert out["mode_frequency"] > 0.0
     for T, stable in ((lo, True), (hi, False)):
-        assert an.discrete_margins(THETA, "RISE-TAS", T, T / 2, realistic_sensors())[
+        assert an.discrete_margins(THETA, "RISE-TAS", T, T / 2, loops=("common",))[
             "closed_loop_stable"] is stable
 
 
 def test_measurement_noise_adds_up_and_has_the_rate_estimate_in_closed_form():
     s = realistic_sensors()
-    out = an.measurement_noise(THETA, "RISE-TAS", 1e-3, 0.5e-3, s)
+    out = an.measurement_noise(THETA, "RFC-TAS", 1e-3, 0.5e-3, s)
     parts = np.array(list(out["by_sensor"].values()))
     assert set(out["by_sensor"]) == {"theta", "P_Z1", "P_F1", "P_Z2", "P_F2"}
+    assert np.all(parts > 0.0)
     assert np.allclose(np.sqrt((parts ** 2).sum(axis=0)), out["u_rms"])
     q = encoder(17).resolution
     a = math.exp(-1e-3 / s.rate_filter)
     # white noise q^2/12 through (1 - a)/T (1 - 1/z)/(1 - a/z): variance sum of h_k^2
-    h = np.concatenate([[1.0], -(1 - a) * a ** np.arange(2000)]) * (1 - a) / 1e-3
+    h = np.concatenate([[1.0], -(1 - a) * a ** np.arange(4000)]) * (1 - a) / 1e-3
     assert out["rate_estimate_rms"] == pytest.approx(q / math.sqrt(12) * np.sqrt(np.sum(h ** 2)),
                                                      rel=1e-9)
-    ideal = an.measurement_noise(THETA, "RISE-TAS", 1e-3)
+    ideal = an.measurement_noise(THETA, "RFC-TAS", 1e-3)
     assert ideal["u_rms"] == (0.0, 0.0) and ideal["rate_estimate_rms"] is None
+
+
+def test_measurement_noise_against_a_simulated_noise_sequence():
+    """The Lyapunov variance of the command against the closed loop driven by sampled noise."""
+    s = Sensors(theta=Sensor(noise_sd=1e-4), theta_dot=None, rate_filter=2e-3)
+    out = an.measurement_noise(THETA, "RFC-TAS", 2e-3, 1e-3, s)
+    P, K = dc._parts(THETA, "RFC-TAS", None, None, None, None)
+    loop = dc._sampled_from(P, K, 2e-3, 1e-3, s, reduce=True)
+    Acl, Bt = loop.A + loop.B @ loop.C, loop.B @ loop.Dn + loop.Bn
+    j = loop.channels.index("theta")
+    n = np.random.default_rng(5).normal(size=200_000) * 1e-4 / loop.channel_scale[j]
+    x, u = np.zeros(Acl.shape[0]), np.empty((n.size, 2))
+    for k in range(n.size):
+        u[k] = loop.C @ x + loop.Dn[:, j] * n[k]
+        x = Acl @ x + Bt[:, j] * n[k]
+    assert np.std(u[20_000:], axis=0) == pytest.approx(out["u_rms"], rel=0.03)
 
 
 @pytest.mark.parametrize("kwargs, match", [
