@@ -343,6 +343,10 @@ def test_measurement_noise_adds_up_and_has_the_rate_estimate_in_closed_form():
                                                      rel=1e-9)
     ideal = an.measurement_noise(THETA, "RFC-TAS", 1e-3)
     assert ideal["u_rms"] == (0.0, 0.0) and ideal["rate_estimate_rms"] is None
+    assert out["closed_loop_stable"] and ideal["closed_loop_stable"]
+    # an unstable sampled loop has no stationary noise
+    slow = an.measurement_noise(THETA, "RISE-TAS", 0.1, 0.05, s)
+    assert not slow["closed_loop_stable"] and slow["u_rms"] == (math.inf, math.inf)
 
 
 def test_measurement_noise_against_a_simulated_noise_sequence():

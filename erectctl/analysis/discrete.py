@@ -929,28 +929,23 @@ def measurement_noise(theta0, controller, sample_time, delay=0.0, sensors=None, 
         name -> (u1, u2) RMS [V] of its share (the squares add up to
         ``u_rms``); ``rate_estimate_rms`` [rad/s]: the RMS of the rate
         estimate's own noise (open loop, from the encoder alone; None with a
-        rate sensor); ``sample_time``, ``delay`` [s]; ``angle_deg``,
-        ``controller``.
+        rate sensor); ``closed_loop_stable`` (if not, the noise grows
+        without bound: ``u_rms`` is inf for every noisy sensor);
+        ``sample_time``, ``delay`` [s]; ``angle_deg``, ``controller``.
 
     Raises
     ------
     ParameterError
-        For bad arguments; OperatingPointError for an unstable closed loop
-        (no stationary variance).
+        For bad arguments.
     """
     from scipy.linalg import solve_discrete_lyapunov
-
-    from ..errors import OperatingPointError
 
     T, tau = _check_sampling(sample_time, delay)
     sensors = _check_sensors(sensors)
     P, K = _parts(theta0, controller, params, gains, nominal, weights)
     loop = _sampled_from(P, K, T, tau, sensors, reduce=True)
     Acl = loop.A + loop.B @ loop.C                 # v = u_ctrl
-    if np.max(np.abs(np.linalg.eigvals(Acl))) >= 1.0:
-        raise OperatingPointError(
-            f"the sampled loop of {_name(controller)} is unstable at theta0 = "
-            f"{math.degrees(P.op.theta0):.3f} deg, T = {T:g} s: no stationary noise")
+    stable = bool(np.max(np.abs(np.linalg.eigvals(Acl))) < 1.0)
     Bt = loop.B @ loop.Dn + loop.Bn
     by, total = {}, np.zeros(2)
     for j, name in enumerate(loop.channels):
@@ -958,6 +953,10 @@ def measurement_noise(theta0, controller, sample_time, delay=0.0, sensors=None, 
         var = (s.noise_sd ** 2 + s.resolution ** 2 / 12.0) / loop.channel_scale[j] ** 2
         if var == 0.0:
             by[name] = (0.0, 0.0)
+            continue
+        if not stable:                             # no stationary variance
+            by[name] = (math.inf, math.inf)
+            total += math.inf
             continue
         b = Bt[:, j:j + 1]
         W = solve_discrete_lyapunov(Acl, var * (b @ b.T))
@@ -973,5 +972,6 @@ def measurement_noise(theta0, controller, sample_time, delay=0.0, sensors=None, 
         rate = float(math.sqrt((th.noise_sd ** 2 + th.resolution ** 2 / 12.0)
                                * 2.0 * c ** 2 / (1.0 + a)))
     return {"u_rms": tuple(float(x) for x in np.sqrt(total)), "by_sensor": by,
-            "rate_estimate_rms": rate, "sample_time": T, "delay": tau,
+            "rate_estimate_rms": rate, "closed_loop_stable": stable,
+            "sample_time": T, "delay": tau,
             "angle_deg": math.degrees(P.op.theta0), "controller": _name(controller)}

@@ -535,8 +535,12 @@ def _section_sampled(doc, angles, controllers, params, progress, continuous):
                      else f" ({lim['angle_deg']:g} deg, mode {_g(lim['mode_frequency'], 3)} "
                           f"rad/s)")
             row.append(_ms(lim["sample_time"]) + where)
-        loud = max(noise[name], key=lambda m: max(m["u_rms"]))
-        row.append(f"{_g(max(loud['u_rms']), 3)} ({loud['angle_deg']:g} deg)")
+        quiet = [m for m in noise[name] if m["closed_loop_stable"]]
+        if quiet:
+            loud = max(quiet, key=lambda m: max(m["u_rms"]))
+            row.append(f"{_g(max(loud['u_rms']), 3)} ({loud['angle_deg']:g} deg)")
+        else:
+            row.append("- (unstable)")
         summary.append(row)
     doc.table(["controller", "smallest alpha, continuous"]
               + [f"smallest alpha, {_hz(T)}" for T in times]
@@ -591,7 +595,9 @@ def _section_sampled(doc, angles, controllers, params, progress, continuous):
                                                    else ""),
                          _g(m["loops"]["common"]["phase_margin_deg"], 3),
                          _g(m["loops"]["common"]["disk_margin"], 3),
-                         _g(n["rate_estimate_rms"], 3), _g(max(n["u_rms"]), 3)])
+                         _g(n["rate_estimate_rms"], 3),
+                         _g(max(n["u_rms"]), 3) if n["closed_loop_stable"] else
+                         "- (unstable)"])
     doc.table(["controller", "rate filter [ms]", "common PM [deg]", "common alpha [-]",
                "rate estimate noise RMS [rad/s]", "command noise RMS [V]"], body,
               f"The rate estimate's low-pass at {deg:g} deg, {_hz(T)}, tau = {frac:g} T: "
