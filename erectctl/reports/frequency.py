@@ -517,14 +517,18 @@ def _section_sampled(doc, angles, controllers, params, progress, continuous):
                        f"{worst['angle_deg']:g} deg)")
         for T in times:
             rows = [r for r in sampled[name] if r["sample_time"] == T]
-            loss = [(r0["phase_margin_deg"] - _pm_at(rows, r0["angle_deg"], r0["loop"])[
-                "phase_margin_deg"], r0) for r0 in cont]
+            pairs = [(r0, _pm_at(rows, r0["angle_deg"], r0["loop"])) for r0 in cont]
+            bad = sorted({r["angle_deg"] for _r0, r in pairs if not r["closed_loop_stable"]})
+            loss = [(r0["phase_margin_deg"] - r["phase_margin_deg"], r0) for r0, r in pairs
+                    if r["closed_loop_stable"]]
             loss = [x for x in loss if math.isfinite(x[0])]
+            cell = []
             if loss:
                 big, r0 = max(loss, key=lambda x: x[0])
-                row.append(f"{_g(big, 3)} ({r0['loop']}, {r0['angle_deg']:g} deg)")
-            else:
-                row.append("-")
+                cell.append(f"{_g(big, 3)} ({r0['loop']}, {r0['angle_deg']:g} deg)")
+            if bad:
+                cell.append("unstable at " + ", ".join(f"{a:g}" for a in bad) + " deg")
+            row.append("; ".join(cell) or "-")
         first = min(limits[name], key=lambda m: m["sample_time"])
         ideal = min(limits[name + " ideal"], key=lambda m: m["sample_time"])
         for lim in (first, ideal):
@@ -621,13 +625,15 @@ def _sampled_verdict(controllers, continuous, sampled, limits, times):
     for name in controllers:
         rows = [r for r in sampled[name] if r["sample_time"] == T1]
         common = [(_pm_at(continuous[name], r["angle_deg"], "common")["phase_margin_deg"]
-                   - r["phase_margin_deg"]) for r in rows if r["loop"] == "common"]
+                   - r["phase_margin_deg"]) for r in rows
+                  if r["loop"] == "common" and r["closed_loop_stable"]]
         common = [x for x in common if math.isfinite(x)]
         if common:
             lo, hi = _g(min(common), 3), _g(max(common), 3)
             parts.append(f"{name} {lo if lo == hi else lo + '-' + hi} deg")
     text = (f"At {_hz(T1)} with the realistic sensors the common-mode phase margin drops by "
-            + ", ".join(parts) + " over the holds.  ")
+            + ", ".join(parts) + " over the holds where the sampled loop is stable.  "
+            if parts else "")
     first = [(min(limits[n], key=lambda m: m["sample_time"]), n) for n in controllers]
     lim, name = min(first, key=lambda x: x[0]["sample_time"])
     if math.isinf(lim["sample_time"]):
