@@ -349,20 +349,33 @@ def test_measurement_noise_adds_up_and_has_the_rate_estimate_in_closed_form():
     assert not slow["closed_loop_stable"] and slow["u_rms"] == (math.inf, math.inf)
 
 
-def test_measurement_noise_against_a_simulated_noise_sequence():
-    """The Lyapunov variance of the command against the closed loop driven by sampled noise."""
-    s = Sensors(theta=Sensor(noise_sd=1e-4), theta_dot=None, rate_filter=2e-3)
-    out = an.measurement_noise(THETA, "RFC-TAS", 2e-3, 1e-3, s)
+def test_measurement_noise_against_the_interconnected_parts():
+    """The command noise of a loop assembled independently by control.interconnect."""
+    from scipy.linalg import solve_discrete_lyapunov
+
+    from erectctl.analysis.frequency import _effective_integrators
+
+    T, tau, tf, sd = 2e-3, 1e-3, 2e-3, 1e-4
+    s = Sensors(theta=Sensor(noise_sd=sd), theta_dot=None, rate_filter=tf)
+    out = an.measurement_noise(THETA, "RFC-TAS", T, tau, s)
     P, K = dc._parts(THETA, "RFC-TAS", None, None, None, None)
-    loop = dc._sampled_from(P, K, 2e-3, 1e-3, s, reduce=True)
-    Acl, Bt = loop.A + loop.B @ loop.C, loop.B @ loop.Dn + loop.Bn
-    j = loop.channels.index("theta")
-    n = np.random.default_rng(5).normal(size=200_000) * 1e-4 / loop.channel_scale[j]
-    x, u = np.zeros(Acl.shape[0]), np.empty((n.size, 2))
-    for k in range(n.size):
-        u[k] = loop.C @ x + loop.Dn[:, j] * n[k]
-        x = Acl @ x + Bt[:, j] * n[k]
-    assert np.std(u[20_000:], axis=0) == pytest.approx(out["u_rms"], rel=0.03)
+    Ps = P.statespace(scaled=True)
+    Pd = dc.sample_with_delay(Ps, T, tau)
+    Pd = control.ss(Pd.A, Pd.B, np.asarray(Pd.C) * P.y_scale[:, None], Pd.D, T,
+                    inputs=["u1", "u2"], outputs=list(P.outputs), name="P")
+    Ak, Bk, Ck, Dk, _xs, _names = _effective_integrators(K)
+    Kd = control.sample_system(control.ss(Ak, Bk, Ck, Dk), T, "euler")
+    read = [{"theta": "theta_m", "theta_dot": "rate_m"}.get(n, n) for n in K.inputs]
+    Kd = control.ss(Kd.A, Kd.B, Kd.C, Kd.D, T, inputs=read, outputs=["u1", "u2"], name="K")
+    R = control.ss(an.rate_estimate(T, tf), inputs=["theta_m"], outputs=["rate_m"], name="R")
+    S = control.summing_junction(["theta", "n"], "theta_m", name="S", dt=T)
+    cl = control.interconnect([Pd, Kd, R, S], inputs=["n"], outputs=["u1", "u2"],
+                              check_unused=False)
+    A, B, C, D = (np.asarray(M) for M in (cl.A, cl.B, cl.C, cl.D))
+    W = solve_discrete_lyapunov(A, sd ** 2 * B @ B.T)
+    ref = np.sqrt(np.diag(C @ W @ C.T + sd ** 2 * D @ D.T))
+    assert np.allclose(out["u_rms"], ref, rtol=1e-6)
+    assert out["by_sensor"]["theta"] == pytest.approx(out["u_rms"], rel=1e-12)
 
 
 @pytest.mark.parametrize("kwargs, match", [
