@@ -630,7 +630,7 @@ def _sampled_verdict(controllers, continuous, sampled, limits, times):
         common = [x for x in common if math.isfinite(x)]
         if common:
             lo, hi = _g(min(common), 3), _g(max(common), 3)
-            parts.append(f"{name} {lo if lo == hi else lo + '-' + hi} deg")
+            parts.append(f"{name} {lo} deg" if lo == hi else f"{name} {lo} to {hi} deg")
     text = (f"At {_hz(T1)} with the realistic sensors the common-mode phase margin drops by "
             + ", ".join(parts) + " over the holds where the sampled loop is stable.  "
             if parts else "")
@@ -659,6 +659,10 @@ def _sampled_verdict(controllers, continuous, sampled, limits, times):
     else:
         text += (f"  Every sampled loop at {' and '.join(_hz(T) for T in times)} is "
                  "stable at every hold.")
+    text += ("  These are margins at rest: at a hold the smoothed Coulomb friction acts as a "
+             "strong viscous damping and the network sees the held reference; a sampled run "
+             "along the erection can lose stability where no hold does (docs/model.md, "
+             "Section 14).")
     return text
 
 
