@@ -72,7 +72,11 @@ def test_sampled_section_has_continuous_and_sampled_margins(report):
     rows = [ln for ln in section.splitlines()
             if ln.startswith("| 15 |") or ln.startswith("| 60 |")]
     assert len(rows) == 8 and all(ln.count(" / ") == 8 for ln in rows)
-    assert "breaks first" in section or "No loop loses stability" in section
+    # the verdict names the first loop to lose stability, in whichever of its three forms
+    assert ("breaks first" in section or "No loop loses stability" in section
+            or "unstable already at T =" in section)
+    if "| <= 1 (" in section:
+        assert "unstable already at T = 1 ms" in section
 
 
 def test_markdown_twin_links_resolve(report):
