@@ -65,6 +65,20 @@ def test_commands_switch_exactly_at_the_sample_instants_plus_the_delay():
     assert res.signals["u1"][0] == 0.0                 # pumps at rest before the first command
 
 
+def test_output_times_that_round_onto_a_switch_are_recorded_there():
+    """T = 2 ms, tau = 1 ms on the default output grid: the grid's t = 1 s and the
+    sample clock's 500 T round to neighbouring floats, a step CVODE refuses (it stopped
+    there with CV_TOO_CLOSE).  The run completes and is continuous in the delay: a delay
+    1e-9 s longer gives the same run."""
+    T = 2e-3
+    a = erectctl.simulate("PID-CC", CASE, t_final=1.5, sample_time=T, delay=1e-3)
+    b = erectctl.simulate("PID-CC", CASE, t_final=1.5, sample_time=T, delay=1e-3 + 1e-9)
+    assert not [w for w in a.warnings if w.kind == "integration_failed"]
+    assert a.t_end == pytest.approx(1.5) or a.t[-1] == pytest.approx(1.5)
+    assert a.tracking.Me == pytest.approx(b.tracking.Me, rel=1e-5)
+    assert np.max(np.abs(a.signals["xp1"] - b.signals["xp1"])) < 1e-8
+
+
 def test_a_one_sample_delay_shifts_the_commands_by_one_sample():
     T = 2e-3
     a = erectctl.simulate("PID-CC", CASE, t_final=0.2, sample_time=T, delay=0.0, dt=T)

@@ -21,7 +21,9 @@ Between those instants CVODE integrates the plant alone
 slots of its parameter vector, stopping exactly at every switch
 (``CVodeSetStopTime``) and restarting there (``CVodeReInit``: the
 right-hand side jumps), with the last Jacobian handed back after each
-restart.  The whole loop runs in numba (:func:`_sampled_loop`), no Python
+restart.  An output time within :data:`TIME_TOLERANCE` (relative) of a
+switch, where ``t_k + tau`` and the output grid round to neighbouring floats,
+is recorded at the switch (CVODE cannot step across 1e-16 s).  The whole loop runs in numba (:func:`_sampled_loop`), no Python
 per sample.
 
 Layer: simulation.
@@ -41,11 +43,14 @@ from .cvode import (CV_TOO_MUCH_WORK, CvodeSolver, cv_advance, cv_num_steps, cv_
                     cv_reinit, cv_reuse_jacobian, cv_set_stop_time, cv_state, sample_time,
                     with_held_inputs)
 
-__all__ = ["SampledRun", "run_sampled", "check_sampling", "SAMPLE_TIME_MIN", "SAMPLE_TIME_MAX"]
+__all__ = ["SampledRun", "run_sampled", "check_sampling", "SAMPLE_TIME_MIN", "SAMPLE_TIME_MAX",
+           "TIME_TOLERANCE"]
 
 #: Bounds of the sample time [s].
 SAMPLE_TIME_MIN = 1e-5
 SAMPLE_TIME_MAX = 0.1
+#: An output time closer than this times max(1, |t|) [s] to a hold switch is taken at it.
+TIME_TOLERANCE = 1e-12
 _THETA, _THETA_DOT = 0, 1
 
 
@@ -132,7 +137,8 @@ def _segment(h, a_t, b_t, u, restart, t_out, j, xc_k, yk, X, XC, Y, U, max_steps
 
     Restarts CVODE at ``a_t`` (the right-hand side jumped there) unless it is
     the first segment, records every output time in [a_t, b_t) and stops
-    exactly at ``b_t``.  Returns (flag, next output row).
+    exactly at ``b_t``; an output time within :data:`TIME_TOLERANCE` of
+    ``a_t`` is recorded at ``a_t``.  Returns (flag, next output row).
     """
     y = cv_state(h)
     ph = cv_params(h)
@@ -143,7 +149,7 @@ def _segment(h, a_t, b_t, u, restart, t_out, j, xc_k, yk, X, XC, Y, U, max_steps
         cv_reuse_jacobian(h)
     m = t_out.shape[0]
     while j < m and t_out[j] < b_t:
-        if t_out[j] > a_t:
+        if t_out[j] - a_t > TIME_TOLERANCE * max(1.0, abs(a_t)):
             if max_steps - cv_num_steps(h) <= 0:
                 return CV_TOO_MUCH_WORK, j
             cv_set_stop_time(h, b_t)
