@@ -31,7 +31,8 @@ from ._version import __version__
 _EXPORTS = {
     "erectctl.errors": ("ParameterError", "OperatingPointError"),
     "erectctl._jit": ("njit",),
-    "erectctl.model.sensors": ("MEASUREMENT_NAMES", "Sensor", "Sensors", "encoder"),
+    "erectctl.model.sensors": ("MEASUREMENT_NAMES", "Sensor", "Sensors", "encoder",
+                               "realistic_sensors"),
     "erectctl.controllers.protocol": ("Controller",),
     "erectctl.controllers.paper": ("paper_controller",),
     "erectctl.model.parameters": ("Parameters", "Mechanism", "Load", "Cylinder", "Pump", "Fluid",
@@ -65,7 +66,7 @@ __all__ = [
     "reference", "OperatingPoint", "operating_point", "linearize", "margins", "margins_table",
     "lyapunov_matrix", "feasibility_map", "rise_bound_check", "njit", "MEASUREMENT_NAMES",
     "Sensor", "Sensors", "encoder", "Controller", "paper_controller", "backstepping",
-    "GainSet", "AllocationAdaptation",
+    "GainSet", "AllocationAdaptation", "realistic_sensors",
 ]
 
 

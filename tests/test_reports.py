@@ -186,6 +186,53 @@ def test_report_studies_on_a_short_run(short_runs):
     assert "4 of 4 runs are passive" in text
 
 
+def test_sensor_sets_take_one_element_of_the_realistic_sensors():
+    from erectctl.reports.studies import SENSOR_SETS, sensor_set
+    real = erectctl.realistic_sensors(3)
+    ideal = erectctl.Sensors(seed=3)
+    assert sensor_set("realistic", 3) == real and sensor_set("ideal", 3) == ideal
+    differs = {label: {f for f in erectctl.MEASUREMENT_NAMES
+                       if getattr(sensor_set(label, 3), f) != getattr(ideal, f)}
+               for label in SENSOR_SETS}
+    assert differs["encoder"] == {"theta"} and sensor_set("encoder").rate_sensor
+    assert differs["rate estimate"] == {"theta_dot"}
+    assert sensor_set("rate estimate").rate_filter == real.rate_filter
+    assert differs["encoder + rate estimate"] == {"theta", "theta_dot"}
+    assert differs["pressures"] == {"P_Z1", "P_F1", "P_Z2", "P_F2"}
+    assert differs["extensions"] == {"xp1", "xp2"}
+    assert differs["realistic"] == set(erectctl.MEASUREMENT_NAMES)
+    with pytest.raises(ValueError, match="unknown sensor set"):
+        sensor_set("gyro")
+
+
+def test_sampled_study_on_a_short_run(short_runs):
+    """Every controller at 1 kHz with the realistic sensors, the decomposition of the
+    three thrust-allocating controllers, and a section whose numbers are the rows'."""
+    from erectctl.reports import studies
+    study = studies.sampled_study([short_runs], sample_times=(1e-3,))
+    assert len(study.rows) == 4 + 3 * (len(studies.SENSOR_SETS) - 1)
+    assert all(r.delay == pytest.approx(0.5e-3) for r in study.rows)
+    for name in erectctl.CONTROLLER_NAMES:
+        cont = study.row(1, name, 0)
+        assert cont.tracking_Me == short_runs.results[name].tracking.Me
+        if name in studies.DECOMPOSITION_CONTROLLERS:      # exact sensors at 1 kHz: no loss
+            assert study.row(1, name, 1e-3, "ideal").ok
+    text = reports.build_report([short_runs], {}, studies={"sampled": study})
+    section = text.split("## Sampled-data control with realistic sensors")[1].split("\n## ")[0]
+    r = study.row(1, "RISE-TAS", 1e-3)
+    assert f"| RISE-TAS | {reports.runs._fmt(short_runs.results['RISE-TAS'].tracking.Me)} | " \
+        f"{reports.runs._fmt(r.tracking_Me)} |" in section
+    assert "### What breaks first" in section
+    for name in studies.DECOMPOSITION_CONTROLLERS:
+        ideal = study.row(1, name, 1e-3, "ideal")
+        singles = [lab for lab in studies.SENSOR_SETS[1:-1] if lab != "encoder + rate estimate"]
+        worst = max(singles, key=lambda lab: (not study.row(1, name, 1e-3, lab).ok,
+                                              study.row(1, name, 1e-3, lab).tracking_Me
+                                              / ideal.tracking_Me))
+        line = next(ln for ln in section.splitlines() if ln.startswith(f"- **{name}**"))
+        assert f"the {worst}" in line
+
+
 def test_simulate_with_designed_centres(capsys):
     status, out, _err = run(["simulate", "--case", "1", "--controller", "RISE-NN-TAS",
                              "--centres", "designed", "--json", "--t-final", "1"], capsys)

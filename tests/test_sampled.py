@@ -6,6 +6,7 @@ t_k + tau, the sensors act as configured (quantization, noise with a seed,
 the encoder's rate estimate), and bad arguments are refused.
 """
 
+import json
 import math
 
 import numpy as np
@@ -13,6 +14,7 @@ import pytest
 
 import erectctl
 from erectctl import ParameterError, Sensor, Sensors, encoder
+from helpers import run_cli
 
 CASE = 1
 HORIZON = 6.0          # [s]: lift-off and the constant-power phase
@@ -155,3 +157,34 @@ def test_a_users_controller_runs_sampled():
 def test_bad_sampling_arguments(kwargs, match):
     with pytest.raises(ParameterError, match=match):
         erectctl.simulate("RISE-TAS", CASE, t_final=0.1, **kwargs)
+
+
+def test_the_cli_runs_a_sampled_controller_with_realistic_sensors(capsys):
+    """``erectctl simulate --sample-time --delay --sensors realistic --json`` is the Python
+    run with the same arguments, and says how it was sampled."""
+    status, out, _err = run_cli(["simulate", "--case", "1", "--controller", "RISE-TAS",
+                                 "--t-final", "1", "--sample-time", "1e-3", "--delay", "5e-4",
+                                 "--sensors", "realistic", "--seed", "4", "--json"], capsys)
+    data = json.loads(out)
+    ref = erectctl.simulate("RISE-TAS", CASE, t_final=1.0, sample_time=1e-3, delay=5e-4,
+                            sensors=erectctl.realistic_sensors(4))
+    assert status in (0, 3)
+    assert data["results"][0]["tracking"]["Me"] == pytest.approx(ref.tracking.Me, rel=1e-12)
+    assert data["sampling"]["sample_time"] == 1e-3 and data["sampling"]["delay"] == 5e-4
+    assert data["sampling"]["sensors"]["theta_dot"] is None          # no rate sensor
+    assert data["sampling"]["sensors"]["theta"]["resolution"] == pytest.approx(
+        2 * math.pi / 2 ** 17)
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["--delay", "1e-3"], "--delay needs --sample-time"),
+    (["--sensors", "realistic"], "--sensors needs --sample-time"),
+    (["--sample-time", "1"], "--sample-time = 1.0 s is outside"),
+    (["--sample-time", "1e-3", "--delay", "2e-3"], "--delay = 0.002 s is outside"),
+    (["--sample-time", "1e-3", "--engine", "control"], "engine='compiled'"),
+    (["--sample-time", "1e-3", "--seed", "-1"], "--seed = -1"),
+])
+def test_the_cli_refuses_bad_sampling_options(argv, match, capsys):
+    status, out, err = run_cli(["simulate", "--case", "1", "--controller", "PID-CC", "--json"]
+                               + argv, capsys)
+    assert status == 2 and out == "" and match in err and len(err.strip().splitlines()) == 1

@@ -15,6 +15,7 @@ Shell::
     erectctl simulate --case 1 --params plant.toml --nominal model.toml --out /tmp/figs
     erectctl simulate --case 1 --gains my_gains.toml   # gains from 'erectctl gains --write'
     erectctl simulate --case 1 --controller RISE-NN-TAS --centres designed
+    erectctl simulate --case 1 --sample-time 1e-3 --delay 5e-4 --sensors realistic
     erectctl compare --out reports/                    # reports/paper_comparison.md
 """
 
@@ -24,8 +25,9 @@ import pathlib
 import sys
 
 from .common import (CENTRES_CHOICES, CONTROLLER_CHOICES, DEFAULT_OUTPUT_DIR, ENGINE_CHOICES,
-                     EXIT_NOT_ERECTED, EXIT_OK, Command, add_gains_option, check_interrupt,
-                     check_out, duration, load_gains, load_params, print_diagnostics)
+                     EXIT_NOT_ERECTED, EXIT_OK, Command, UsageError, add_gains_option,
+                     check_interrupt, check_out, duration, finite_float, load_gains,
+                     load_params, print_diagnostics)
 
 __all__ = ["commands", "DEFAULT_FIGURE_DIR", "DEFAULT_REPORT_DIR"]
 
@@ -36,6 +38,9 @@ DEFAULT_FIGURE_DIR = DEFAULT_OUTPUT_DIR
 DEFAULT_REPORT_DIR = pathlib.Path("reports")
 
 _ALL = "all"
+#: Sensor sets of ``--sensors``: exact readings with a rate sensor, or
+#: :func:`erectctl.realistic_sensors`.
+SENSOR_CHOICES = ("ideal", "realistic")
 _FIGURES = ("tracking", "tracking_errors", "sync_errors", "nn_estimate", "inputs")
 
 
@@ -75,6 +80,20 @@ def _simulate_arguments(parser):
                              "Gamma matched on the mean equivalent integral gain; two extra "
                              "runs) (default: %(default)s)")
     _add_common(parser)
+    sampled = parser.add_argument_group(
+        "sampled-data control", "run the controllers as digital controllers (compiled engine)")
+    sampled.add_argument("--sample-time", type=finite_float, default=None, metavar="S",
+                         help="sample time T [s] of the controllers (zero-order hold), in "
+                              "[1e-5, 0.1]; default: continuous controllers")
+    sampled.add_argument("--delay", type=finite_float, default=None, metavar="S",
+                         help="computation delay [s], in [0, T] (default: 0)")
+    sampled.add_argument("--sensors", choices=SENSOR_CHOICES, default=None,
+                         help="'ideal': exact readings and a rate sensor (default); "
+                              "'realistic': erectctl.realistic_sensors() (17-bit encoder, no "
+                              "rate sensor, 16-bit pressure transducers with noise, 1 um "
+                              "extensions)")
+    sampled.add_argument("--seed", type=int, default=0,
+                         help="seed of the sensors' noise (default: %(default)s)")
     parser.add_argument("--json", action="store_true",
                         help="print one JSON object {case, engine, ok, results: [{controller, "
                              "ok, tracking {Me, mu, sigma, unit}, sync {...}, events, warnings, "
@@ -94,6 +113,29 @@ def _load_models(args):
     return params, load_params(args.nominal)
 
 
+def _sampling(args):
+    """(sample_time, delay, sensors) of the sampled-data options, checked before any run."""
+    if args.sample_time is None:
+        for option, value in (("--delay", args.delay), ("--sensors", args.sensors)):
+            if value is not None:
+                raise UsageError(f"{option} needs --sample-time (a continuous controller has "
+                                 "no computation delay and exact readings)")
+        return None, 0.0, None
+    if args.seed < 0:
+        raise UsageError(f"--seed = {args.seed} must be a non-negative integer")
+    from ..errors import ParameterError
+    from ..model.sensors import Sensors, realistic_sensors
+    from ..simulation.sampled import check_sampling
+    sensors = (realistic_sensors(args.seed) if args.sensors == "realistic"
+               else Sensors(seed=args.seed))
+    try:
+        T, tau, sensors = check_sampling(args.sample_time, args.delay, sensors, args.engine)
+    except ParameterError as exc:
+        raise UsageError(str(exc).replace("sample_time", "--sample-time")
+                         .replace("delay =", "--delay =")) from None
+    return T, tau, sensors
+
+
 def _status(runs, stream):
     """Print the warnings of every run; EXIT_NOT_ERECTED if one is not ok."""
     status = EXIT_OK
@@ -111,6 +153,7 @@ def _run_simulate(args):
         check_out(out_dir, [f"case{args.case}_{name}.png" for name in _FIGURES])
     params, nominal = _load_models(args)
     gains = load_gains(args.gains)
+    sample_time, delay, sensors = _sampling(args)
     from ..reports import format_tables, run_case, summary_json, write_figures
     from ..reports.runs import network_choice
     names = CONTROLLER_CHOICES if args.controller == _ALL else (args.controller,)
@@ -124,7 +167,8 @@ def _run_simulate(args):
         centres, rise = network_choice(args.centres, params, nominal, gains.rise)
         gains = dataclasses.replace(gains, rise=rise)
     runs = run_case(args.case, names, params=params, nominal=nominal, engine=args.engine,
-                    t_final=args.t_final, progress=_progress, gains=gains, centres=centres)
+                    t_final=args.t_final, progress=_progress, gains=gains, centres=centres,
+                    sample_time=sample_time, delay=delay, sensors=sensors)
     check_interrupt()
     paths = write_figures(runs, out_dir) if figures else {}
     status = _status(runs, sys.stderr)

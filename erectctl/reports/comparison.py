@@ -53,6 +53,7 @@ from .._version import __version__
 from ..controllers.gains import CONTROLLER_NAMES, Gains, PIDGains
 from ..controllers.nominal import nominal_stop_force, nominal_thrust
 from ..model.kinematics import cylinder_extension
+from ..model.sensors import MEASUREMENT_NAMES
 from ..simulation import DT_OUT, SETTLE
 from ..analysis.uncertainty import run_states
 from .comparison_figures import ENERGY_FIGURE, figure_files, write_energy_figure, write_figures
@@ -83,7 +84,8 @@ from .runs import (
     transient_ratios,
 )
 from .studies import (COLLISION_CONTROLLERS, COLLISION_LAMBDAS, DIVERGED_DEG, collision_study,
-                      diverged, end_stop_reach, energy_audit, network_study)
+                      diverged, end_stop_reach, energy_audit, network_study, sampled_study,
+                      SENSOR_SETS)
 
 __all__ = ["Claim", "format_tables", "summary_json", "check_claims", "study_claims",
            "discussion", "build_report", "write_comparison", "REPORT_NAME", "FIGURE_DIR"]
@@ -107,11 +109,16 @@ def format_tables(runs):
         Two tables (tracking [deg], synchronisation [mm]) of M_e, mu, sigma.
     """
     lines = []
+    how = f"{runs.engine} engine"
+    sampling = getattr(runs, "sampling", None)
+    if sampling is not None:
+        how += (f", controllers sampled every {1e3 * sampling['sample_time']:g} ms with a "
+                f"{1e3 * sampling['delay']:g} ms delay, {_sensors_label(sampling['sensors'])}")
     for kind in ("tracking", "sync"):
         unit = _UNITS[kind]
         number = PAPER_TABLE_NUMBERS[(runs.case, kind)]
         lines.append(f"Case {runs.case}: {_LABELS[kind]} [{unit}] "
-                     f"(cf. paper Table {number}; {runs.engine} engine)")
+                     f"(cf. paper Table {number}; {how})")
         header = f"{'controller':<13}" + "".join(
             f"{label + ' [' + unit + ']':>16}" for _key, label in _METRICS)
         lines.append(header)
@@ -134,13 +141,39 @@ def summary_json(runs):
         [SimulationResult.summary(), ...]}``; ``ok`` is True when every run
         is (no fatal warning: each load lifted and erected, each integration
         reached the end); ``"gains"`` holds the gain set's TOML tables when
-        the runs did not use the paper's gains.
+        the runs did not use the paper's gains; ``"sampling"`` holds
+        ``{"sample_time", "delay"}`` [s] and ``"sensors"`` (each measurement's
+        ``{noise_sd, bias, resolution}`` in its unit, or null for a missing
+        rate sensor, and ``rate_filter`` [s], ``seed``) of sampled runs.
     """
     results = [res.summary() for res in runs.results.values()]
     out = {"case": runs.case, "engine": runs.engine,
            "ok": all(r["ok"] for r in results), "results": results}
     if getattr(runs, "gains", None) is not None:
         out["gains"] = runs.gains.to_dict()
+    if getattr(runs, "sampling", None) is not None:
+        out["sampling"] = _sampling_json(runs.sampling)
+    return out
+
+
+def _sensors_label(sens):
+    from ..model.sensors import Sensors, realistic_sensors
+    if sens is None or sens == Sensors(seed=sens.seed):
+        return "ideal sensors"
+    if sens == realistic_sensors(sens.seed):
+        return f"realistic sensors (seed {sens.seed})"
+    return "user-defined sensors"
+
+
+def _sampling_json(sampling):
+    sens = sampling["sensors"]
+    out = {"sample_time": sampling["sample_time"], "delay": sampling["delay"]}
+    if sens is not None:
+        out["sensors"] = {name: (None if getattr(sens, name) is None else
+                                 {k: getattr(getattr(sens, name), k)
+                                  for k in ("noise_sd", "bias", "resolution")})
+                          for name in MEASUREMENT_NAMES}
+        out["sensors"].update(rate_filter=sens.rate_filter, seed=sens.seed)
     return out
 
 
@@ -844,6 +877,152 @@ def _network_lines(study):
     return out
 
 
+#: A sensor element "breaks" a controller when its tracking M_e is this many times the
+#: ideal sampled loop's, or the run is not ok.
+BREAK_FACTOR = 3.0
+
+
+def _hz(T):
+    return f"{1.0 / T:g} Hz" if 1.0 / T < 1000 else f"{1e-3 / T:g} kHz"
+
+
+def _sampled_verdict(r):
+    return "ok" if r.ok else "**NOT OK** (" + ", ".join(k.replace("_", " ")
+                                                       for k in r.fatal) + ")"
+
+
+def _sampled_tables(study, case, controllers):
+    out = []
+    times = study.sample_times
+    for kind, unit in (("tracking", "deg"), ("sync", "mm")):
+        title = "Tracking error theta - x1d" if kind == "tracking" else \
+            "Synchronisation error x_p1 - x_p2"
+        head = ["controller", "continuous M_e"] + [f"{_hz(T)} {m}" for T in times
+                                                  for m in ("M_e", "mu", "sigma")]
+        out += [f"*Case {case}. {title} [{unit}], continuous and sampled "
+                f"(realistic sensors, delay {study.delay_fraction:g} T).*", "",
+                "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+        for name in controllers:
+            cells = [name, _fmt(getattr(study.row(case, name, 0), f"{kind}_Me"))]
+            for T in times:
+                r = study.row(case, name, T)
+                cells += [_fmt(getattr(r, f"{kind}_{m}")) for m in ("Me", "mu", "sigma")]
+            out.append("| " + " | ".join(cells) + " |")
+        out.append("")
+    verdicts = []
+    for name in controllers:
+        parts = [f"{_hz(T)} {_sampled_verdict(study.row(case, name, T))}" for T in times]
+        verdicts.append(f"{name}: " + ", ".join(parts))
+    out += [f"Verdicts (run diagnostics), case {case}: " + "; ".join(verdicts) + ".", ""]
+    return out
+
+
+def _breaks_first(study, name):
+    """(label, ratio or None) of the single sensor element that degrades ``name`` most on
+    the decomposition case and rate, and the ideal sampled row."""
+    case, T = study.decomposition_case, study.decomposition_time
+    ideal = study.row(case, name, T, "ideal")
+    worst, worst_key = None, (-1, -math.inf)
+    for label in SENSOR_SETS[1:-1]:
+        if label == "encoder + rate estimate":
+            continue
+        r = study.row(case, name, T, label)
+        key = (0 if r.ok else 1, r.tracking_Me / ideal.tracking_Me)
+        if key > worst_key:
+            worst, worst_key = label, key
+    return ideal, worst, worst_key
+
+
+def _sampled_lines(study, all_runs):
+    """The sampled-data section: the tables at each rate, the decomposition and the text."""
+    gains = Gains()
+    q = 2 * math.pi / 2 ** 17
+    T0 = study.decomposition_time
+    case0 = study.decomposition_case
+    out = ["## Sampled-data control with realistic sensors", "",
+           "The four controllers as digital controllers: `erectctl.simulate(..., "
+           "sample_time=T, delay=tau, sensors=erectctl.realistic_sensors(seed="
+           f"{study.seed}))` with zero-order hold, a computation delay tau = "
+           f"{study.delay_fraction:g} T, the plant continuous in between (the same plant, "
+           "nominal model, gains and horizon as the continuous runs above). "
+           "`realistic_sensors()`: a 17-bit absolute encoder on theta "
+           f"({q * 1e6:.1f} urad per count), no rate sensor (theta_dot is the encoder's "
+           "difference through a 5 ms low-pass), pressure transducers of 40 MPa full scale "
+           "on a 16-bit converter with 0.1 % FS noise, extension transducers of 1 um "
+           "resolution and noise (docs/model.md, Section 14). The frequency report's "
+           "Section 3b gives the same loops' discrete-time margins at rest.", ""]
+    for runs in all_runs:
+        names = [n for n in runs.results]
+        out += [f"### Case {runs.case}", ""] + _sampled_tables(study, runs.case, names)
+    decomp = [n for n in ("RISE-NN-TAS", "RISE-TAS", "RFC-TAS")
+              if any(r.controller == n and r.sensors == "ideal" for r in study.rows)]
+    if not decomp:
+        return out
+    out += ["### What breaks first", "",
+            f"Case {case0} at {_hz(T0)}, delay {study.delay_fraction:g} T: the ideal sampled "
+            "loop (exact readings and a rate sensor), each element of the realistic sensors "
+            "alone, the encoder with the rate estimate, and all of them. Tracking M_e [deg] / "
+            "sync M_e [mm]; a run that is not ok is marked.", ""]
+    head = ["controller", "continuous"] + list(SENSOR_SETS)
+    out += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for name in decomp:
+        c = study.row(case0, name, 0)
+        cells = [name, f"{_fmt(c.tracking_Me)} / {_fmt(c.sync_Me)}"]
+        for label in SENSOR_SETS:
+            r = study.row(case0, name, T0, label)
+            cells.append(f"{_fmt(r.tracking_Me)} / {_fmt(r.sync_Me)}"
+                         + ("" if r.ok else " **not ok**"))
+        out.append("| " + " | ".join(cells) + " |")
+    out.append("")
+    items = []
+    for name in decomp:
+        c = study.row(case0, name, 0)
+        ideal, worst, (bad, ratio) = _breaks_first(study, name)
+        r = study.row(case0, name, T0, worst)
+        both = study.row(case0, name, T0, "encoder + rate estimate")
+        real = study.row(case0, name, T0, "realistic")
+
+        def state(row):
+            return (f"{_fmt(row.tracking_Me)} deg" + ("" if row.ok else " and is not ok ("
+                    + ", ".join(k.replace("_", " ") for k in row.fatal) + ")"))
+
+        text = (f"**{name}**: the hold and the delay alone take tracking M_e from "
+                f"{_fmt(c.tracking_Me)} to {_fmt(ideal.tracking_Me)} deg. ")
+        both_breaks = (not both.ok) or both.tracking_Me >= BREAK_FACTOR * ideal.tracking_Me
+        if bad or ratio >= BREAK_FACTOR:
+            text += f"What breaks first is the {worst}: alone it gives {state(r)}."
+        elif both_breaks:
+            text += (f"No element alone raises it {BREAK_FACTOR:g}-fold (the largest, the "
+                     f"{worst}: {_fmt(r.tracking_Me)} deg); what breaks it is the encoder "
+                     f"through the rate estimate: together they give {state(both)}.")
+        else:
+            text += (f"No element alone nor the encoder with the rate estimate raises it "
+                     f"{BREAK_FACTOR:g}-fold (the largest alone, the {worst}: "
+                     f"{_fmt(r.tracking_Me)} deg; the two together {_fmt(both.tracking_Me)} "
+                     "deg).")
+        text += f" All the sensors: {state(real)}."
+        items.append(text)
+    first = next(r for r in all_runs if r.case == case0)
+    rate_max = max(float(np.max(np.abs(res.signals["dx1d"]))) for res in first.results.values())
+    items.append(
+        f"The numbers behind it: one encoder count per period is {q / T0:.3g} rad/s in the "
+        f"rate estimate's raw difference, {q / T0 / rate_max:.3g} times the largest "
+        f"reference rate ({rate_max:.3g} rad/s) and {q / T0 / gains.eps_sign:.3g} times the "
+        f"width of the smoothed sign(z2) (eps_sign = {gains.eps_sign:g} rad/s); the 5 ms "
+        "low-pass that averages it lags by 5 ms times the crossover frequency, which the "
+        "frequency report's Section 3b puts into the margins.")
+    pid = [runs.case for runs in all_runs if "PID-CC" in runs.results]
+    if pid:
+        ratios = [study.row(k, "PID-CC", T).tracking_Me / study.row(k, "PID-CC", 0).tracking_Me
+                  for k in pid for T in study.sample_times]
+        items.append(f"PID-CC reads the extensions, not theta_dot (k_D = "
+                     f"{PIDGains().kD:g}), and its error is set by its low gains: its sampled "
+                     f"tracking M_e is {min(ratios):.4g} to {max(ratios):.4g} times the "
+                     "continuous one.")
+    out += [f"- {item}" for item in items] + [""]
+    return out
+
+
 def build_report(all_runs, figures, command="erectctl compare", studies=None):
     """The Markdown text of ``reports/paper_comparison.md``.
 
@@ -857,8 +1036,9 @@ def build_report(all_runs, figures, command="erectctl compare", studies=None):
         The command that generated it (quoted in the header).
     studies : dict, optional
         ``{"energy": EnergyAudit, "collision": CollisionStudy, "network":
-        NetworkStudy}`` (:mod:`erectctl.reports.studies`); each present one
-        adds its section and its claims.
+        NetworkStudy, "sampled": SampledStudy}`` (:mod:`erectctl.reports.studies`);
+        each present one adds its section (and the collision and network
+        studies their claims).
 
     Returns
     -------
@@ -925,6 +1105,8 @@ def build_report(all_runs, figures, command="erectctl compare", studies=None):
         out += _collision_lines(studies["collision"])
     if "network" in studies:
         out += _network_lines(studies["network"])
+    if "sampled" in studies:
+        out += _sampled_lines(studies["sampled"], all_runs)
     out += ["## Checks of the paper's claims", "",
             "Definitions (fixed before the runs): event instants as in "
             "`erectctl.reports.event_times`; transient ratio = largest |theta - x1d| within "
@@ -978,7 +1160,8 @@ def write_comparison(out_dir="reports", cases=(1, 2), engine="compiled", t_final
         studies still run their own extra runs).
     studies : bool
         Add the energy audit, the collision-compensation study and the network
-        study (:mod:`erectctl.reports.studies`; about 35 more runs).
+        study and the sampled-data study (:mod:`erectctl.reports.studies`; about 70
+        more runs).
 
     Returns
     -------
@@ -1015,6 +1198,7 @@ def write_comparison(out_dir="reports", cases=(1, 2), engine="compiled", t_final
         found["energy"] = energy_audit(all_runs)
         found["collision"] = collision_study(all_runs, progress=progress)
         found["network"] = network_study(all_runs, progress=progress)
+        found["sampled"] = sampled_study(all_runs, progress=progress)
     with OutputSet(out) as output:
         figures = {}
         for runs in all_runs:

@@ -129,6 +129,9 @@ class CaseRuns:
         ``"compiled"`` or ``"control"``.
     gains : GainSet or None
         The gains of the runs (None: the paper's).
+    sampling : dict or None
+        ``{"sample_time", "delay", "sensors"}`` of sampled-data runs
+        ([s], [s], :class:`erectctl.Sensors`); None: continuous controllers.
     """
 
     case: int
@@ -137,6 +140,7 @@ class CaseRuns:
     nominal: object
     engine: str
     gains: object = None
+    sampling: object = None
 
 
 #: Hidden layers of RISE-NN-TAS that :func:`network_choice` knows.
@@ -163,7 +167,8 @@ def network_choice(centres="paper", params=None, nominal=None, gains=None):
 
 
 def run_case(case, controllers=CONTROLLER_NAMES, params=None, nominal=None,
-             engine="compiled", t_final=None, progress=None, gains=None, centres=None):
+             engine="compiled", t_final=None, progress=None, gains=None, centres=None,
+             sample_time=None, delay=0.0, sensors=None):
     """Simulate controllers on one erection case.
 
     Parameters
@@ -188,6 +193,10 @@ def run_case(case, controllers=CONTROLLER_NAMES, params=None, nominal=None,
         file); default: the paper's.
     centres : RBFNetwork or array_like, optional
         RISE-NN-TAS's hidden layer (default the paper's; see :func:`network_choice`).
+    sample_time, delay, sensors : optional
+        Run the controllers sampled every ``sample_time`` [s] with a
+        computation delay ``delay`` [s] and ``sensors`` (as in
+        :func:`erectctl.simulate`); default: continuous controllers.
 
     Returns
     -------
@@ -204,13 +213,16 @@ def run_case(case, controllers=CONTROLLER_NAMES, params=None, nominal=None,
             progress(f"case {case}: {name} started")
         res = simulate(name, case, engine=engine, params=params, nominal=nominal,
                        gains=gains, t_final=t_final,
-                       centres=centres if name == "RISE-NN-TAS" else None)
+                       centres=centres if name == "RISE-NN-TAS" else None,
+                       sample_time=sample_time, delay=delay, sensors=sensors)
         results[name] = res
         if progress is not None:
             progress(f"case {case}: {name} finished in {res.wall_s:.1f} s "
                      f"(tracking M_e {res.tracking.Me:.4g} deg, sync M_e {res.sync.Me:.4g} mm)")
+    sampling = (None if sample_time is None else
+                {"sample_time": sample_time, "delay": delay, "sensors": sensors})
     return CaseRuns(case=case, results=results, params=params, nominal=nominal, engine=engine,
-                    gains=gains)
+                    gains=gains, sampling=sampling)
 
 
 # ---------------------------------------------------------------------------

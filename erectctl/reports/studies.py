@@ -10,7 +10,12 @@
   stage change and the in-position instant;
 * :func:`network_study`: the feature diagnostic of the paper's and the
   designed network, and RISE-TAS with its integral gain matched to the
-  network's mean equivalent gain beside RISE-NN-TAS with both networks.
+  network's mean equivalent gain beside RISE-NN-TAS with both networks;
+* :func:`sampled_study`: the four controllers as digital controllers at
+  :data:`~erectctl.reports.frequency.SAMPLE_TIMES` (1 kHz, 500 Hz) with a
+  computation delay of :data:`~erectctl.reports.frequency.DELAY_FRACTION`
+  T and :func:`erectctl.realistic_sensors`, and, for the controllers that
+  allocate thrust, the sensors added one at a time (which breaks first).
 
 Layer: reports.  Imports the analysis and simulation layers.
 """
@@ -26,13 +31,17 @@ from ..analysis.network import designed_network, diagnose, gain_matched_gains
 from ..controllers.compensation import derived_stage_lambda
 from ..controllers.gains import Gains
 from ..controllers.nn import paper_network
+from ..model.sensors import Sensors, realistic_sensors
 from ..simulation import simulate
+from .frequency import DELAY_FRACTION, SAMPLE_TIMES
 from .runs import (NN_SKIP, TRANSIENT_WINDOW, _correlation, event_times, lumped_uncertainty,
                    rise_integral_thrust)
 
 __all__ = ["EnergyAudit", "energy_audit", "CollisionRow", "CollisionStudy", "collision_study",
            "NetworkRow", "NetworkStudy", "network_study", "COLLISION_LAMBDAS",
-           "COLLISION_CONTROLLERS", "DIVERGED_DEG", "diverged", "end_stop_reach", "NETWORK_LABELS"]
+           "COLLISION_CONTROLLERS", "DIVERGED_DEG", "diverged", "end_stop_reach", "NETWORK_LABELS",
+           "SampledRow", "SampledStudy", "sampled_study", "sensor_set", "SENSOR_SETS",
+           "DECOMPOSITION_CONTROLLERS"]
 
 #: lambda of the stage pre-build swept by :func:`collision_study` (the default's among them).
 COLLISION_LAMBDAS = (0.05, 0.1, 0.25, 0.5)
@@ -345,3 +354,168 @@ def network_study(all_runs, progress=None):
                                    sync=r.sync, r_network=r_nn, r_integral=r_int))
     return NetworkStudy(paper=d_paper, designed=d_design, design=design,
                         matched_k2=matched.k2, rows=rows)
+
+
+# ---------------------------------------------------------------------------
+# Sampled-data control with realistic sensors
+# ---------------------------------------------------------------------------
+
+#: The sensor sets of the decomposition, each one element of
+#: :func:`erectctl.realistic_sensors` alone (in this order), then all of them.
+SENSOR_SETS = ("ideal", "encoder", "rate estimate", "encoder + rate estimate", "pressures",
+               "extensions", "realistic")
+#: Controllers of the decomposition (the ones with a thrust law that reads theta_dot).
+DECOMPOSITION_CONTROLLERS = ("RISE-NN-TAS", "RISE-TAS", "RFC-TAS")
+
+
+def sensor_set(label, seed=0):
+    """One sensor set of :data:`SENSOR_SETS`, built from :func:`erectctl.realistic_sensors`.
+
+    Parameters
+    ----------
+    label : str
+        ``"ideal"`` (exact readings and a rate sensor), ``"encoder"`` (the
+        17-bit encoder on theta, a rate sensor), ``"rate estimate"`` (exact
+        theta, no rate sensor: theta_dot from the filtered difference),
+        ``"encoder + rate estimate"``, ``"pressures"`` (the four pressure
+        transducers alone), ``"extensions"`` (the two extension transducers
+        alone) or ``"realistic"`` (all of them).
+    seed : int
+        Seed of the noise.
+
+    Returns
+    -------
+    Sensors
+    """
+    real = realistic_sensors(seed)
+    parts = {
+        "ideal": {},
+        "encoder": dict(theta=real.theta),
+        "rate estimate": dict(theta_dot=None, rate_filter=real.rate_filter),
+        "encoder + rate estimate": dict(theta=real.theta, theta_dot=None,
+                                        rate_filter=real.rate_filter),
+        "pressures": {k: getattr(real, k) for k in ("P_Z1", "P_F1", "P_Z2", "P_F2")},
+        "extensions": dict(xp1=real.xp1, xp2=real.xp2),
+    }
+    if label == "realistic":
+        return real
+    if label not in parts:
+        raise ValueError(f"unknown sensor set {label!r}; choose from {', '.join(SENSOR_SETS)}")
+    return Sensors(seed=seed, **parts[label])
+
+
+@dataclass(frozen=True)
+class SampledRow:
+    """One sampled run: its set-up, metrics ([deg] and [mm]) and verdict."""
+
+    case: int
+    controller: str
+    sample_time: float
+    delay: float
+    sensors: str
+    tracking_Me: float
+    tracking_mu: float
+    tracking_sigma: float
+    sync_Me: float
+    sync_mu: float
+    sync_sigma: float
+    ok: bool
+    fatal: tuple
+    warnings: tuple
+
+
+@dataclass(frozen=True, eq=False)
+class SampledStudy:
+    """Rows of :func:`sampled_study`; ``continuous`` holds the comparison runs' rows
+    (``sample_time`` = 0) for reference."""
+
+    rows: list
+    continuous: list
+    sample_times: tuple
+    delay_fraction: float
+    seed: int
+    decomposition_case: int
+    decomposition_time: float
+
+    def row(self, case, controller, sample_time, sensors="realistic"):
+        """The row of (case, controller, sample_time, sensors); sample_time 0: continuous."""
+        pool = self.continuous if sample_time == 0 else self.rows
+        for r in pool:
+            if (r.case, r.controller, r.sample_time) == (case, controller, sample_time) and (
+                    sample_time == 0 or r.sensors == sensors):
+                return r
+        raise KeyError((case, controller, sample_time, sensors))
+
+
+def _sampled_row(res, case, T, tau, label):
+    fatal = tuple(w.kind for w in res.warnings if w.fatal)
+    return SampledRow(case=case, controller=res.controller, sample_time=T, delay=tau,
+                      sensors=label, tracking_Me=res.tracking.Me, tracking_mu=res.tracking.mu,
+                      tracking_sigma=res.tracking.sigma, sync_Me=res.sync.Me,
+                      sync_mu=res.sync.mu, sync_sigma=res.sync.sigma, ok=res.ok, fatal=fatal,
+                      warnings=tuple(w.kind for w in res.warnings))
+
+
+def sampled_study(all_runs, sample_times=SAMPLE_TIMES, delay_fraction=DELAY_FRACTION, seed=0,
+                  decomposition=True, progress=None):
+    """The comparison's controllers as digital controllers with realistic sensors.
+
+    Every controller of every case of ``all_runs`` runs at each sample time
+    T of ``sample_times`` with zero-order hold, a computation delay
+    ``delay_fraction`` T and :func:`erectctl.realistic_sensors` (``seed``);
+    then, on the first case at the first T, each of
+    :data:`DECOMPOSITION_CONTROLLERS` with every set of :data:`SENSOR_SETS`
+    (one realistic element at a time), which shows what breaks first.
+
+    Parameters
+    ----------
+    all_runs : sequence of CaseRuns
+        The continuous comparison runs (plant, nominal model, gains, engine
+        and horizon are taken from them).
+    sample_times : sequence of float
+        Sample times T [s], each > 0.
+    delay_fraction : float
+        Computation delay as a fraction of T [-], in [0, 1].
+    seed : int
+        Seed of the sensors' noise.
+    decomposition : bool
+        Add the one-sensor-at-a-time runs.
+    progress : callable, optional
+        Called with one line per run started.
+
+    Returns
+    -------
+    SampledStudy
+    """
+    times = tuple(float(T) for T in sample_times)
+    if not times or any(not (T > 0 and math.isfinite(T)) for T in times):
+        raise ValueError(f"sample_times must be finite and > 0 [s], got {sample_times!r}")
+    if not 0.0 <= float(delay_fraction) <= 1.0:
+        raise ValueError(f"delay_fraction must be in [0, 1], got {delay_fraction!r}")
+    rows, continuous = [], []
+
+    def run(runs, name, T, label):
+        if progress is not None:
+            progress(f"sampled study, case {runs.case}: {name} at {1 / T:g} Hz, "
+                     f"{label} sensors")
+        res = simulate(name, runs.case, engine="compiled", params=runs.params,
+                       nominal=runs.nominal, gains=runs.gains, t_final=runs.results[name].t[-1],
+                       sample_time=T, delay=delay_fraction * T,
+                       sensors=sensor_set(label, seed))
+        rows.append(_sampled_row(res, runs.case, T, delay_fraction * T, label))
+
+    for runs in all_runs:
+        for name, res in runs.results.items():
+            continuous.append(_sampled_row(res, runs.case, 0.0, 0.0, "ideal"))
+            for T in times:
+                run(runs, name, T, "realistic")
+    first = all_runs[0] if all_runs else None
+    if decomposition and first is not None:
+        for name in DECOMPOSITION_CONTROLLERS:
+            if name in first.results:
+                for label in SENSOR_SETS[:-1]:
+                    run(first, name, times[0], label)
+    return SampledStudy(rows=rows, continuous=continuous, sample_times=times,
+                        delay_fraction=float(delay_fraction), seed=int(seed),
+                        decomposition_case=first.case if first is not None else 0,
+                        decomposition_time=times[0])
