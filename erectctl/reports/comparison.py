@@ -1011,14 +1011,22 @@ def _sampled_lines(study, all_runs):
         f"width of the smoothed sign(z2) (eps_sign = {gains.eps_sign:g} rad/s); the 5 ms "
         "low-pass that averages it lags by 5 ms times the crossover frequency, which the "
         "frequency report's Section 3b puts into the margins.")
+    from ..controllers.paper import paper_controller
+    blind = [n for n in decomp
+             if not {"xp1", "xp2"} & set(paper_controller(n).measurements)]
+    if blind:
+        items.append(f"{', '.join(blind)} read no extension transducer (their "
+                     "`measurements`), so their 'extensions' column is the ideal one.")
     pid = [runs.case for runs in all_runs if "PID-CC" in runs.results]
     if pid:
         ratios = [study.row(k, "PID-CC", T).tracking_Me / study.row(k, "PID-CC", 0).tracking_Me
                   for k in pid for T in study.sample_times]
-        items.append(f"PID-CC reads the extensions, not theta_dot (k_D = "
-                     f"{PIDGains().kD:g}), and its error is set by its low gains: its sampled "
-                     f"tracking M_e is {min(ratios):.4g} to {max(ratios):.4g} times the "
-                     "continuous one.")
+        text = (f"PID-CC weighs theta_dot by k_D = {PIDGains().kD:g} and acts on the angle "
+                f"and the extensions: its sampled tracking M_e is {min(ratios):.4g} to "
+                f"{max(ratios):.4g} times the continuous one")
+        if max(abs(r - 1.0) for r in ratios) < 0.05:
+            text += ", the hold, the delay and the sensors do not matter to it at these rates"
+        items.append(text + ".")
     out += [f"- {item}" for item in items] + [""]
     return out
 
