@@ -56,8 +56,8 @@ from .frequency import (LOOPS, _close, _effective_integrators, _loops, _mimo_dis
                         _siso_margins)
 from .linear import (_checked_hold, _check_left_out, _held_controller, _jacobian, _Linear,
                      _plant_linear, _system_name)
-from .operating import (_INPUT_SCALE, _OUTPUT_SCALE, _REDUCED, _REL_STEP, _STATE_SCALE,
-                        REDUCED_STATE_NAMES, DEFAULT_ANGLES_DEG, _scales)
+from .operating import (_INPUT_SCALE, _OUTPUT_SCALE, _REDUCED, _REL_STEP, DEFAULT_ANGLES_DEG,
+                        _scales)
 
 __all__ = ["LoopParts", "linearize_parts", "sample_with_delay", "rate_estimate",
            "discretize_loop", "sampled_loop", "loop_margins", "discrete_margins",
@@ -131,7 +131,6 @@ def _measurement_linear(op, measurements):
     """Plant from (u1, u2) to ``measurements`` at the hold (no feedthrough)."""
     plant = _plant_linear(op)
     p = op.params._packed
-    n = _REDUCED.size
     base = np.array(op.x)
     xs = plant.x_scale
     index = np.array([MEASUREMENT_NAMES.index(m) for m in measurements], dtype=int)
