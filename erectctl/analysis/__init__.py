@@ -65,7 +65,8 @@ True
 """
 
 from ..figures import plot_margins
-from .describing import LimitCycle, limit_cycle_table, limit_cycles, oscillation
+from .describing import (LimitCycle, describing_locus, limit_cycle_table, limit_cycles,
+                         loop_mode, oscillation)
 from .linear import linearize
 from .discrete import (LoopParts, discrete_margins, discrete_margins_table, discretize_loop,
                        linearize_parts, loop_margins, measurement_noise, rate_estimate,
@@ -84,7 +85,8 @@ __all__ = [
     "lyapunov_matrix", "feasibility_map", "plot_feasibility", "RiseBoundCheck",
     "rise_bound_check", "bound_estimates", "acceleration_residual", "REDUCED_STATE_NAMES",
     "LOOPS", "LAMBDA_GAINS", "PAPER_LAMBDA_GAINS", "DEFAULT_ANGLES_DEG", "LimitCycle",
-    "limit_cycles", "limit_cycle_table", "oscillation", "PowerBalance",
+    "limit_cycles", "limit_cycle_table", "describing_locus", "loop_mode",
+    "oscillation", "PowerBalance",
     "power_balance", "plot_power_balance",
     "diagnose", "gain_matched_gains", "designed_network", "LoopParts", "linearize_parts",
     "sample_with_delay", "rate_estimate", "discretize_loop", "sampled_loop", "loop_margins",

@@ -50,7 +50,8 @@ from .linear import _linear_model
 from .operating import REDUCED_STATE_NAMES, _check_params
 
 __all__ = ["friction_loop", "friction_nonlinearity", "LimitCycle", "limit_cycles",
-           "limit_cycle_table", "oscillation", "NONLINEARITIES"]
+           "limit_cycle_table", "describing_locus", "loop_mode", "oscillation",
+           "NONLINEARITIES"]
 
 #: The nonlinearities :func:`limit_cycles` knows.
 NONLINEARITIES = ("coulomb", "saturation")
@@ -233,21 +234,19 @@ def _loeb_stable(H, F, amplitude):
             and not _quasi_linear_stable(H, _df(F, amplitude * (1.0 - _LOEB_STEP))))
 
 
-def _coulomb_cycles(theta0, controller, params, gains, nominal, omega, speed):
+def _coulomb_parts(theta0, controller, params, gains, nominal, speed):
+    """H (negative feedback), the nonlinearity, its amplitude grid and A_f + tau F_c."""
     L = friction_loop(theta0, controller, params, gains=gains, nominal=nominal)
     f, amp = friction_nonlinearity(theta0, params, speed)
     # positive feedback d = f(theta_dot): negative feedback of H = -L
     H = -L
     eps = min(params.load.eps_f, params.cylinder.eps_v)
     low = abs(speed) * (1.0 + 1e-6) if speed > 0.0 else 0.3 * eps
-    amplitudes = np.geomspace(low, 10.0, 400)
-    found = []
-    for a, w in _harmonic_balance(H, f, amplitudes, omega):
-        found.append(LimitCycle("coulomb", a, w, math.degrees(a / w), _loeb_stable(H, f, a)))
-    return found, amp
+    return H, f, np.geomspace(low, 10.0, 400), amp
 
 
-def _saturation_cycles(theta0, controller, params, gains, nominal, omega, speed):
+def _saturation_parts(theta0, controller, params, gains, nominal, speed):
+    """H (negative feedback), the saturation, its amplitude grid and the margin [V]."""
     lin = _linear_model(theta0, controller, params, gains, nominal)
     A, B, C, D = _scaled(lin.A, lin.B, lin.C, lin.D, lin.x_scale)
     # common mode, loop broken at u_c: G = break-point system, L = -G
@@ -256,11 +255,31 @@ def _saturation_cycles(theta0, controller, params, gains, nominal, omega, speed)
     H = control.ss(A2, B2, -C2, -D2)
     margin = params.pump.u_max - float(np.max(np.abs(lin.op.u)))
     sat = control.saturation_nonlinearity(margin)
-    amplitudes = np.geomspace(margin * 1.0001, 1e3 * margin, 400)
+    return H, sat, np.geomspace(margin * 1.0001, 1e3 * margin, 400), margin
+
+
+_PARTS = {"coulomb": _coulomb_parts, "saturation": _saturation_parts}
+
+
+def _cycles(nonlinearity, theta0, controller, params, gains, nominal, omega, speed):
+    H, F, amplitudes, _level = _PARTS[nonlinearity](theta0, controller, params, gains,
+                                                    nominal, speed)
     found = []
-    for a, w in _harmonic_balance(H, sat, amplitudes, omega):
-        found.append(LimitCycle("saturation", a, w, math.nan, _loeb_stable(H, sat, a)))
-    return found, margin
+    for a, w in _harmonic_balance(H, F, amplitudes, omega):
+        angle = math.degrees(a / w) if nonlinearity == "coulomb" else math.nan
+        found.append(LimitCycle(nonlinearity, a, w, angle, _loeb_stable(H, F, a)))
+    return found
+
+
+def _check_call(nonlinearity, params, omega, speed):
+    if nonlinearity not in NONLINEARITIES:
+        raise ParameterError(f"nonlinearity = {nonlinearity!r} is not one of "
+                             f"{list(NONLINEARITIES)}")
+    params = _check_params(params)
+    omega = np.logspace(-2.0, 3.0, 4000) if omega is None else np.asarray(omega, float)
+    if not (math.isfinite(speed) and speed >= 0.0):
+        raise ParameterError(f"speed = {speed!r} must be a finite rate >= 0 [rad/s]")
+    return params, omega, float(speed)
 
 
 def limit_cycles(theta0, controller, params=None, *, nonlinearity="coulomb", speed=0.0,
@@ -278,7 +297,8 @@ def limit_cycles(theta0, controller, params=None, *, nonlinearity="coulomb", spe
         Coulomb only: the erection rate the oscillation rides on [rad/s]
         (0: at the hold; the reference's speed at theta0: in motion).
     gains, nominal
-        Of a paper controller given by name.
+        Of a paper controller given by name (``gains``: a
+        :class:`erectctl.GainSet` or the controller's gains dataclass).
     omega : array_like, optional
         Frequencies searched for phase crossovers [rad/s] (default 4000
         points from 1e-2 to 1e3 rad/s).
@@ -295,37 +315,108 @@ def limit_cycles(theta0, controller, params=None, *, nonlinearity="coulomb", spe
     ParameterError
         For an unknown nonlinearity.
     """
-    if nonlinearity not in NONLINEARITIES:
-        raise ParameterError(f"nonlinearity = {nonlinearity!r} is not one of "
-                             f"{list(NONLINEARITIES)}")
-    params = _check_params(params)
-    omega = np.logspace(-2.0, 3.0, 4000) if omega is None else np.asarray(omega, float)
-    if not (math.isfinite(speed) and speed >= 0.0):
-        raise ParameterError(f"speed = {speed!r} must be a finite rate >= 0 [rad/s]")
-    run = _coulomb_cycles if nonlinearity == "coulomb" else _saturation_cycles
-    return run(float(theta0), controller, params, gains, nominal, omega, float(speed))[0]
+    params, omega, speed = _check_call(nonlinearity, params, omega, speed)
+    return _cycles(nonlinearity, float(theta0), controller, params, gains, nominal, omega,
+                   speed)
+
+
+def describing_locus(theta0, controller, params=None, *, nonlinearity="coulomb", speed=0.0,
+                     gains=None, nominal=None, omega=None):
+    """The two loci of the harmonic balance: H(jw) and -1/N(A), with the cycles they give.
+
+    Parameters
+    ----------
+    As :func:`limit_cycles`.
+
+    Returns
+    -------
+    dict
+        ``omega`` [rad/s] and ``H`` (complex, the linear part on ``omega``);
+        ``amplitude`` (the amplitude grid of the nonlinearity's input: theta_dot
+        [rad/s] or u_c [V]) and ``minus_inverse_N`` (-1/N(A), real; inf where
+        N = 0); ``cycles`` (:func:`limit_cycles`); ``nonlinearity``; ``level``
+        (A_f + tau F_c [N m], or the saturation margin [V]).
+    """
+    params, omega, speed = _check_call(nonlinearity, params, omega, speed)
+    H, F, amplitudes, level = _PARTS[nonlinearity](float(theta0), controller, params, gains,
+                                                   nominal, speed)
+    n = np.array([_df(F, a) for a in amplitudes])
+    with np.errstate(divide="ignore"):
+        inv = np.where(n != 0.0, -1.0 / np.where(n != 0.0, n, 1.0), -np.inf)
+    found = _cycles(nonlinearity, float(theta0), controller, params, gains, nominal, omega,
+                    speed)
+    return {"omega": omega, "H": np.asarray(H(1j * omega)).ravel(), "amplitude": amplitudes,
+            "minus_inverse_N": inv, "cycles": found, "nonlinearity": nonlinearity,
+            "level": level}
+
+
+def loop_mode(theta0, controller, frequency, params=None, *, gains=None, nominal=None):
+    """The eigenvalue of the friction loop (no Coulomb) nearest j ``frequency``.
+
+    The loop's own mode at a predicted cycle's frequency: its real part says
+    whether, with the friction not switching (N = 0), an oscillation there
+    grows (> 0) or decays.
+
+    Parameters
+    ----------
+    theta0 : float
+        Hold angle [rad].
+    controller : str or Controller
+    frequency : float
+        [rad/s].
+    params, gains, nominal
+        As :func:`friction_loop`.
+
+    Returns
+    -------
+    complex
+        The eigenvalue [1/s] with non-negative imaginary part.
+    """
+    L = friction_loop(theta0, controller, params, gains=gains, nominal=nominal)
+    ev = np.linalg.eigvals(L.A)
+    ev = ev[ev.imag >= 0.0]
+    return complex(ev[int(np.argmin(np.abs(ev - 1j * float(frequency))))])
 
 
 def limit_cycle_table(angles_deg, controllers, params=None, *, nonlinearities=NONLINEARITIES,
-                      omega=None):
+                      omega=None, gains=None, speed=None):
     """Rows of the predicted limit cycles over angles, controllers and nonlinearities.
+
+    Parameters
+    ----------
+    angles_deg : sequence of float
+        Hold angles [deg].
+    controllers : sequence of str or Controller
+    params : Parameters, optional
+    nonlinearities : sequence of str
+        Of :data:`NONLINEARITIES`.
+    omega : array_like, optional
+        As :func:`limit_cycles`.
+    gains : GainSet, optional
+        The gains of the paper's controllers (default: the paper's).
+    speed : callable, optional
+        ``speed(angle_deg)`` -> the erection rate the Coulomb cycle rides on
+        [rad/s] (default 0: at the hold); the saturation rows ignore it.
 
     Returns
     -------
     list of dict
-        ``controller``, ``angle_deg``, ``nonlinearity``, ``cycles`` (the
-        :class:`LimitCycle` list; empty: none predicted) or ``error`` (no hold).
+        ``controller``, ``angle_deg``, ``nonlinearity``, ``speed`` [rad/s],
+        ``cycles`` (the :class:`LimitCycle` list; empty: none predicted) or
+        ``error`` (no hold).
     """
     params = Parameters() if params is None else params
     rows = []
     for name in controllers:
         for deg in angles_deg:
             for nl in nonlinearities:
+                v = float(speed(float(deg))) if (speed is not None and nl == "coulomb") else 0.0
                 row = {"controller": getattr(name, "name", name), "angle_deg": float(deg),
-                       "nonlinearity": nl}
+                       "nonlinearity": nl, "speed": v}
                 try:
                     row["cycles"] = limit_cycles(math.radians(float(deg)), name, params,
-                                                 nonlinearity=nl, omega=omega)
+                                                 nonlinearity=nl, omega=omega, speed=v,
+                                                 gains=gains)
                 except OperatingPointError as exc:
                     row["error"] = str(exc)
                 rows.append(row)
