@@ -24,7 +24,8 @@ import numpy as np
 from ._io import save_figure
 
 __all__ = ["agg_figure", "NOTEBOOK_DPI", "open_loop_figure", "plot_margins", "bode_figure",
-           "feasibility_figure", "energy_flow_figure", "sampled_margins_figure"]
+           "feasibility_figure", "energy_flow_figure", "sampled_margins_figure",
+           "describing_function_figure"]
 
 
 _FIGURE_CLASS = None
@@ -477,4 +478,69 @@ def energy_flow_figure(t, grouped, stored, pump_work, residual, path=None, title
     bx.tick_params(axis="y", labelsize=7)
     if path is not None:
         save_figure(fig, path, dpi=90)
+    return fig
+
+
+# ---------------------------------------------------------------------------
+# Describing function: H(jw) against -1/N(A)
+# ---------------------------------------------------------------------------
+
+def describing_function_figure(panels, path=None):
+    """The harmonic balance drawn: the linear part H(jw) and the locus -1/N(A).
+
+    One panel per locus of :func:`erectctl.analysis.describing_locus`: H(jw)
+    on the complex plane, zoomed on its crossings of the negative real axis,
+    -1/N(A) on that axis (N is real for a single-valued nonlinearity), and
+    each predicted limit cycle marked where they meet (filled: stable by
+    Loeb's criterion; hollow: unstable).
+
+    Parameters
+    ----------
+    panels : dict
+        Title -> locus (the dict :func:`erectctl.analysis.describing_locus` returns).
+    path : str or path-like, optional
+        If given, the figure is saved there.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    if not panels:
+        raise ValueError("describing_function_figure needs at least one locus")
+    fig = agg_figure(figsize=(5.6 * len(panels), 4.8))
+    axes = np.atleast_1d(fig.subplots(1, len(panels), squeeze=False)[0])
+    for ax, (title, loc) in zip(axes, panels.items()):
+        h, w = loc["H"], loc["omega"]
+        inv = loc["minus_inverse_N"]
+        finite = np.isfinite(inv)
+        cross = [complex(np.interp(c.frequency, w, h.real), 0.0) for c in loc["cycles"]]
+        # zoom on the crossings of the negative real axis (else on the whole of H)
+        neg = np.flatnonzero((np.sign(h.imag[:-1]) != np.sign(h.imag[1:])) & (h.real[:-1] < 0))
+        ref = max([abs(z) for z in cross] + [abs(float(h.real[k])) for k in neg] + [0.0])
+        ref = ref if ref > 0.0 else float(np.max(np.abs(h)))
+        ax.plot(h.real, h.imag, color="C0", label="H(jw), w > 0")
+        ax.plot(h.real, -h.imag, color="C0", linestyle=":", linewidth=0.8)
+        if np.any(finite):
+            ax.plot(inv[finite], np.zeros(np.count_nonzero(finite)), color="C3", linewidth=3.0,
+                    alpha=0.6, label="-1/N(A)")
+        unit = "rad/s" if loc["nonlinearity"] == "coulomb" else "V"
+        for i, (c, z) in enumerate(zip(loc["cycles"], cross)):
+            ax.plot(z.real, 0.0, marker="o", markersize=11 - 4 * (i % 2), color="k",
+                    markerfacecolor="k" if c.stable else "white", linestyle="none",
+                    label=(f"{c.frequency_hz:.4g} Hz, A = {c.amplitude:.3g} {unit}, "
+                           f"{'stable' if c.stable else 'unstable'}"))
+        ax.set_xlim(-2.5 * ref, 1.0 * ref)
+        ax.set_ylim(-1.75 * ref, 1.75 * ref)
+        ax.axhline(0.0, color="k", linewidth=0.5)
+        ax.axvline(0.0, color="k", linewidth=0.5)
+        ax.set_title(title, fontsize="medium")
+        what = "[(rad/s)/(N m)]" if loc["nonlinearity"] == "coulomb" else "[-]"
+        ax.set_xlabel(f"Re H {what}")
+        ax.set_ylabel(f"Im H {what}")
+        ax.ticklabel_format(style="sci", scilimits=(-2, 3))
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize="small", loc="upper left")
+    fig.suptitle("Harmonic balance 1 + N(A) H(jw) = 0: H(jw) against -1/N(A)")
+    if path is not None:
+        save_figure(fig, path, dpi=120)
     return fig

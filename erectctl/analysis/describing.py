@@ -331,7 +331,8 @@ def describing_locus(theta0, controller, params=None, *, nonlinearity="coulomb",
     Returns
     -------
     dict
-        ``omega`` [rad/s] and ``H`` (complex, the linear part on ``omega``);
+        ``omega`` [rad/s] (the search grid, refined around each cycle's
+        frequency) and ``H`` (complex, the linear part on ``omega``);
         ``amplitude`` (the amplitude grid of the nonlinearity's input: theta_dot
         [rad/s] or u_c [V]) and ``minus_inverse_N`` (-1/N(A), real; inf where
         N = 0); ``cycles`` (:func:`limit_cycles`); ``nonlinearity``; ``level``
@@ -345,6 +346,9 @@ def describing_locus(theta0, controller, params=None, *, nonlinearity="coulomb",
         inv = np.where(n != 0.0, -1.0 / np.where(n != 0.0, n, 1.0), -np.inf)
     found = _cycles(nonlinearity, float(theta0), controller, params, gains, nominal, omega,
                     speed)
+    # the crossings are sharp resonances: sample H densely around each
+    dense = [np.linspace(0.9 * c.frequency, 1.1 * c.frequency, 801) for c in found]
+    omega = np.unique(np.concatenate([omega] + dense))
     return {"omega": omega, "H": np.asarray(H(1j * omega)).ravel(), "amplitude": amplitudes,
             "minus_inverse_N": inv, "cycles": found, "nonlinearity": nonlinearity,
             "level": level}

@@ -12,11 +12,22 @@ Layer: reports.  Imports nothing of the package.
 import base64
 import html
 import io
+import math
 import re
 from dataclasses import dataclass, field
 
 __all__ = ["Document", "Heading", "Paragraph", "Table", "Figure", "render_html",
-           "render_markdown"]
+           "render_markdown", "format_number"]
+
+
+def format_number(value, digits=4):
+    """A float for a table: ``inf``, ``-`` for NaN, else ``digits`` significant digits."""
+    v = float(value)
+    if math.isnan(v):
+        return "-"
+    if math.isinf(v):
+        return "inf" if v > 0 else "-inf"
+    return f"{v:.{digits}g}"
 
 
 @dataclass

@@ -29,7 +29,10 @@ Sections:
    sample time at which each loop loses stability
    (:func:`erectctl.analysis.stability_limit`) and the sensor noise on the
    commands (:func:`erectctl.analysis.measurement_noise`);
-4. the matrix Lambda of Eq. 60 for the paper's gains
+3c. the limit cycles the describing functions predict with the Coulomb
+   friction and the pump saturation, beside the oscillation measured in the
+   time-domain runs of Section 6 (:mod:`erectctl.reports.cycles`);
+4. the matrix Lambda of Eq. 60 for the report's gains
    (:func:`erectctl.analysis.lyapunov_matrix`) and feasibility maps
    (:func:`erectctl.analysis.plot_feasibility`);
 5. linear versus nonlinear plant: a common-mode step of
@@ -38,6 +41,10 @@ Sections:
    (:func:`scipy.integrate.solve_ivp` on :func:`erectctl.model.dynamics.plant_rhs`);
 6. the time-domain comparison of the controllers on both erection cases
    (:func:`erectctl.reports.run_case`, :func:`erectctl.reports.plot_errors`).
+
+Every section that depends on the controllers' gains takes them from the
+``gains`` of :func:`build_frequency_report` (``erectctl report --gains FILE``),
+and the header says which gains were used.
 
 No model equation lives here; every number comes from the package.
 
@@ -79,11 +86,15 @@ from ..model.sensors import MEASUREMENT_UNITS, SENSOR_FIELDS, Sensors, realistic
 from ..simulation.limits import T_FINAL_MAX
 from .comparison_figures import plot_errors
 from .document import Document, Figure, render_html, render_markdown
+from .document import format_number as _g
+from ..controllers.gainfile import GainSet
 from ..controllers.gains import CONTROLLER_NAMES
 from ..errors import OperatingPointError, ParameterError
+from .cycles import section_limit_cycles
 from .runs import PAPER_TABLE_NUMBERS, PAPER_TABLES, run_case
 
 __all__ = ["build_frequency_report", "FrequencyReport", "linear_step_validation",
+           "gain_differences",
            "StepValidation", "DEFAULT_ANGLES", "VALIDATION_ANGLES", "VALIDATION_STEP",
            "VALIDATION_HORIZON", "HTML_NAME", "MARKDOWN_NAME", "FIGURE_DIR", "SAMPLE_TIMES",
            "DELAY_FRACTION", "RATE_FILTERS", "STABILITY_SEARCH"]
@@ -121,16 +132,6 @@ _CASES = (1, 2)
 # ---------------------------------------------------------------------------
 # Number formatting
 # ---------------------------------------------------------------------------
-
-def _g(value, digits=4):
-    """A float for a table: ``inf``, ``-`` for NaN, else ``digits`` significant digits."""
-    v = float(value)
-    if math.isnan(v):
-        return "-"
-    if math.isinf(v):
-        return "inf" if v > 0 else "-inf"
-    return f"{v:.{digits}g}"
-
 
 def _yes(flag):
     return "yes" if flag else "**no**"
@@ -346,7 +347,7 @@ def _section_holds(doc, angles, params):
     return tuple(good)
 
 
-def _section_bode(doc, angles, controllers, params):
+def _section_bode(doc, angles, controllers, params, gains):
     doc.h(2, "2. Bode diagrams by erection angle")
     doc.p("Plant alone from the common command u_c = (u1 + u2)/2 to theta and from the "
           "differential command u_d = (u1 - u2)/2 to the synchronisation error "
@@ -357,16 +358,71 @@ def _section_bode(doc, angles, controllers, params):
     doc.figure("bode_plant", bode_by_angle(None, angles, params=params),
                "Plant: u_c -> theta [rad/V] and u_d -> sync_error [m/V], by hold angle.")
     for name in controllers:
-        doc.figure(f"bode_{_slug(name)}", bode_by_angle(name, angles, params=params),
+        doc.figure(f"bode_{_slug(name)}", bode_by_angle(name, angles, params=params,
+                                                        gains=_gains_of(name, gains)),
                    f"{name}: loop transfer functions L at the common and differential "
                    f"loops, by hold angle.")
+
+
+def _gains_of(name, gains):
+    """The gains of the paper's controller ``name`` in the report's GainSet (None: the paper's)."""
+    return None if gains is None else gains.for_controller(name)
+
+
+def _flat(data, prefix=""):
+    out = {}
+    for key, value in data.items():
+        if isinstance(value, dict):
+            out.update(_flat(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
+
+
+def gain_differences(gains):
+    """The fields of a gain set that differ from the defaults (the paper's gains).
+
+    Parameters
+    ----------
+    gains : GainSet or None
+
+    Returns
+    -------
+    list of (str, object, object)
+        ``(table.field, value, default)``, in the gain file's order; empty for
+        None or the defaults.
+    """
+    if gains is None:
+        return []
+    mine, default = _flat(gains.to_dict()), _flat(GainSet().to_dict())
+    return [(k, mine[k], default[k]) for k in mine if mine[k] != default[k]]
+
+
+def _value_text(value):
+    return getattr(value, "value", None) or (f"{value:g}" if isinstance(value, float)
+                                             else str(value))
+
+
+def _gains_text(gains, gains_source):
+    """The sentence of the report's header that says which gains it used."""
+    diff = gain_differences(gains)
+    where = f"the gain file `{gains_source}`" if gains_source else "the gain set given"
+    if gains is None:
+        return "Gains: the paper's (no gain file)."
+    if not diff:
+        return f"Gains: {where}, equal to the paper's in every field."
+    return (f"Gains: {where}; it differs from the paper's in "
+            + ", ".join(f"{k} = {_value_text(v)} (paper: {_value_text(d)})" for k, v, d in diff)
+            + ".  Every section that depends on the gains (Bode diagrams, margins, sampled "
+            "margins, limit cycles, Lambda, the runs) uses these; the plant sections (holds, "
+            "the linear-versus-nonlinear check) have none.")
 
 
 def _slug(name):
     return name.lower().replace("-", "_")
 
 
-def _section_margins(doc, angles, controllers, params, progress):
+def _section_margins(doc, angles, controllers, params, progress, gains):
     doc.h(2, "3. Stability margins")
     doc.p("Loop-at-a-time margins of `erectctl.analysis.margins_table`: broken at u1 "
           "(u2 closed), at u2 (u1 closed), at the common mode u_c and at the differential "
@@ -380,7 +436,7 @@ def _section_margins(doc, angles, controllers, params, progress):
     all_rows = {}
     for name in controllers:
         t0 = time.perf_counter()
-        rows = margins_table(angles, name, params, as_frame=False)
+        rows = margins_table(angles, name, params, as_frame=False, gains=_gains_of(name, gains))
         all_rows[name] = rows
         if progress is not None:
             progress(f"margins of {name} at {len(angles)} angles in "
@@ -440,7 +496,7 @@ def _tradeoff_angle(angles):
     return min(angles, key=lambda a: abs(a - 30.0))
 
 
-def _section_sampled(doc, angles, controllers, params, progress, continuous):
+def _section_sampled(doc, angles, controllers, params, progress, continuous, gains):
     """Section 3b: the sampled-data loop (margins, costs, limits, noise)."""
     doc.h(2, "3b. Sampled-data control: discrete-time margins")
     sensors = realistic_sensors()
@@ -468,17 +524,19 @@ def _section_sampled(doc, angles, controllers, params, progress, continuous):
     sampled, limits, noise = {}, {}, {}
     for name in controllers:
         t0 = time.perf_counter()
+        g = _gains_of(name, gains)
         rows = an.discrete_margins_table(angles, name, times, delay, sensors, params,
-                                         as_frame=False)
+                                         as_frame=False, gains=g)
         sampled[name] = rows
         for key, f, sens in ((name, frac, sensors), (name + " ideal", 0.0, Sensors())):
             limits[key] = [dict(an.stability_limit(math.radians(a), name, f, sens, params,
                                                    t_min=STABILITY_SEARCH[0],
-                                                   t_max=STABILITY_SEARCH[1], per_decade=6),
+                                                   t_max=STABILITY_SEARCH[1], per_decade=6,
+                                                   gains=g),
                                 angle_deg=a)
                            for a in angles]
         noise[name] = [dict(an.measurement_noise(math.radians(a), name, times[0],
-                                                 frac * times[0], sensors, params),
+                                                 frac * times[0], sensors, params, gains=g),
                             angle_deg=a) for a in angles]
         if progress is not None:
             progress(f"sampled-data margins of {name} at {len(angles)} angles in "
@@ -572,7 +630,8 @@ def _section_sampled(doc, angles, controllers, params, progress, continuous):
         for T in times:
             cells = [name, _hz(T), _g(c["phase_margin_deg"], 3)]
             for _label, f, sens in steps[:-1]:
-                m = an.discrete_margins(th, name, T, f * T, sens, params, loops=("common",))
+                m = an.discrete_margins(th, name, T, f * T, sens, params, loops=("common",),
+                                        gains=_gains_of(name, gains))
                 cells.append(_g(m["loops"]["common"]["phase_margin_deg"], 3))
             cells.append(_g(_pm_at([r for r in sampled[name] if r["sample_time"] == T], deg,
                                    "common")["phase_margin_deg"], 3))
@@ -593,8 +652,10 @@ def _section_sampled(doc, angles, controllers, params, progress, continuous):
             sens = Sensors(**{k: getattr(sensors, k) for k in ("theta", "P_Z1", "P_F1", "P_Z2",
                                                                "P_F2", "xp1", "xp2")},
                            theta_dot=None, rate_filter=tf)
-            m = an.discrete_margins(th, name, T, frac * T, sens, params, loops=("common",))
-            n = an.measurement_noise(th, name, T, frac * T, sens, params)
+            g = _gains_of(name, gains)
+            m = an.discrete_margins(th, name, T, frac * T, sens, params, loops=("common",),
+                                    gains=g)
+            n = an.measurement_noise(th, name, T, frac * T, sens, params, gains=g)
             body.append([name, f"{tf * 1e3:g}" + (" (used)" if tf == sensors.rate_filter
                                                    else ""),
                          _g(m["loops"]["common"]["phase_margin_deg"], 3),
@@ -666,11 +727,20 @@ def _sampled_verdict(controllers, continuous, sampled, limits, times):
     return text
 
 
-def _section_lambda(doc):
+def _lambda_gains(gains):
+    """k1, k2, k3, k4, kr of the report's gains (the paper's without a gain set)."""
+    if gains is None:
+        return dict(PAPER_LAMBDA_GAINS)
+    r = gains.rise
+    return {"k1": r.k1, "k2": r.k2, "k3": r.k3, "k4": r.k4, "kr": r.k_r}
+
+
+def _section_lambda(doc, gains):
     doc.h(2, "4. The gain condition Lambda > 0 (Eq. 60)")
-    g = PAPER_LAMBDA_GAINS
+    g = _lambda_gains(gains)
     chk = lyapunov_matrix(*(g[k] for k in LAMBDA_GAINS))
-    doc.p("The paper's gains: " + ", ".join(f"{k} = {g[k]:g} 1/s" for k in LAMBDA_GAINS)
+    whose = "The paper's gains" if g == dict(PAPER_LAMBDA_GAINS) else "The report's gains"
+    doc.p(f"{whose}: " + ", ".join(f"{k} = {g[k]:g} 1/s" for k in LAMBDA_GAINS)
           + ".  Lambda in the coordinates z = (z1, z2, r, z3, z4), as printed "
           "(coupling sign +1; the other reading, -1, is congruent and has the same "
           "eigenvalues).")
@@ -686,12 +756,12 @@ def _section_lambda(doc):
           f"Closed form (`erectctl.analysis.lyapunov_matrix`, Notes): Lambda > 0 iff "
           f"k1 > 0, k3 > 0, k4 > 0, k1 k2 > 1/4 and (kr - (k3 + k4)/4)(k1 k2 - 1/4) > k1/4; "
           f"here kr - (k3 + k4)/4 = {g['kr'] - (g['k3'] + g['k4']) / 4:g} 1/s.")
-    doc.figure("feasibility_kr_k3", plot_feasibility("kr", "k3"),
-               "kappa_min(Lambda) [1/s] over (kr, k3), the other gains at the paper's "
-               "values; hatched: Lambda not positive definite; star: the paper's gains.")
-    doc.figure("feasibility_k1_k2", plot_feasibility("k1", "k2"),
-               "kappa_min(Lambda) [1/s] over (k1, k2), the other gains at the paper's "
-               "values.")
+    which = whose[4:].lower()
+    doc.figure("feasibility_kr_k3", plot_feasibility("kr", "k3", gains=g),
+               f"kappa_min(Lambda) [1/s] over (kr, k3), the other gains at {which}; "
+               f"hatched: Lambda not positive definite; star: {which}.")
+    doc.figure("feasibility_k1_k2", plot_feasibility("k1", "k2", gains=g),
+               f"kappa_min(Lambda) [1/s] over (k1, k2), the other gains at {which}.")
     return chk
 
 
@@ -717,7 +787,13 @@ def _section_validation(doc, validation_angles, params):
     return checks
 
 
-def _section_time_domain(doc, controllers, t_final, params, progress):
+def _time_domain_runs(controllers, t_final, params, gains, progress):
+    """The runs of Section 6 (also measured by Section 3c): case -> CaseRuns."""
+    return {case: run_case(case, controllers, params=params, t_final=t_final, progress=progress,
+                           gains=gains) for case in _CASES}
+
+
+def _section_time_domain(doc, all_runs, t_final):
     doc.h(2, "6. Time-domain comparison of the controllers")
     horizon = ("the whole erection plus settling" if t_final is None
                else f"a horizon shortened to {t_final:g} s")
@@ -725,10 +801,8 @@ def _section_time_domain(doc, controllers, t_final, params, progress):
           f"fast), {horizon}; M_e, mu, sigma of Eqs. 69-71 over all samples, the tracking "
           "error theta - x1d in deg and the synchronisation error x_p1 - x_p2 in mm, with "
           "the paper's values (read in the same units) beside ours.")
-    out = {}
     for case in _CASES:
-        runs = run_case(case, controllers, params=params, t_final=t_final, progress=progress)
-        out[case] = runs
+        runs = all_runs[case]
         doc.h(3, f"Case {case}")
         for kind, unit in (("tracking", "deg"), ("sync", "mm")):
             paper = PAPER_TABLES[(case, kind)]
@@ -749,13 +823,13 @@ def _section_time_domain(doc, controllers, t_final, params, progress):
                    f"scale).")
         doc.figure(f"case{case}_sync_errors", plot_errors(runs, "sync"),
                    f"Case {case}: synchronisation errors x_p1 - x_p2 [mm].")
-    return out
+    return all_runs
 
 
 def build_frequency_report(out="reports", angles=DEFAULT_ANGLES, controllers=CONTROLLER_NAMES,
                            include_time_domain=True, *, validation_angles=VALIDATION_ANGLES,
-                           t_final=None, params=None, progress=None,
-                           command="erectctl report", before_writing=None):
+                           t_final=None, params=None, gains=None, gains_source=None,
+                           progress=None, command="erectctl report", before_writing=None):
     """Write the frequency-domain report as self-contained HTML and as Markdown.
 
     Parameters
@@ -778,6 +852,12 @@ def build_frequency_report(out="reports", angles=DEFAULT_ANGLES, controllers=CON
         settling).
     params : Parameters, optional
         The plant's parameters (default :class:`erectctl.Parameters`).
+    gains : GainSet, optional
+        The gains of every controller (:class:`erectctl.GainSet`, e.g. from a gain
+        file), used by every section that depends on them; default: the paper's.
+    gains_source : str or path-like, optional
+        Where ``gains`` came from (the gain file), named in the report's header
+        with the fields that differ from the paper's.
     progress : callable, optional
         Called with one line of text as sections finish.
     command : str
@@ -793,8 +873,9 @@ def build_frequency_report(out="reports", angles=DEFAULT_ANGLES, controllers=CON
     Raises
     ------
     ParameterError
-        For an angle outside (0, 90) deg, an unknown controller, empty lists
-        or a ``t_final`` outside (0, :data:`erectctl.simulation.T_FINAL_MAX`].
+        For an angle outside (0, 90) deg, an unknown controller, empty lists,
+        a ``t_final`` outside (0, :data:`erectctl.simulation.T_FINAL_MAX`] or
+        ``gains`` that are not a :class:`erectctl.GainSet`.
     OutputError
         Before any computation, if ``out`` or one of the files cannot be written.
     OSError
@@ -808,6 +889,9 @@ def build_frequency_report(out="reports", angles=DEFAULT_ANGLES, controllers=CON
     always matches and an interrupted build leaves the old report.
     """
     angles, controllers = _check_inputs(angles, controllers, validation_angles)
+    if gains is not None and not isinstance(gains, GainSet):
+        raise ParameterError(f"gains must be an erectctl.GainSet (one set for every "
+                             f"controller), got {type(gains).__name__}")
     if t_final is not None:
         t_final = check_duration("t_final", t_final, T_FINAL_MAX)
     out = pathlib.Path(out)
@@ -825,23 +909,30 @@ def build_frequency_report(out="reports", angles=DEFAULT_ANGLES, controllers=CON
           f"{', '.join(controllers)}.  Every number is computed by the package "
           "(`erectctl.analysis`, `erectctl.reports`); SI units unless the column says "
           "otherwise.")
+    doc.p(_gains_text(gains, gains_source))
     good = _section_holds(doc, angles, params)
     step("holds")
+    runs = None
+    if include_time_domain:
+        runs = _time_domain_runs(controllers, t_final, params, gains, progress)
+        step("time-domain runs")
     if good:
-        _section_bode(doc, good, controllers, params)
+        _section_bode(doc, good, controllers, params, gains)
         step("Bode diagrams")
-        continuous = _section_margins(doc, good, controllers, params, progress)
+        continuous = _section_margins(doc, good, controllers, params, progress, gains)
         step("margins")
-        _section_sampled(doc, good, controllers, params, progress, continuous)
+        _section_sampled(doc, good, controllers, params, progress, continuous, gains)
         step("sampled-data margins")
+        section_limit_cycles(doc, good, controllers, params, gains, runs)
+        step("limit cycles")
     else:
-        doc.p("No hold was found at any of the angles: no Bode diagrams or margins.")
-    _section_lambda(doc)
+        doc.p("No hold was found at any of the angles: no Bode diagrams, margins or limit "
+              "cycles.")
+    _section_lambda(doc, gains)
     _section_validation(doc, validation_angles, params)
     step("linear-versus-nonlinear check")
-    if include_time_domain:
-        _section_time_domain(doc, controllers, t_final, params, progress)
-        step("time-domain runs")
+    if runs is not None:
+        _section_time_domain(doc, runs, t_final)
     wall = time.perf_counter() - t_start
     doc.p(f"Built in {wall:.0f} s.")
 
