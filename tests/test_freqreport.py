@@ -13,6 +13,7 @@ import subprocess
 
 import pytest
 
+import erectctl
 from erectctl import cli
 from erectctl.errors import OutputError, ParameterError
 from erectctl.reports.frequency import (FIGURE_DIR, HTML_NAME, MARKDOWN_NAME,
@@ -55,7 +56,7 @@ def test_html_is_self_contained(report):
 def test_html_has_every_section(report):
     text = report.html.read_text(encoding="utf-8")
     for heading in ("1. Holds", "2. Bode diagrams", "3. Stability margins",
-                    "3b. Sampled-data control", "4. The gain condition",
+                    "3b. Sampled-data control", "3c. Limit cycles", "4. The gain condition",
                     "5. Linear model against the nonlinear plant",
                     "6. Time-domain comparison"):
         assert heading in text
@@ -77,6 +78,17 @@ def test_sampled_section_has_continuous_and_sampled_margins(report):
             or "unstable already at T =" in section)
     if "| <= 1 (" in section:
         assert "unstable already at T = 1 ms" in section
+
+
+def test_limit_cycle_section_predicts_and_says_what_it_could_not_measure(report):
+    md = report.markdown.read_text(encoding="utf-8")
+    section = md.split("## 3c.")[1].split("## 4.")[0]
+    rows = [ln for ln in section.splitlines() if ln.startswith("| RISE-TAS | 15 |")
+            or ln.startswith("| RISE-TAS | 60 |")]
+    assert len(rows) == 2 and all(ln.count("v = ") == 2 for ln in rows)
+    # the 1.5 s runs never reach the window (2 s to 1 s before the stage change)
+    assert "no run reaches the measuring window" in section
+    assert "Gains: the paper's (no gain file)." in md
 
 
 def test_markdown_twin_links_resolve(report):
@@ -178,3 +190,97 @@ def test_chromium_renders_every_figure(report, tmp_path):
     assert shot.is_file()
     data = shot.read_bytes()
     assert data.startswith(PNG_SIGNATURE) and len(data) > 20_000
+
+
+def test_limit_cycle_section_without_runs_gives_the_predictions(tmp_path):
+    from erectctl.reports.cycles import section_limit_cycles
+    from erectctl.reports.document import Document, Figure
+    doc = Document()
+    assert section_limit_cycles(doc, (30.0,), ("RFC-TAS",), erectctl.Parameters()) == []
+    text = " ".join(getattr(b, "text", "") for b in doc.blocks)
+    assert "simulated side was not run" in text
+    table = next(b for b in doc.blocks if hasattr(b, "rows"))
+    assert table.rows[0][:2] == ["RFC-TAS", "30"] and "stable" in table.rows[0][3]
+    assert [b.name for b in doc.blocks if isinstance(b, Figure)] == ["describing_rfc_tas"]
+
+
+@pytest.mark.slow
+def test_limit_cycle_verdict_for_rfc_tas_is_computed():
+    """Section 3c on the full runs: the verdict quotes the prediction against the run."""
+    import math
+
+    import numpy as np
+
+    from erectctl.analysis import describing as D
+    from erectctl.reports import event_times, run_case
+    from erectctl.reports.cycles import measure_run, section_limit_cycles
+    from erectctl.reports.document import Document, format_number
+    params = erectctl.Parameters()
+    runs = {c: run_case(c, ("RFC-TAS",), params=params) for c in (1, 2)}
+    doc = Document()
+    pairs = section_limit_cycles(doc, (30.0,), ("RFC-TAS",), params, runs=runs)
+    verdict = next(b.text for b in doc.blocks if getattr(b, "text", "").startswith("**Verdict"))
+    res = runs[2].results["RFC-TAS"]
+    ev = event_times(res, params)
+    window = (res.t > 2.0) & (res.t < ev.stage_change - 1.0)
+    _f, a_sim = D.oscillation(res.t, np.degrees(res.signals["tracking_error"]), window)
+    m = measure_run(res, params, 2, "RFC-TAS")
+    assert m.amplitude_deg == a_sim
+    cyc = [c for c in D.limit_cycles(math.radians(m.angle_deg), "RFC-TAS", params,
+                                     speed=m.speed) if c.stable]
+    assert len(cyc) == 1 and [c for c in pairs[1][1] if c.stable] == cyc
+    ratio = cyc[0].angle_amplitude_deg / a_sim
+    assert f"amplitude ratio {format_number(ratio, 3)}" in verdict
+    assert f"frequency ratio {cyc[0].frequency_hz / m.rate_frequency_hz:.4f}" in verdict
+    if not 0.5 <= ratio <= 2.0:
+        assert "misses by a factor" in verdict and "Why:" in verdict
+    assert "RFC-TAS, case 1: no stable cycle predicted" in verdict
+
+
+def test_cli_report_with_a_gain_file(tmp_path, capsys):
+    """One gain changed: the header says so, and Lambda and the margins follow it."""
+    import math
+
+    from erectctl.analysis import lyapunov_matrix, margins
+    from erectctl.controllers.gainfile import GainSet
+    from erectctl.reports.document import format_number
+    path = tmp_path / "k3.toml"
+    path.write_text("[rise]\nk3 = 45.0\n", encoding="utf-8")
+    out = tmp_path / "rep"
+    assert cli.main(["report", "--out", str(out), "--angles", "30", "--controllers",
+                     "RISE-TAS", "--no-time-domain", "--gains", str(path)]) == 0
+    md = (out / MARKDOWN_NAME).read_text(encoding="utf-8")
+    assert f"Gains: the gain file `{path}`" in md and "rise.k3 = 45 (paper: 30)" in md
+    lam = md.split("## 4.")[1].split("## 5.")[0]
+    ours = lyapunov_matrix(10.0, 10.0, 45.0, 30.0, 20.0).kappa_min
+    paper = lyapunov_matrix(10.0, 10.0, 30.0, 30.0, 20.0).kappa_min
+    assert f"kappa_min = {ours:.4g} 1/s" in lam and f"{ours:.4g}" != f"{paper:.4g}"
+    g = GainSet.from_toml(path)
+    pm = margins(math.radians(30.0), "RISE-TAS", gains=g.rise)["loops"]["common"]
+    pm0 = margins(math.radians(30.0), "RISE-TAS")["loops"]["common"]
+    cell = format_number(pm["phase_margin_deg"], 3)
+    assert cell != format_number(pm0["phase_margin_deg"], 3)
+    sec3 = md.split("## 3. Stability margins")[1].split("## 3b.")[0]
+    assert f"| 30 | common | {format_number(pm['gain_margin_db'], 3)} | {cell} |" in sec3
+    capsys.readouterr()
+
+
+@pytest.mark.parametrize("text", ["[rise]\nk9 = 1\n", "[rise]\nk3 = -4\n", "\x00\x01"])
+def test_cli_report_refuses_a_bad_gain_file_before_any_work(tmp_path, capsys, text):
+    path = tmp_path / "bad.toml"
+    path.write_text(text, encoding="utf-8")
+    out = tmp_path / "rep"
+    from helpers import run_cli
+    status, stdout, err = run_cli(["report", "--out", str(out), "--angles", "30",
+                                   "--controllers", "RISE-TAS", "--no-time-domain",
+                                   "--gains", str(path)], capsys)
+    assert status == 2 and stdout == ""
+    err = err.strip()
+    assert err.startswith("erectctl: error:") and "\n" not in err and "bad.toml" in err
+    assert "holds" not in err                       # refused before the first section
+    assert not out.exists() or not any(out.iterdir())
+
+
+def test_report_refuses_gains_that_are_not_a_gain_set(tmp_path):
+    with pytest.raises(ParameterError, match="GainSet"):
+        build_frequency_report(tmp_path, gains={"k1": 1.0})

@@ -11,6 +11,7 @@ Shell::
 
     erectctl report                                   # reports/frequency_domain.{html,md}
     erectctl report --out /tmp/rep --angles 15,60 --controllers RISE-TAS --no-time-domain
+    erectctl report --gains my_gains.toml              # every section with these gains
 """
 
 import argparse
@@ -18,8 +19,8 @@ import pathlib
 import sys
 
 from .analysis import angle_deg
-from .common import (CONTROLLER_CHOICES, DEFAULT_ANGLES, EXIT_OK, Command, check_interrupt,
-                     check_out, duration, load_params)
+from .common import (CONTROLLER_CHOICES, DEFAULT_ANGLES, EXIT_OK, Command, add_gains_option,
+                     check_interrupt, check_out, duration, load_gains, load_params)
 
 __all__ = ["commands", "DEFAULT_REPORT_DIR"]
 
@@ -63,6 +64,7 @@ def _report_arguments(parser):
                         help="leave out the closed-loop runs of the erection cases")
     parser.add_argument("--params", metavar="FILE.toml", type=pathlib.Path,
                         help="plant parameters in TOML (missing fields take the defaults)")
+    add_gains_option(parser)
     # Shorter horizon for tests and quick looks; not part of the documented interface.
     parser.add_argument("--t-final", type=duration, default=None,
                         help=argparse.SUPPRESS)
@@ -72,11 +74,13 @@ def _run_report(args):
     from ..reports.frequency import FIGURE_DIR, HTML_NAME, MARKDOWN_NAME
     check_out(args.out, [HTML_NAME, MARKDOWN_NAME, f"{FIGURE_DIR}/bode_plant.png"])
     params = load_params(args.params)
+    gains = load_gains(args.gains)
     controllers = CONTROLLER_CHOICES if args.controllers is None else args.controllers
     from ..reports.frequency import build_frequency_report
     rep = build_frequency_report(args.out, angles=args.angles, controllers=controllers,
                                  include_time_domain=not args.no_time_domain,
-                                 t_final=args.t_final, params=params, progress=_progress,
+                                 t_final=args.t_final, params=params, gains=gains,
+                                 gains_source=args.gains, progress=_progress,
                                  command="erectctl report", before_writing=check_interrupt)
     print(f"wrote {rep.html}")
     print(f"wrote {rep.markdown} ({len(rep.figures)} figures in "
@@ -93,7 +97,9 @@ def commands():
             help="write reports/frequency_domain.html and .md (linear design report)",
             description="Build the frequency-domain design report: holds at the erection "
                         "angles, Bode diagrams of the plant and of each controller's loop, "
-                        "loop-at-a-time and disk margins, the Lambda check of Eq. 60 with "
+                        "loop-at-a-time and disk margins, sampled-data margins, the limit "
+                        "cycles the describing functions predict beside the runs' oscillation, the "
+                        "Lambda check of Eq. 60 with "
                         "feasibility maps, a linear-versus-nonlinear step check and the "
                         "time-domain comparison of the controllers.  Writes one "
                         "self-contained HTML file (figures embedded) and a Markdown twin "

@@ -28,7 +28,7 @@ from .runs import event_times
 
 __all__ = ["MeasuredOscillation", "measure_run", "reference_speed", "section_limit_cycles",
            "WINDOW_START", "WINDOW_BEFORE_STAGE_CHANGE", "FREQUENCY_MATCH", "AMPLITUDE_BAND",
-           "STAGE_WINDOW"]
+           "STAGE_WINDOW", "SWITCH_FACTOR"]
 
 #: Start of the measuring window after the run's start [s]: past the lift-off
 #: from the retracted stops and the reference's acceleration.
@@ -41,6 +41,9 @@ WINDOW_BEFORE_STAGE_CHANGE = 1.0
 FREQUENCY_MATCH = 0.1
 #: Amplitude ratios (predicted / measured) counted as a match [-].
 AMPLITUDE_BAND = (0.5, 2.0)
+#: The friction counts as switching where the slower rod comes within this
+#: many smoothing widths eps_v of rest [-].
+SWITCH_FACTOR = 3.0
 #: Half width of the window around the stage change where the pump commands
 #: are measured [s].
 STAGE_WINDOW = 1.0
@@ -307,7 +310,7 @@ def _saturation_table(doc, pairs, params):
 def _verdict(pairs, params, gains):
     """The verdict paragraph: prediction against run, with the reasons of a miss."""
     eps_v = params.cylinder.eps_v
-    parts = []
+    parts, quiet = [], {}
     for m, cycles in pairs:
         if not m.measured:
             continue
@@ -315,6 +318,8 @@ def _verdict(pairs, params, gains):
         stable = [x for x in cycles or [] if x.stable]
         head = f"{m.controller}, case {m.case}"
         if c is None and not stable:
+            if not cycles:
+                quiet.setdefault(m.controller, []).append(m)
             if m.controller == "RFC-TAS" or cycles:
                 parts.append(
                     f"{head}: no stable cycle predicted at {_g(m.angle_deg, 3)} deg and "
@@ -349,28 +354,47 @@ def _verdict(pairs, params, gains):
                             gains=gains)
         zeta = -mode.real / abs(mode)
         decay = m.decay_rate
-        trend = ("decays" if decay > 0 else "grows") if math.isfinite(decay) else "changes"
-        text += (f", outside {lo:g}-{hi:g}: the frequency holds, the amplitude misses by a factor "
-                 f"{_g(ra, 3)}.  Why: in motion the friction switches only when theta_dot "
-                 f"falls to zero, so the balance puts the cycle's theta_dot amplitude at "
-                 f"{c.amplitude / m.speed:.4f} times the reference speed v = {_g(m.speed, 3)} "
+        text += (f", outside {lo:g}-{hi:g}: the frequency holds, the amplitude misses by a "
+                 f"factor {_g(ra, 3)}.  Why: in motion the friction switches only when "
+                 f"theta_dot falls to zero, so the balance puts the cycle's theta_dot amplitude "
+                 f"at {c.amplitude / m.speed:.4f} times the reference speed v = {_g(m.speed, 3)} "
                  f"rad/s, i.e. theta swings by about v/w = "
                  f"{_g(math.degrees(m.speed / c.frequency), 3)} deg.  The run's rate error is "
-                 f"only {_g(m.rate_amplitude / m.speed, 2)} v: theta_dot stays at or above "
+                 f"{_g(m.rate_amplitude / m.speed, 2)} v: theta_dot stays at or above "
                  f"{_g(m.min_theta_dot, 3)} rad/s and the slower rod at or above "
                  f"{_g(1e3 * m.min_rod_speed, 3)} mm/s, {_g(m.min_rod_speed / eps_v, 3)} times "
-                 f"the seal friction's width eps_v = {_g(1e3 * eps_v, 3)} mm/s, so the friction "
-                 f"never switches in the window: what the run shows at "
-                 f"{_g(m.rate_frequency_hz, 4)} Hz is not the stick-slip cycle but the loop's "
-                 f"own mode there, excited at the start.  Linearized at the hold without "
-                 f"Coulomb that mode is {_g(mode.real, 3)} +- {_g(mode.imag, 4)}j 1/s (damping "
-                 f"ratio {_g(zeta, 2)}, so the balance has it grow to the switching "
-                 f"amplitude); in the run it {trend}, from {_g(m.rate_first, 3)} to "
-                 f"{_g(m.rate_last, 3)} rad/s between the first and the last third of the "
-                 f"window ({_g(abs(decay), 3)} 1/s).  A damping ratio this close to zero is "
-                 f"beyond what the hold's linearization can place in motion; the frequency, set "
-                 f"by the phase crossover, is not.")
+                 f"the seal friction's width eps_v = {_g(1e3 * eps_v, 3)} mm/s")
+        if m.min_rod_speed > SWITCH_FACTOR * eps_v and m.min_theta_dot > 0.0:
+            text += (f", so the friction never switches in the window: what the run shows at "
+                     f"{_g(m.rate_frequency_hz, 4)} Hz is not the stick-slip cycle but the "
+                     f"loop's own mode there")
+        else:
+            text += (", so the friction does switch: the cycle is stick-slip, and the "
+                     "describing function, which keeps only the fundamental of a far from "
+                     "sinusoidal motion, misses its amplitude")
+        text += (f".  Linearized at the hold without Coulomb that mode is {_g(mode.real, 3)} "
+                 f"+- {_g(mode.imag, 4)}j 1/s (damping ratio {_g(zeta, 2)}")
+        if mode.real > 0.0:
+            text += ": unstable, so the balance has it grow to the switching amplitude)"
+        else:
+            text += ")"
+        if math.isfinite(decay):
+            trend = "decays" if decay > 0 else "grows"
+            text += (f"; in the run it {trend}, from {_g(m.rate_first, 3)} to "
+                     f"{_g(m.rate_last, 3)} rad/s between the first and the last third of the "
+                     f"window ({_g(abs(decay), 3)} 1/s)")
+            if decay > 0 and mode.real > 0.0:
+                text += (f": a damping ratio of {_g(abs(zeta), 2)} is small enough for the "
+                         f"difference between the loop at rest and the loop in motion to flip "
+                         f"its sign, while the frequency, set by the phase crossover, stays")
+        text += "."
         parts.append(text)
+    others = {n: ms for n, ms in quiet.items() if n != "RFC-TAS"}
+    if others:
+        parts.append("No cycle at all is predicted for " + "; ".join(
+            f"{n} (rate error in its windows at "
+            + ", ".join(f"{_g(m.rate_frequency_hz, 3)} Hz, {_g(m.rate_amplitude, 2)} rad/s"
+                        for m in ms) + ")" for n, ms in others.items()) + ".")
     return "  ".join(parts)
 
 

@@ -889,6 +889,7 @@ def build_frequency_report(out="reports", angles=DEFAULT_ANGLES, controllers=CON
     always matches and an interrupted build leaves the old report.
     """
     angles, controllers = _check_inputs(angles, controllers, validation_angles)
+    params = Parameters() if params is None else params
     if gains is not None and not isinstance(gains, GainSet):
         raise ParameterError(f"gains must be an erectctl.GainSet (one set for every "
                              f"controller), got {type(gains).__name__}")
