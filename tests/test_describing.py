@@ -87,7 +87,7 @@ def _rfc_tas_run_and_prediction(case, params):
 @pytest.mark.slow
 @pytest.mark.parametrize("case", [1, 2])
 def test_rfc_tas_limit_cycle_is_predicted_where_the_run_shows_it(default_params, case):
-    """The stick-slip cycle of RFC-TAS: the prediction in motion against the simulation.
+    """The 1.5 Hz cycle of RFC-TAS: the prediction in motion against the simulation.
 
     On the charged circuit (docs/model.md) the run shows the cycle in case 2 only
     (measured: 1.479 Hz, 0.16 deg); in case 1 its error follows d(t) (0.159 Hz) and the
@@ -106,10 +106,12 @@ def test_rfc_tas_limit_cycle_is_predicted_where_the_run_shows_it(default_params,
 
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason=(
-    "measured on the charged circuit, case 2: the describing function predicts the "
+    "measured on the charged circuit, case 2: the describing function predicts a "
     "stick-slip cycle at 1.485 Hz and 0.40 deg, the run shows 1.479 Hz and 0.16 deg "
-    "(amplitude ratio 2.5, outside 0.5-2; on the earlier ideal-valve plant, case 1, "
-    "0.28-0.34 deg against 0.27 deg): the frequency holds, the amplitude does not"))
+    "(amplitude ratio 2.5, outside 0.5-2): the frequency holds, the amplitude does not, "
+    "because in the run the rods never slow below 80 mm/s (40 times the seal friction's "
+    "width), so the friction never switches and the oscillation is the loop's own "
+    "weakly damped mode (frequency report, Section 3c)"))
 def test_rfc_tas_limit_cycle_amplitude(default_params):
     _f_sim, a_sim, _theta, _speed, cycles = _rfc_tas_run_and_prediction(2, default_params)
     assert 0.5 < cycles[0].angle_amplitude_deg / a_sim < 2.0

@@ -71,8 +71,8 @@ def test_closed_loop_is_stable_and_ends_in_position(full_runs, case, name):
     final = res.t >= res.t_end + 1.0              # the last second of the hold
     assert abs(math.degrees(res.signals["theta"][-1]) - 90.0) < 0.1
     if name == "RFC-TAS":
-        # RFC-TAS (k_r = beta = 0) keeps its ~1.5 Hz stick-slip limit cycle against the
-        # seal friction through the hold (reports/paper_comparison.md): bounded, not at rest.
+        # RFC-TAS (k_r = beta = 0) is still moving slowly through the final hold
+        # (reports/paper_comparison.md): bounded, not at rest.
         assert np.max(np.abs(np.degrees(res.signals["theta"][final]) - 90.0)) < 0.05
         assert np.max(np.abs(res.signals["theta_dot"][final])) < 5e-3   # [rad/s]
     else:
