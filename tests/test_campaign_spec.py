@@ -194,6 +194,15 @@ BAD = [
      "scenarios.a.leakage.enabled", "true or false"),
     (("variants", {"v": {"params": 1}}), "variants.v.params", "set by the campaign"),
     (("variants", {"v": {"turbo": True}}), "variants.v.turbo", "not a keyword argument"),
+    (("variants", {"v": {"controllers": "RISE-TAS"}}), "variants.v.controllers",
+     "non-empty array"),
+    (("variants", {"v": {"controllers": []}}), "variants.v.controllers", "non-empty array"),
+    (("variants", {"v": {"controllers": ["RISE-TAS"]}}), "variants.v.controllers",
+     "'RISE-TAS' is not a controller of the campaign (campaign.controllers: RISE-NN-TAS, "
+     "PID-CC)"),
+    (("variants", {"v": {"controllers": ["PID-CC", "PID-CC"]}}), "variants.v.controllers",
+     "listed twice"),
+    (("variants", {"v": {"controllers": [1]}}), "variants.v.controllers", "expected a string"),
     (("checks", {"lambda": True}), "checks.lambda", "unknown key"),
 ]
 
@@ -266,6 +275,8 @@ def test_a_file_error_names_the_file(tmp_path):
 
 @pytest.mark.parametrize("text, fragment", [
     (ISSUE_EXAMPLE.replace("samples = 200", "samples = 0"), "campaign.samples"),
+    (ISSUE_EXAMPLE + '\n[variants.v]\ncontrollers = ["RFC-TAS"]\n',
+     "variants.v.controllers: 'RFC-TAS' is not a controller of the campaign"),
     (ISSUE_EXAMPLE.replace('"load.m"', '"load.mass"'), "not a parameter"),
     ("\u00e9".encode("latin-1"), "not UTF-8"),
 ])
@@ -337,3 +348,39 @@ def test_gain_files_are_relative_to_the_spec_and_a_bad_one_names_its_key(tmp_pat
                          encoding="utf-8")
     with pytest.raises(ParameterError, match=r"variants\.x\.gains: .*missing\.toml"):
         load_spec(spec_path)
+
+
+def test_a_variant_runs_a_subset_of_the_controllers():
+    data = _with("campaign/controllers", ["RISE-NN-TAS", "RISE-TAS", "RFC-TAS"])
+    data["campaign"]["samples"] = 3
+    data["variants"] = {"paper": {}, "adaptive": {"allocation": "adaptive",
+                                                  "controllers": ["RISE-TAS", "RISE-NN-TAS"]}}
+    spec = load_spec(data)
+    # the campaign's order, whatever the variant's
+    assert spec.variant_controllers("adaptive") == ("RISE-NN-TAS", "RISE-TAS")
+    assert spec.variant_controllers("paper") == spec.controllers
+    assert spec.n_runs == len(spec.tasks()) == 3 * (3 + 2)
+    keys = [(t.sample, t.variant, t.controller) for t in spec.tasks()[:6]]
+    assert keys == [(0, "paper", "RISE-NN-TAS"), (0, "paper", "RISE-TAS"),
+                    (0, "paper", "RFC-TAS"), (0, "adaptive", "RISE-NN-TAS"),
+                    (0, "adaptive", "RISE-TAS"), (1, "paper", "RISE-NN-TAS")]
+    assert spec.as_dict()["variants"][1]["controllers"] == ["RISE-NN-TAS", "RISE-TAS"]
+    assert "controllers" not in spec.as_dict()["variants"][0]
+    # the subset is in the fingerprint; "all" or every controller is no subset
+    fewer = copy.deepcopy(data)
+    fewer["variants"]["adaptive"]["controllers"] = ["RISE-TAS"]
+    assert load_spec(fewer).fingerprint() != spec.fingerprint()
+    plain = copy.deepcopy(data)
+    plain["variants"] = {"paper": {}, "tight": {"rtol": 1e-7}}
+    every = copy.deepcopy(plain)
+    every["variants"]["tight"]["controllers"] = ["RFC-TAS", "RISE-TAS", "RISE-NN-TAS"]
+    named_all = copy.deepcopy(plain)
+    named_all["variants"]["tight"]["controllers"] = "all"
+    assert (load_spec(plain).fingerprint() == load_spec(every).fingerprint()
+            == load_spec(named_all).fingerprint())
+    assert load_spec(every).variant("tight").controllers is None
+    # without the subset, the controller option is refused for RFC-TAS
+    del data["variants"]["adaptive"]["controllers"]
+    with pytest.raises(ParameterError, match=r"variants\.adaptive: not for RFC-TAS.*"
+                                             r"controllers = \[\.\.\.\]"):
+        load_spec(data)

@@ -39,6 +39,8 @@ reference of the format; in short::
     [variants.paper]          # named extra keyword arguments of erectctl.simulate
     [variants.adaptive]       # ... or options of the paper's controllers
     allocation = "adaptive"
+    controllers = ["RISE-NN-TAS", "RISE-TAS"]   # a subset of campaign.controllers
+                              # (default: all of them): the controllers that have it
 
     [thresholds]              # a run passes when it meets every one given
     tracking_Me_deg = 0.5
@@ -116,6 +118,8 @@ _RESERVED_KWARGS = {"controller", "case", "params", "nominal", "t_final", "sampl
                     "delay", "sensors", "engine"}
 #: Variant keys read as the path of a gain file (relative to the spec's folder).
 _GAIN_KEY = "gains"
+#: Variant key of the subset of the campaign's controllers that the variant runs.
+_CONTROLLERS_KEY = "controllers"
 _NAME = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.+-]*$")
 
 _TOP_KEYS = ("campaign", "uncertain", "correlation", "faults", "scenarios", "variants",
@@ -465,11 +469,30 @@ class Variant:
 
     The ``variant`` column of the results tells them apart (the adaptive
     allocation, for instance, is one variant of the same controller).
+
+    Attributes
+    ----------
+    name : str
+    kwargs : tuple of (str, object)
+        Keyword arguments of :func:`erectctl.simulate` and options of the
+        paper's controllers (:data:`CONTROLLER_OPTIONS`), sorted by key.
+    gains : GainSet or None
+        The variant's own gains (None: the campaign's).
+    controllers : tuple of str or None
+        The controllers the variant runs, a subset of the campaign's in its
+        order (None: every controller of the campaign).
     """
 
     name: str
     kwargs: tuple = ()
     gains: GainSet = None
+    controllers: tuple = None
+
+    def runs(self, campaign_controllers):
+        """The controllers of ``campaign_controllers`` that this variant runs, in their order."""
+        if self.controllers is None:
+            return tuple(campaign_controllers)
+        return tuple(c for c in campaign_controllers if c in self.controllers)
 
     def controller_options(self):
         """The options of :func:`erectctl.paper_controller` (e.g. ``allocation``)."""
@@ -506,6 +529,9 @@ class Variant:
         out = {"name": self.name, "kwargs": dict(self.kwargs)}
         if self.gains is not None:
             out["gains"] = self.gains.to_dict()
+        # only when given, so that the fingerprints of specs without it stay
+        if self.controllers is not None:
+            out["controllers"] = list(self.controllers)
         return out
 
 
@@ -581,6 +607,25 @@ def _gain_file(key, value, folder):
         _fail(key, f"{path}: {exc}")
 
 
+def _variant_controllers(key, value, controllers):
+    """The subset ``value`` of the campaign's ``controllers``, in the campaign's order
+    (None: all of them, however written, so that the fingerprint does not depend on it)."""
+    if value == "all":
+        return None
+    if not isinstance(value, list) or not value:
+        _fail(key, f"expected a non-empty array of the campaign's controllers or \"all\", got "
+                   f"{value!r}")
+    for c in value:
+        _string(key, c)
+        if c not in controllers:
+            _fail(key, f"{c!r} is not a controller of the campaign (campaign.controllers: "
+                       f"{', '.join(controllers)})")
+    if len(set(value)) != len(value):
+        _fail(key, "a controller is listed twice")
+    subset = tuple(c for c in controllers if c in value)
+    return None if subset == tuple(controllers) else subset
+
+
 def _variants(data, controllers, folder):
     table = data.get("variants")
     if table is None:
@@ -599,6 +644,10 @@ def _variants(data, controllers, folder):
         gains = None
         if _GAIN_KEY in kwargs:
             gains = _gain_file(f"{key}.{_GAIN_KEY}", kwargs.pop(_GAIN_KEY), folder)
+        subset = None
+        if _CONTROLLERS_KEY in kwargs:
+            subset = _variant_controllers(f"{key}.{_CONTROLLERS_KEY}",
+                                          kwargs.pop(_CONTROLLERS_KEY), controllers)
         for k, v in kwargs.items():
             if k in _RESERVED_KWARGS:
                 _fail(f"{key}.{k}", "set by the campaign itself, not by a variant")
@@ -608,13 +657,14 @@ def _variants(data, controllers, folder):
                                     f"{', '.join(sorted(accepted))})")
             if isinstance(v, (dict, list)):
                 _fail(f"{key}.{k}", "a variant's values are numbers, strings or booleans")
-        variant = Variant(name, tuple(sorted(kwargs.items())), gains)
+        variant = Variant(name, tuple(sorted(kwargs.items())), gains, subset)
         if variant.controller_options():
-            for c in controllers:
+            for c in variant.runs(controllers):
                 try:
                     variant.controller(c, None, gains)
                 except ParameterError as exc:
-                    _fail(key, f"not for {c}: {exc}")
+                    _fail(key, f"not for {c}: {exc} (a variant's controllers = [...] may "
+                               f"leave it out)")
         out.append(variant)
     return tuple(out)
 
@@ -719,8 +769,12 @@ class CampaignSpec:
 
     @property
     def n_runs(self):
-        return (self.samples * len(self.scenarios) * len(self.variants)
-                * len(self.controllers) * len(self.cases))
+        per_sample = sum(len(v.runs(self.controllers)) for v in self.variants)
+        return self.samples * len(self.scenarios) * per_sample * len(self.cases)
+
+    def variant_controllers(self, name):
+        """The controllers that the variant ``name`` runs, in the campaign's order."""
+        return self.variant(name).runs(self.controllers)
 
     @property
     def sampled(self):
@@ -728,10 +782,11 @@ class CampaignSpec:
         return self.sample_time is not None
 
     def tasks(self):
-        """Every run, in the table's order: sample, scenario, variant, controller, case."""
+        """Every run, in the table's order: sample, scenario, variant, controller, case
+        (the controllers of each variant only)."""
         return [Task(i, s.name, v.name, c, k) for i in range(self.samples)
                 for s in self.scenarios for v in self.variants
-                for c in self.controllers for k in self.cases]
+                for c in v.runs(self.controllers) for k in self.cases]
 
     def scenario(self, name):
         return next(s for s in self.scenarios if s.name == name)

@@ -11,7 +11,8 @@ JSON-ready dict::
                  "sync": {...}, "peak_pressure_MPa": {...}, "pump_saturation_s": {...},
                  "relief_open": fraction, "failed_checks": {threshold: count}}],
      "rank_stability": {"tracking": {"order", "samples", "holds", "fraction",
-                                     "groups": [...]}, "sync": {...}} or null}
+                                     "groups": [...], "variants": [...]},
+                        "sync": {...}} or null}
 
 Failures are runs that did not pass (errors included); ``yield`` is the
 fraction that passed; the percentiles (numpy's linear interpolation) are over
@@ -21,6 +22,14 @@ the controllers' M_e are in the paper's order (Tables 2-5: RISE-NN-TAS <
 RISE-TAS < RFC-TAS < PID-CC for both tracking and synchronisation),
 restricted to the controllers of the campaign; a sample counts when every
 one of them completed.
+
+A variant may run a subset of the campaign's controllers (``controllers =
+[...]`` of ``[variants.<name>]``): its groups (and its row of
+``"variants"``) judge the paper's order of its own controllers, and a
+variant with fewer than two has no ranking.  The overall ``samples``,
+``holds`` and ``fraction`` are over the variants that run every controller
+of the campaign (those whose order is the top-level ``order``); null when
+none does.
 
 Layer: campaign.  Imports the reports layer (the paper's tables).
 """
@@ -59,7 +68,17 @@ def paper_order(kind, case, controllers):
     return sorted((c for c in controllers if c in table), key=lambda c: table[c][0])
 
 
-def rank_stability(table, controllers, cases):
+def _variant_runs(spec):
+    """{variant name: its controllers, in the campaign's order} of the spec dict."""
+    ctl = list(spec["controllers"])
+    out = {}
+    for v in spec["variants"]:
+        subset = v.get("controllers")
+        out[v["name"]] = ctl if subset is None else [c for c in ctl if c in subset]
+    return out
+
+
+def rank_stability(table, controllers, cases, variants=None):
     """In what fraction of samples the paper's order of ``controllers`` holds.
 
     Parameters
@@ -68,25 +87,43 @@ def rank_stability(table, controllers, cases):
         The results table.
     controllers, cases : sequence
         Of the campaign, in its order.
+    variants : dict, optional
+        {variant name: its controllers} for the variants that run a subset
+        of ``controllers`` (default: every variant runs all of them).
 
     Returns
     -------
     dict or None
-        ``{kind: {"order", "samples", "holds", "fraction", "groups"}}`` for
-        kind in tracking, sync; None with fewer than two controllers.  The
-        order is that of the first case; each group gives its own.
+        ``{kind: {"order", "samples", "holds", "fraction", "groups",
+        "variants"}}`` for kind in tracking, sync; None when no variant runs
+        two controllers or more.  The order is that of the first case for
+        all the campaign's controllers; the totals are over the variants
+        that run all of them; each group and each row of ``"variants"``
+        (``{"variant", "controllers", "order", "samples", "holds",
+        "fraction"}``) gives its own.
     """
-    if len(controllers) < 2:
-        return None
+    variants = dict(variants or {})
     done = table[table["error"] == ""]
+    names = list(dict.fromkeys(done["variant"].tolist() + list(variants)))
+
+    def runs(variant):
+        return list(variants.get(variant, controllers))
+
+    if max((len(runs(v)) for v in names), default=len(controllers)) < 2:
+        return None
+    full = list(controllers)
     out = {}
     for kind in _KINDS:
         metric = f"{kind}_Me"
         groups = []
+        per_variant = {}
         total = holds = 0
         for (case, scenario, variant), sub in done.groupby(["case", "scenario", "variant"],
                                                            sort=False):
-            order = paper_order(kind, case, controllers)
+            own = runs(variant)
+            if len(own) < 2:
+                continue
+            order = paper_order(kind, case, own)
             wide = sub.pivot_table(index="sample", columns="controller", values=metric,
                                    aggfunc="first")
             wide = wide.reindex(columns=order).dropna()
@@ -97,11 +134,21 @@ def rank_stability(table, controllers, cases):
             groups.append({"case": int(case), "scenario": scenario, "variant": variant,
                            "order": order, "samples": n, "holds": k,
                            "fraction": k / n if n else None})
-            total += n
-            holds += k
-        out[kind] = {"order": paper_order(kind, cases[0], controllers), "samples": total,
+            row = per_variant.setdefault(variant, {
+                "variant": variant, "controllers": own,
+                "order": paper_order(kind, cases[0], own), "samples": 0, "holds": 0})
+            row["samples"] += n
+            row["holds"] += k
+            if own == full:
+                total += n
+                holds += k
+        rows = []
+        for row in per_variant.values():
+            row["fraction"] = row["holds"] / row["samples"] if row["samples"] else None
+            rows.append(row)
+        out[kind] = {"order": paper_order(kind, cases[0], full), "samples": total,
                      "holds": holds, "fraction": holds / total if total else None,
-                     "groups": groups}
+                     "groups": groups, "variants": rows}
     return out
 
 
@@ -137,10 +184,10 @@ def summarize(table, spec):
     """
     groups = []
     scen = [s["name"] for s in spec["scenarios"]]
-    var = [v["name"] for v in spec["variants"]]
+    per_variant = _variant_runs(spec)
     for s in scen:
-        for v in var:
-            for c in spec["controllers"]:
+        for v, controllers in per_variant.items():
+            for c in controllers:
                 for k in spec["cases"]:
                     sub = table[(table["scenario"] == s) & (table["variant"] == v)
                                 & (table["controller"] == c) & (table["case"] == k)]
@@ -154,5 +201,6 @@ def summarize(table, spec):
         "errors": int(np.count_nonzero(table["error"].to_numpy() != "")),
         "passed": passed, "thresholds": spec["thresholds"],
         "groups": groups,
-        "rank_stability": rank_stability(table, spec["controllers"], spec["cases"]),
+        "rank_stability": rank_stability(table, spec["controllers"], spec["cases"],
+                                         per_variant),
     }
