@@ -167,8 +167,9 @@ def test_resume_refuses_another_campaign(local, tmp_path):
 def test_report_sections(local):
     html = (local.out / "report.html").read_text(encoding="utf-8")
     for heading in ("1. The campaign", "2. Yield and metrics", "3. Distributions",
-                    "4. Yield per scenario", "5. Sensitivity", "6. Worst runs",
-                    "7. Stability conditions", "8. Rank stability"):
+                    "4. Yield per scenario", "5. Metrics against the size of a fault",
+                    "6. Sensitivity", "7. Worst runs", "8. Stability conditions",
+                    "9. Rank stability"):
         assert heading in html
     assert "parallel-axis" in html                     # the errors are listed
     assert "Lambda" in html and "kappa_min" in html
@@ -262,3 +263,43 @@ def test_gain_files_reach_the_runs_of_a_campaign_and_its_variants(tmp_path, caps
         ["variant", "controller"])
     assert table.loc[("campaign", "PID-CC"), "tracking_Me"] == pytest.approx(
         t.loc[("stiff", "PID-CC"), "tracking_Me"], rel=1e-9)
+
+
+def test_a_variant_with_fewer_controllers_runs_them_only_and_resumes(tmp_path):
+    """[variants.adaptive] controllers = ["RISE-TAS"]: its rows are RISE-TAS's only, the
+    summary has no group (nor ranking) for the controllers it leaves out, and an
+    interrupted campaign resumes to the same table."""
+    spec = {"campaign": {"name": "subset", "controllers": ["RISE-TAS", "RFC-TAS"],
+                         "cases": [1], "samples": 2, "seed": 1, "t_final": 1.0, "chunk": 2},
+            "scenarios": {"minus10": {"com_error": {"fraction": -0.1}},
+                          "exact": {"com_error": {"fraction": 0.0}},
+                          "plus10": {"com_error": {"fraction": 0.1}}},
+            "variants": {"paper": {}, "adaptive": {"allocation": "adaptive",
+                                                   "controllers": ["RISE-TAS"]}}}
+    n = 2 * 3 * (2 + 1)
+    assert load_spec(spec).n_runs == n
+    out = tmp_path / "subset"
+
+    def stop(chunk_id, rows):
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run(spec, out, workers=1, progress=False, report=False, on_chunk=stop)
+    res = run(spec, out, workers=1, progress=False, resume=True)
+    assert res.computed == n - 2 and len(res.table) == n
+    t = res.table
+    assert set(t[t["variant"] == "adaptive"]["controller"]) == {"RISE-TAS"}
+    assert (t["error"] == "").all()
+    paper = t[(t["variant"] == "paper") & (t["controller"] == "RISE-TAS")]
+    adaptive = t[t["variant"] == "adaptive"]
+    assert not np.array_equal(paper["sync_Me"].to_numpy(), adaptive["sync_Me"].to_numpy())
+    s = res.summary
+    assert {(g["variant"], g["controller"]) for g in s["groups"]} == {
+        ("paper", "RISE-TAS"), ("paper", "RFC-TAS"), ("adaptive", "RISE-TAS")}
+    rs = s["rank_stability"]["sync"]
+    assert {g["variant"] for g in rs["groups"]} == {"paper"} and rs["samples"] == 2 * 3
+    fresh = run(spec, tmp_path / "fresh", workers=1, progress=False, report=False)
+    pd.testing.assert_frame_equal(res.table.drop(columns=TIMING),
+                                  fresh.table.drop(columns=TIMING), check_exact=True)
+    md = (out / "report.md").read_text(encoding="utf-8")
+    assert "figures/sweep_com_error_fraction.png" in md and "RISE-TAS (adaptive)" in md

@@ -1,10 +1,12 @@
-"""Command-line entry of the robustness campaigns: ``erectctl campaign``.
+"""Command-line entries of the robustness campaigns: ``erectctl campaign`` and
+``erectctl campaign-overview``.
 
-:func:`commands` returns the :class:`erectctl.cli.Command` entry that
+:func:`commands` returns the :class:`erectctl.cli.Command` entries that
 :mod:`erectctl.cli` appends to its registry.  The work is done by
-:func:`erectctl.campaign.run`; this module parses, prints and sets the exit
-status (0 done, 2 a bad spec or arguments, 1 the campaign could not
-complete: its finished chunks are kept for ``--resume``).
+:func:`erectctl.campaign.run` and :func:`erectctl.reports.robustness.write_overview`;
+this module parses, prints and sets the exit status (0 done, 2 a bad spec,
+arguments or campaign folder, 1 the campaign could not complete: its
+finished chunks are kept for ``--resume``).
 
 Examples
 --------
@@ -15,6 +17,8 @@ Shell::
     erectctl campaign spec.toml --gains soft.toml --out /data/soft   # every run with these gains
     erectctl campaign spec.toml --scheduler tcp://10.0.0.5:8786 --out /data/c1
     erectctl campaign spec.toml --out /data/c1 --resume     # after an interruption
+    erectctl campaign-overview reports/campaigns/load_uncertainty reports/campaigns/faults \
+        --out reports/robustness.md                          # the overview of campaigns
 """
 
 import argparse
@@ -24,10 +28,12 @@ import sys
 
 from .common import Command, UsageError, add_gains_option, check_out, load_gains
 
-__all__ = ["commands", "DEFAULT_OUT"]
+__all__ = ["commands", "DEFAULT_OUT", "DEFAULT_OVERVIEW"]
 
 #: Where a campaign goes without ``--out``: reports/campaigns/<spec name>.
 DEFAULT_OUT = pathlib.Path("reports") / "campaigns"
+#: The overview of ``erectctl campaign-overview`` without ``--out``.
+DEFAULT_OVERVIEW = pathlib.Path("reports") / "robustness.md"
 
 
 def _workers(text):
@@ -120,6 +126,28 @@ def _run(args):
     return 0
 
 
+def _overview_arguments(parser):
+    parser.add_argument("folders", type=pathlib.Path, nargs="+", metavar="DIR",
+                        help="campaign folders (erectctl campaign --out), in the overview's "
+                             "order")
+    parser.add_argument("--out", type=pathlib.Path, default=DEFAULT_OVERVIEW, metavar="FILE",
+                        help=f"the overview Markdown (default: {DEFAULT_OVERVIEW})")
+
+
+def _overview(args):
+    from ..reports.robustness import write_overview
+    for folder in args.folders:
+        if not folder.is_dir():
+            raise UsageError(f"campaign folder {folder}: no such folder")
+    check_out(args.out.parent if str(args.out.parent) else pathlib.Path("."), [args.out.name])
+    try:
+        path = write_overview(args.folders, args.out)
+    except OSError as exc:
+        raise RuntimeError(f"cannot write {args.out}: {exc.strerror or exc}") from None
+    print(f"wrote {path}")
+    return 0
+
+
 def commands():
     """The :class:`erectctl.cli.Command` entries of this module."""
     return [
@@ -135,4 +163,16 @@ def commands():
                         "is in docs/campaigns.md.",
             add_arguments=_arguments,
             run=_run),
+        Command(
+            name="campaign-overview",
+            help="write the overview of campaign folders (reports/robustness.md)",
+            description="Read each campaign folder's summary.json and results.parquet and "
+                        "write one Markdown overview: per campaign the set-up, the yields, "
+                        "the M_e percentiles, the rank stability, the metrics against the "
+                        "size of a swept fault (fixed against adaptive allocation), links to "
+                        "its report and figures, and a list of what a designer should "
+                        "conclude, computed from those numbers.  A folder without its "
+                        "summary, or with a stale one, is refused (status 2).",
+            add_arguments=_overview_arguments,
+            run=_overview),
     ]

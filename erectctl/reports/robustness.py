@@ -13,13 +13,23 @@ Sections:
 3. distributions of tracking and synchronisation M_e and of the peak
    pressure per controller and scenario, with the thresholds;
 4. yield per scenario (fault);
-5. sensitivity: each metric against each uncertain parameter, per
+5. the metrics against the size of a fault: when the scenarios differ in
+   one numeric size of one fault kind (:func:`fault_sweeps`, e.g. the
+   ``fraction`` of ``com_error``), sync and tracking M_e (p50, p95, max)
+   against that size, one line per controller and variant
+   (:func:`sweep_rows`): the fixed-against-adaptive allocation figure of
+   ``campaigns/com_error.toml``;
+6. sensitivity: each metric against each uncertain parameter, per
    controller, and the ranking by Spearman's rank correlation;
-6. the worst runs with their parameters, and the errors;
-7. the stability conditions where they apply: Lambda of Eq. 60 (a function
+7. the worst runs with their parameters, and the errors;
+8. the stability conditions where they apply: Lambda of Eq. 60 (a function
    of the gains, the same for every sample) and, when the campaign
    estimated it, the beta condition of Eq. 53 per sample;
-8. the rank stability of the paper's order of the controllers.
+9. the rank stability of the paper's order of the controllers.
+
+A variant may run a subset of the campaign's controllers (its
+``"controllers"`` in the spec dict): the figures and tables have one series
+per controller and variant that ran.
 
 No number is computed here that the table does not hold, but for the
 Spearman correlations and the group statistics of the figures.
@@ -36,7 +46,8 @@ import numpy as np
 from ..figures import agg_figure
 from .document import Document
 
-__all__ = ["build_robustness_report", "sensitivity", "METRICS", "WORST_RUNS"]
+__all__ = ["build_robustness_report", "sensitivity", "fault_sweeps", "sweep_rows", "series",
+           "METRICS", "WORST_RUNS", "MIN_SWEEP_SIZES"]
 
 #: Metrics of the figures and the sensitivity: column -> (label, unit, threshold key).
 METRICS = {
@@ -46,6 +57,8 @@ METRICS = {
 }
 #: Rows of the worst-runs table.
 WORST_RUNS = 10
+#: Fewest distinct sizes of one fault that make a sweep (a metric-against-size figure).
+MIN_SWEEP_SIZES = 3
 _COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown")
 
 
@@ -88,6 +101,31 @@ def _dist_text(u):
 
 def _done(table):
     return table[table["error"] == ""]
+
+
+def _runs(spec):
+    """{variant name: the controllers it runs, in the campaign's order}."""
+    ctl = list(spec["controllers"])
+    return {v["name"]: ctl if v.get("controllers") is None
+            else [c for c in ctl if c in v["controllers"]] for v in spec["variants"]}
+
+
+def series(spec):
+    """The (controller, variant) pairs that ran, variant-major, and their labels.
+
+    Parameters
+    ----------
+    spec : dict
+        The spec as a dict (``CampaignSpec.as_dict()``).
+
+    Returns
+    -------
+    list of (str, str, str)
+        ``(controller, variant, label)``; the label is the controller's name,
+        followed by the variant's in brackets when the campaign has several.
+    """
+    many = len(spec["variants"]) > 1
+    return [(c, v, f"{c} ({v})" if many else c) for v, ctl in _runs(spec).items() for c in ctl]
 
 
 def _log_axis(ax):
@@ -145,9 +183,13 @@ def _campaign_section(doc, table, summary, spec):
     doc.table(("scenario", "faults"), [(s["name"], s["describe"]) for s in spec["scenarios"]],
               caption="Scenarios (each run on every sample)")
     if len(spec["variants"]) > 1 or spec["variants"][0]["kwargs"]:
-        doc.table(("variant", "keyword arguments of erectctl.simulate"),
-                  [(v["name"], ", ".join(f"{k}={x!r}" for k, x in v["kwargs"].items()) or "-")
-                   for v in spec["variants"]], caption="Variants")
+        runs = _runs(spec)
+        doc.table(("variant", "keyword arguments of erectctl.simulate and controller options",
+                   "gains", "controllers"),
+                  [(v["name"], ", ".join(f"{k}={x!r}" for k, x in v["kwargs"].items()) or "-",
+                    "own gain file" if v.get("gains") else "the campaign's",
+                    ", ".join(runs[v["name"]])) for v in spec["variants"]],
+                  caption="Variants (each on every sample and scenario, with its controllers)")
     th = spec["thresholds"]
     if th:
         rows = [(k, str(v).lower() if isinstance(v, bool) else _g(v, 4)) for k, v in th.items()]
@@ -195,7 +237,7 @@ def _yield_section(doc, summary, spec):
 def _box_figure(table, spec):
     done = _done(table)
     scen = [s["name"] for s in spec["scenarios"]]
-    ctl = spec["controllers"]
+    ctl = series(spec)
     cases = spec["cases"]
     metrics = list(METRICS)
     fig = agg_figure(figsize=(min(12.0, max(6.5, 0.45 * len(scen) * len(ctl) + 3.0)),
@@ -207,10 +249,11 @@ def _box_figure(table, spec):
         for mi, metric in enumerate(metrics):
             ax = axes[ci * len(metrics) + mi]
             label, unit, tkey = METRICS[metric]
-            for k, c in enumerate(ctl):
+            for k, (c, var, name) in enumerate(ctl):
                 data, pos = [], []
                 for i, s in enumerate(scen):
-                    v = done[(done["controller"] == c) & (done["scenario"] == s)
+                    v = done[(done["controller"] == c) & (done["variant"] == var)
+                             & (done["scenario"] == s)
                              & (done["case"] == case)][metric].to_numpy(float)
                     v = v[np.isfinite(v)]
                     if v.size:
@@ -225,7 +268,7 @@ def _box_figure(table, spec):
                         box.set_alpha(0.6)
                     for flier in bp["fliers"]:
                         flier.set_markeredgecolor(_COLORS[k % len(_COLORS)])
-                ax.plot([], [], color=_COLORS[k % len(_COLORS)], lw=6, alpha=0.6, label=c)
+                ax.plot([], [], color=_COLORS[k % len(_COLORS)], lw=6, alpha=0.6, label=name)
             if tkey in th:
                 ax.axhline(th[tkey], color="k", ls="--", lw=1,
                            label="threshold" if ci == 0 and mi == 0 else None)
@@ -253,22 +296,22 @@ def _distribution_section(doc, table, spec):
 
 def _yield_figure(summary, spec):
     scen = [s["name"] for s in spec["scenarios"]]
-    ctl = spec["controllers"]
+    ctl = series(spec)
     cases = spec["cases"]
     fig = agg_figure(figsize=(min(12.0, max(6.0, 0.9 * len(scen) + 3.0)), 2.8 * len(cases)))
     axes = fig.subplots(len(cases), 1, squeeze=False)[:, 0]
     width = 0.8 / len(ctl)
-    variant = spec["variants"][0]["name"]
+    groups = {(g["scenario"], g["variant"], g["controller"], g["case"]): g
+              for g in summary["groups"]}
     for ci, case in enumerate(cases):
         ax = axes[ci]
-        for k, c in enumerate(ctl):
+        for k, (c, variant, name) in enumerate(ctl):
             ys = []
             for s in scen:
-                g = next(g for g in summary["groups"] if g["scenario"] == s and g["case"] == case
-                         and g["controller"] == c and g["variant"] == variant)
-                ys.append(np.nan if g["yield"] is None else 100.0 * g["yield"])
+                g = groups.get((s, variant, c, case))
+                ys.append(np.nan if g is None or g["yield"] is None else 100.0 * g["yield"])
             xs = np.arange(len(scen)) + (k - (len(ctl) - 1) / 2) * width
-            ax.bar(xs, ys, width=0.9 * width, color=_COLORS[k % len(_COLORS)], label=c)
+            ax.bar(xs, ys, width=0.9 * width, color=_COLORS[k % len(_COLORS)], label=name)
         ax.set_xticks(range(len(scen)))
         ax.set_xticklabels(scen, rotation=20 if len(scen) > 4 else 0)
         ax.set_ylim(0, 105)
@@ -283,10 +326,184 @@ def _yield_figure(summary, spec):
 
 def _yield_per_fault_section(doc, summary, spec):
     doc.h(2, "4. Yield per scenario")
-    if len(spec["variants"]) > 1:
-        doc.p(f"Variant {spec['variants'][0]['name']!r}; section 2 has every variant.")
     doc.figure("yield", _yield_figure(summary, spec),
                "Yield (fraction of runs that pass the thresholds) per scenario and controller.")
+
+
+# ---------------------------------------------------------------------------
+# Metrics against the size of a fault
+# ---------------------------------------------------------------------------
+
+def _is_number(value):
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _frozen(value):
+    return tuple(value) if isinstance(value, list) else value
+
+
+def fault_sweeps(spec):
+    """The fault sizes that the scenarios of ``spec`` sweep.
+
+    A sweep is one numeric key of one fault kind (e.g. ``com_error``'s
+    ``fraction``) that takes at least :data:`MIN_SWEEP_SIZES` distinct values
+    over the scenarios whose only own fault is of that kind, every other key
+    of the fault equal (the same ``cylinder``, say).  Faults that every
+    scenario shares (``[faults]``) are not counted.  Scenarios without the
+    fault are not on the size axis (their size is whatever the healthy or
+    shipped model is); :func:`sweep_rows` lists them apart.
+
+    Parameters
+    ----------
+    spec : dict
+        The spec as a dict (``CampaignSpec.as_dict()``).
+
+    Returns
+    -------
+    list of dict
+        ``{"kind", "key", "fixed": {other key: value}, "points": [(size,
+        scenario)], "others": [scenario]}``, the points sorted by size, the
+        sweeps by the number of points (most first), then kind and key.
+    """
+    scen = spec["scenarios"]
+    if not scen:
+        return []
+    shared = [f for f in scen[0]["faults"] if all(f in s["faults"] for s in scen)]
+    candidates = {}
+    for s in scen:
+        own = [f for f in s["faults"] if f not in shared]
+        if len(own) != 1:
+            continue
+        fault = own[0]
+        for key, value in fault.items():
+            if key == "kind" or not _is_number(value):
+                continue
+            fixed = tuple(sorted((k, _frozen(v)) for k, v in fault.items()
+                                 if k not in ("kind", key)))
+            candidates.setdefault((fault["kind"], key, fixed), []).append(
+                (float(value), s["name"]))
+    out = []
+    for (kind, key, fixed), points in candidates.items():
+        sizes = [size for size, _name in points]
+        if len(set(sizes)) < MIN_SWEEP_SIZES or len(set(sizes)) != len(sizes):
+            continue
+        on_axis = {name for _size, name in points}
+        others = [s["name"] for s in scen
+                  if s["name"] not in on_axis
+                  and not any(f not in shared and f["kind"] == kind for f in s["faults"])]
+        out.append({"kind": kind, "key": key,
+                    "fixed": {k: list(v) if isinstance(v, tuple) else v for k, v in fixed},
+                    "points": sorted(points), "others": others})
+    out.sort(key=lambda w: (-len(w["points"]), w["kind"], w["key"]))
+    return out
+
+
+def sweep_rows(summary, spec, sweep):
+    """The metrics of every controller and variant at each size of ``sweep``.
+
+    Parameters
+    ----------
+    summary : dict
+        The content of ``summary.json`` (its groups hold the percentiles).
+    spec : dict
+        The spec as a dict.
+    sweep : dict
+        One item of :func:`fault_sweeps`.
+
+    Returns
+    -------
+    list of dict
+        ``{"controller", "variant", "label", "case", "size", "scenario",
+        "count", "yield", "sync": {p5, p50, p95, max} or None [mm],
+        "tracking": {...} or None [deg]}``, per series and case by size;
+        then the same for the scenarios without the fault (``size`` None).
+    """
+    groups = {(g["scenario"], g["variant"], g["controller"], g["case"]): g
+              for g in summary["groups"]}
+    points = list(sweep["points"]) + [(None, name) for name in sweep["others"]]
+    out = []
+    for c, variant, label in series(spec):
+        for case in spec["cases"]:
+            for size, scenario in points:
+                g = groups.get((scenario, variant, c, case))
+                if g is None:
+                    continue
+                out.append({"controller": c, "variant": variant, "label": label,
+                            "case": int(case), "size": size, "scenario": scenario,
+                            "count": g["count"], "yield": g["yield"],
+                            "sync": g["sync"]["Me"], "tracking": g["tracking"]["Me"]})
+    return out
+
+
+def _sweep_title(sweep):
+    fixed = ", ".join(f"{k}={v}" for k, v in sweep["fixed"].items())
+    return f"{sweep['kind']}.{sweep['key']}" + (f" ({fixed})" if fixed else "")
+
+
+def _sweep_figure(rows, spec, sweep):
+    cases = spec["cases"]
+    th = spec["thresholds"]
+    fig = agg_figure(figsize=(10.0, 3.4 * len(cases)))
+    axes = fig.subplots(len(cases), 2, squeeze=False)
+    labels = list(dict.fromkeys(r["label"] for r in rows))
+    for ci, case in enumerate(cases):
+        for mi, (kind, metric) in enumerate((("sync", "sync_Me"), ("tracking", "tracking_Me"))):
+            ax = axes[ci, mi]
+            label, unit, tkey = METRICS[metric]
+            for k, name in enumerate(labels):
+                part = [r for r in rows if r["label"] == name and r["case"] == case
+                        and r["size"] is not None and r[kind] is not None]
+                if not part:
+                    continue
+                x = np.array([r["size"] for r in part])
+                color = _COLORS[k % len(_COLORS)]
+                ax.plot(x, [r[kind]["p50"] for r in part], "o-", color=color, ms=4, lw=1.4,
+                        label=f"{name} p50")
+                ax.plot(x, [r[kind]["p95"] for r in part], "--", color=color, lw=1.0,
+                        label=f"{name} p95")
+                ax.plot(x, [r[kind]["max"] for r in part], "^", color=color, ms=3,
+                        alpha=0.7, label=f"{name} max")
+            if tkey in th:
+                ax.axhline(th[tkey], color="k", ls=":", lw=1)
+            _log_axis(ax)
+            ax.set_xlabel(f"{_sweep_title(sweep)}")
+            ax.set_ylabel(f"{label} [{unit}]")
+            ax.set_title(f"case {case}: {label}", fontsize=10)
+            ax.grid(True, alpha=0.3)
+    handles, names = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, names, loc="outside upper center", ncol=3, fontsize=7)
+    return fig
+
+
+def _sweep_section(doc, summary, spec):
+    doc.h(2, "5. Metrics against the size of a fault")
+    sweeps = fault_sweeps(spec)
+    if not sweeps:
+        doc.p(f"The scenarios do not sweep the size of one fault (at least "
+              f"{MIN_SWEEP_SIZES} sizes of one key of one fault kind): nothing to plot.")
+        return
+    for n, sweep in enumerate(sweeps):
+        rows = sweep_rows(summary, spec, sweep)
+        title = _sweep_title(sweep)
+        name = f"sweep_{sweep['kind']}_{sweep['key']}" + (f"_{n}" if n else "")
+        others = (f"; the scenarios without the fault ({', '.join(sweep['others'])}) are in "
+                  "the table only" if sweep["others"] else "")
+        doc.figure(name, _sweep_figure(rows, spec, sweep),
+                   f"Sync and tracking M_e against {title}: one colour per controller and "
+                   f"variant; line and dots: the median (p50) over the samples; dashed: the "
+                   f"95th percentile; triangles: the largest; dotted: the threshold{others}.")
+        table = []
+        for r in rows:
+            def three(st):
+                return ("-" if st is None
+                        else f"{_g(st['p50'])} / {_g(st['p95'])} / {_g(st['max'])}")
+            table.append((r["label"], r["case"], "-" if r["size"] is None else _g(r["size"], 4),
+                          r["scenario"], r["count"], _pct(r["yield"]), three(r["sync"]),
+                          three(r["tracking"])))
+        doc.table(("controller (variant)" if len(spec["variants"]) > 1 else "controller",
+                   "case", title, "scenario", "runs", "yield", "sync M_e p50 / p95 / max [mm]",
+                   "tracking M_e p50 / p95 / max [deg]"), table,
+                  caption=f"The metrics against {title}, from the summary's groups")
 
 
 def sensitivity(table, parameters, controllers, metrics=tuple(METRICS)):
@@ -373,7 +590,7 @@ def _scatter_figure(table, spec, controller):
 
 
 def _sensitivity_section(doc, table, spec):
-    doc.h(2, "5. Sensitivity")
+    doc.h(2, "6. Sensitivity")
     params = [u["name"] for u in spec["uncertain"]]
     if not params:
         doc.p("No uncertain parameter: nothing to rank.")
@@ -382,7 +599,9 @@ def _sensitivity_section(doc, table, spec):
     doc.p("Spearman's rank correlation rho between each metric and each uncertain "
           "parameter, over the runs that completed (all scenarios and cases together); "
           "the parameters are ranked by |rho|, and a |rho| near 0 with p > 0.05 means no "
-          "monotone influence could be seen in this many samples.")
+          "monotone influence could be seen in this many samples."
+          + ("  Every variant of a controller together." if len(spec["variants"]) > 1
+             else ""))
     rows = []
     for c in spec["controllers"]:
         for metric in METRICS:
@@ -400,19 +619,22 @@ def _sensitivity_section(doc, table, spec):
 
 
 def _worst_section(doc, table, spec):
-    doc.h(2, "6. Worst runs")
+    doc.h(2, "7. Worst runs")
     done = _done(table)
     params = [u["name"] for u in spec["uncertain"]]
     nominal = {u["name"]: u["nominal"] for u in spec["uncertain"]}
-    head = ["sample", "scenario", "controller", "case", "tracking M_e [deg]", "sync M_e [mm]",
-            "peak [MPa]", "failed checks"] + [f"`{p}` [%]" for p in params]
+    many = len(spec["variants"]) > 1
+    head = (["sample", "scenario"] + (["variant"] if many else [])
+            + ["controller", "case", "tracking M_e [deg]", "sync M_e [mm]", "peak [MPa]",
+               "failed checks"] + [f"`{p}` [%]" for p in params])
     for metric in ("tracking_Me", "sync_Me"):
         worst = done.sort_values([metric, "run"], ascending=[False, True]).head(WORST_RUNS)
         rows = []
         for _i, r in worst.iterrows():
-            rows.append([r["sample"], r["scenario"], r["controller"], r["case"],
-                         _g(r["tracking_Me"]), _g(r["sync_Me"]), _g(r["peak_pressure_MPa"], 4),
-                         r["failed_checks"] or "-"]
+            rows.append([r["sample"], r["scenario"]] + ([r["variant"]] if many else [])
+                        + [r["controller"], r["case"],
+                           _g(r["tracking_Me"]), _g(r["sync_Me"]),
+                           _g(r["peak_pressure_MPa"], 4), r["failed_checks"] or "-"]
                         + [_g(100 * (r[p] / nominal[p] - 1.0), 3) if nominal[p] else _g(r[p])
                            for p in params])
         doc.table(head, rows, caption=f"The {len(rows)} runs with the largest "
@@ -428,7 +650,7 @@ def _worst_section(doc, table, spec):
 
 
 def _checks_section(doc, table, spec):
-    doc.h(2, "7. Stability conditions")
+    doc.h(2, "8. Stability conditions")
     lam = table[np.isfinite(table["lambda_min"].to_numpy(float))]
     if len(lam):
         rows = []
@@ -461,11 +683,11 @@ def _checks_section(doc, table, spec):
               "(`[checks] beta = true` does it per sample, about 0.6 s per run).")
 
 
-def _rank_section(doc, summary):
-    doc.h(2, "8. Rank stability")
+def _rank_section(doc, summary, spec):
+    doc.h(2, "9. Rank stability")
     rs = summary.get("rank_stability")
     if not rs:
-        doc.p("One controller only: no ranking.")
+        doc.p("One controller only (in every variant): no ranking.")
         return
     rows = []
     for kind, label in (("tracking", "tracking M_e"), ("sync", "sync M_e")):
@@ -477,8 +699,23 @@ def _rank_section(doc, summary):
               caption="In how many samples the controllers' M_e are in the paper's order "
                       "(Tables 2-5)")
     tr, sy = rs["tracking"], rs["sync"]
-    doc.p(f"Over all groups: the paper's tracking order holds in {_pct(tr['fraction'])} of "
-          f"{tr['samples']} samples, its synchronisation order in {_pct(sy['fraction'])}.")
+    per_variant = [(label, v) for kind, label in (("tracking", "tracking M_e"),
+                                                  ("sync", "sync M_e"))
+                   for v in rs[kind].get("variants", [])]
+    if len({v["variant"] for _label, v in per_variant}) > 1:
+        doc.table(("metric", "variant", "controllers", "paper's order", "samples", "holds",
+                   "fraction"),
+                  [(label, v["variant"], ", ".join(v["controllers"]), " < ".join(v["order"]),
+                    v["samples"], v["holds"], _pct(v["fraction"])) for label, v in per_variant],
+                  caption="Per variant, over its cases and scenarios: each variant is judged "
+                          "on the paper's order of its own controllers")
+    if any(len(c) == len(spec["controllers"]) for c in _runs(spec).values()):
+        doc.p(f"Over the variants that run every controller of the campaign: the paper's "
+              f"tracking order holds in {_pct(tr['fraction'])} of {tr['samples']} samples, "
+              f"its synchronisation order in {_pct(sy['fraction'])}.")
+    else:
+        doc.p("No variant runs every controller of the campaign: the per-variant rows are "
+              "the ranking.")
 
 
 def build_robustness_report(table, summary, spec):
@@ -507,8 +744,573 @@ def build_robustness_report(table, summary, spec):
     _yield_section(doc, summary, spec)
     _distribution_section(doc, table, spec)
     _yield_per_fault_section(doc, summary, spec)
+    _sweep_section(doc, summary, spec)
     _sensitivity_section(doc, table, spec)
     _worst_section(doc, table, spec)
     _checks_section(doc, table, spec)
-    _rank_section(doc, summary)
+    _rank_section(doc, summary, spec)
     return doc
+
+
+# ---------------------------------------------------------------------------
+# The overview of several campaigns (reports/robustness.md)
+# ---------------------------------------------------------------------------
+
+#: Files of a campaign folder that the overview needs (``results.parquet`` is
+#: read when present: the pairwise ranks, the beta check, the compute time).
+OVERVIEW_FILES = ("campaign.json", "summary.json")
+
+
+def load_campaign(folder):
+    """The spec, summary and results of the campaign folder ``folder``.
+
+    Parameters
+    ----------
+    folder : path-like
+        A folder written by ``erectctl campaign`` (``campaign.json``,
+        ``summary.json``, optionally ``results.parquet`` and ``figures/``).
+
+    Returns
+    -------
+    dict
+        ``{"folder", "name", "spec", "summary", "table", "figures"}``:
+        ``table`` is the results :class:`pandas.DataFrame` or None,
+        ``figures`` the names of the PNG files in ``figures/``.
+
+    Raises
+    ------
+    ParameterError
+        A file is missing or unreadable, or the summary is not that of the
+        folder's campaign (another fingerprint: a stale summary).
+    """
+    import json
+    import pathlib
+
+    from ..errors import ParameterError
+    folder = pathlib.Path(folder)
+    data = {}
+    for name in OVERVIEW_FILES:
+        path = folder / name
+        if not path.is_file():
+            raise ParameterError(f"campaign folder {folder}: no {name} (run erectctl campaign "
+                                 f"SPEC.toml --out {folder} first)")
+        try:
+            data[name] = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, ValueError) as exc:
+            raise ParameterError(f"campaign folder {folder}: {name} unreadable ({exc})") \
+                from None
+    manifest, summary = data["campaign.json"], data["summary.json"]
+    if summary.get("fingerprint") != manifest.get("fingerprint"):
+        raise ParameterError(f"campaign folder {folder}: summary.json is not that of its "
+                             f"campaign.json (another fingerprint); run erectctl campaign "
+                             f"SPEC.toml --out {folder} --resume to rewrite it")
+    table = None
+    if (folder / "results.parquet").is_file():
+        import pandas as pd
+        table = pd.read_parquet(folder / "results.parquet")
+    figures = sorted(p.name for p in (folder / "figures").glob("*.png"))
+    return {"folder": folder, "name": manifest.get("name", folder.name),
+            "spec": manifest["spec"], "summary": summary, "table": table,
+            "figures": figures}
+
+
+def _groups_of(summary):
+    return {(g["scenario"], g["variant"], g["controller"], g["case"]): g
+            for g in summary["groups"]}
+
+
+def _st(group, kind, stat):
+    """A percentile of a group's M_e (None when no run completed)."""
+    st = group[kind]["Me"] if kind in ("tracking", "sync") else group[kind]
+    return None if st is None else st[stat]
+
+
+def _three(st, digits=3):
+    return "-" if st is None else (f"{_g(st['p50'], digits)} / {_g(st['p95'], digits)} / "
+                                   f"{_g(st['max'], digits)}")
+
+
+def _checks_text(group, top=3):
+    """The thresholds (or fatal warnings) that runs of ``group`` failed, most first, with
+    their counts ("" when none)."""
+    checks = sorted(group["failed_checks"].items(), key=lambda kv: (-kv[1], kv[0]))
+    return ", ".join(f"{k} {n}" for k, n in checks[:top])
+
+
+def pairwise_inversions(table, summary):
+    """How often each adjacent pair of the paper's order is inverted.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        The results table.
+    summary : dict
+        The content of ``summary.json`` (its rank-stability groups give each
+        group's order).
+
+    Returns
+    -------
+    dict
+        ``{kind: [{"better", "worse", "samples", "inverted", "fraction"}]}``
+        for kind in tracking, sync: ``better`` comes first in the paper's
+        order; ``inverted`` counts the samples where its M_e is not below
+        ``worse``'s, over every group that ranks both.
+    """
+    rs = summary.get("rank_stability") or {}
+    done = _done(table)
+    out = {}
+    for kind in ("tracking", "sync"):
+        counts = {}
+        for g in (rs.get(kind) or {}).get("groups", []):
+            sub = done[(done["case"] == g["case"]) & (done["scenario"] == g["scenario"])
+                       & (done["variant"] == g["variant"])]
+            wide = sub.pivot_table(index="sample", columns="controller",
+                                   values=f"{kind}_Me", aggfunc="first")
+            for a, b in zip(g["order"], g["order"][1:]):
+                if a not in wide or b not in wide:
+                    continue
+                pair = wide[[a, b]].dropna().to_numpy()
+                n, inv = counts.get((a, b), (0, 0))
+                counts[(a, b)] = (n + len(pair), inv + int(np.count_nonzero(pair[:, 0]
+                                                                            >= pair[:, 1])))
+        out[kind] = [{"better": a, "worse": b, "samples": n, "inverted": inv,
+                      "fraction": inv / n if n else None} for (a, b), (n, inv) in counts.items()]
+    return out
+
+
+def _size_text(sizes):
+    return ", ".join(_g(x, 3) for x in sizes) if sizes else "none"
+
+
+def _compare_variants(rows, threshold):
+    """Per controller with two variants or more: the reference variant (its first)
+    against each other one, over the sizes both have (sync and tracking p50)."""
+    out = []
+    by = {}
+    for r in rows:
+        if r["size"] is not None:
+            by.setdefault((r["controller"], r["case"]), {}).setdefault(r["variant"], {})[
+                r["size"]] = r
+    for (c, case), variants in by.items():
+        names = list(variants)
+        for other in names[1:]:
+            ref = variants[names[0]]
+            sizes = sorted(set(ref) & set(variants[other]))
+            pairs = [(x, ref[x], variants[other][x]) for x in sizes
+                     if ref[x]["sync"] is not None and variants[other][x]["sync"] is not None]
+            if not pairs:
+                continue
+            out.append({"controller": c, "case": case, "reference": names[0],
+                        "variant": other, "pairs": pairs, "threshold": threshold})
+    return out
+
+
+def _comparison_statements(comp, title):
+    c, ref, var = comp["controller"], comp["reference"], comp["variant"]
+    pairs = comp["pairs"]
+    ratios = [b["sync"]["p50"] / a["sync"]["p50"] for _x, a, b in pairs if a["sync"]["p50"] > 0]
+    lower = [x for x, a, b in pairs if b["sync"]["p50"] < a["sync"]["p50"]]
+    n = len(pairs)
+    if len(lower) == n:
+        where = f"below `{ref}`'s at every one of the {n} sizes"
+    elif not lower:
+        where = f"not below `{ref}`'s at any of the {n} sizes"
+    else:
+        where = f"below `{ref}`'s at {len(lower)} of the {n} sizes ({_size_text(lower)})"
+    ref_span = [a["sync"]["p50"] for _x, a, _b in pairs]
+    var_span = [b["sync"]["p50"] for _x, _a, b in pairs]
+    text = (f"{c} (case {comp['case']}), `{var}` against `{ref}` over {title} = "
+            f"{_size_text([x for x, _a, _b in pairs])}: the median sync M_e of `{var}` is "
+            f"{where}" + (f" (ratio {_g(min(ratios), 2)} to {_g(max(ratios), 2)})"
+                          if ratios else "")
+            + f"; it spans {_g(min(var_span))} to {_g(max(var_span))} mm against "
+              f"{_g(min(ref_span))} to {_g(max(ref_span))} mm.")
+    th = comp["threshold"]
+    if th is not None:
+        def within(side):
+            return [x for x, a, b in pairs
+                    if (a, b)[side]["sync"]["p95"] is not None
+                    and (a, b)[side]["sync"]["p95"] <= th]
+        text += (f"  Sync M_e p95 within the {_g(th)} mm threshold at {title} = "
+                 f"{_size_text(within(1))} (`{var}`) and {_size_text(within(0))} (`{ref}`).")
+    tr = [b["tracking"]["p50"] / a["tracking"]["p50"] for _x, a, b in pairs
+          if a["tracking"] is not None and b["tracking"] is not None and a["tracking"]["p50"] > 0]
+    if tr:
+        if all(0.9 <= r <= 1.1 for r in tr):
+            text += f"  Its median tracking M_e stays within 10 % of `{ref}`'s."
+        else:
+            text += (f"  Its median tracking M_e is {_g(min(tr), 2)} to {_g(max(tr), 2)} times "
+                     f"`{ref}`'s.")
+    return text
+
+
+def _order_statement(camp, kind, rs, inversions):
+    entry = rs[kind]
+    label = {"tracking": "tracking", "sync": "synchronisation"}[kind]
+    f = entry["fraction"]
+    if f is None:
+        return None
+    if f >= 0.9:
+        verdict = "holds in most samples"
+    elif f >= 0.5:
+        verdict = "holds in a majority of the samples only"
+    else:
+        verdict = "does not hold in most samples: the model does not reproduce the paper's " \
+                  "ranking here"
+    text = (f"`{camp['name']}`: the paper's {label} order ({' < '.join(entry['order'])}) "
+            f"{verdict} ({_pct(f)} of {entry['samples']}).")
+    worst = [p for p in inversions.get(kind, []) if p["fraction"]]
+    if worst and f < 1.0:
+        p = max(worst, key=lambda p: p["fraction"])
+        text += (f"  The pair most often out of order: {p['worse']} at or below "
+                 f"{p['better']} in {_pct(p['fraction'])} of {p['samples']} samples.")
+    return text
+
+
+def _scenario_statements(camp):
+    """One statement per scenario whose yields differ from the first scenario's."""
+    spec, summary = camp["spec"], camp["summary"]
+    groups = _groups_of(summary)
+    scen = [s["name"] for s in spec["scenarios"]]
+    describe = {s["name"]: s["describe"] for s in spec["scenarios"]}
+    ref = scen[0]
+    cells = []
+    for c, v, label in series(spec):
+        for case in spec["cases"]:
+            g = groups.get((ref, v, c, case))
+            if g is not None:
+                why = _checks_text(g)
+                cells.append(f"{label} {_pct(g['yield'])}" + (f" (failed: {why})" if why
+                                                               else ""))
+    out = [f"`{camp['name']}` / `{ref}` ({describe[ref]}), the reference below: yield "
+           + "; ".join(cells) + "."]
+    for s in scen[1:]:
+        changes, none_pass = [], True
+        for c, v, label in series(spec):
+            for case in spec["cases"]:
+                g, g0 = groups.get((s, v, c, case)), groups.get((ref, v, c, case))
+                if g is None or g0 is None:
+                    continue
+                if g["yield"]:
+                    none_pass = False
+                if g["yield"] != g0["yield"]:
+                    why = _checks_text(g, top=2)
+                    changes.append(f"{label} {_pct(g0['yield'])} -> {_pct(g['yield'])}"
+                                   + (f" (failed: {why})" if why else ""))
+        head = f"`{camp['name']}` / `{s}` ({describe[s]}) against `{ref}`"
+        if none_pass:
+            out.append(f"{head}: no controller passes" + (f"; {'; '.join(changes)}."
+                                                          if changes else "."))
+        elif changes:
+            out.append(f"{head}: yield {'; '.join(changes)}.")
+        else:
+            out.append(f"{head}: every controller keeps its yield.")
+        best = {}
+        for key in (s, ref):
+            cand = [(g["sync"]["Me"]["p50"], label) for c, v, label in series(spec)
+                    for case in spec["cases"]
+                    for g in [groups.get((key, v, c, case))]
+                    if g is not None and g["sync"]["Me"] is not None]
+            best[key] = min(cand) if cand else None
+        if best[s] and best[ref] and best[s][1] != best[ref][1]:
+            out[-1] += (f"  The lowest median sync M_e is {best[s][1]}'s ({_g(best[s][0])} mm), "
+                        f"no longer {best[ref][1]}'s.")
+    return out
+
+
+def _single_scenario_statements(camp):
+    spec, summary, table = camp["spec"], camp["summary"], camp["table"]
+    groups = _groups_of(summary)
+    s = spec["scenarios"][0]["name"]
+    params = [u["name"] for u in spec["uncertain"]]
+    out = []
+    for c, v, label in series(spec):
+        for case in spec["cases"]:
+            g = groups.get((s, v, c, case))
+            if g is None:
+                continue
+            if g["yield"] == 1.0:
+                text = f"`{camp['name']}`: {label} passes in all {g['count']} runs"
+            else:
+                why = _checks_text(g, top=5) or "-"
+                text = (f"`{camp['name']}`: {label} passes in {_pct(g['yield'])} of "
+                        f"{g['count']} runs (failed checks: {why})")
+            text += (f"; tracking M_e p50 / p95 / max {_three(g['tracking']['Me'])} deg, "
+                     f"sync {_three(g['sync']['Me'])} mm")
+            if g["relief_open"]:
+                text += f"; relief valve open in {_pct(g['relief_open'])} of the runs"
+            if table is not None and params and g["yield"] != 1.0:
+                sub = table[(table["variant"] == v) & (table["case"] == case)]
+                sens = [r for r in sensitivity(sub, params, [c], ("tracking_Me", "sync_Me"))
+                        if math.isfinite(r["rho"]) and r["p"] < 0.05]
+                if sens:
+                    top = max(sens, key=lambda r: abs(r["rho"]))
+                    text += (f"; its {METRICS[top['metric']][0]} follows `{top['parameter']}` "
+                             f"(Spearman rho {_g(top['rho'], 2)})")
+            out.append(text + ".")
+    return out
+
+
+def _beta_statements(camp):
+    table = camp["table"]
+    if table is None or "beta_required_smooth" not in table:
+        return []
+    beta = table[np.isfinite(table["beta_required_smooth"].to_numpy(float))]
+    out = []
+    for c in camp["spec"]["controllers"]:
+        b = beta[beta["controller"] == c]
+        if len(b):
+            ok = float(np.mean(b["beta_satisfied_smooth"].to_numpy(float) > 0.5))
+            req = b["beta_required_smooth"].to_numpy(float)
+            whole = b["beta_required"].to_numpy(float)
+            out.append(f"`{camp['name']}`: Eq. 53 with the paper's beta = 5 holds on the "
+                       f"smooth part of the erection in {_pct(ok)} of {len(b)} samples for {c} "
+                       f"(required beta median {_g(np.median(req), 2)}, at most "
+                       f"{_g(req.max(), 2)} rad/s^3); over the whole run, impacts included, "
+                       f"the median required is {_g(np.nanmedian(whole), 2)}.")
+    return out
+
+
+def _conclusions(campaigns):
+    out = []
+    for camp in campaigns:
+        spec, summary = camp["spec"], camp["summary"]
+        if len(spec["scenarios"]) == 1:
+            out += _single_scenario_statements(camp)
+        sweeps = fault_sweeps(spec)
+        for sweep in sweeps:
+            rows = sweep_rows(summary, spec, sweep)
+            th = spec["thresholds"].get("sync_Me_mm")
+            for comp in _compare_variants(rows, th):
+                out.append(f"`{camp['name']}`: " + _comparison_statements(
+                    comp, _sweep_title(sweep)))
+        if len(spec["scenarios"]) > 1 and not sweeps:
+            out += _scenario_statements(camp)
+        rs = summary.get("rank_stability")
+        if rs:
+            inv = pairwise_inversions(camp["table"], summary) if camp["table"] is not None \
+                else {}
+            for kind in ("tracking", "sync"):
+                text = _order_statement(camp, kind, rs, inv)
+                if text:
+                    out.append(text)
+        out += _beta_statements(camp)
+    return out
+
+
+def _rel(path, base):
+    import os
+    return os.path.relpath(path, base).replace(os.sep, "/")
+
+
+def _overview_setup(doc, camp, base):
+    spec, summary = camp["spec"], camp["summary"]
+    folder = _rel(camp["folder"], base)
+    runs = _runs(spec)
+    variants = "; ".join(
+        f"`{v['name']}`"
+        + (f" ({', '.join(f'{k}={x!r}' for k, x in v['kwargs'].items())})" if v["kwargs"]
+           else "")
+        + (f" with {', '.join(runs[v['name']])}" if v.get("controllers") else "")
+        for v in spec["variants"])
+    unc = ", ".join(f"`{u['name']}` {_dist_text(u)}" for u in spec["uncertain"]) or "none"
+    th = ", ".join(f"{k} {str(x).lower() if isinstance(x, bool) else _g(x, 4)}"
+                   for k, x in spec["thresholds"].items()) or "none (a run passes when it "\
+                                                              "completes)"
+    text = (f"Report: [{folder}/report.md]({folder}/report.md) "
+            f"([HTML]({folder}/report.html)).  Controllers {', '.join(spec['controllers'])} "
+            f"on case(s) {', '.join(str(c) for c in spec['cases'])}; {spec['samples']} samples "
+            f"(seed {spec['seed']}) x {len(spec['scenarios'])} scenario(s) x "
+            f"{len(spec['variants'])} variant(s) ({variants}): **{summary['runs']} runs**, "
+            f"{summary['failures']} failed, {summary['errors']} with an error.  "
+            f"Controllers' model: {spec['nominal']}.  Uncertain: {unc}.  Thresholds: {th}.")
+    if spec.get("sample_time") is not None:
+        text += f"  Sampled controller, T = {_g(spec['sample_time'])} s."
+    table = camp["table"]
+    if table is not None and "wall_s" in table:
+        text += (f"  The runs took {_g(float(np.nansum(table['wall_s'])) / 60.0, 2)} min of "
+                 f"compute (sum of their wall times).")
+    doc.p(text)
+    if len(spec["scenarios"]) > 1:
+        doc.p("Scenarios: " + "; ".join(f"`{s['name']}` {s['describe']}"
+                                        for s in spec["scenarios"]) + ".")
+
+
+def _overview_yields(doc, camp):
+    spec, summary = camp["spec"], camp["summary"]
+    groups = _groups_of(summary)
+    ser = series(spec)
+    cases = spec["cases"]
+    if len(spec["scenarios"]) == 1:
+        s = spec["scenarios"][0]["name"]
+        rows = []
+        for c, v, label in ser:
+            for case in cases:
+                g = groups.get((s, v, c, case))
+                if g is None:
+                    continue
+                pp = g["peak_pressure_MPa"]
+                rows.append((label, case, g["count"], _pct(g["yield"]),
+                             _three(g["tracking"]["Me"]), _three(g["sync"]["Me"]),
+                             "-" if pp is None else _g(pp["max"], 3),
+                             _pct(g["relief_open"])))
+        doc.table(("controller", "case", "runs", "yield", "tracking M_e p50 / p95 / max [deg]",
+                   "sync M_e p50 / p95 / max [mm]", "peak pressure max [MPa]", "relief open"),
+                  rows, caption="Yield and M_e percentiles (summary.json)")
+        return
+    head = ["scenario"] + [f"{label}" + (f", case {k}" if len(cases) > 1 else "")
+                           for _c, _v, label in ser for k in cases]
+    rows = []
+    for sc in spec["scenarios"]:
+        row = [sc["name"]]
+        for c, v, _label in ser:
+            for case in cases:
+                g = groups.get((sc["name"], v, c, case))
+                if g is None:
+                    row.append("-")
+                    continue
+                row.append(f"{_pct(g['yield'])}; {_g(_st(g, 'sync', 'p50'))} mm; "
+                           f"{_g(_st(g, 'tracking', 'p50'))} deg")
+        rows.append(row)
+    doc.table(head, rows, caption="Per scenario: yield; median sync M_e [mm]; median tracking "
+                                  "M_e [deg] (summary.json)")
+
+
+def _overview_rank(doc, camp):
+    rs = camp["summary"].get("rank_stability")
+    if not rs:
+        doc.p("No ranking (one controller per variant).")
+        return
+    rows = []
+    for kind in ("tracking", "sync"):
+        e = rs[kind]
+        rows.append((kind, "every controller", " < ".join(e["order"]), e["samples"], e["holds"],
+                     _pct(e["fraction"])))
+        variants = e.get("variants", [])
+        if len(variants) > 1:
+            rows += [(kind, f"variant {v['variant']}", " < ".join(v["order"]), v["samples"],
+                      v["holds"], _pct(v["fraction"])) for v in variants]
+    doc.table(("M_e", "over", "paper's order", "samples", "holds", "fraction"), rows,
+              caption="Rank stability: samples in which the controllers' M_e are in the "
+                      "paper's order (Tables 2-5)")
+
+
+def _overview_sweeps(doc, camp, base):
+    spec, summary = camp["spec"], camp["summary"]
+    folder = _rel(camp["folder"], base)
+    for n, sweep in enumerate(fault_sweeps(spec)):
+        title = _sweep_title(sweep)
+        rows = sweep_rows(summary, spec, sweep)
+        labels = list(dict.fromkeys(r["label"] for r in rows))
+        sizes = [x for x, _name in sweep["points"]] + [None] * len(sweep["others"])
+        names = [name for _x, name in sweep["points"]] + sweep["others"]
+        by = {(r["label"], r["case"], r["scenario"]): r for r in rows}
+        table = []
+        for case in spec["cases"]:
+            for size, name in zip(sizes, names):
+                row = [case, "-" if size is None else _g(size, 3), name]
+                for label in labels:
+                    r = by.get((label, case, name))
+                    row.append("-" if r is None or r["sync"] is None else
+                               f"{_g(r['sync']['p50'])} / {_g(r['sync']['p95'])}")
+                table.append(row)
+        doc.table(["case", title, "scenario"] + [f"{label} sync p50 / p95 [mm]"
+                                                 for label in labels], table,
+                  caption=f"Sync M_e against {title}, one column per controller and variant")
+        fig = f"sweep_{sweep['kind']}_{sweep['key']}" + (f"_{n}" if n else "") + ".png"
+        if fig in camp["figures"]:
+            doc.p(f"![sync and tracking M_e against {title}]({folder}/figures/{fig})")
+
+
+def build_overview(campaigns, base=".", out="reports/robustness.md"):
+    """The overview of several campaigns as a :class:`~erectctl.reports.document.Document`.
+
+    Every number comes from the campaigns' ``summary.json`` and results
+    tables; the statements of "What a designer should conclude" are
+    computed from them (each worded on what its numbers show).
+
+    Parameters
+    ----------
+    campaigns : sequence of dict
+        Of :func:`load_campaign`, in the overview's order.
+    base : path-like
+        The folder the overview is written to (links are relative to it).
+    out : str
+        The overview's path as the regeneration command gives it.
+
+    Returns
+    -------
+    Document
+    """
+    doc = Document()
+    doc.h(1, "Robustness of the paper's controllers: the campaigns")
+    names = [c["name"] for c in campaigns]
+    folders = [_rel(c["folder"], base) for c in campaigns]
+    doc.p("Generated by `erectctl campaign-overview` from the `summary.json` and "
+          "`results.parquet` of the campaign folders " + ", ".join(f"`{f}`" for f in folders)
+          + "; do not edit it by hand: every number and every statement below is computed "
+            "from those files, and regenerating the campaigns and this page updates both.  "
+            "M_e, mu, sigma are Eqs. 69-71 of the tracking error [deg] and the "
+            "synchronisation error [mm] over the whole run.  The thresholds are a designer's "
+            "choice, not the paper's (the paper reports no pass/fail limit); a run also "
+            "fails on a fatal warning (load not lifted, end angle not reached, tracking lost, "
+            "integrator stopped).")
+    shown = [_rel(c["folder"], ".") for c in campaigns]
+    commands = "\n".join(f"erectctl campaign campaigns/{n}.toml --out {f} --workers 2"
+                         for n, f in zip(names, shown))
+    doc.p("Regenerate (the specs are `campaigns/<name>.toml`):\n\n```sh\n" + commands
+          + f"\nerectctl campaign-overview {' '.join(shown)} --out {out}\n```")
+    doc.h(2, "What a designer should conclude")
+    doc.p("\n".join(f"* {text}" for text in _conclusions(campaigns)))
+    for i, camp in enumerate(campaigns, start=1):
+        doc.h(2, f"{i}. `{camp['name']}`: `{_rel(camp['folder'], base)}/`")
+        _overview_setup(doc, camp, base)
+        _overview_yields(doc, camp)
+        folder = _rel(camp["folder"], base)
+        for fig, caption in (("distributions.png", "distributions of M_e and peak pressure"),
+                             ("yield.png", "yield per scenario")):
+            if fig in camp["figures"] and (fig != "yield.png"
+                                           or len(camp["spec"]["scenarios"]) > 1):
+                doc.p(f"![{caption}]({folder}/figures/{fig})")
+        _overview_sweeps(doc, camp, base)
+        _overview_rank(doc, camp)
+        scatter = [f for f in camp["figures"] if f.startswith("scatter_")]
+        if scatter:
+            doc.p("Metrics against the uncertain parameters: " + ", ".join(
+                f"[{f[len('scatter_'):-4]}]({folder}/figures/{f})" for f in scatter) + ".")
+    return doc
+
+
+def write_overview(folders, out):
+    """Write the overview Markdown of the campaign folders ``folders`` to ``out``, atomically.
+
+    Parameters
+    ----------
+    folders : sequence of path-like
+        Campaign folders (``erectctl campaign --out``), in the overview's order.
+    out : path-like
+        The Markdown file (e.g. ``reports/robustness.md``); links to the
+        campaigns' reports and figures are relative to its folder.
+
+    Returns
+    -------
+    pathlib.Path
+        ``out``.
+
+    Raises
+    ------
+    ParameterError
+        No folder, or a folder that is no complete campaign (:func:`load_campaign`).
+    """
+    import pathlib
+
+    from .._io import atomic_write_text
+    from ..errors import ParameterError
+    from .document import render_markdown
+    if not folders:
+        raise ParameterError("campaign overview: no campaign folder given")
+    out = pathlib.Path(out)
+    campaigns = [load_campaign(f) for f in folders]
+    doc = build_overview(campaigns, base=out.parent, out=out.as_posix())
+    text = render_markdown(doc, "figures")
+    return atomic_write_text(out, text.rstrip("\n") + "\n")
