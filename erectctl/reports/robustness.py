@@ -851,17 +851,23 @@ def pairwise_inversions(table, summary):
     Returns
     -------
     dict
-        ``{kind: [{"better", "worse", "samples", "inverted", "fraction"}]}``
-        for kind in tracking, sync: ``better`` comes first in the paper's
-        order; ``inverted`` counts the samples where its M_e is not below
-        ``worse``'s, over every group that ranks both.
+        ``{kind: [{"better", "worse", "samples", "inverted", "fraction",
+        "median_better", "median_worse"}]}`` for kind in tracking, sync:
+        ``better`` comes first in the paper's order; ``inverted`` counts the
+        samples where its M_e is not below ``worse``'s, over every group that
+        ranks both (the groups of the variants that run every controller,
+        as the summary's totals); the medians are of the two controllers' M_e
+        over those samples.
     """
     rs = summary.get("rank_stability") or {}
     done = _done(table)
     out = {}
     for kind in ("tracking", "sync"):
-        counts = {}
+        counts, values = {}, {}
+        top = set((rs.get(kind) or {}).get("order", []))
         for g in (rs.get(kind) or {}).get("groups", []):
+            if set(g["order"]) != top:        # a variant with fewer controllers
+                continue
             sub = done[(done["case"] == g["case"]) & (done["scenario"] == g["scenario"])
                        & (done["variant"] == g["variant"])]
             wide = sub.pivot_table(index="sample", columns="controller",
@@ -870,11 +876,17 @@ def pairwise_inversions(table, summary):
                 if a not in wide or b not in wide:
                     continue
                 pair = wide[[a, b]].dropna().to_numpy()
+                values.setdefault((a, b), []).append(pair)
                 n, inv = counts.get((a, b), (0, 0))
                 counts[(a, b)] = (n + len(pair), inv + int(np.count_nonzero(pair[:, 0]
                                                                             >= pair[:, 1])))
-        out[kind] = [{"better": a, "worse": b, "samples": n, "inverted": inv,
-                      "fraction": inv / n if n else None} for (a, b), (n, inv) in counts.items()]
+        out[kind] = []
+        for (a, b), (n, inv) in counts.items():
+            both = np.concatenate(values[(a, b)]) if n else np.zeros((0, 2))
+            out[kind].append({"better": a, "worse": b, "samples": n, "inverted": inv,
+                              "fraction": inv / n if n else None,
+                              "median_better": float(np.median(both[:, 0])) if n else None,
+                              "median_worse": float(np.median(both[:, 1])) if n else None})
     return out
 
 
@@ -959,11 +971,14 @@ def _order_statement(camp, kind, rs, inversions):
                   "ranking here"
     text = (f"`{camp['name']}`: the paper's {label} order ({' < '.join(entry['order'])}) "
             f"{verdict} ({_pct(f)} of {entry['samples']}).")
-    worst = [p for p in inversions.get(kind, []) if p["fraction"]]
-    if worst and f < 1.0:
-        p = max(worst, key=lambda p: p["fraction"])
-        text += (f"  The pair most often out of order: {p['worse']} at or below "
-                 f"{p['better']} in {_pct(p['fraction'])} of {p['samples']} samples.")
+    pairs = sorted((p for p in inversions.get(kind, []) if p["fraction"]),
+                   key=lambda p: -p["fraction"])
+    if pairs and f < 1.0:
+        text += "  Out of order: " + "; ".join(
+            f"{p['worse']} at or below {p['better']} in {_pct(p['fraction'])} of "
+            f"{p['samples']} samples (medians {p['worse']} {_g(p['median_worse'])}, "
+            f"{p['better']} {_g(p['median_better'])} {'deg' if kind == 'tracking' else 'mm'})"
+            for p in pairs) + "."
     return text
 
 
@@ -994,7 +1009,7 @@ def _scenario_statements(camp):
                 if g["yield"]:
                     none_pass = False
                 if g["yield"] != g0["yield"]:
-                    why = _checks_text(g, top=2)
+                    why = _checks_text(g, top=5)
                     changes.append(f"{label} {_pct(g0['yield'])} -> {_pct(g['yield'])}"
                                    + (f" (failed: {why})" if why else ""))
         head = f"`{camp['name']}` / `{s}` ({describe[s]}) against `{ref}`"
@@ -1051,6 +1066,59 @@ def _single_scenario_statements(camp):
     return out
 
 
+def _paper_statements(camp):
+    """The median M_e of the first scenario (when it has no fault) against the paper's
+    Tables 2-5 (the nominal plant there, the samples here)."""
+    from .runs import PAPER_TABLES
+    spec, summary = camp["spec"], camp["summary"]
+    first, variant = spec["scenarios"][0], spec["variants"][0]
+    if first["faults"] or variant["kwargs"] or variant.get("gains"):
+        return []
+    groups = _groups_of(summary)
+    out = []
+    for case in spec["cases"]:
+        for kind, unit in (("tracking", "deg"), ("sync", "mm")):
+            paper = PAPER_TABLES.get((case, kind), {})
+            cells = []
+            for c in _runs(spec)[variant["name"]]:
+                g = groups.get((first["name"], variant["name"], c, case))
+                med = None if g is None else _st(g, kind, "p50")
+                if med is not None and c in paper and paper[c][0] > 0:
+                    cells.append(f"{c} {_g(med)} against {_g(paper[c][0])} "
+                                 f"({_g(med / paper[c][0], 2)}x)")
+            if cells:
+                out.append(f"`{camp['name']}` / `{first['name']}`, case {case}: median {kind} "
+                           f"M_e [{unit}] over the samples against the paper's table (its "
+                           f"nominal plant): " + "; ".join(cells) + ".")
+    return out
+
+
+def _headline(camp):
+    """Per series: the yield over every run of the campaign, highest first."""
+    spec, summary = camp["spec"], camp["summary"]
+    totals = {}
+    for g in summary["groups"]:
+        label = next(lab for c, v, lab in series(spec)
+                     if c == g["controller"] and v == g["variant"])
+        n, passed = totals.get(label, (0, 0))
+        totals[label] = (n + g["count"], passed + g["count"] - g["failures"])
+    ranked = sorted(totals.items(), key=lambda kv: (-(kv[1][1] / kv[1][0]) if kv[1][0]
+                                                    else 0.0, kv[0]))
+    cells = "; ".join(f"{label} {_pct(p / n if n else None)}" for label, (n, p) in ranked)
+    text = f"`{camp['name']}`: yield over all its runs: {cells}."
+    if len(spec["scenarios"]) > 1:
+        groups = _groups_of(summary)
+        none = [s["name"] for s in spec["scenarios"]
+                if not any(groups.get((s["name"], v, c, k), {}).get("yield")
+                           for c, v, _lab in series(spec) for k in spec["cases"])]
+        if none:
+            text += (f"  No controller passes any run in {len(none)} of the "
+                     f"{len(spec['scenarios'])} scenarios ({', '.join(none)}).")
+        else:
+            text += "  Some controller passes in every scenario."
+    return text
+
+
 def _beta_statements(camp):
     table = camp["table"]
     if table is None or "beta_required_smooth" not in table:
@@ -1067,34 +1135,39 @@ def _beta_statements(camp):
                        f"smooth part of the erection in {_pct(ok)} of {len(b)} samples for {c} "
                        f"(required beta median {_g(np.median(req), 2)}, at most "
                        f"{_g(req.max(), 2)} rad/s^3); over the whole run, impacts included, "
-                       f"the median required is {_g(np.nanmedian(whole), 2)}.")
+                       f"the median required is {_g(np.nanmedian(whole), 3)}.")
     return out
 
 
 def _conclusions(campaigns):
-    out = []
-    for camp in campaigns:
-        spec, summary = camp["spec"], camp["summary"]
-        if len(spec["scenarios"]) == 1:
-            out += _single_scenario_statements(camp)
-        sweeps = fault_sweeps(spec)
-        for sweep in sweeps:
-            rows = sweep_rows(summary, spec, sweep)
-            th = spec["thresholds"].get("sync_Me_mm")
-            for comp in _compare_variants(rows, th):
-                out.append(f"`{camp['name']}`: " + _comparison_statements(
-                    comp, _sweep_title(sweep)))
-        if len(spec["scenarios"]) > 1 and not sweeps:
-            out += _scenario_statements(camp)
-        rs = summary.get("rank_stability")
-        if rs:
-            inv = pairwise_inversions(camp["table"], summary) if camp["table"] is not None \
-                else {}
-            for kind in ("tracking", "sync"):
-                text = _order_statement(camp, kind, rs, inv)
-                if text:
-                    out.append(text)
-        out += _beta_statements(camp)
+    """[(campaign, [statement])]: each statement computed from the campaign's numbers."""
+    return [(camp, _campaign_conclusions(camp)) for camp in campaigns]
+
+
+def _campaign_conclusions(camp):
+    """The statements of one campaign, each prefixed with the campaign's name."""
+    spec, summary = camp["spec"], camp["summary"]
+    out = [_headline(camp)]
+    if len(spec["scenarios"]) == 1:
+        out += _single_scenario_statements(camp)
+    sweeps = fault_sweeps(spec)
+    for sweep in sweeps:
+        rows = sweep_rows(summary, spec, sweep)
+        th = spec["thresholds"].get("sync_Me_mm")
+        for comp in _compare_variants(rows, th):
+            out.append(f"`{camp['name']}`: " + _comparison_statements(comp,
+                                                                     _sweep_title(sweep)))
+    if len(spec["scenarios"]) > 1 and not sweeps:
+        out += _scenario_statements(camp)
+    rs = summary.get("rank_stability")
+    if rs:
+        inv = {} if camp["table"] is None else pairwise_inversions(camp["table"], summary)
+        for kind in ("tracking", "sync"):
+            text = _order_statement(camp, kind, rs, inv)
+            if text:
+                out.append(text)
+    out += _paper_statements(camp)
+    out += _beta_statements(camp)
     return out
 
 
@@ -1254,14 +1327,26 @@ def build_overview(campaigns, base=".", out="reports/robustness.md"):
             "synchronisation error [mm] over the whole run.  The thresholds are a designer's "
             "choice, not the paper's (the paper reports no pass/fail limit); a run also "
             "fails on a fatal warning (load not lifted, end angle not reached, tracking lost, "
-            "integrator stopped).")
+            "integrator stopped).  Where a statement says the model does not reproduce the "
+            "paper, `reports/paper_comparison.md` (generated on the same plant) shows where "
+            "and when the nominal runs differ from the paper's tables and figures.")
     shown = [_rel(c["folder"], ".") for c in campaigns]
     commands = "\n".join(f"erectctl campaign campaigns/{n}.toml --out {f} --workers 2"
                          for n, f in zip(names, shown))
     doc.p("Regenerate (the specs are `campaigns/<name>.toml`):\n\n```sh\n" + commands
           + f"\nerectctl campaign-overview {' '.join(shown)} --out {out}\n```")
     doc.h(2, "What a designer should conclude")
-    doc.p("\n".join(f"* {text}" for text in _conclusions(campaigns)))
+    doc.p("Per campaign, each statement computed from its summary and results (the "
+          "percentiles are over the samples; the yield is the fraction of runs that pass).")
+    for camp, statements in _conclusions(campaigns):
+        doc.h(3, f"`{camp['name']}`")
+        prefix = f"`{camp['name']}`"
+        lines = []
+        for text in statements:
+            if text.startswith(prefix):
+                text = text[len(prefix):].lstrip(":/ ")
+            lines.append("* " + text[:1].upper() + text[1:])
+        doc.p("\n".join(lines))
     for i, camp in enumerate(campaigns, start=1):
         doc.h(2, f"{i}. `{camp['name']}`: `{_rel(camp['folder'], base)}/`")
         _overview_setup(doc, camp, base)
