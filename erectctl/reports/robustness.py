@@ -458,11 +458,10 @@ def _sweep_figure(rows, spec, sweep):
                 x = np.array([r["size"] for r in part])
                 color = _COLORS[k % len(_COLORS)]
                 ax.plot(x, [r[kind]["p50"] for r in part], "o-", color=color, ms=4, lw=1.4,
-                        label=f"{name} p50")
-                ax.plot(x, [r[kind]["p95"] for r in part], "--", color=color, lw=1.0,
-                        label=f"{name} p95")
+                        label=name)
+                ax.plot(x, [r[kind]["p95"] for r in part], "--", color=color, lw=1.0)
                 ax.plot(x, [r[kind]["max"] for r in part], "^", color=color, ms=3,
-                        alpha=0.7, label=f"{name} max")
+                        alpha=0.7)
             if tkey in th:
                 ax.axhline(th[tkey], color="k", ls=":", lw=1)
             _log_axis(ax)
@@ -471,7 +470,12 @@ def _sweep_figure(rows, spec, sweep):
             ax.set_title(f"case {case}: {label}", fontsize=10)
             ax.grid(True, alpha=0.3)
     handles, names = axes[0, 0].get_legend_handles_labels()
-    fig.legend(handles, names, loc="outside upper center", ncol=3, fontsize=7)
+    for style, marker, text in (("-", "o", "p50"), ("--", "", "p95"), ("", "^", "max")):
+        handles.append(axes[0, 0].plot([], [], ls=style or "none", marker=marker or None,
+                                       color="0.4", ms=4)[0])
+        names.append(text)
+    fig.legend(handles, names, loc="outside upper center", ncol=min(4, len(names)),
+               fontsize=7)
     return fig
 
 
