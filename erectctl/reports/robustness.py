@@ -34,8 +34,16 @@ per controller and variant that ran.
 No number is computed here that the table does not hold, but for the
 Spearman correlations and the group statistics of the figures.
 
-Layer: reports.  Imports the adapters layer (figures) only; never the
-campaign layer, which calls it.
+The overview of several campaigns (:func:`write_overview`, ``erectctl
+campaign-overview``, ``reports/robustness.md``) is built from the campaign
+folders' ``campaign.json``, ``summary.json`` and ``results.parquet``
+(:func:`load_campaign`, :func:`build_overview`): per campaign its set-up,
+yields, percentiles, rank stability and swept fault, and a list of what a
+designer should conclude, each statement computed from those numbers.
+
+Layer: reports.  Imports the adapters layer (figures), the paper's tables
+(:mod:`erectctl.reports.runs`) and the base layer (errors, atomic writes);
+never the campaign layer, which calls it.
 """
 
 import math
@@ -47,7 +55,8 @@ from ..figures import agg_figure
 from .document import Document
 
 __all__ = ["build_robustness_report", "sensitivity", "fault_sweeps", "sweep_rows", "series",
-           "METRICS", "WORST_RUNS", "MIN_SWEEP_SIZES"]
+           "load_campaign", "pairwise_inversions", "build_overview", "write_overview",
+           "METRICS", "WORST_RUNS", "MIN_SWEEP_SIZES", "OVERVIEW_FILES"]
 
 #: Metrics of the figures and the sensitivity: column -> (label, unit, threshold key).
 METRICS = {
