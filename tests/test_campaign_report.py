@@ -224,8 +224,10 @@ def test_the_overview_is_computed_from_the_campaign_folders(tmp_path, capsys):
     assert "(campaigns/sweep/report.md)" in text
     assert "(campaigns/sweep/figures/sweep_com_error_fraction.png)" in text
     assert (tmp_path / "campaigns/sweep/figures/sweep_com_error_fraction.png").is_file()
-    assert "paper's tracking order (RISE-TAS < RFC-TAS) holds in most samples (100.0 % " \
+    assert "The paper's tracking order (RISE-TAS < RFC-TAS) holds in every sample (100.0 % " \
            "of 24)" in text
+    assert "### Across the campaigns" in text
+    assert "RISE-TAS ends no run with a fatal warning." in text
     assert "## 2. `made_up`" in text and "scenario" in text
     # the command line writes the same file; a folder without a campaign is refused
     again = tmp_path / "again.md"

@@ -975,10 +975,12 @@ def _order_statement(camp, kind, rs, inversions):
     f = entry["fraction"]
     if f is None:
         return None
-    if f >= 0.9:
-        verdict = "holds in most samples"
+    if f == 1.0:
+        verdict = "holds in every sample"
+    elif f >= 0.95:
+        verdict = "holds in nearly every sample"
     elif f >= 0.5:
-        verdict = "holds in a majority of the samples only"
+        verdict = "holds in a majority of the samples, not in all"
     else:
         verdict = "does not hold in most samples: the model does not reproduce the paper's " \
                   "ranking here"
@@ -1184,6 +1186,39 @@ def _campaign_conclusions(camp):
     return out
 
 
+def _across_statements(campaigns):
+    """Per controller, over every campaign: the runs with a fatal warning (the failed
+    checks that are no threshold nor an error) and the runs whose relief valve opened."""
+    fatal, relief = {}, {}
+    for camp in campaigns:
+        th = set(camp["spec"]["thresholds"])
+        for g in camp["summary"]["groups"]:
+            c = g["controller"]
+            for name, n in g["failed_checks"].items():
+                if name not in th and name != "error":
+                    fatal.setdefault(c, {}).setdefault(name, {}).setdefault(camp["name"], 0)
+                    fatal[c][name][camp["name"]] += n
+            done = g["count"] - g["errors"]
+            if g["relief_open"] is not None and done:
+                runs, opened = relief.get(c, (0, 0))
+                relief[c] = (runs + done, opened + round(g["relief_open"] * done))
+    out = []
+    controllers = list(dict.fromkeys(c for camp in campaigns
+                                     for c in camp["spec"]["controllers"]))
+    for c in controllers:
+        for name, where in sorted(fatal.get(c, {}).items()):
+            total = sum(where.values())
+            out.append(f"{c} ends {total} runs with the fatal warning `{name}` ("
+                       + ", ".join(f"`{k}` {n}" for k, n in where.items()) + ").")
+        if c not in fatal:
+            out.append(f"{c} ends no run with a fatal warning.")
+        runs, opened = relief.get(c, (0, 0))
+        if runs:
+            out.append(f"{c} opens a relief valve in {opened} of its {runs} completed runs "
+                       f"({_pct(opened / runs)}).")
+    return out
+
+
 def _rel(path, base):
     import os
     return os.path.relpath(path, base).replace(os.sep, "/")
@@ -1360,6 +1395,9 @@ def build_overview(campaigns, base=".", out="reports/robustness.md"):
                 text = text[len(prefix):].lstrip(":/ ")
             lines.append("* " + text[:1].upper() + text[1:])
         doc.p("\n".join(lines))
+    if len(campaigns) > 1:
+        doc.h(3, "Across the campaigns")
+        doc.p("\n".join(f"* {text}" for text in _across_statements(campaigns)))
     for i, camp in enumerate(campaigns, start=1):
         doc.h(2, f"{i}. `{camp['name']}`: `{_rel(camp['folder'], base)}/`")
         _overview_setup(doc, camp, base)
