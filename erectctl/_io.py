@@ -181,7 +181,18 @@ def deferred_signals(signums=(signal.SIGINT, signal.SIGTERM)):
         for signum, handler in old.items():
             signal.signal(signum, handler)
         for signum in dict.fromkeys(received):
-            signal.raise_signal(signum)
+            _deliver(signum, old.get(signum))
+
+
+def _deliver(signum, handler):
+    """Deliver a held signal to ``handler``: a Python handler is called here (for
+    SIGINT's default, :class:`KeyboardInterrupt` is raised at once, not at some later
+    check of the interpreter's signal flags), the system's default action is
+    re-raised, an ignored signal stays ignored."""
+    if callable(handler):
+        handler(signum, None)
+    elif handler != signal.SIG_IGN:
+        signal.raise_signal(signum)
 
 
 # ---------------------------------------------------------------------------

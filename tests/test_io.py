@@ -6,6 +6,7 @@ import os
 import pathlib
 import shutil
 import signal
+import threading
 import subprocess
 import sys
 import tempfile
@@ -144,12 +145,22 @@ def test_a_target_that_became_a_directory_fails_before_any_rename(tmp_path):
     assert _debris(tmp_path) == []
 
 
+def _ours(root, dst):
+    """True for a rename of this test's output set by the main thread.  ``os.replace``
+    is patched process-wide: a background thread left by an earlier test (Dask's
+    offload thread, a numba cache write) must neither count nor be interrupted."""
+    return (threading.current_thread() is threading.main_thread()
+            and os.path.abspath(dst).startswith(os.path.abspath(root)))
+
+
 def test_a_failing_rename_rolls_back_to_the_old_set(tmp_path, monkeypatch):
     old = _old_set(tmp_path)
     real = os.replace
     calls = []
 
     def flaky(src, dst):
+        if not _ours(tmp_path, dst):
+            return real(src, dst)
         calls.append(dst)
         if len(calls) == 3:
             raise OSError(28, "No space left on device")
@@ -173,6 +184,8 @@ def test_a_ctrl_c_during_the_renames_is_delivered_after_them(tmp_path, monkeypat
     count = [0]
 
     def interrupted(src, dst):
+        if not _ours(tmp_path, dst):
+            return real(src, dst)
         count[0] += 1
         if count[0] == 2:
             signal.raise_signal(signal.SIGINT)      # Ctrl-C in the middle of the renames
