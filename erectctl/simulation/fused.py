@@ -34,7 +34,8 @@ from ..model.sensors import N_MEASUREMENTS, true_measurements
 __all__ = ["N_REFERENCE", "pack_closed_loop", "closed_loop_rhs", "closed_loop_signals",
            "closed_loop_series", "loop_functions", "LoopFunctions", "signal_names",
            "rhs_rise_tas", "series_rise_tas", "rhs_held_plant", "held_series",
-           "disturbance_at", "reference_at", "controller_vector_of", "measurement_index_of", "rhs_rise_tas_adaptive",
+           "disturbance_at", "reference_at", "controller_vector_of", "measurement_index_of",
+           "rhs_rise_tas_adaptive",
            "series_rise_tas_adaptive", "rhs_pid_cc", "series_pid_cc"]
 
 # Header of the packed closed-loop vector.
@@ -142,25 +143,26 @@ def measurement_index_of(p):
 # module-level specialisations further down, which embed them.
 
 @njit(cache=False)
-def _loop(t, x, p, law, sig):
-    """Route the signals of the loop into ``sig``; returns the controller-state rates.
+def _loop(t, x, p, law, sig, dxc, work):
+    """Route the signals of the loop into ``sig`` and the controller-state rates into ``dxc``.
 
-    ``sig`` = [reference (4), controller outputs (n_out), d].
+    ``sig`` = [reference (4), controller outputs (n_out), d]; ``work`` is
+    scratch of at least :func:`_work_size` entries (the measurements and the
+    controller's output), so that a call allocates nothing of its own.
     """
     pp = _plant_vector(p)
     cp = controller_vector_of(p)
     ref = reference_at(t, p)
     xs = x[:N_STATES]
     xc = np.ascontiguousarray(x[N_STATES:])
-    full = np.empty(N_MEASUREMENTS)
-    true_measurements(xs, pp, full)
-    idx = measurement_index_of(p)
-    meas = np.empty(idx.shape[0])
-    for i in range(idx.shape[0]):
-        meas[i] = full[idx[i]]
+    n_meas, om = int(p[H_N_MEAS]), int(p[H_MEAS])
     n_out = int(p[H_N_OUT])
-    y = np.empty(n_out)
-    dxc = np.empty(xc.shape[0])
+    full = work[:N_MEASUREMENTS]
+    meas = work[N_MEASUREMENTS:N_MEASUREMENTS + n_meas]
+    y = work[N_MEASUREMENTS + n_meas:N_MEASUREMENTS + n_meas + n_out]
+    true_measurements(xs, pp, full)
+    for i in range(n_meas):
+        meas[i] = full[int(p[om + i])]
     law(t, xc, ref, meas, cp, y, dxc)
     d = disturbance_at(t, p)
     for i in range(N_REFERENCE):
@@ -168,7 +170,12 @@ def _loop(t, x, p, law, sig):
     for i in range(n_out):
         sig[N_REFERENCE + i] = y[i]
     sig[N_REFERENCE + n_out] = d
-    return dxc
+
+
+@njit
+def _work_size(p):
+    """Length of the scratch of :func:`_loop` for the packed loop ``p``."""
+    return N_MEASUREMENTS + int(p[H_N_MEAS]) + int(p[H_N_OUT])
 
 
 @njit(cache=False)
@@ -188,15 +195,15 @@ def closed_loop_rhs(t, x, p, law):
         function for each law.
     """
     n_out = int(p[H_N_OUT])
-    sig = np.empty(N_REFERENCE + n_out + 1)
-    dxc = _loop(t, x, p, law, sig)
+    n_sig = N_REFERENCE + n_out + 1
+    work = np.empty(n_sig + _work_size(p))
+    sig = work[:n_sig]
+    dx = np.empty(x.shape[0])
+    _loop(t, x, p, law, sig, dx[N_STATES:], work[n_sig:])
     dxs = plant_rhs(t, x[:N_STATES], sig[N_REFERENCE], sig[N_REFERENCE + 1],
                     sig[N_REFERENCE + n_out], _plant_vector(p))
-    dx = np.empty(x.shape[0])
     for i in range(N_STATES):
         dx[i] = dxs[i]
-    for i in range(dxc.shape[0]):
-        dx[N_STATES + i] = dxc[i]
     return dx
 
 
@@ -205,13 +212,17 @@ def closed_loop_signals(t, x, p, law):
     """The loop's signals (:func:`signal_names`) at one instant."""
     n_out = int(p[H_N_OUT])
     sig = np.empty(N_REFERENCE + n_out + 1)
-    _loop(t, x, p, law, sig)
+    dxc = np.empty(x.shape[0] - N_STATES)
+    _loop(t, x, p, law, sig, dxc, np.empty(_work_size(p)))
     return sig
 
 
 @njit(cache=False)
 def closed_loop_series(ts, X, p, law):
     """Plant outputs followed by the loop signals at every sample.
+
+    One pass over the samples, writing into the output array; the scratch
+    of the loop's routing is allocated once.
 
     Returns
     -------
@@ -222,14 +233,13 @@ def closed_loop_series(ts, X, p, law):
     n_sig = N_REFERENCE + n_out + 1
     n_plant = plant_outputs(X[0, :N_STATES], pp).shape[0]
     out = np.empty((ts.shape[0], n_plant + n_sig))
-    sig = np.empty(n_sig)
+    dxc = np.empty(X.shape[1] - N_STATES)
+    work = np.empty(_work_size(p))
     for i in range(ts.shape[0]):
         y = plant_outputs(X[i, :N_STATES], pp)
-        _loop(ts[i], X[i], p, law, sig)
         for j in range(n_plant):
             out[i, j] = y[j]
-        for j in range(n_sig):
-            out[i, n_plant + j] = sig[j]
+        _loop(ts[i], X[i], p, law, out[i, n_plant:], dxc, work)
     return out
 
 
