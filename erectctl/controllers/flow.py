@@ -10,7 +10,7 @@ from ..model.kinematics import extension_and_lever_arm
 from ..model.smoothing import smooth_step
 from .nominal import nominal_areas
 
-__all__ = ["flow_law"]
+__all__ = ["flow_law", "flow_law_at"]
 
 
 @njit
@@ -54,9 +54,20 @@ def flow_law(alpha, alpha_dot, k, theta, theta_dot, PZ, PF, pn, eps_stage):
     z : float
         Thrust error z3 (or z4) [N].
     """
-    geo = pn[L.MECH_L1:L.MECH_L6 + 1]
-    xp, tau, _dtau = extension_and_lever_arm(theta, geo)
-    xp_dot = tau * theta_dot
+    xp, tau, _dtau = extension_and_lever_arm(theta, pn[L.MECH_L1:L.MECH_L6 + 1])
+    return flow_law_at(alpha, alpha_dot, k, xp, tau * theta_dot, PZ, PF, pn, eps_stage)
+
+
+@njit
+def flow_law_at(alpha, alpha_dot, k, xp, xp_dot, PZ, PF, pn, eps_stage):
+    """:func:`flow_law` at the nominal extension ``xp`` [m] and rate ``xp_dot`` [m/s].
+
+    For a law that has the nominal kinematics of the measured angle already
+    (:func:`erectctl.model.kinematics.extension_and_lever_arm` of
+    ``pn``'s geometry, ``xp_dot = tau theta_dot``), so that both cylinders'
+    flows and the thrust share one evaluation of them.  Returns (u, z) as
+    :func:`flow_law`.
+    """
     AZ, AF, s, q, dAZ, dAF = nominal_areas(xp, pn, eps_stage)
     VZ, VF = chamber_volumes(s, q, pn[L.CYL_A1Z], pn[L.CYL_A1F], pn[L.CYL_A2Z],
                              pn[L.CYL_A2F], pn[L.CYL_V0Z] + pn[L.CYL_V_line],

@@ -19,10 +19,10 @@ import numpy as np
 from .._jit import njit
 from ..errors import OperatingPointError, ParameterError
 from ..model import packing as L
-from ..model.kinematics import cylinder_extension, lever_arm
+from ..model.kinematics import cylinder_extension, extension_and_lever_arm, lever_arm
 from .adaptive_allocation import AllocationAdaptation, adaptive_allocation_law
 from .allocation import allocation_law
-from .flow import flow_law
+from .flow import flow_law_at
 from .gainfile import GainSet, coerce_gains
 from .gains import (C_BETA, C_COLL_LAMBDA, C_COLL_MODE, C_COLL_TP, C_EPS_SIGN, C_EPS_STAGE,
                     C_GAMMA, C_K1, C_K2, C_K3, C_K4, C_KR, C_KS, C_NN_N, C_NN_OFFSET,
@@ -32,7 +32,7 @@ from .nn import N_INPUT
 from .nominal import nominal_inertia, nominal_parameters, nominal_thrust
 from .pid import pid_cc_law
 from .protocol import Controller
-from .rise import RISE_FIXED_STATES, rise_law
+from .rise import RISE_FIXED_STATES, rise_law, rise_law_at
 
 __all__ = ["rise_tas_law", "rise_tas_adaptive_law", "pid_cc", "paper_controller",
            "RISE_TAS_MEASUREMENTS", "RISE_TAS_OUTPUTS", "RISE_TAS_ADAPTIVE_MEASUREMENTS",
@@ -60,13 +60,16 @@ def rise_tas_law(t, xc, ref, meas, cp, y, dxc):
     [u1, u2 [V], F_t [N], F_t_dot [N/s], z1 [rad], z2 [rad/s], nn_thrust [N],
     alpha3, alpha4 [N], z3, z4 [N]].
     """
-    out, drise = rise_law(xc, ref, meas, cp)
     pn = cp[C_NOMINAL:]
+    # the nominal kinematics of the measured angle, once for the thrust and both flows
+    xp, tau, dtau = extension_and_lever_arm(meas[0], pn[L.MECH_L1:L.MECH_L6 + 1])
+    out, drise = rise_law_at(xc, ref, meas, cp, xp, tau, dtau)
     alpha = allocation_law(out[0], out[1], pn[L.TW_l1], pn[L.TW_l2])
-    u1, z3 = flow_law(alpha[0], alpha[2], cp[C_K3], meas[0], meas[1], meas[2], meas[3], pn,
-                      cp[C_EPS_STAGE])
-    u2, z4 = flow_law(alpha[1], alpha[3], cp[C_K4], meas[0], meas[1], meas[4], meas[5], pn,
-                      cp[C_EPS_STAGE])
+    xp_dot = tau * meas[1]
+    u1, z3 = flow_law_at(alpha[0], alpha[2], cp[C_K3], xp, xp_dot, meas[2], meas[3], pn,
+                         cp[C_EPS_STAGE])
+    u2, z4 = flow_law_at(alpha[1], alpha[3], cp[C_K4], xp, xp_dot, meas[4], meas[5], pn,
+                         cp[C_EPS_STAGE])
     y[0], y[1] = u1, u2
     y[2], y[3], y[4], y[5], y[6] = out[0], out[1], out[2], out[3], out[4]
     y[7], y[8], y[9], y[10] = alpha[0], alpha[1], z3, z4
@@ -95,15 +98,17 @@ def rise_tas_adaptive_law(t, xc, ref, meas, cp, y, dxc):
     n = cp.shape[0] - _N_ADAPT
     base = cp[:n]
     m = xc.shape[0] - 1
-    out, drise = rise_law(xc[:m], ref, meas[:6], base)
     pn = base[C_NOMINAL:]
+    xp, tau, dtau = extension_and_lever_arm(meas[0], pn[L.MECH_L1:L.MECH_L6 + 1])
+    out, drise = rise_law_at(xc[:m], ref, meas[:6], base, xp, tau, dtau)
     a3, a4, a3d, a4d, a_dot = adaptive_allocation_law(
         out[0], out[1], xc[m], meas[6] - meas[7], cp[n], cp[n + 1], cp[n + 2], cp[n + 3],
         cp[n + 4])
-    u1, z3 = flow_law(a3, a3d, base[C_K3], meas[0], meas[1], meas[2], meas[3], pn,
-                      base[C_EPS_STAGE])
-    u2, z4 = flow_law(a4, a4d, base[C_K4], meas[0], meas[1], meas[4], meas[5], pn,
-                      base[C_EPS_STAGE])
+    xp_dot = tau * meas[1]
+    u1, z3 = flow_law_at(a3, a3d, base[C_K3], xp, xp_dot, meas[2], meas[3], pn,
+                         base[C_EPS_STAGE])
+    u2, z4 = flow_law_at(a4, a4d, base[C_K4], xp, xp_dot, meas[4], meas[5], pn,
+                         base[C_EPS_STAGE])
     y[0], y[1] = u1, u2
     y[2], y[3], y[4], y[5], y[6] = out[0], out[1], out[2], out[3], out[4]
     y[7], y[8], y[9], y[10], y[11] = a3, a4, z3, z4, xc[m]

@@ -50,7 +50,7 @@ from .nn import N_INPUT, network_input, network_input_rate, rbf_features, rbf_fe
 from .nominal import (_acceleration_at, _end_stop_at, _reference_thrust_at, _retracted_stop_at,
                       nominal_thrust)
 
-__all__ = ["rise_law", "rise_state_size", "RISE_FIXED_STATES"]
+__all__ = ["rise_law", "rise_law_at", "rise_state_size", "RISE_FIXED_STATES"]
 
 #: Controller states of the model-based laws before the network weights:
 #: [RISE integral I [rad/s^2], end-stop and retracted-stop impact-speed
@@ -98,13 +98,26 @@ def rise_law(xc, ref, meas, cp):
         Controller state derivative.
     """
     pn = cp[C_NOMINAL:]
+    xp, tau, dtau = extension_and_lever_arm(meas[0], pn[L.MECH_L1:L.MECH_L6 + 1])
+    return rise_law_at(xc, ref, meas, cp, xp, tau, dtau)
+
+
+@njit
+def rise_law_at(xc, ref, meas, cp, xp, tau, dtau):
+    """:func:`rise_law` with the nominal kinematics of the measured angle given.
+
+    ``xp, tau, dtau`` are :func:`erectctl.model.kinematics.extension_and_lever_arm`
+    of ``meas[0]`` in the nominal geometry (of ``cp``), computed once by a
+    law that also needs them for the flows
+    (:func:`erectctl.controllers.flow.flow_law_at`).  Returns (out, dxc) as
+    :func:`rise_law`.
+    """
+    pn = cp[C_NOMINAL:]
     k1, k2, kr, ks, beta = cp[C_K1], cp[C_K2], cp[C_KR], cp[C_KS], cp[C_BETA]
     gamma, eps_sign, eps_stage = cp[C_GAMMA], cp[C_EPS_SIGN], cp[C_EPS_STAGE]
     n = int(cp[C_NN_N])
     theta, theta_dot = meas[0], meas[1]
-    geo = pn[L.MECH_L1:L.MECH_L6 + 1]
-    xp, tau, dtau = extension_and_lever_arm(theta, geo)
-    xp_d, tau_d, dtau_d = extension_and_lever_arm(ref[0], geo)
+    xp_d, tau_d, dtau_d = extension_and_lever_arm(ref[0], pn[L.MECH_L1:L.MECH_L6 + 1])
     x3 = nominal_thrust(xp, meas[2], meas[3], pn, eps_stage)
     x4 = nominal_thrust(xp, meas[4], meas[5], pn, eps_stage)
 
