@@ -55,20 +55,21 @@ def flow_law(alpha, alpha_dot, k, theta, theta_dot, PZ, PF, pn, eps_stage):
         Thrust error z3 (or z4) [N].
     """
     xp, tau, _dtau = extension_and_lever_arm(theta, pn[L.MECH_L1:L.MECH_L6 + 1])
-    return flow_law_at(alpha, alpha_dot, k, xp, tau * theta_dot, PZ, PF, pn, eps_stage)
+    return flow_law_at(alpha, alpha_dot, k, tau * theta_dot, nominal_areas(xp, pn, eps_stage),
+                       PZ, PF, pn)
 
 
 @njit
-def flow_law_at(alpha, alpha_dot, k, xp, xp_dot, PZ, PF, pn, eps_stage):
-    """:func:`flow_law` at the nominal extension ``xp`` [m] and rate ``xp_dot`` [m/s].
+def flow_law_at(alpha, alpha_dot, k, xp_dot, areas, PZ, PF, pn):
+    """:func:`flow_law` at the nominal extension rate ``xp_dot`` [m/s] and stage areas.
 
-    For a law that has the nominal kinematics of the measured angle already
-    (:func:`erectctl.model.kinematics.extension_and_lever_arm` of
-    ``pn``'s geometry, ``xp_dot = tau theta_dot``), so that both cylinders'
-    flows and the thrust share one evaluation of them.  Returns (u, z) as
-    :func:`flow_law`.
+    ``areas`` is the tuple of :func:`erectctl.controllers.nominal.nominal_areas`
+    at the nominal extension of the measured angle, and ``xp_dot = tau
+    theta_dot`` (:func:`erectctl.model.kinematics.extension_and_lever_arm` of
+    ``pn``'s geometry): a law computes them once for the thrust and both
+    cylinders' flows.  Returns (u, z) as :func:`flow_law`.
     """
-    AZ, AF, s, q, dAZ, dAF = nominal_areas(xp, pn, eps_stage)
+    AZ, AF, s, q, dAZ, dAF = areas
     VZ, VF = chamber_volumes(s, q, pn[L.CYL_A1Z], pn[L.CYL_A1F], pn[L.CYL_A2Z],
                              pn[L.CYL_A2F], pn[L.CYL_V0Z] + pn[L.CYL_V_line],
                              pn[L.CYL_V0F] + pn[L.CYL_V_line])

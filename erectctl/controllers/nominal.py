@@ -27,7 +27,8 @@ from ..model.parameters import Faults, Parameters
 from ..model.smoothing import smooth_pos, smooth_sign, smooth_step
 
 __all__ = ["NOMINAL_ERRORS", "UNMODELLED", "nominal_parameters", "nominal_areas",
-           "nominal_thrust", "nominal_inertia", "nominal_stop_force", "nominal_end_stop_force",
+           "nominal_thrust", "area_thrust", "nominal_inertia", "nominal_stop_force",
+           "nominal_end_stop_force",
            "nominal_retracted_stop_force", "nominal_stop_force_rate", "nominal_acceleration",
            "reference_thrust"]
 
@@ -119,8 +120,13 @@ def nominal_areas(xp, pn, eps_stage):
 @njit
 def nominal_thrust(xp, PZ, PF, pn, eps_stage):
     """x3 (or x4) of Eq. 19: A_Z P_Z - A_F P_F with the active stage's areas [N]."""
-    AZ, AF, _s, _q, _dAZ, _dAF = nominal_areas(xp, pn, eps_stage)
-    return AZ * PZ - AF * PF
+    return area_thrust(nominal_areas(xp, pn, eps_stage), PZ, PF)
+
+
+@njit
+def area_thrust(areas, PZ, PF):
+    """A_Z P_Z - A_F P_F [N] with the areas of :func:`nominal_areas` (its whole tuple)."""
+    return areas[0] * PZ - areas[1] * PF
 
 
 @njit

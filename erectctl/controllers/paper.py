@@ -29,7 +29,7 @@ from .gains import (C_BETA, C_COLL_LAMBDA, C_COLL_MODE, C_COLL_TP, C_EPS_SIGN, C
                     C_NN_SCALE, C_NN_WIDTH, C_NOMINAL, P_KC, P_KD, P_KI, P_KP, P_NOMINAL,
                     check_controller, paper_controller_vector, pid_vector)
 from .nn import N_INPUT
-from .nominal import nominal_inertia, nominal_parameters, nominal_thrust
+from .nominal import nominal_areas, nominal_inertia, nominal_parameters, nominal_thrust
 from .pid import pid_cc_law
 from .protocol import Controller
 from .rise import RISE_FIXED_STATES, rise_law, rise_law_at
@@ -63,13 +63,12 @@ def rise_tas_law(t, xc, ref, meas, cp, y, dxc):
     pn = cp[C_NOMINAL:]
     # the nominal kinematics of the measured angle, once for the thrust and both flows
     xp, tau, dtau = extension_and_lever_arm(meas[0], pn[L.MECH_L1:L.MECH_L6 + 1])
-    out, drise = rise_law_at(xc, ref, meas, cp, xp, tau, dtau)
+    areas = nominal_areas(xp, pn, cp[C_EPS_STAGE])
+    out, drise = rise_law_at(xc, ref, meas, cp, xp, tau, dtau, areas)
     alpha = allocation_law(out[0], out[1], pn[L.TW_l1], pn[L.TW_l2])
     xp_dot = tau * meas[1]
-    u1, z3 = flow_law_at(alpha[0], alpha[2], cp[C_K3], xp, xp_dot, meas[2], meas[3], pn,
-                         cp[C_EPS_STAGE])
-    u2, z4 = flow_law_at(alpha[1], alpha[3], cp[C_K4], xp, xp_dot, meas[4], meas[5], pn,
-                         cp[C_EPS_STAGE])
+    u1, z3 = flow_law_at(alpha[0], alpha[2], cp[C_K3], xp_dot, areas, meas[2], meas[3], pn)
+    u2, z4 = flow_law_at(alpha[1], alpha[3], cp[C_K4], xp_dot, areas, meas[4], meas[5], pn)
     y[0], y[1] = u1, u2
     y[2], y[3], y[4], y[5], y[6] = out[0], out[1], out[2], out[3], out[4]
     y[7], y[8], y[9], y[10] = alpha[0], alpha[1], z3, z4
@@ -100,15 +99,14 @@ def rise_tas_adaptive_law(t, xc, ref, meas, cp, y, dxc):
     m = xc.shape[0] - 1
     pn = base[C_NOMINAL:]
     xp, tau, dtau = extension_and_lever_arm(meas[0], pn[L.MECH_L1:L.MECH_L6 + 1])
-    out, drise = rise_law_at(xc[:m], ref, meas[:6], base, xp, tau, dtau)
+    areas = nominal_areas(xp, pn, base[C_EPS_STAGE])
+    out, drise = rise_law_at(xc[:m], ref, meas[:6], base, xp, tau, dtau, areas)
     a3, a4, a3d, a4d, a_dot = adaptive_allocation_law(
         out[0], out[1], xc[m], meas[6] - meas[7], cp[n], cp[n + 1], cp[n + 2], cp[n + 3],
         cp[n + 4])
     xp_dot = tau * meas[1]
-    u1, z3 = flow_law_at(a3, a3d, base[C_K3], xp, xp_dot, meas[2], meas[3], pn,
-                         base[C_EPS_STAGE])
-    u2, z4 = flow_law_at(a4, a4d, base[C_K4], xp, xp_dot, meas[4], meas[5], pn,
-                         base[C_EPS_STAGE])
+    u1, z3 = flow_law_at(a3, a3d, base[C_K3], xp_dot, areas, meas[2], meas[3], pn)
+    u2, z4 = flow_law_at(a4, a4d, base[C_K4], xp_dot, areas, meas[4], meas[5], pn)
     y[0], y[1] = u1, u2
     y[2], y[3], y[4], y[5], y[6] = out[0], out[1], out[2], out[3], out[4]
     y[7], y[8], y[9], y[10], y[11] = a3, a4, z3, z4, xc[m]

@@ -48,7 +48,7 @@ from .gains import (C_BETA, C_CENTRES, C_COLL_LAMBDA, C_COLL_MODE, C_COLL_TP, C_
                     C_NN_SCALE, C_NN_WIDTH, C_NOMINAL)
 from .nn import N_INPUT, network_input, network_input_rate, rbf_features, rbf_features_rate
 from .nominal import (_acceleration_at, _end_stop_at, _reference_thrust_at, _retracted_stop_at,
-                      nominal_thrust)
+                      area_thrust, nominal_areas)
 
 __all__ = ["rise_law", "rise_law_at", "rise_state_size", "RISE_FIXED_STATES"]
 
@@ -99,18 +99,20 @@ def rise_law(xc, ref, meas, cp):
     """
     pn = cp[C_NOMINAL:]
     xp, tau, dtau = extension_and_lever_arm(meas[0], pn[L.MECH_L1:L.MECH_L6 + 1])
-    return rise_law_at(xc, ref, meas, cp, xp, tau, dtau)
+    return rise_law_at(xc, ref, meas, cp, xp, tau, dtau,
+                       nominal_areas(xp, pn, cp[C_EPS_STAGE]))
 
 
 @njit
-def rise_law_at(xc, ref, meas, cp, xp, tau, dtau):
+def rise_law_at(xc, ref, meas, cp, xp, tau, dtau, areas):
     """:func:`rise_law` with the nominal kinematics of the measured angle given.
 
     ``xp, tau, dtau`` are :func:`erectctl.model.kinematics.extension_and_lever_arm`
-    of ``meas[0]`` in the nominal geometry (of ``cp``), computed once by a
-    law that also needs them for the flows
-    (:func:`erectctl.controllers.flow.flow_law_at`).  Returns (out, dxc) as
-    :func:`rise_law`.
+    of ``meas[0]`` in the nominal geometry (of ``cp``) and ``areas`` the
+    tuple of :func:`erectctl.controllers.nominal.nominal_areas` at ``xp``
+    (with ``cp``'s eps_stage), computed once by a law that also needs them
+    for the flows (:func:`erectctl.controllers.flow.flow_law_at`).  Returns
+    (out, dxc) as :func:`rise_law`.
     """
     pn = cp[C_NOMINAL:]
     k1, k2, kr, ks, beta = cp[C_K1], cp[C_K2], cp[C_KR], cp[C_KS], cp[C_BETA]
@@ -118,8 +120,8 @@ def rise_law_at(xc, ref, meas, cp, xp, tau, dtau):
     n = int(cp[C_NN_N])
     theta, theta_dot = meas[0], meas[1]
     xp_d, tau_d, dtau_d = extension_and_lever_arm(ref[0], pn[L.MECH_L1:L.MECH_L6 + 1])
-    x3 = nominal_thrust(xp, meas[2], meas[3], pn, eps_stage)
-    x4 = nominal_thrust(xp, meas[4], meas[5], pn, eps_stage)
+    x3 = area_thrust(areas, meas[2], meas[3])
+    x4 = area_thrust(areas, meas[4], meas[5])
 
     z1 = theta - ref[0]
     z1_dot = theta_dot - ref[1]
