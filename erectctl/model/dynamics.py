@@ -38,7 +38,8 @@ from .kinematics import extension_and_lever_arm
 from .smoothing import smooth_sign
 
 __all__ = ["STATE_NAMES", "OUTPUT_NAMES", "INPUT_NAMES", "N_STATES", "N_OUTPUTS",
-           "plant_rhs", "plant_outputs", "plant_energy", "cylinder_kinematics",
+           "plant_rhs", "plant_rhs_at", "plant_outputs", "plant_outputs_at", "plant_energy",
+           "cylinder_kinematics",
            "gravity_moment", "cylinder_offset", "cylinder_flows", "plant_powers",
            "plant_storage_rates", "POWER_NAMES", "STORAGE_NAMES", "N_POWERS", "N_STORAGE"]
 
@@ -232,8 +233,15 @@ def plant_rhs(t, x, u1, u2, d, p):
     -------
     ndarray, shape (22,)
     """
+    return plant_rhs_at(t, x, u1, u2, d, p, cylinder_kinematics(x, p))
+
+
+@njit
+def plant_rhs_at(t, x, u1, u2, d, p, kin):
+    """:func:`plant_rhs` with ``kin``, the tuple of :func:`cylinder_kinematics` at ``x``,
+    given (a fused loop computes it once for the measurements and the plant)."""
     dx = np.empty(N_STATES)
-    xp1, xp2, xp1_dot, xp2_dot, tau, _dtau, _xi, _xi_dot = cylinder_kinematics(x, p)
+    xp1, xp2, xp1_dot, xp2_dot, tau, _dtau, _xi, _xi_dot = kin
     net1, net2 = _cylinders(x, xp1, xp2, xp1_dot, xp2_dot, u1, u2, p, dx)[:2]
     theta_dot = x[1]
     moment = (tau * (net1 + net2) - gravity_moment(x[0], p) - p[L.LOAD_B] * theta_dot
@@ -256,9 +264,16 @@ def plant_outputs(x, p):
     They depend on the state only (no feedthrough of u or d), so the plant
     closes loops without algebraic loops.
     """
+    return plant_outputs_at(x, p, cylinder_kinematics(x, p))
+
+
+@njit
+def plant_outputs_at(x, p, kin):
+    """:func:`plant_outputs` with ``kin``, the tuple of :func:`cylinder_kinematics` at
+    ``x``, given."""
     y = np.empty(N_OUTPUTS)
     scratch = np.empty(N_STATES)
-    xp1, xp2, xp1_dot, xp2_dot, _tau, _dtau, xi, _xi_dot = cylinder_kinematics(x, p)
+    xp1, xp2, xp1_dot, xp2_dot, _tau, _dtau, xi, _xi_dot = kin
     _n1, _n2, F1, F2, Fr1, Fr2, FN1, FN2 = _cylinders(x, xp1, xp2, xp1_dot, xp2_dot, 0.0, 0.0,
                                                        p, scratch)
     o1, o2 = _CYL0, _CYL0 + _NCYL

@@ -27,7 +27,8 @@ from .dynamics import cylinder_kinematics, cylinder_offset
 from .parameters import _check_float
 
 __all__ = ["MEASUREMENT_NAMES", "MEASUREMENT_UNITS", "N_MEASUREMENTS", "true_measurements",
-           "sensor_reading", "Sensor", "Sensors", "encoder", "SENSOR_FIELDS"]
+           "true_measurements_at", "sensor_reading", "Sensor", "Sensors", "encoder",
+           "SENSOR_FIELDS"]
 
 #: The signals a controller may read, in the order of :func:`true_measurements`.
 MEASUREMENT_NAMES = ("theta", "theta_dot", "P_Z1", "P_F1", "P_Z2", "P_F2", "xp1", "xp2")
@@ -49,7 +50,15 @@ def true_measurements(x, p, out):
     out : ndarray, shape (8,)
         theta [rad], theta_dot [rad/s], P_Z1, P_F1, P_Z2, P_F2 [Pa], xp1, xp2 [m].
     """
-    xp1, xp2, _a, _b, _c, _d, _e, _f = cylinder_kinematics(x, p)
+    true_measurements_at(x, cylinder_kinematics(x, p), out)
+
+
+@njit
+def true_measurements_at(x, kin, out):
+    """:func:`true_measurements` with ``kin``, the tuple of
+    :func:`erectctl.model.dynamics.cylinder_kinematics` at ``x``, given (a fused
+    loop computes it once for the measurements and the plant)."""
+    xp1, xp2, _a, _b, _c, _d, _e, _f = kin
     o1, o2 = cylinder_offset(0), cylinder_offset(1)
     out[0], out[1] = x[0], x[1]
     out[2], out[3], out[4], out[5] = x[o1 + 2], x[o1 + 3], x[o2 + 2], x[o2 + 3]

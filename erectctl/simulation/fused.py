@@ -28,8 +28,9 @@ from .._jit import njit
 from ..controllers import paper as _paper
 from ..controllers.trajectory import reference_from
 from ..model import packing as L
-from ..model.dynamics import N_STATES, plant_outputs, plant_rhs
-from ..model.sensors import N_MEASUREMENTS, true_measurements
+from ..model.dynamics import (N_STATES, cylinder_kinematics, plant_outputs,
+                              plant_outputs_at, plant_rhs, plant_rhs_at)
+from ..model.sensors import N_MEASUREMENTS, true_measurements_at
 
 __all__ = ["N_REFERENCE", "pack_closed_loop", "closed_loop_rhs", "closed_loop_signals",
            "closed_loop_series", "loop_functions", "LoopFunctions", "signal_names",
@@ -143,14 +144,15 @@ def measurement_index_of(p):
 # module-level specialisations further down, which embed them.
 
 @njit(cache=False)
-def _loop(t, x, p, law, sig, dxc, work):
+def _loop(t, x, p, law, kin, sig, dxc, work):
     """Route the signals of the loop into ``sig`` and the controller-state rates into ``dxc``.
 
-    ``sig`` = [reference (4), controller outputs (n_out), d]; ``work`` is
-    scratch of at least :func:`_work_size` entries (the measurements and the
-    controller's output), so that a call allocates nothing of its own.
+    ``kin`` is :func:`erectctl.model.dynamics.cylinder_kinematics` of the
+    plant state (computed once by the caller, which needs it for the plant
+    too); ``sig`` = [reference (4), controller outputs (n_out), d]; ``work``
+    is scratch of at least :func:`_work_size` entries (the measurements and
+    the controller's output), so that a call allocates nothing of its own.
     """
-    pp = _plant_vector(p)
     cp = controller_vector_of(p)
     ref = reference_at(t, p)
     xs = x[:N_STATES]
@@ -160,7 +162,7 @@ def _loop(t, x, p, law, sig, dxc, work):
     full = work[:N_MEASUREMENTS]
     meas = work[N_MEASUREMENTS:N_MEASUREMENTS + n_meas]
     y = work[N_MEASUREMENTS + n_meas:N_MEASUREMENTS + n_meas + n_out]
-    true_measurements(xs, pp, full)
+    true_measurements_at(xs, kin, full)
     for i in range(n_meas):
         meas[i] = full[int(p[om + i])]
     law(t, xc, ref, meas, cp, y, dxc)
@@ -199,9 +201,11 @@ def closed_loop_rhs(t, x, p, law):
     work = np.empty(n_sig + _work_size(p))
     sig = work[:n_sig]
     dx = np.empty(x.shape[0])
-    _loop(t, x, p, law, sig, dx[N_STATES:], work[n_sig:])
-    dxs = plant_rhs(t, x[:N_STATES], sig[N_REFERENCE], sig[N_REFERENCE + 1],
-                    sig[N_REFERENCE + n_out], _plant_vector(p))
+    xs, pp = x[:N_STATES], _plant_vector(p)
+    kin = cylinder_kinematics(xs, pp)
+    _loop(t, x, p, law, kin, sig, dx[N_STATES:], work[n_sig:])
+    dxs = plant_rhs_at(t, xs, sig[N_REFERENCE], sig[N_REFERENCE + 1], sig[N_REFERENCE + n_out],
+                       pp, kin)
     for i in range(N_STATES):
         dx[i] = dxs[i]
     return dx
@@ -213,7 +217,8 @@ def closed_loop_signals(t, x, p, law):
     n_out = int(p[H_N_OUT])
     sig = np.empty(N_REFERENCE + n_out + 1)
     dxc = np.empty(x.shape[0] - N_STATES)
-    _loop(t, x, p, law, sig, dxc, np.empty(_work_size(p)))
+    kin = cylinder_kinematics(x[:N_STATES], _plant_vector(p))
+    _loop(t, x, p, law, kin, sig, dxc, np.empty(_work_size(p)))
     return sig
 
 
@@ -236,10 +241,12 @@ def closed_loop_series(ts, X, p, law):
     dxc = np.empty(X.shape[1] - N_STATES)
     work = np.empty(_work_size(p))
     for i in range(ts.shape[0]):
-        y = plant_outputs(X[i, :N_STATES], pp)
+        xs = X[i, :N_STATES]
+        kin = cylinder_kinematics(xs, pp)
+        y = plant_outputs_at(xs, pp, kin)
         for j in range(n_plant):
             out[i, j] = y[j]
-        _loop(ts[i], X[i], p, law, out[i, n_plant:], dxc, work)
+        _loop(ts[i], X[i], p, law, kin, out[i, n_plant:], dxc, work)
     return out
 
 
