@@ -192,9 +192,9 @@ def closed_loop_problem(controller, case=1, params=None, nominal=None, gains=Non
 
 
 def _signals(series, ctrl, t):
-    """The named series of a run from the columns of ``closed_loop_series``."""
+    """The named series of a run: views of the (contiguous) columns of ``closed_loop_series``."""
     cols = list(OUTPUT_NAMES) + list(fused.signal_names(ctrl))
-    signals = {name: series[:, i].copy() for i, name in enumerate(cols)}
+    signals = {name: series[:, i] for i, name in enumerate(cols)}
     zeros = np.zeros_like(t)
     for name in RESULT_SIGNALS:
         if name != "tracking_error" and name not in signals:

@@ -232,12 +232,14 @@ def closed_loop_series(ts, X, p, law):
     Returns
     -------
     ndarray, shape (len(ts), N_OUTPUTS + 4 + n_outputs + 1)
+        In Fortran order: each signal (column) is contiguous, so that the
+        named series of a result are views of it, not copies.
     """
     pp = _plant_vector(p)
     n_out = int(p[H_N_OUT])
     n_sig = N_REFERENCE + n_out + 1
     n_plant = plant_outputs(X[0, :N_STATES], pp).shape[0]
-    out = np.empty((ts.shape[0], n_plant + n_sig))
+    out = np.empty((n_plant + n_sig, ts.shape[0])).T
     dxc = np.empty(X.shape[1] - N_STATES)
     work = np.empty(_work_size(p))
     for i in range(ts.shape[0]):
