@@ -53,16 +53,28 @@ True
 True
 """
 
-from ..figures import plot_margins
-from .describing import LimitCycle, limit_cycle_table, limit_cycles, oscillation
-from .linear import linearize
-from .lyapunov import (LAMBDA_GAINS, PAPER_LAMBDA_GAINS, LambdaCheck, feasibility_map,
-                       lyapunov_matrix, plot_feasibility)
-from .frequency import LOOPS, BodeData, bode_by_angle, bode_data, margins, margins_table
-from .operating import DEFAULT_ANGLES_DEG, REDUCED_STATE_NAMES, OperatingPoint, operating_point
-from .energy import PowerBalance, plot_power_balance, power_balance
-from .network import designed_network, diagnose, gain_matched_gains
-from .uncertainty import RiseBoundCheck, acceleration_residual, bound_estimates, rise_bound_check
+import importlib
+
+#: Where each name of :data:`__all__` is defined (module of this package, or
+#: ``..figures``).  A module is imported the first time one of its names is
+#: looked up (PEP 562): a campaign's worker needs :mod:`.lyapunov` only, not
+#: the linear and frequency analysis and the python-control they load.
+_WHERE = {
+    "..figures": ("plot_margins",),
+    ".describing": ("LimitCycle", "limit_cycle_table", "limit_cycles", "oscillation"),
+    ".linear": ("linearize",),
+    ".lyapunov": ("LAMBDA_GAINS", "PAPER_LAMBDA_GAINS", "LambdaCheck", "feasibility_map",
+                  "lyapunov_matrix", "plot_feasibility"),
+    ".frequency": ("LOOPS", "BodeData", "bode_by_angle", "bode_data", "margins",
+                   "margins_table"),
+    ".operating": ("DEFAULT_ANGLES_DEG", "REDUCED_STATE_NAMES", "OperatingPoint",
+                   "operating_point"),
+    ".energy": ("PowerBalance", "plot_power_balance", "power_balance"),
+    ".network": ("designed_network", "diagnose", "gain_matched_gains"),
+    ".uncertainty": ("RiseBoundCheck", "acceleration_residual", "bound_estimates",
+                     "rise_bound_check"),
+}
+_MODULE_OF = {name: module for module, names in _WHERE.items() for name in names}
 
 __all__ = [
     "OperatingPoint", "operating_point", "linearize", "margins", "margins_table",
@@ -74,3 +86,16 @@ __all__ = [
     "power_balance", "plot_power_balance",
     "diagnose", "gain_matched_gains", "designed_network",
 ]
+
+
+def __getattr__(name):
+    module = _MODULE_OF.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(module, __name__), name)
+    globals()[name] = value          # looked up once; monkeypatch and setattr see it
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

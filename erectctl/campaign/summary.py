@@ -29,7 +29,7 @@ import math
 
 import numpy as np
 
-from ..reports.runs import PAPER_TABLES
+from ..reports.tables import PAPER_TABLES
 
 __all__ = ["summarize", "paper_order", "percentiles", "rank_stability", "STATS"]
 

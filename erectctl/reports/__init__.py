@@ -4,6 +4,8 @@ Modules
 -------
 runs
     The comparison runs and what the report measures on them.
+tables
+    The paper's published metric tables (Tables 2-5).
 comparison
     Tables, claim checks, discussion and ``reports/paper_comparison.md``.
 comparison_figures
@@ -17,15 +19,24 @@ Layer: reports.  May import every layer below (model, controllers, blocks,
 figures, simulation, analysis), never the command line.
 """
 
-from .comparison import (Claim, build_report, check_claims, discussion, format_tables,
-                         summary_json, write_comparison)
-from .comparison_figures import (plot_errors, plot_inputs, plot_nn_estimate, plot_tracking,
-                                 write_figures)
-from .runs import (FIGURE_NAMES, NN_CORRELATION_MIN, NN_SKIP, PAPER_FIGURES,
-                   PAPER_TABLE_NUMBERS, PAPER_TABLES, SATURATION_WINDOW, TRANSIENT_FACTOR,
-                   TRANSIENT_WINDOW, CaseRuns, Events, Transient, event_times,
-                   lumped_uncertainty, nn_correlation, rise_integral_thrust, run_case,
-                   transient_ratios)
+import importlib
+
+#: Where each name of :data:`__all__` is defined.  The package imports a
+#: module the first time one of its names is looked up (PEP 562), so that a
+#: campaign's report and summary (:mod:`.robustness`, :mod:`.tables`) load
+#: neither the analysis layer nor python-control.
+_WHERE = {
+    "comparison": ("Claim", "build_report", "check_claims", "discussion", "format_tables",
+                   "summary_json", "write_comparison"),
+    "comparison_figures": ("plot_errors", "plot_inputs", "plot_nn_estimate", "plot_tracking",
+                           "write_figures"),
+    "runs": ("FIGURE_NAMES", "NN_CORRELATION_MIN", "NN_SKIP", "PAPER_FIGURES",
+             "SATURATION_WINDOW", "TRANSIENT_FACTOR", "TRANSIENT_WINDOW", "CaseRuns", "Events",
+             "Transient", "event_times", "lumped_uncertainty", "nn_correlation",
+             "rise_integral_thrust", "run_case", "transient_ratios"),
+    "tables": ("PAPER_TABLE_NUMBERS", "PAPER_TABLES"),
+}
+_MODULE_OF = {name: module for module, names in _WHERE.items() for name in names}
 
 __all__ = [
     "PAPER_TABLES", "PAPER_TABLE_NUMBERS", "PAPER_FIGURES", "FIGURE_NAMES",
@@ -36,3 +47,16 @@ __all__ = [
     "plot_tracking", "plot_errors", "plot_nn_estimate", "plot_inputs", "write_figures",
     "build_report", "write_comparison",
 ]
+
+
+def __getattr__(name):
+    module = _MODULE_OF.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
+    globals()[name] = value          # looked up once; monkeypatch and setattr see it
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))
