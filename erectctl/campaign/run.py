@@ -191,15 +191,17 @@ def run(spec, out, workers=None, scheduler=None, resume=False, progress=True, re
         todo = {cid: items for cid, items in chunks.items() if cid not in done}
         initial = sum(len(chunks[c]) for c in done)
         bar = _progress_bar(progress, spec.n_runs, initial)
-        failures = 0
+        failures, prev = 0, None
         if done:
             prev = store.read_chunks(done)
             failures = int(np.count_nonzero(~prev["passed"].to_numpy(bool)))
         where = executor.describe() if todo else "earlier run"
         results = executor.run(spec, todo)
+        new_rows = []           # this call's rows (those of earlier chunks are in prev)
         try:
             for cid, rows in results:
                 store.write_chunk(cid, build_table(spec, rows))
+                new_rows += rows
                 computed += len(rows)
                 failures += sum(1 for r in rows if not r["passed"])
                 if bar is not None:
@@ -219,7 +221,9 @@ def run(spec, out, workers=None, scheduler=None, resume=False, progress=True, re
             results.close()            # stops the workers now, also on an interruption
             if bar is not None:
                 bar.close()
-        table = build_table(spec, store.read_chunks(set(chunks)).to_dict("records"))
+        if prev is not None:
+            new_rows += prev.to_dict("records")
+        table = build_table(spec, new_rows)
         store.write_results(table)
     # summary.json depends on the spec and the results only (no timing), so
     # that it is identical whatever the executor and the workers
