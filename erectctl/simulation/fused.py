@@ -151,7 +151,7 @@ def _loop(t, x, p, law, kin, sig, dxc, work):
     plant state (computed once by the caller, which needs it for the plant
     too); ``sig`` = [reference (4), controller outputs (n_out), d]; ``work``
     is scratch of at least :func:`_work_size` entries (the measurements and
-    the controller's output), so that a call allocates nothing of its own.
+    the controller's output), so that the routing allocates nothing of its own.
     """
     cp = controller_vector_of(p)
     ref = reference_at(t, p)
