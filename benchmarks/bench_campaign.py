@@ -10,9 +10,9 @@ The campaign is the issue's: RISE-NN-TAS on case 1 (the whole erection,
 load.J, load.B, load.A_f, fluid.beta_e, cylinder.Fc1), nominal model fixed.
 It prints
 
-* the reference: the mean time of a warm :func:`erectctl.simulate` call in
-  this process on the plants of the first 30 samples, and the runs/s it
-  would give per core;
+* the reference: the mean time (wall and CPU) of a warm
+  :func:`erectctl.simulate` call in this process on the plants of the first
+  30 samples, and the runs/s it would give per core;
 * for 1 and 2 local workers and for a Dask ``LocalCluster`` of 2 worker
   processes (one thread each): the wall time of :func:`erectctl.campaign.run`
   from the call to the written table (pool start and warm-up included;
@@ -23,7 +23,8 @@ It prints
 * the command line end to end, ``erectctl campaign SPEC --workers 2`` in a
   fresh process with a warm numba cache (imports, pool, runs, table,
   summary, report);
-* the load average of the machine before and after (the cores are shared).
+* the load average of the machine before, after each line and after (the
+  cores are shared).
 """
 
 import argparse
@@ -55,20 +56,22 @@ N_SAME = 30
 
 
 def reference(spec_path, n=N_SAME):
-    """Mean wall time of erectctl.simulate on the first ``n`` samples' plants, in this process."""
+    """Mean wall and CPU time of erectctl.simulate on the first ``n`` samples' plants, in this
+    process (the CPU time hardly depends on what else the shared cores run)."""
     from erectctl.campaign import load_spec
     from erectctl.campaign.sampling import sample_parameters, sample_values
     spec = load_spec(spec_path)
     values = sample_values(spec, range(n))
     nominal = erectctl.nominal_parameters()
     erectctl.simulate("RISE-NN-TAS", 1)
-    times = []
+    times, cpu = [], []
     for v in values:
         params = sample_parameters(spec.base, spec.parameter_names, v)
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         erectctl.simulate("RISE-NN-TAS", 1, params=params, nominal=nominal)
         times.append(time.perf_counter() - start)
-    return statistics.mean(times)
+        cpu.append(time.process_time() - start_cpu)
+    return statistics.mean(times), statistics.mean(cpu)
 
 
 def _line(label, runs, wall, res, t_ref):
@@ -76,7 +79,7 @@ def _line(label, runs, wall, res, t_ref):
     per_run = float(same["wall_s"].mean())
     print(f"{label:<28} {wall:7.1f} s  {runs / wall:6.1f} runs/s   one run in a worker "
           f"{per_run * 1e3:6.1f} ms = {per_run / t_ref:4.2f} x simulate   "
-          f"errors {res.summary['errors']}", flush=True)
+          f"errors {res.summary['errors']}   load {os.getloadavg()[0]:.1f}", flush=True)
 
 
 def main():
@@ -89,10 +92,10 @@ def main():
         tmp = pathlib.Path(tmp)
         spec = tmp / "bench.toml"
         spec.write_text(spec_text(args.runs), encoding="utf-8")
-        t_ref = reference(spec)
+        t_ref, cpu_ref = reference(spec)
         print(f"reference: warm erectctl.simulate('RISE-NN-TAS', 1) on the plants of the first "
-              f"{N_SAME} samples, in this process: {t_ref * 1e3:.1f} ms per run -> "
-              f"{1 / t_ref:.1f} runs/s per core", flush=True)
+              f"{N_SAME} samples, in this process: {t_ref * 1e3:.1f} ms per run "
+              f"(CPU {cpu_ref * 1e3:.1f} ms) -> {1 / t_ref:.1f} runs/s per core", flush=True)
         for workers in (1, 2):
             start = time.perf_counter()
             res = run(spec, tmp / f"local{workers}", workers=workers, progress=False,
@@ -119,8 +122,8 @@ def main():
                        stdout=subprocess.DEVNULL)
         wall = time.perf_counter() - start
         print(f"{'erectctl campaign, 2 workers':<28} {wall:7.1f} s  {args.runs / wall:6.1f} "
-              f"runs/s   end to end: fresh process, warm cache, table, summary and report",
-              flush=True)
+              f"runs/s   end to end: fresh process, warm cache, table, summary and report   "
+              f"load {os.getloadavg()[0]:.1f}", flush=True)
     print(f"load average after: {os.getloadavg()[0]:.2f}")
 
 
