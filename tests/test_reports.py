@@ -219,9 +219,10 @@ def test_sampled_study_on_a_short_run(short_runs):
             assert study.row(1, name, 1e-3, "ideal").ok
     text = reports.build_report([short_runs], {}, studies={"sampled": study})
     section = text.split("## Sampled-data control with realistic sensors")[1].split("\n## ")[0]
+    from erectctl.reports.runs import _fmt
     r = study.row(1, "RISE-TAS", 1e-3)
-    assert f"| RISE-TAS | {reports.runs._fmt(short_runs.results['RISE-TAS'].tracking.Me)} | " \
-        f"{reports.runs._fmt(r.tracking_Me)} |" in section
+    assert f"| RISE-TAS | {_fmt(short_runs.results['RISE-TAS'].tracking.Me)} | " \
+        f"{_fmt(r.tracking_Me)} |" in section
     assert "### What breaks first" in section
     for name in studies.DECOMPOSITION_CONTROLLERS:
         ideal = study.row(1, name, 1e-3, "ideal")

@@ -10,7 +10,7 @@ from ..model.kinematics import extension_and_lever_arm
 from ..model.smoothing import smooth_step
 from .nominal import nominal_areas
 
-__all__ = ["flow_law"]
+__all__ = ["flow_law", "flow_law_at"]
 
 
 @njit
@@ -54,10 +54,22 @@ def flow_law(alpha, alpha_dot, k, theta, theta_dot, PZ, PF, pn, eps_stage):
     z : float
         Thrust error z3 (or z4) [N].
     """
-    geo = pn[L.MECH_L1:L.MECH_L6 + 1]
-    xp, tau, _dtau = extension_and_lever_arm(theta, geo)
-    xp_dot = tau * theta_dot
-    AZ, AF, s, q, dAZ, dAF = nominal_areas(xp, pn, eps_stage)
+    xp, tau, _dtau = extension_and_lever_arm(theta, pn[L.MECH_L1:L.MECH_L6 + 1])
+    return flow_law_at(alpha, alpha_dot, k, tau * theta_dot, nominal_areas(xp, pn, eps_stage),
+                       PZ, PF, pn)
+
+
+@njit
+def flow_law_at(alpha, alpha_dot, k, xp_dot, areas, PZ, PF, pn):
+    """:func:`flow_law` at the nominal extension rate ``xp_dot`` [m/s] and stage areas.
+
+    ``areas`` is the tuple of :func:`erectctl.controllers.nominal.nominal_areas`
+    at the nominal extension of the measured angle, and ``xp_dot = tau
+    theta_dot`` (:func:`erectctl.model.kinematics.extension_and_lever_arm` of
+    ``pn``'s geometry): a law computes them once for the thrust and both
+    cylinders' flows.  Returns (u, z) as :func:`flow_law`.
+    """
+    AZ, AF, s, q, dAZ, dAF = areas
     VZ, VF = chamber_volumes(s, q, pn[L.CYL_A1Z], pn[L.CYL_A1F], pn[L.CYL_A2Z],
                              pn[L.CYL_A2F], pn[L.CYL_V0Z] + pn[L.CYL_V_line],
                              pn[L.CYL_V0F] + pn[L.CYL_V_line])
