@@ -178,7 +178,17 @@ def test_a_failing_rename_rolls_back_to_the_old_set(tmp_path, monkeypatch):
     assert _debris(tmp_path) == []
 
 
-def test_a_ctrl_c_during_the_renames_is_delivered_after_them(tmp_path, monkeypatch):
+@pytest.fixture
+def default_sigint():
+    """SIGINT at Python's default (KeyboardInterrupt) for the test, whatever an earlier
+    test or library left installed; the handler found is restored afterwards."""
+    found = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield found
+    signal.signal(signal.SIGINT, found)
+
+
+def test_a_ctrl_c_during_the_renames_is_delivered_after_them(tmp_path, monkeypatch,
+                                                              default_sigint):
     old = _old_set(tmp_path)
     real = os.replace
     count = [0]
@@ -195,8 +205,13 @@ def test_a_ctrl_c_during_the_renames_is_delivered_after_them(tmp_path, monkeypat
     for name in old:
         out.write_text(name, "new " + name)
     monkeypatch.setattr(_io.os, "replace", interrupted)
-    with pytest.raises(KeyboardInterrupt):
+    try:
         out.commit()
+    except KeyboardInterrupt:
+        pass
+    else:
+        pytest.fail(f"no KeyboardInterrupt: {count[0]} renames of the set seen; SIGINT "
+                    f"handler found before the test: {default_sigint!r}")
     assert _contents(tmp_path) == {k: "new " + k for k in old}
     assert _debris(tmp_path) == []
 
