@@ -52,8 +52,8 @@ from .._validate import check_real
 from ..errors import ParameterError
 from ..model.sensors import MEASUREMENT_NAMES, N_MEASUREMENTS, Sensors, true_measurements
 from ..simulation.sampled import SAMPLE_TIME_MAX, SAMPLE_TIME_MIN
-from .frequency import (LOOPS, _close, _effective_integrators, _loops, _mimo_disk, _name,
-                        _siso_margins)
+from .frequency import (LOOPS, _close, _effective_integrators, _loops, _margin_row, _mimo_disk,
+                        _name, _siso_margins)
 from .linear import (_checked_hold, _check_left_out, _held_controller, _jacobian, _Linear,
                      _plant_linear, _system_name)
 from .operating import (_INPUT_SCALE, _OUTPUT_SCALE, _REDUCED, _REL_STEP, DEFAULT_ANGLES_DEG,
@@ -743,17 +743,7 @@ def _rows(m, deg, name):
     for loop, v in m["loops"].items():
         rows.append({
             "angle_deg": float(deg), "controller": name, "loop": loop,
-            "sample_time": m["sample_time"], "delay": m["delay"],
-            "gain_margin_db": v["gain_margin_db"],
-            "phase_margin_deg": v["phase_margin_deg"],
-            "gain_crossover": v["gain_crossover"],
-            "phase_crossover": v["phase_crossover"],
-            "stability_margin": v["stability_margin"],
-            "disk_margin": v["disk_margin"],
-            "disk_gmin": v["disk_gain_margin"][0],
-            "disk_gmax": v["disk_gain_margin"][1],
-            "disk_phase_margin_deg": v["disk_phase_margin_deg"],
-            "open_loop_unstable_poles": v["open_loop_unstable_poles"],
+            "sample_time": m["sample_time"], "delay": m["delay"], **_margin_row(v),
             "closed_loop_stable": m["closed_loop_stable"],
             "closed_loop_spectral_radius": m["closed_loop_spectral_radius"],
         })

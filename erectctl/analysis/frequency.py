@@ -327,21 +327,26 @@ def _table_rows(angles, controller, params, gains, nominal, weights, omega):
         m = margins(math.radians(float(deg)), controller, params, omega=omega, gains=gains,
                     nominal=nominal, weights=weights)
         for loop, v in m["loops"].items():
-            rows.append({
-                "angle_deg": float(deg), "controller": _name(controller), "loop": loop,
-                "gain_margin_db": v["gain_margin_db"],
-                "phase_margin_deg": v["phase_margin_deg"],
-                "gain_crossover": v["gain_crossover"],
-                "phase_crossover": v["phase_crossover"],
-                "stability_margin": v["stability_margin"],
-                "disk_margin": v["disk_margin"],
-                "disk_gmin": v["disk_gain_margin"][0],
-                "disk_gmax": v["disk_gain_margin"][1],
-                "disk_phase_margin_deg": v["disk_phase_margin_deg"],
-                "open_loop_unstable_poles": v["open_loop_unstable_poles"],
-                "closed_loop_stable": m["closed_loop_stable"],
-            })
+            rows.append({"angle_deg": float(deg), "controller": _name(controller),
+                         "loop": loop, **_margin_row(v),
+                         "closed_loop_stable": m["closed_loop_stable"]})
     return rows
+
+
+def _margin_row(v):
+    """The flat table columns of one loop's margins (``margins(...)["loops"][loop]``)."""
+    return {
+        "gain_margin_db": v["gain_margin_db"],
+        "phase_margin_deg": v["phase_margin_deg"],
+        "gain_crossover": v["gain_crossover"],
+        "phase_crossover": v["phase_crossover"],
+        "stability_margin": v["stability_margin"],
+        "disk_margin": v["disk_margin"],
+        "disk_gmin": v["disk_gain_margin"][0],
+        "disk_gmax": v["disk_gain_margin"][1],
+        "disk_phase_margin_deg": v["disk_phase_margin_deg"],
+        "open_loop_unstable_poles": v["open_loop_unstable_poles"],
+    }
 
 
 def margins_table(angles=DEFAULT_ANGLES_DEG, controller="RISE-NN-TAS", params=None, *,

@@ -52,7 +52,7 @@ import warnings
 import numpy as np
 
 from ..figures import agg_figure
-from .document import Document
+from .document import Document, format_number
 
 __all__ = ["build_robustness_report", "sensitivity", "fault_sweeps", "sweep_rows", "series",
            "load_campaign", "pairwise_inversions", "build_overview", "write_overview",
@@ -72,14 +72,7 @@ _COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:
 
 
 def _g(value, digits=3):
-    if value is None:
-        return "-"
-    v = float(value)
-    if math.isnan(v):
-        return "-"
-    if math.isinf(v):
-        return "inf" if v > 0 else "-inf"
-    return f"{v:.{digits}g}"
+    return "-" if value is None else format_number(value, digits)
 
 
 def _pct(value):
