@@ -203,7 +203,7 @@ def _campaign_folder(path, spec, table, fingerprint=None):
 
 def test_the_overview_is_computed_from_the_campaign_folders(tmp_path, capsys):
     from erectctl import cli
-    from erectctl.reports.robustness import write_overview
+    from erectctl.reports.overview import write_overview
     spec = load_spec(SWEEP)
     _campaign_folder(tmp_path / "campaigns" / "sweep", spec, _sweep_table(spec))
     other = load_spec(SPEC)
@@ -241,7 +241,7 @@ def test_the_overview_is_computed_from_the_campaign_folders(tmp_path, capsys):
 
 def test_the_overview_refuses_a_stale_summary(tmp_path):
     from erectctl import ParameterError
-    from erectctl.reports.robustness import write_overview
+    from erectctl.reports.overview import write_overview
     spec = load_spec(SWEEP)
     _campaign_folder(tmp_path / "c", spec, _sweep_table(spec), fingerprint="0" * 64)
     with pytest.raises(ParameterError, match="another fingerprint"):

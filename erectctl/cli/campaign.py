@@ -3,7 +3,7 @@
 
 :func:`commands` returns the :class:`erectctl.cli.Command` entries that
 :mod:`erectctl.cli` appends to its registry.  The work is done by
-:func:`erectctl.campaign.run` and :func:`erectctl.reports.robustness.write_overview`;
+:func:`erectctl.campaign.run` and :func:`erectctl.reports.overview.write_overview`;
 this module parses, prints and sets the exit status (0 done, 2 a bad spec,
 arguments or campaign folder, 1 the campaign could not complete: its
 finished chunks are kept for ``--resume``).
@@ -135,7 +135,7 @@ def _overview_arguments(parser):
 
 
 def _overview(args):
-    from ..reports.robustness import write_overview
+    from ..reports.overview import write_overview
     for folder in args.folders:
         if not folder.is_dir():
             raise UsageError(f"campaign folder {folder}: no such folder")

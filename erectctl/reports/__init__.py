@@ -18,7 +18,9 @@ frequency
 cycles
     Its limit-cycle section: describing-function predictions beside the runs.
 robustness
-    A campaign's report and the overview of several campaigns.
+    A campaign's report.
+overview
+    The overview of several campaigns (``reports/robustness.md``).
 document
     The report document model and its HTML and Markdown renderers.
 
