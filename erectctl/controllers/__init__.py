@@ -34,7 +34,8 @@ base modules, nothing above.
 from .allocation import allocation_law
 from .flow import flow_law
 from .compensation import CollisionCompensation
-from .gains import (C_BETA, C_CENTRES, C_COLL_LAMBDA, C_COLL_MODE, C_COLL_TP, C_EPS_SIGN,
+from .gains import (ANTI_WINDUP_MODES, C_AW_MODE, C_AW_WIDTH, C_BETA, C_CENTRES, C_COLL_LAMBDA,
+                    C_COLL_MODE, C_COLL_TP, C_EPS_SIGN,
                     C_EPS_STAGE, C_GAMMA, C_K1, C_K2, C_K3, C_K4, C_KR, C_KS, C_NN_N,
                     C_NN_OFFSET, C_NN_SCALE, C_NN_WIDTH, C_NOMINAL, CONTROLLER_NAMES,
                     N_CONTROLLER_PARAMS, N_PID_PARAMS, P_KC, P_KD, P_KI, P_KP, P_NOMINAL, Gains,
@@ -45,13 +46,14 @@ from .nominal import (nominal_acceleration, nominal_areas, nominal_end_stop_forc
                       nominal_stop_force, nominal_stop_force_rate, nominal_thrust,
                       reference_thrust)
 from .pid import pid_cc_law
-from .rise import rise_law, rise_state_size
+from .rise import anti_windup_factor, rise_law, rise_state_size
 
 __all__ = [
     "C_K1", "C_K2", "C_K3", "C_K4", "C_KR", "C_KS", "C_BETA", "C_GAMMA", "C_EPS_SIGN",
     "C_EPS_STAGE", "C_NN_WIDTH", "C_NN_N", "C_NN_OFFSET", "C_NN_SCALE", "C_COLL_MODE",
-    "C_COLL_LAMBDA", "C_COLL_TP", "C_CENTRES", "C_NOMINAL", "N_CONTROLLER_PARAMS",
-    "CollisionCompensation", "P_KP", "P_KI", "P_KD", "P_KC", "P_NOMINAL", "N_PID_PARAMS",
+    "C_COLL_LAMBDA", "C_COLL_TP", "C_AW_MODE", "C_AW_WIDTH", "C_CENTRES", "C_NOMINAL",
+    "N_CONTROLLER_PARAMS", "ANTI_WINDUP_MODES", "anti_windup_factor", "CollisionCompensation",
+    "P_KP", "P_KI", "P_KD", "P_KC", "P_NOMINAL", "N_PID_PARAMS",
     "nominal_parameters", "nominal_areas", "nominal_thrust", "nominal_inertia",
     "nominal_stop_force", "nominal_end_stop_force", "nominal_retracted_stop_force",
     "nominal_stop_force_rate", "nominal_acceleration", "reference_thrust", "rise_law",

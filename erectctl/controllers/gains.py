@@ -27,9 +27,10 @@ from .nn import MAX_NEURONS, N_INPUT, RBFNetwork, paper_network
 __all__ = [
     "C_K1", "C_K2", "C_K3", "C_K4", "C_KR", "C_KS", "C_BETA", "C_GAMMA", "C_EPS_SIGN",
     "C_EPS_STAGE", "C_NN_WIDTH", "C_NN_N", "C_NN_OFFSET", "C_NN_SCALE", "C_COLL_MODE",
-    "C_COLL_LAMBDA", "C_COLL_TP", "C_CENTRES", "C_NOMINAL", "N_CONTROLLER_PARAMS",
-    "P_KP", "P_KI", "P_KD", "P_KC", "P_NOMINAL", "N_PID_PARAMS", "CONTROLLER_NAMES", "Gains",
-    "PIDGains", "controller_vector", "pid_vector", "check_controller", "paper_controller_vector",
+    "C_COLL_LAMBDA", "C_COLL_TP", "C_AW_MODE", "C_AW_WIDTH", "C_CENTRES", "C_NOMINAL",
+    "N_CONTROLLER_PARAMS", "P_KP", "P_KI", "P_KD", "P_KC", "P_NOMINAL", "N_PID_PARAMS",
+    "CONTROLLER_NAMES", "Gains", "PIDGains", "ANTI_WINDUP_MODES", "controller_vector",
+    "pid_vector", "check_controller", "paper_controller_vector",
 ]
 
 #: Layout of the controller parameter vector of the model-based laws.
@@ -43,7 +44,11 @@ C_NN_SCALE = C_NN_OFFSET + N_INPUT
 C_COLL_MODE = C_NN_SCALE + N_INPUT
 C_COLL_LAMBDA = C_COLL_MODE + 1
 C_COLL_TP = C_COLL_MODE + 2
-C_CENTRES = C_COLL_MODE + 3
+#: Anti-windup of the integral actions (ours): mode (index in ANTI_WINDUP_MODES)
+#: and the half-width of its band around the pump limit [V].
+C_AW_MODE = C_COLL_MODE + 3
+C_AW_WIDTH = C_COLL_MODE + 4
+C_CENTRES = C_COLL_MODE + 5
 C_NOMINAL = C_CENTRES + MAX_NEURONS * N_INPUT
 N_CONTROLLER_PARAMS = C_NOMINAL + L.N_PARAMS
 
@@ -58,6 +63,11 @@ N_PID_PARAMS = P_NOMINAL + L.N_PARAMS
 # ---------------------------------------------------------------------------
 
 CONTROLLER_NAMES = ("RISE-NN-TAS", "RISE-TAS", "RFC-TAS", "PID-CC")
+
+#: Anti-windup modes of the RISE family (ours, not the paper's): "off" (the
+#: paper's law) and "freeze" (conditional integration,
+#: :func:`erectctl.controllers.rise.anti_windup_factor`); packed as the index.
+ANTI_WINDUP_MODES = ("off", "freeze")
 
 
 def _gain(default, unit, doc, lo=0.0, lo_open=False):
@@ -93,6 +103,14 @@ class Gains:
     capacity (:func:`~erectctl.controllers.compensation.stage_prebuild_time`)
     when the controller vector is built with the trajectory.  The comparison
     report measures the modes and sweeps lambda (a sensitivity, not a tuning).
+
+    ``anti_windup`` (ours, not the paper's, whose law has none; default
+    "off", the paper's law): "freeze" stops the RISE integral and the network
+    weights from integrating in the direction that winds them up while the
+    larger pump command is beyond the nominal limit u_max, smoothly over the
+    band u_max +- ``anti_windup_width`` [V]
+    (:func:`~erectctl.controllers.rise.anti_windup_factor`; docs/model.md
+    Section 9, "Anti-windup").
     """
 
     k1: float = _gain(10.0, "1/s", "position error gain of Eq. 22", lo_open=True)
@@ -117,10 +135,19 @@ class Gains:
         "nominal areas", lo=0.0, hi=math.inf, lo_open=False, hi_open=True, optional=True))
     stage_prebuild_time: float = _gain(0.0, "s", "pre-build time T_p of the stage-change "
                                        "compensation; 0 = derived (stage_prebuild_time)")
+    anti_windup: str = field(default="off", metadata=dict(
+        doc="anti-windup of the RISE integral and the network weights (ours, not the "
+        "paper's): off = the paper's law, freeze = conditional integration beyond u_max",
+        choices=ANTI_WINDUP_MODES))
+    anti_windup_width: float = _gain(0.1, "V", "half-width of the anti-windup band around "
+                                     "the nominal pump limit u_max", lo_open=True)
 
     def __post_init__(self):
         _validate(self, "gains")
         object.__setattr__(self, "collision", collision_mode(self.collision))
+        if not isinstance(self.anti_windup, str) or self.anti_windup not in ANTI_WINDUP_MODES:
+            raise ParameterError(f"gains.anti_windup = {self.anti_windup!r} is not one of "
+                                 f"{', '.join(repr(m) for m in ANTI_WINDUP_MODES)}")
 
 
 @dataclass(frozen=True)
@@ -182,6 +209,8 @@ def controller_vector(gains, nominal, centres=None, use_network=True, robust=Tru
            else gains.stage_lambda)
     cp[C_COLL_LAMBDA] = lam
     cp[C_COLL_TP] = gains.stage_prebuild_time
+    cp[C_AW_MODE] = ANTI_WINDUP_MODES.index(gains.anti_windup)
+    cp[C_AW_WIDTH] = gains.anti_windup_width
     if (gains.collision in (CollisionCompensation.EVENTS, CollisionCompensation.FULL)
             and gains.stage_prebuild_time == 0.0 and traj is not None):
         cp[C_COLL_TP] = stage_prebuild_time(traj, nominal, lam)

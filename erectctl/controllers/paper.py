@@ -24,15 +24,16 @@ from .adaptive_allocation import AllocationAdaptation, adaptive_allocation_law
 from .allocation import allocation_law
 from .flow import flow_law_at
 from .gainfile import GainSet, coerce_gains
-from .gains import (C_BETA, C_COLL_LAMBDA, C_COLL_MODE, C_COLL_TP, C_EPS_SIGN, C_EPS_STAGE,
-                    C_GAMMA, C_K1, C_K2, C_K3, C_K4, C_KR, C_KS, C_NN_N, C_NN_OFFSET,
-                    C_NN_SCALE, C_NN_WIDTH, C_NOMINAL, P_KC, P_KD, P_KI, P_KP, P_NOMINAL,
-                    check_controller, paper_controller_vector, pid_vector)
+from .gains import (C_AW_MODE, C_AW_WIDTH, C_BETA, C_COLL_LAMBDA, C_COLL_MODE, C_COLL_TP,
+                    C_EPS_SIGN, C_EPS_STAGE, C_GAMMA, C_K1, C_K2, C_K3, C_K4, C_KR, C_KS,
+                    C_NN_N, C_NN_OFFSET, C_NN_SCALE, C_NN_WIDTH, C_NOMINAL, P_KC, P_KD, P_KI,
+                    P_KP, P_NOMINAL, check_controller, paper_controller_vector, pid_vector)
 from .nn import N_INPUT
 from .nominal import nominal_areas, nominal_inertia, nominal_parameters, nominal_thrust
 from .pid import pid_cc_law
 from .protocol import Controller
-from .rise import RISE_FIXED_STATES, rise_law, rise_law_at
+from .rise import (RISE_FIXED_STATES, anti_windup_factor, apply_anti_windup, rise_law,
+                   rise_law_at)
 
 __all__ = ["rise_tas_law", "rise_tas_adaptive_law", "pid_cc", "paper_controller",
            "RISE_TAS_MEASUREMENTS", "RISE_TAS_OUTPUTS", "RISE_TAS_ADAPTIVE_MEASUREMENTS",
@@ -59,6 +60,13 @@ def rise_tas_law(t, xc, ref, meas, cp, y, dxc):
     vector of :func:`erectctl.controllers.gains.controller_vector`; ``y`` =
     [u1, u2 [V], F_t [N], F_t_dot [N/s], z1 [rad], z2 [rad/s], nn_thrust [N],
     alpha3, alpha4 [N], z3, z4 [N]].
+
+    With ``Gains(anti_windup="freeze")`` (ours, not the paper's) the
+    commands of this law decide the fraction of
+    :func:`~erectctl.controllers.rise.anti_windup_factor`; when it is
+    nonzero the integral actions' rates are scaled
+    (:func:`~erectctl.controllers.rise.apply_anti_windup`) and the allocation
+    and flows are evaluated again with the F_t_dot of the frozen states.
     """
     pn = cp[C_NOMINAL:]
     # the nominal kinematics of the measured angle, once for the thrust and both flows
@@ -69,6 +77,15 @@ def rise_tas_law(t, xc, ref, meas, cp, y, dxc):
     xp_dot = tau * meas[1]
     u1, z3 = flow_law_at(alpha[0], alpha[2], cp[C_K3], xp_dot, areas, meas[2], meas[3], pn)
     u2, z4 = flow_law_at(alpha[1], alpha[3], cp[C_K4], xp_dot, areas, meas[4], meas[5], pn)
+    if cp[C_AW_MODE] != 0.0:
+        f = anti_windup_factor(u1, u2, out[3], pn[L.PUMP_u_max], cp[C_AW_WIDTH])
+        if f > 0.0:
+            apply_anti_windup(out, drise, f)
+            alpha = allocation_law(out[0], out[1], pn[L.TW_l1], pn[L.TW_l2])
+            u1, z3 = flow_law_at(alpha[0], alpha[2], cp[C_K3], xp_dot, areas, meas[2],
+                                 meas[3], pn)
+            u2, z4 = flow_law_at(alpha[1], alpha[3], cp[C_K4], xp_dot, areas, meas[4],
+                                 meas[5], pn)
     y[0], y[1] = u1, u2
     y[2], y[3], y[4], y[5], y[6] = out[0], out[1], out[2], out[3], out[4]
     y[7], y[8], y[9], y[10] = alpha[0], alpha[1], z3, z4
@@ -92,7 +109,8 @@ def rise_tas_adaptive_law(t, xc, ref, meas, cp, y, dxc):
     :func:`erectctl.controllers.adaptive_allocation.adaptive_allocation_law`:
     ``meas`` also has x_p1, x_p2 [m]; the last controller state is a_hat;
     ``cp`` is the standard vector followed by [gamma_a, F_ref, a_min, a_max,
-    width]; ``y`` ends with a_hat.
+    width]; ``y`` ends with a_hat.  The anti-windup acts as in
+    :func:`rise_tas_law`.
     """
     n = cp.shape[0] - _N_ADAPT
     base = cp[:n]
@@ -107,6 +125,15 @@ def rise_tas_adaptive_law(t, xc, ref, meas, cp, y, dxc):
     xp_dot = tau * meas[1]
     u1, z3 = flow_law_at(a3, a3d, base[C_K3], xp_dot, areas, meas[2], meas[3], pn)
     u2, z4 = flow_law_at(a4, a4d, base[C_K4], xp_dot, areas, meas[4], meas[5], pn)
+    if base[C_AW_MODE] != 0.0:
+        f = anti_windup_factor(u1, u2, out[3], pn[L.PUMP_u_max], base[C_AW_WIDTH])
+        if f > 0.0:
+            apply_anti_windup(out, drise, f)
+            a3, a4, a3d, a4d, a_dot = adaptive_allocation_law(
+                out[0], out[1], xc[m], meas[6] - meas[7], cp[n], cp[n + 1], cp[n + 2],
+                cp[n + 3], cp[n + 4])
+            u1, z3 = flow_law_at(a3, a3d, base[C_K3], xp_dot, areas, meas[2], meas[3], pn)
+            u2, z4 = flow_law_at(a4, a4d, base[C_K4], xp_dot, areas, meas[4], meas[5], pn)
     y[0], y[1] = u1, u2
     y[2], y[3], y[4], y[5], y[6] = out[0], out[1], out[2], out[3], out[4]
     y[7], y[8], y[9], y[10], y[11] = a3, a4, z3, z4, xc[m]
@@ -292,7 +319,8 @@ def _rise_names(cp):
              C_BETA: "beta", C_GAMMA: "gamma", C_EPS_SIGN: "eps_sign",
              C_EPS_STAGE: "eps_stage", C_NN_WIDTH: "nn_width", C_NN_N: "nn_n",
              C_COLL_MODE: "collision", C_COLL_LAMBDA: "stage_lambda",
-             C_COLL_TP: "stage_prebuild_time"}
+             C_COLL_TP: "stage_prebuild_time", C_AW_MODE: "anti_windup",
+             C_AW_WIDTH: "anti_windup_width"}
     known.update({C_NN_OFFSET + i: f"nn_offset{i}" for i in range(N_INPUT)})
     known.update({C_NN_SCALE + i: f"nn_scale{i}" for i in range(N_INPUT)})
     return _vector_names(cp.size, known, C_NOMINAL)

@@ -40,7 +40,7 @@ from .._jit import njit
 from ..model import packing as L
 from ..model.collision import impact_memory_rate
 from ..model.kinematics import extension_and_lever_arm
-from ..model.smoothing import smooth_sign
+from ..model.smoothing import smooth_sign, smooth_step
 from .compensation import (in_position_compensation, stage_change_compensation,
                            uses_event_terms, uses_paper_term)
 from .gains import (C_BETA, C_CENTRES, C_COLL_LAMBDA, C_COLL_MODE, C_COLL_TP, C_EPS_SIGN,
@@ -50,7 +50,8 @@ from .nn import N_INPUT, network_input, network_input_rate, rbf_features, rbf_fe
 from .nominal import (_acceleration_at, _end_stop_at, _reference_thrust_at, _retracted_stop_at,
                       area_thrust, nominal_areas)
 
-__all__ = ["rise_law", "rise_law_at", "rise_state_size", "RISE_FIXED_STATES"]
+__all__ = ["rise_law", "rise_law_at", "rise_state_size", "RISE_FIXED_STATES",
+           "anti_windup_factor", "apply_anti_windup"]
 
 #: Controller states of the model-based laws before the network weights:
 #: [RISE integral I [rad/s^2], end-stop and retracted-stop impact-speed
@@ -91,9 +92,11 @@ def rise_law(xc, ref, meas, cp):
 
     Returns
     -------
-    out : ndarray (5,)
+    out : ndarray (6,)
         [F_t [N], F_t_dot [N/s], z1 [rad], z2 [rad/s], network thrust
-        Jbar0 W_hat^T h [N]].
+        Jbar0 W_hat^T h [N], thrust rate of the integral actions
+        Jbar0 (I_dot + W_hat_dot^T h) [N/s] (F_t_dot contains it with a minus
+        sign; :func:`apply_anti_windup` uses it)].
     dxc : ndarray
         Controller state derivative.
     """
@@ -144,6 +147,7 @@ def rise_law_at(xc, ref, meas, cp, xp, tau, dtau, areas):
 
     nn = 0.0
     nn_dot = 0.0
+    adapt_dot = 0.0
     dxc = np.empty(RISE_FIXED_STATES + n)
     if n > 0:
         offset = cp[C_NN_OFFSET:C_NN_OFFSET + N_INPUT]
@@ -160,6 +164,7 @@ def rise_law_at(xc, ref, meas, cp, xp, tau, dtau, areas):
             dxc[RISE_FIXED_STATES + j] = w_dot
             nn += w * h[j]
             nn_dot += w_dot * h[j] + w * hd[j]
+            adapt_dot += w_dot * h[j]
 
     sgn = smooth_sign(z2, eps_sign)
     integral = xc[0]
@@ -181,8 +186,76 @@ def rise_law_at(xc, ref, meas, cp, xp, tau, dtau, areas):
     d_end = xp - pn[L.CYL_stroke1] - pn[L.CYL_stroke2]
     dxc[1] = impact_memory_rate(d_end, rate, xc[1], pn[L.COL_tau_v0], pn[L.COL_eps_d])
     dxc[2] = impact_memory_rate(-xp, -rate, xc[2], pn[L.COL_tau_v0], pn[L.COL_eps_d])
-    out = np.empty(5)
+    out = np.empty(6)
     out[0], out[1], out[2], out[3], out[4] = Ft, Ft_dot, z1, z2, Jb * nn
+    out[5] = Jb * (integral_dot + adapt_dot)
     return out, dxc
+
+
+@njit
+def anti_windup_factor(u1, u2, z2, u_max, width):
+    """Fraction of the integral actions' rates that the anti-windup removes (ours).
+
+    Not in the paper, whose law has no anti-windup: conditional integration
+    ("freeze", ``Gains(anti_windup="freeze")``).  While the larger pump
+    command u (of u1, u2, by magnitude) is beyond the nominal limit u_max,
+    the RISE integral I and the network weights stop integrating in the
+    direction that winds them up.  All of I_dot = (k_r + k_s) k2 z2 +
+    beta sgn(z2) and W_j_dot = Gamma h_j z2 (h_j > 0) have the sign of z2,
+    and a larger I or W^T h lowers F_t and so u (Eqs. 36, 37, 46-49): they
+    wind up when z2 u < 0, and then the fraction removed is
+
+        f = sm(|u| - u_max, width / 3),
+
+    with sm the :func:`~erectctl.model.smoothing.smooth_step` of width
+    width / 3 [V], so f < 0.25 % below u_max - width and f > 99.75 % above
+    u_max + width.  When z2 u >= 0 (unwinding, or no saturation) f = 0: the
+    paper's law.  The rates are continuous in z2 because they vanish with it.
+
+    Justification: beyond u_max the plant's pump saturates, so the extra
+    command the integrals ask for has no effect on the motion; without the
+    freeze they integrate the error of the saturated interval (the stage
+    change of the fast erection needs ~2.8x the pump's flow) and command
+    1e5 V afterwards.
+
+    Parameters
+    ----------
+    u1, u2 : float
+        Pump commands of the unfrozen law [V].
+    z2 : float
+        Filtered tracking error of Eq. 22 [rad/s].
+    u_max : float
+        Nominal pump command limit [V].
+    width : float
+        Half-width of the band around u_max [V] (> 0).
+
+    Returns
+    -------
+    float
+        f in [0, 1) [-].
+    """
+    u = u1 if abs(u1) >= abs(u2) else u2
+    if u * z2 >= 0.0:
+        return 0.0
+    return smooth_step(abs(u) - u_max, width / 3.0)
+
+
+@njit
+def apply_anti_windup(out, dxc, f):
+    """Remove the fraction ``f`` of :func:`anti_windup_factor` from the integral actions.
+
+    Scales the rates of the RISE integral and of the network weights in
+    ``dxc`` (of :func:`rise_law_at`) by 1 - f, in place, and adds to
+    ``out[1]`` (F_t_dot [N/s]) the part of the integral actions' thrust rate
+    ``out[5]`` removed, so that the F_t_dot fed to the flows is the
+    derivative of F_t along the frozen states.  The impact-speed memories
+    are untouched.
+    """
+    g = 1.0 - f
+    dxc[0] *= g
+    for i in range(RISE_FIXED_STATES, dxc.shape[0]):
+        dxc[i] *= g
+    out[1] += f * out[5]
+    out[5] *= g
 
 
