@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import erectctl
-from erectctl import reports
+from erectctl import Gains, reports
 from erectctl.model.kinematics import lever_arm
 from helpers import run_cli as run
 
@@ -232,6 +232,36 @@ def test_sampled_study_on_a_short_run(short_runs):
                                               / ideal.tracking_Me))
         line = next(ln for ln in section.splitlines() if ln.startswith(f"- **{name}**"))
         assert f"the {worst}" in line
+
+
+def test_antiwindup_study_on_a_short_run(short_runs):
+    """Off rows are the comparison runs; the freeze rows are runs with the option; the
+    section's table and sentences carry the rows' numbers."""
+    from erectctl.reports import studies
+    from erectctl.reports.runs import _fmt
+    study = studies.antiwindup_study([short_runs])
+    assert [(r.controller, r.anti_windup) for r in study.rows] == [
+        (n, m) for n in studies.ANTIWINDUP_CONTROLLERS for m in ("off", "freeze")]
+    assert study.u_max == short_runs.nominal.pump.u_max
+    assert study.width == Gains().anti_windup_width
+    for name in studies.ANTIWINDUP_CONTROLLERS:
+        off, on = study.row(1, name, "off"), study.row(1, name, "freeze")
+        assert off.tracking_Me == short_runs.results[name].tracking.Me
+        assert off.sync_Me == short_runs.results[name].sync.Me
+        ref = erectctl.simulate(name, 1, gains=Gains(anti_windup="freeze"),
+                                t_final=short_runs.results[name].t[-1])
+        assert on.tracking_Me == ref.tracking.Me and on.ok == ref.ok
+    text = reports.build_report([short_runs], {}, studies={"antiwindup": study})
+    section = text.split("## Anti-windup (ours, not the paper's)")[1].split("\n## ")[0]
+    assert "not the paper's" in text and "every table above is without it" in section
+    r = study.row(1, "RISE-TAS", "freeze")
+    assert (f"| 1 | RISE-TAS | freeze | {_fmt(r.tracking_Me)} | {_fmt(r.sync_Me)} | "
+            f"{_fmt(r.saturation_s)} |") in section
+    line = next(ln for ln in section.splitlines() if ln.startswith("- **RISE-TAS**, case 1"))
+    assert "ok either way" in line and f"-> {_fmt(r.tracking_Me)} deg" in line
+    # the tables above the section are those of the report without the study
+    plain = reports.build_report([short_runs], {})
+    assert plain.split("## Checks")[0] in text
 
 
 def test_simulate_with_designed_centres(capsys):

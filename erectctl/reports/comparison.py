@@ -83,9 +83,9 @@ from .runs import (
     run_case,
     transient_ratios,
 )
-from .studies import (COLLISION_CONTROLLERS, COLLISION_LAMBDAS, DIVERGED_DEG, collision_study,
-                      diverged, end_stop_reach, energy_audit, network_study, sampled_study,
-                      SENSOR_SETS)
+from .studies import (COLLISION_CONTROLLERS, COLLISION_LAMBDAS, DIVERGED_DEG, SENSOR_SETS,
+                      antiwindup_study, collision_study, diverged, end_stop_reach,
+                      energy_audit, network_study, sampled_study)
 
 __all__ = ["Claim", "format_tables", "summary_json", "check_claims", "study_claims",
            "discussion", "build_report", "write_comparison", "REPORT_NAME", "FIGURE_DIR"]
@@ -1031,6 +1031,73 @@ def _sampled_lines(study, all_runs):
     return out
 
 
+def _antiwindup_verdict(off, on):
+    """One sentence on what the anti-windup changes in one (case, controller)."""
+    def fatal(row):
+        return ", ".join(k.replace("_", " ") for k in row.fatal) or "not ok"
+
+    head = f"**{on.controller}**, case {on.case}: "
+    numbers = (f"tracking M_e {_fmt(off.tracking_Me)} -> {_fmt(on.tracking_Me)} deg, sync M_e "
+               f"{_fmt(off.sync_Me)} -> {_fmt(on.sync_Me)} mm, pump saturated "
+               f"{_fmt(off.saturation_s)} -> {_fmt(on.saturation_s)} s")
+    if not off.ok and on.ok:
+        return head + f"the paper's law loses the run ({fatal(off)}); with the freeze it is " \
+            f"ok ({numbers})."
+    if off.ok and not on.ok:
+        return head + f"the freeze loses a run the paper's law keeps ({fatal(on)}; {numbers})."
+    if not off.ok:
+        return head + f"not ok with or without the freeze ({fatal(off)} / {fatal(on)}; " \
+            f"{numbers})."
+    ratio = on.tracking_Me / off.tracking_Me if off.tracking_Me > 0 else math.nan
+    if not math.isfinite(ratio):
+        change = "changes"
+    elif ratio > 1.05:
+        change = f"raises the tracking M_e {ratio:.3g}-fold"
+    elif ratio < 1 / 1.05:
+        change = f"lowers the tracking M_e {1 / ratio:.3g}-fold"
+    else:
+        change = "leaves the tracking M_e within 5 %"
+    return head + f"ok either way; the freeze {change} ({numbers})."
+
+
+def _antiwindup_lines(study):
+    """The anti-windup section: the off/on table and one computed sentence per run pair."""
+    out = ["## Anti-windup (ours, not the paper's)", "",
+           "The paper's law has no anti-windup, and every table above is without it. "
+           f"`Gains(anti_windup={study.mode!r})` (docs/model.md Section 9, "
+           "`erectctl.controllers.rise.anti_windup_factor`): while the larger pump command "
+           f"is beyond the nominal u_max = {study.u_max:g} V (smoothly, over u_max +- "
+           f"{study.width:g} V), the RISE integral and the network weights stop integrating "
+           "in the direction that winds them up. 'off' is the comparison run above; the "
+           "other row is the same run with the option. Pump saturated: the longer of the "
+           "two pumps' `pump_saturated` warnings; largest |u|: the largest command they "
+           "report.", "",
+           "| case | controller | anti-windup | tracking M_e [deg] | sync M_e [mm] | "
+           "pump saturated [s] | largest \\|u\\| [V] | ok |",
+           "|---|---|---|---|---|---|---|---|"]
+    for r in study.rows:
+        ok = "yes" if r.ok else "**no** (" + ", ".join(r.fatal) + ")"
+        out.append(f"| {r.case} | {r.controller} | {r.anti_windup} | {_fmt(r.tracking_Me)} | "
+                   f"{_fmt(r.sync_Me)} | {_fmt(r.saturation_s)} | {_fmt(r.u_peak)} | {ok} |")
+    out.append("")
+    pairs = [(r, study.row(r.case, r.controller, study.mode)) for r in study.rows
+             if r.anti_windup != study.mode]
+    items = [_antiwindup_verdict(off, on) for off, on in pairs]
+    kept = [(off, on) for off, on in pairs if off.ok and on.ok]
+    worse = [(off, on) for off, on in kept if on.tracking_Me > 1.05 * off.tracking_Me]
+    if kept:
+        text = (f"Where the paper's law keeps the run ({len(kept)} of {len(pairs)}), the "
+                f"freeze raises the tracking M_e by more than 5 % in {len(worse)}")
+        if worse:
+            off, on = max(worse, key=lambda p: p[1].tracking_Me / p[0].tracking_Me)
+            text += (f" (most: {off.controller} case {off.case}, "
+                     f"{on.tracking_Me / off.tracking_Me:.3g}-fold)")
+        items.append(text + ("; where it helps it is a trade, not a free improvement."
+                             if worse else "."))
+    out += [f"- {item}" for item in items] + [""]
+    return out
+
+
 def build_report(all_runs, figures, command="erectctl compare", studies=None):
     """The Markdown text of ``reports/paper_comparison.md``.
 
@@ -1044,7 +1111,8 @@ def build_report(all_runs, figures, command="erectctl compare", studies=None):
         The command that generated it (quoted in the header).
     studies : dict, optional
         ``{"energy": EnergyAudit, "collision": CollisionStudy, "network":
-        NetworkStudy, "sampled": SampledStudy}`` (:mod:`erectctl.reports.studies`);
+        NetworkStudy, "sampled": SampledStudy, "antiwindup": AntiWindupStudy}``
+        (:mod:`erectctl.reports.studies`);
         each present one adds its section (and the collision and network
         studies their claims).
 
@@ -1115,6 +1183,8 @@ def build_report(all_runs, figures, command="erectctl compare", studies=None):
         out += _network_lines(studies["network"])
     if "sampled" in studies:
         out += _sampled_lines(studies["sampled"], all_runs)
+    if "antiwindup" in studies:
+        out += _antiwindup_lines(studies["antiwindup"])
     out += ["## Checks of the paper's claims", "",
             "Definitions (fixed before the runs): event instants as in "
             "`erectctl.reports.event_times`; transient ratio = largest |theta - x1d| within "
@@ -1167,9 +1237,9 @@ def write_comparison(out_dir="reports", cases=(1, 2), engine="compiled", t_final
         ``cases``, ``engine``, ``t_final`` and ``progress`` are not used (the
         studies still run their own extra runs).
     studies : bool
-        Add the energy audit, the collision-compensation study and the network
-        study and the sampled-data study (:mod:`erectctl.reports.studies`; about 70
-        more runs).
+        Add the energy audit, the collision-compensation study, the network
+        study, the sampled-data study and the anti-windup study
+        (:mod:`erectctl.reports.studies`; about 75 more runs).
 
     Returns
     -------
@@ -1207,6 +1277,7 @@ def write_comparison(out_dir="reports", cases=(1, 2), engine="compiled", t_final
         found["collision"] = collision_study(all_runs, progress=progress)
         found["network"] = network_study(all_runs, progress=progress)
         found["sampled"] = sampled_study(all_runs, progress=progress)
+        found["antiwindup"] = antiwindup_study(all_runs, progress=progress)
     with OutputSet(out) as output:
         figures = {}
         for runs in all_runs:

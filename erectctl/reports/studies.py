@@ -15,7 +15,10 @@
   :data:`~erectctl.reports.frequency.SAMPLE_TIMES` (1 kHz, 500 Hz) with a
   computation delay of :data:`~erectctl.reports.frequency.DELAY_FRACTION`
   T and :func:`erectctl.realistic_sensors`, and, for the controllers that
-  allocate thrust, the sensors added one at a time (which breaks first).
+  allocate thrust, the sensors added one at a time (which breaks first);
+* :func:`antiwindup_study`: RISE-NN-TAS and RISE-TAS with the anti-windup
+  option (ours, not the paper's: ``Gains(anti_windup="freeze")``) beside
+  the comparison runs, which are the paper's law without it.
 
 Layer: reports.  Imports the analysis and simulation layers.
 """
@@ -41,7 +44,8 @@ __all__ = ["EnergyAudit", "energy_audit", "CollisionRow", "CollisionStudy", "col
            "NetworkRow", "NetworkStudy", "network_study", "COLLISION_LAMBDAS",
            "COLLISION_CONTROLLERS", "DIVERGED_DEG", "diverged", "end_stop_reach", "NETWORK_LABELS",
            "SampledRow", "SampledStudy", "sampled_study", "sensor_set", "SENSOR_SETS",
-           "DECOMPOSITION_CONTROLLERS"]
+           "DECOMPOSITION_CONTROLLERS", "AntiWindupRow", "AntiWindupStudy", "antiwindup_study",
+           "ANTIWINDUP_CONTROLLERS"]
 
 #: lambda of the stage pre-build swept by :func:`collision_study` (the default's among them).
 COLLISION_LAMBDAS = (0.05, 0.1, 0.25, 0.5)
@@ -519,3 +523,118 @@ def sampled_study(all_runs, sample_times=SAMPLE_TIMES, delay_fraction=DELAY_FRAC
                         delay_fraction=float(delay_fraction), seed=int(seed),
                         decomposition_case=first.case if first is not None else 0,
                         decomposition_time=times[0])
+
+
+# ---------------------------------------------------------------------------
+# Anti-windup (ours, not the paper's)
+# ---------------------------------------------------------------------------
+
+#: Controllers of the anti-windup study (the ones with the network or the RISE integral
+#: that the saturated stage change winds up).
+ANTIWINDUP_CONTROLLERS = ("RISE-NN-TAS", "RISE-TAS")
+
+
+@dataclass(frozen=True)
+class AntiWindupRow:
+    """One run of :func:`antiwindup_study`.
+
+    Attributes
+    ----------
+    case : int
+    controller : str
+    anti_windup : str
+        ``"off"`` (the comparison run, the paper's law) or the mode of the option.
+    tracking_Me : float
+        Tracking M_e [deg].
+    sync_Me : float
+        Synchronisation M_e [mm].
+    ok : bool
+        No fatal warning.
+    fatal : tuple of str
+        Kinds of the fatal warnings.
+    saturation_s : float
+        Time with a pump saturated [s]: the longer of the two pumps' ``pump_saturated``
+        warnings (0 without one).
+    u_peak : float
+        Largest commanded |u| of the saturation warnings [V] (0 without one).
+    """
+
+    case: int
+    controller: str
+    anti_windup: str
+    tracking_Me: float
+    sync_Me: float
+    ok: bool
+    fatal: tuple
+    saturation_s: float
+    u_peak: float
+
+
+@dataclass(frozen=True, eq=False)
+class AntiWindupStudy:
+    """Rows of :func:`antiwindup_study`, the mode, the band's half-width [V] and the
+    nominal pump limit u_max [V] it is centred on."""
+
+    rows: list
+    mode: str
+    width: float
+    u_max: float
+
+    def row(self, case, controller, anti_windup):
+        """The row of (case, controller, anti_windup)."""
+        for r in self.rows:
+            if (r.case, r.controller, r.anti_windup) == (case, controller, anti_windup):
+                return r
+        raise KeyError((case, controller, anti_windup))
+
+
+def _antiwindup_row(res, case, mode):
+    sat = [w for w in res.warnings if w.kind == "pump_saturated"]
+    return AntiWindupRow(case=case, controller=res.controller, anti_windup=mode,
+                         tracking_Me=res.tracking.Me, sync_Me=res.sync.Me, ok=res.ok,
+                         fatal=tuple(w.kind for w in res.warnings if w.fatal),
+                         saturation_s=max((float(w.duration) for w in sat), default=0.0),
+                         u_peak=max((abs(float(w.value)) for w in sat), default=0.0))
+
+
+def antiwindup_study(all_runs, controllers=ANTIWINDUP_CONTROLLERS, mode="freeze",
+                     progress=None):
+    """``controllers`` with the anti-windup option beside the comparison runs without it.
+
+    The comparison runs (the paper's law, ``anti_windup="off"``) are reused
+    as the "off" rows; each controller of ``controllers`` present in a case
+    of ``all_runs`` runs once more with the same plant, nominal model, gains
+    (but ``anti_windup=mode``), engine and horizon.
+
+    Parameters
+    ----------
+    all_runs : sequence of CaseRuns
+    controllers : sequence of str
+    mode : str
+        A mode of :data:`erectctl.controllers.gains.ANTI_WINDUP_MODES` other than "off".
+    progress : callable, optional
+        Called with one line per run started.
+
+    Returns
+    -------
+    AntiWindupStudy
+    """
+    rows = []
+    width = Gains().anti_windup_width
+    u_max = math.nan
+    for runs in all_runs:
+        u_max = runs.nominal.pump.u_max
+        base = Gains() if runs.gains is None else runs.gains.rise
+        gains = dataclasses.replace(base, anti_windup=mode)
+        width = gains.anti_windup_width
+        for name in controllers:
+            if name not in runs.results:
+                continue
+            off = runs.results[name]
+            rows.append(_antiwindup_row(off, runs.case, base.anti_windup))
+            if progress is not None:
+                progress(f"anti-windup study, case {runs.case}: {name}, {mode}")
+            res = simulate(name, runs.case, engine=runs.engine, params=runs.params,
+                           nominal=runs.nominal, gains=gains, t_final=off.t[-1])
+            rows.append(_antiwindup_row(res, runs.case, mode))
+    return AntiWindupStudy(rows=rows, mode=mode, width=float(width), u_max=float(u_max))
