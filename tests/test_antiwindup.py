@@ -203,3 +203,12 @@ def test_gain_file_carries_the_option(tmp_path):
     assert g.rise.anti_windup == "freeze" and g.rise.anti_windup_width == 0.2
     with pytest.raises(ParameterError, match="gains.anti_windup"):
         GainSet.from_toml('[rise]\nanti_windup = "clamp"\n')
+
+
+def test_freeze_keeps_the_fast_erection():
+    """The measurement behind the option: the paper's law loses case 2 of RISE-NN-TAS at the
+    saturated stage change (tests/test_simulation.py); with the freeze the run is ok."""
+    res = erectctl.simulate("RISE-NN-TAS", 2, gains=Gains(anti_windup="freeze"))
+    assert res.ok, [w.kind for w in res.warnings if w.fatal]
+    assert res.tracking.Me < 0.1
+    assert res.sync.Me < 1.0

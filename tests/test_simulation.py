@@ -38,7 +38,9 @@ DIVERGED = ("measured (reports/paper_comparison.md): on the charged circuit RISE
             "saturate at the area switch, which needs ~2.8x the flow of the paper's ideal "
             "valve, and the network's integral action (Gamma |h|^2 ~ 4800 1/s^2, no "
             "anti-windup) winds up to commands of 1e5 V; RISE-TAS with k2 raised to the same "
-            "integral gain diverges identically, RISE-TAS with the paper's gains does not")
+            "integral gain diverges identically, RISE-TAS with the paper's gains does not "
+            "(the paper's law; our Gains(anti_windup='freeze') keeps the run, "
+            "tests/test_antiwindup.py)")
 CASE_2_DIVERGES = pytest.param(2, marks=pytest.mark.xfail(strict=True, reason=DIVERGED))
 #: Half width of the window around the stage change [s] (as erectctl.reports).
 WINDOW = 1.0

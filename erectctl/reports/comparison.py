@@ -1092,7 +1092,7 @@ def _antiwindup_lines(study):
             off, on = max(worse, key=lambda p: p[1].tracking_Me / p[0].tracking_Me)
             text += (f" (most: {off.controller} case {off.case}, "
                      f"{on.tracking_Me / off.tracking_Me:.3g}-fold)")
-        items.append(text + ("; where it helps it is a trade, not a free improvement."
+        items.append(text + ("; the option is a trade, not a free improvement."
                              if worse else "."))
     out += [f"- {item}" for item in items] + [""]
     return out
