@@ -17,6 +17,9 @@ from erectctl import controllers as ctl
 from erectctl.controllers.gainfile import GainSet
 from erectctl.controllers.nn import paper_centres
 from erectctl.controllers.paper import RISE_TAS_OUTPUTS, rise_tas_law
+from erectctl.controllers.rise import rise_law_at
+from erectctl.model import packing as L
+from erectctl.model.kinematics import extension_and_lever_arm
 
 NOMINAL = erectctl.nominal_parameters()
 U_MAX = NOMINAL.pump.u_max
@@ -87,9 +90,13 @@ def test_winding_rates_stop_beyond_the_band(kind, sign, beyond):
     # F_t unchanged; F_t_dot loses the thrust rate of the frozen integral actions
     assert y_on[2] == y_off[2]
     f = ctl.anti_windup_factor(y_off[0], y_off[1], z2, U_MAX, WIDTH)
-    out, _ = ctl.rise_law(xc, REF, np.array([REF[0], REF[1] + z2, *MEAS_P]),
-                          _vector(kind, "off"))
-    assert y_on[3] - y_off[3] == pytest.approx(f * out[5], rel=1e-9)
+    pn = _vector(kind, "off")[ctl.C_NOMINAL:]
+    theta = REF[0]
+    xp, tau, dtau = extension_and_lever_arm(theta, pn[L.MECH_L1:L.MECH_L6 + 1])
+    areas = ctl.nominal_areas(xp, pn, Gains().eps_stage)
+    _out, _d, rate = rise_law_at(xc, REF, np.array([theta, REF[1] + z2, *MEAS_P]),
+                                 _vector(kind, "off"), xp, tau, dtau, areas)
+    assert y_on[3] - y_off[3] == pytest.approx(f * rate, rel=1e-9)
 
 
 @pytest.mark.parametrize("kind", ["RISE-NN-TAS", "RISE-TAS"])
@@ -212,3 +219,12 @@ def test_freeze_keeps_the_fast_erection():
     assert res.ok, [w.kind for w in res.warnings if w.fatal]
     assert res.tracking.Me < 0.1
     assert res.sync.Me < 1.0
+
+
+def test_adaptive_allocation_law_runs_the_option():
+    """rise_tas_adaptive_law composes the same anti-windup: with it case 2 is kept too."""
+    from erectctl.controllers.paper import paper_controller
+    ctrl = paper_controller("RISE-NN-TAS", gains=Gains(anti_windup="freeze"),
+                            allocation="adaptive")
+    res = erectctl.simulate(ctrl, 2)
+    assert res.ok and res.tracking.Me < 0.1

@@ -72,7 +72,7 @@ def rise_tas_law(t, xc, ref, meas, cp, y, dxc):
     # the nominal kinematics of the measured angle, once for the thrust and both flows
     xp, tau, dtau = extension_and_lever_arm(meas[0], pn[L.MECH_L1:L.MECH_L6 + 1])
     areas = nominal_areas(xp, pn, cp[C_EPS_STAGE])
-    out, drise = rise_law_at(xc, ref, meas, cp, xp, tau, dtau, areas)
+    out, drise, rate = rise_law_at(xc, ref, meas, cp, xp, tau, dtau, areas)
     alpha = allocation_law(out[0], out[1], pn[L.TW_l1], pn[L.TW_l2])
     xp_dot = tau * meas[1]
     u1, z3 = flow_law_at(alpha[0], alpha[2], cp[C_K3], xp_dot, areas, meas[2], meas[3], pn)
@@ -80,7 +80,7 @@ def rise_tas_law(t, xc, ref, meas, cp, y, dxc):
     if cp[C_AW_MODE] != 0.0:
         f = anti_windup_factor(u1, u2, out[3], pn[L.PUMP_u_max], cp[C_AW_WIDTH])
         if f > 0.0:
-            apply_anti_windup(out, drise, f)
+            apply_anti_windup(out, drise, rate, f)
             alpha = allocation_law(out[0], out[1], pn[L.TW_l1], pn[L.TW_l2])
             u1, z3 = flow_law_at(alpha[0], alpha[2], cp[C_K3], xp_dot, areas, meas[2],
                                  meas[3], pn)
@@ -118,7 +118,7 @@ def rise_tas_adaptive_law(t, xc, ref, meas, cp, y, dxc):
     pn = base[C_NOMINAL:]
     xp, tau, dtau = extension_and_lever_arm(meas[0], pn[L.MECH_L1:L.MECH_L6 + 1])
     areas = nominal_areas(xp, pn, base[C_EPS_STAGE])
-    out, drise = rise_law_at(xc[:m], ref, meas[:6], base, xp, tau, dtau, areas)
+    out, drise, rate = rise_law_at(xc[:m], ref, meas[:6], base, xp, tau, dtau, areas)
     a3, a4, a3d, a4d, a_dot = adaptive_allocation_law(
         out[0], out[1], xc[m], meas[6] - meas[7], cp[n], cp[n + 1], cp[n + 2], cp[n + 3],
         cp[n + 4])
@@ -128,7 +128,7 @@ def rise_tas_adaptive_law(t, xc, ref, meas, cp, y, dxc):
     if base[C_AW_MODE] != 0.0:
         f = anti_windup_factor(u1, u2, out[3], pn[L.PUMP_u_max], base[C_AW_WIDTH])
         if f > 0.0:
-            apply_anti_windup(out, drise, f)
+            apply_anti_windup(out, drise, rate, f)
             a3, a4, a3d, a4d, a_dot = adaptive_allocation_law(
                 out[0], out[1], xc[m], meas[6] - meas[7], cp[n], cp[n + 1], cp[n + 2],
                 cp[n + 3], cp[n + 4])

@@ -92,18 +92,17 @@ def rise_law(xc, ref, meas, cp):
 
     Returns
     -------
-    out : ndarray (6,)
+    out : ndarray (5,)
         [F_t [N], F_t_dot [N/s], z1 [rad], z2 [rad/s], network thrust
-        Jbar0 W_hat^T h [N], thrust rate of the integral actions
-        Jbar0 (I_dot + W_hat_dot^T h) [N/s] (F_t_dot contains it with a minus
-        sign; :func:`apply_anti_windup` uses it)].
+        Jbar0 W_hat^T h [N]].
     dxc : ndarray
         Controller state derivative.
     """
     pn = cp[C_NOMINAL:]
     xp, tau, dtau = extension_and_lever_arm(meas[0], pn[L.MECH_L1:L.MECH_L6 + 1])
-    return rise_law_at(xc, ref, meas, cp, xp, tau, dtau,
-                       nominal_areas(xp, pn, cp[C_EPS_STAGE]))
+    out, dxc, _rate = rise_law_at(xc, ref, meas, cp, xp, tau, dtau,
+                                  nominal_areas(xp, pn, cp[C_EPS_STAGE]))
+    return out, dxc
 
 
 @njit
@@ -115,7 +114,9 @@ def rise_law_at(xc, ref, meas, cp, xp, tau, dtau, areas):
     tuple of :func:`erectctl.controllers.nominal.nominal_areas` at ``xp``
     (with ``cp``'s eps_stage), computed once by a law that also needs them
     for the flows (:func:`erectctl.controllers.flow.flow_law_at`).  Returns
-    (out, dxc) as :func:`rise_law`.
+    (out, dxc) as :func:`rise_law` and the thrust rate of the integral actions
+    Jbar0 (I_dot + W_hat_dot^T h) [N/s], which F_t_dot contains with a minus
+    sign (:func:`apply_anti_windup` uses it).
     """
     pn = cp[C_NOMINAL:]
     k1, k2, kr, ks, beta = cp[C_K1], cp[C_K2], cp[C_KR], cp[C_KS], cp[C_BETA]
@@ -186,10 +187,9 @@ def rise_law_at(xc, ref, meas, cp, xp, tau, dtau, areas):
     d_end = xp - pn[L.CYL_stroke1] - pn[L.CYL_stroke2]
     dxc[1] = impact_memory_rate(d_end, rate, xc[1], pn[L.COL_tau_v0], pn[L.COL_eps_d])
     dxc[2] = impact_memory_rate(-xp, -rate, xc[2], pn[L.COL_tau_v0], pn[L.COL_eps_d])
-    out = np.empty(6)
+    out = np.empty(5)
     out[0], out[1], out[2], out[3], out[4] = Ft, Ft_dot, z1, z2, Jb * nn
-    out[5] = Jb * (integral_dot + adapt_dot)
-    return out, dxc
+    return out, dxc, Jb * (integral_dot + adapt_dot)
 
 
 @njit
@@ -241,21 +241,20 @@ def anti_windup_factor(u1, u2, z2, u_max, width):
 
 
 @njit
-def apply_anti_windup(out, dxc, f):
+def apply_anti_windup(out, dxc, rate, f):
     """Remove the fraction ``f`` of :func:`anti_windup_factor` from the integral actions.
 
     Scales the rates of the RISE integral and of the network weights in
     ``dxc`` (of :func:`rise_law_at`) by 1 - f, in place, and adds to
-    ``out[1]`` (F_t_dot [N/s]) the part of the integral actions' thrust rate
-    ``out[5]`` removed, so that the F_t_dot fed to the flows is the
-    derivative of F_t along the frozen states.  The impact-speed memories
-    are untouched.
+    ``out[1]`` (F_t_dot [N/s]) the part f ``rate`` of the integral actions'
+    thrust rate ``rate`` [N/s] (the third value of :func:`rise_law_at`)
+    removed, so that the F_t_dot fed to the flows is the derivative of F_t
+    along the frozen states.  The impact-speed memories are untouched.
     """
     g = 1.0 - f
     dxc[0] *= g
     for i in range(RISE_FIXED_STATES, dxc.shape[0]):
         dxc[i] *= g
-    out[1] += f * out[5]
-    out[5] *= g
+    out[1] += f * rate
 
 
