@@ -52,10 +52,12 @@ from .._io import OutputSet, check_output_dir
 from .._version import __version__
 from ..controllers.gains import CONTROLLER_NAMES, Gains, PIDGains
 from ..controllers.nominal import nominal_stop_force, nominal_thrust
+from ..controllers.paper import paper_controller
 from ..model.kinematics import cylinder_extension
-from ..model.sensors import MEASUREMENT_NAMES
+from ..model.sensors import MEASUREMENT_NAMES, Sensors, realistic_sensors
 from ..simulation import DT_OUT, SETTLE
 from ..analysis.uncertainty import run_states
+from .frequency import _hz
 from .comparison_figures import ENERGY_FIGURE, figure_files, write_energy_figure, write_figures
 from .runs import (
     _KN,
@@ -157,7 +159,6 @@ def summary_json(runs):
 
 
 def _sensors_label(sens):
-    from ..model.sensors import Sensors, realistic_sensors
     if sens is None or sens == Sensors(seed=sens.seed):
         return "ideal sensors"
     if sens == realistic_sensors(sens.seed):
@@ -882,10 +883,6 @@ def _network_lines(study):
 BREAK_FACTOR = 3.0
 
 
-def _hz(T):
-    return f"{1.0 / T:g} Hz" if 1.0 / T < 1000 else f"{1e-3 / T:g} kHz"
-
-
 def _sampled_verdict(r):
     return "ok" if r.ok else "**NOT OK** (" + ", ".join(k.replace("_", " ")
                                                        for k in r.fatal) + ")"
@@ -1011,7 +1008,6 @@ def _sampled_lines(study, all_runs):
         f"width of the smoothed sign(z2) (eps_sign = {gains.eps_sign:g} rad/s); the 5 ms "
         "low-pass that averages it lags by 5 ms times the crossover frequency, which the "
         "frequency report's Section 3b puts into the margins.")
-    from ..controllers.paper import paper_controller
     blind = [n for n in decomp
              if not {"xp1", "xp2"} & set(paper_controller(n).measurements)]
     if blind:
