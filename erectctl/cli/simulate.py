@@ -129,10 +129,11 @@ def _sampling(args):
     sensors = (realistic_sensors(args.seed) if args.sensors == "realistic"
                else Sensors(seed=args.seed))
     try:
-        T, tau, sensors = check_sampling(args.sample_time, args.delay, sensors, args.engine)
+        T, tau, sensors = check_sampling(args.sample_time, args.delay, sensors, args.engine,
+                                         names={"sample_time": "--sample-time",
+                                                "delay": "--delay"})
     except ParameterError as exc:
-        raise UsageError(str(exc).replace("sample_time", "--sample-time")
-                         .replace("delay =", "--delay =")) from None
+        raise UsageError(str(exc)) from None
     return T, tau, sensors
 
 

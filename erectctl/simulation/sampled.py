@@ -54,36 +54,40 @@ TIME_TOLERANCE = 1e-12
 _THETA, _THETA_DOT = 0, 1
 
 
-def check_sampling(sample_time_s, delay, sensors, engine):
+def check_sampling(sample_time_s, delay, sensors, engine, names=None):
     """Validate the sampling arguments of :func:`erectctl.simulate`.
 
     Returns (sample_time, delay, sensors) with the defaults filled in
-    (ideal sensors with a rate sensor).
+    (ideal sensors with a rate sensor).  ``names`` maps ``"sample_time"``
+    and ``"delay"`` to the names the messages use (the command line's
+    ``--sample-time``, ``--delay``); default: the keyword arguments' own.
 
     Raises
     ------
     ParameterError
         Naming the argument and its bound.
     """
+    names = {} if names is None else names
+    st, dl = names.get("sample_time", "sample_time"), names.get("delay", "delay")
     if sample_time_s is None:
         if delay not in (0, 0.0, None):
-            raise ParameterError(f"delay = {delay!r} needs a sample_time (a continuous "
+            raise ParameterError(f"{dl} = {delay!r} needs a {st} (a continuous "
                                  f"controller has no computation delay)")
         if sensors is not None:
-            raise ParameterError("sensors need a sample_time: noise and quantization make "
+            raise ParameterError(f"sensors need a {st}: noise and quantization make "
                                  "the readings piecewise constant, which only a sampled "
                                  "controller has")
         return None, 0.0, None
     if engine != "compiled":
-        raise ParameterError(f"sample_time runs on engine='compiled' (the python-control "
+        raise ParameterError(f"{st} runs on engine='compiled' (the python-control "
                              f"blocks are continuous-time), got engine={engine!r}")
-    T = _finite("sample_time", sample_time_s)
+    T = _finite(st, sample_time_s)
     if not SAMPLE_TIME_MIN <= T <= SAMPLE_TIME_MAX:
-        raise ParameterError(f"sample_time = {T!r} s is outside [{SAMPLE_TIME_MIN:g}, "
+        raise ParameterError(f"{st} = {T!r} s is outside [{SAMPLE_TIME_MIN:g}, "
                              f"{SAMPLE_TIME_MAX:g}] s")
-    tau = _finite("delay", 0.0 if delay is None else delay)
+    tau = _finite(dl, 0.0 if delay is None else delay)
     if not 0.0 <= tau <= T:
-        raise ParameterError(f"delay = {tau!r} s is outside [0, sample_time = {T:g}] s")
+        raise ParameterError(f"{dl} = {tau!r} s is outside [0, {st} = {T:g}] s")
     sensors = Sensors() if sensors is None else sensors
     if not isinstance(sensors, Sensors):
         raise ParameterError(f"sensors must be an erectctl.Sensors, got "
