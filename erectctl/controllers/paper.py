@@ -53,6 +53,14 @@ _RISE_SCALE, _MEMORY_SCALE, _W_SCALE, _INT_SCALE = 1.0, 0.1, 1.0, 1e-2
 
 
 @njit
+def _pump_commands(a3, a3d, a4, a4d, k3, k4, xp_dot, areas, meas, pn):
+    """(u1, z3, u2, z4) of Eqs. 46-49 for the allocated thrusts and their rates."""
+    u1, z3 = flow_law_at(a3, a3d, k3, xp_dot, areas, meas[2], meas[3], pn)
+    u2, z4 = flow_law_at(a4, a4d, k4, xp_dot, areas, meas[4], meas[5], pn)
+    return u1, z3, u2, z4
+
+
+@njit
 def rise_tas_law(t, xc, ref, meas, cp, y, dxc):
     """RISE-NN-TAS, RISE-TAS and RFC-TAS: Eqs. 21-37 and 46-49 in one law.
 
@@ -75,17 +83,15 @@ def rise_tas_law(t, xc, ref, meas, cp, y, dxc):
     out, drise, rate = rise_law_at(xc, ref, meas, cp, xp, tau, dtau, areas)
     alpha = allocation_law(out[0], out[1], pn[L.TW_l1], pn[L.TW_l2])
     xp_dot = tau * meas[1]
-    u1, z3 = flow_law_at(alpha[0], alpha[2], cp[C_K3], xp_dot, areas, meas[2], meas[3], pn)
-    u2, z4 = flow_law_at(alpha[1], alpha[3], cp[C_K4], xp_dot, areas, meas[4], meas[5], pn)
+    u1, z3, u2, z4 = _pump_commands(alpha[0], alpha[2], alpha[1], alpha[3], cp[C_K3],
+                                    cp[C_K4], xp_dot, areas, meas, pn)
     if cp[C_AW_MODE] != 0.0:
         f = anti_windup_factor(u1, u2, out[3], pn[L.PUMP_u_max], cp[C_AW_WIDTH])
         if f > 0.0:
             apply_anti_windup(out, drise, rate, f)
             alpha = allocation_law(out[0], out[1], pn[L.TW_l1], pn[L.TW_l2])
-            u1, z3 = flow_law_at(alpha[0], alpha[2], cp[C_K3], xp_dot, areas, meas[2],
-                                 meas[3], pn)
-            u2, z4 = flow_law_at(alpha[1], alpha[3], cp[C_K4], xp_dot, areas, meas[4],
-                                 meas[5], pn)
+            u1, z3, u2, z4 = _pump_commands(alpha[0], alpha[2], alpha[1], alpha[3],
+                                            cp[C_K3], cp[C_K4], xp_dot, areas, meas, pn)
     y[0], y[1] = u1, u2
     y[2], y[3], y[4], y[5], y[6] = out[0], out[1], out[2], out[3], out[4]
     y[7], y[8], y[9], y[10] = alpha[0], alpha[1], z3, z4
@@ -123,8 +129,8 @@ def rise_tas_adaptive_law(t, xc, ref, meas, cp, y, dxc):
         out[0], out[1], xc[m], meas[6] - meas[7], cp[n], cp[n + 1], cp[n + 2], cp[n + 3],
         cp[n + 4])
     xp_dot = tau * meas[1]
-    u1, z3 = flow_law_at(a3, a3d, base[C_K3], xp_dot, areas, meas[2], meas[3], pn)
-    u2, z4 = flow_law_at(a4, a4d, base[C_K4], xp_dot, areas, meas[4], meas[5], pn)
+    u1, z3, u2, z4 = _pump_commands(a3, a3d, a4, a4d, base[C_K3], base[C_K4], xp_dot, areas,
+                                    meas, pn)
     if base[C_AW_MODE] != 0.0:
         f = anti_windup_factor(u1, u2, out[3], pn[L.PUMP_u_max], base[C_AW_WIDTH])
         if f > 0.0:
@@ -132,8 +138,8 @@ def rise_tas_adaptive_law(t, xc, ref, meas, cp, y, dxc):
             a3, a4, a3d, a4d, a_dot = adaptive_allocation_law(
                 out[0], out[1], xc[m], meas[6] - meas[7], cp[n], cp[n + 1], cp[n + 2],
                 cp[n + 3], cp[n + 4])
-            u1, z3 = flow_law_at(a3, a3d, base[C_K3], xp_dot, areas, meas[2], meas[3], pn)
-            u2, z4 = flow_law_at(a4, a4d, base[C_K4], xp_dot, areas, meas[4], meas[5], pn)
+            u1, z3, u2, z4 = _pump_commands(a3, a3d, a4, a4d, base[C_K3], base[C_K4], xp_dot,
+                                            areas, meas, pn)
     y[0], y[1] = u1, u2
     y[2], y[3], y[4], y[5], y[6] = out[0], out[1], out[2], out[3], out[4]
     y[7], y[8], y[9], y[10], y[11] = a3, a4, z3, z4, xc[m]
