@@ -130,7 +130,7 @@ class LoopParts:
 def _measurement_linear(op, measurements):
     """Plant from (u1, u2) to ``measurements`` at the hold (no feedthrough)."""
     plant = _plant_linear(op)
-    p = op.params._packed
+    p = op.params.packed()
     base = np.array(op.x)
     xs = plant.x_scale
     index = np.array([MEASUREMENT_NAMES.index(m) for m in measurements], dtype=int)

@@ -189,7 +189,7 @@ def power_balance(result, params=None, disturbance=True, check=PASSIVE):
     params = Parameters() if params is None else params
     if result.states is None:
         raise ValueError("power_balance needs the states of the run (result.states)")
-    p = params._packed
+    p = params.packed()
     t = np.asarray(result.t, dtype=float)
     X = np.ascontiguousarray(result.states, dtype=float)
     u1 = np.ascontiguousarray(result.signals["u1"], dtype=float)

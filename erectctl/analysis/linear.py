@@ -95,7 +95,7 @@ class _Linear:
 
 def _plant_linear(op):
     """Jacobians of the plant (reduced state, inputs u1, u2, d) at a hold."""
-    p = op.params._packed
+    p = op.params.packed()
     n = _REDUCED.size
     xs = _scales(REDUCED_STATE_NAMES, _STATE_SCALE)
     us = _scales(("u1", "u2", "d"), _INPUT_SCALE)
@@ -128,7 +128,7 @@ def _memory_decoupled(op):
     At a hold every memory is 0, below the floor collision.v0_min that the
     contact law uses instead, so perturbing it changes nothing else.
     """
-    p = op.params._packed
+    p = op.params.packed()
     base = np.array(op.x)
     f0 = plant_rhs(0.0, base, op.u[0], op.u[1], 0.0, p)[_REDUCED]
     y0 = plant_outputs(base, p)
@@ -213,7 +213,7 @@ def _held_controller(controller, op, gains=None, nominal=None, weights=None):
     params = op.params
     nominal = nominal_parameters(params) if nominal is None else nominal
     ctrl = resolve_controller(controller, params, nominal, gains)
-    pp = params._packed
+    pp = params.packed()
     ref = np.array([op.theta0, 0.0, 0.0, 0.0])
     index = ctrl.measurement_index
     full = np.empty(N_MEASUREMENTS)
@@ -264,7 +264,7 @@ def _check_left_out(op, ctrl, x0, xc0):
 
 def _loop_linear(op, ctrl):
     """Jacobians of the loop opened at the plant input: (u1, u2) -> (u1_ctrl, u2_ctrl)."""
-    p = op.params._packed
+    p = op.params.packed()
     n = _REDUCED.size
     m = ctrl.keep.size
     base = np.array(op.x)

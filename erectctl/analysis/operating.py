@@ -374,7 +374,7 @@ def operating_point(theta0, params=None):
             f"no hold at theta0 = {deg:.3f} deg: replacing the leakage needs "
             f"{np.max(np.abs(u0)):.3f} V, beyond the pump limit pump.u_max = {pump.u_max} V")
 
-    p = params._packed
+    p = params.packed()
     free_scale = np.concatenate([_scales([STATE_NAMES[i] for i in _HOLD_FREE], _STATE_SCALE),
                                  [0.1, 0.1]])
     sys = plant_block(params)

@@ -124,7 +124,7 @@ def residual_series(result, params=None, nominal=None, gains=None, disturbance=T
     nominal = nominal_parameters(params) if nominal is None else nominal
     gains = coerce_gains(result.controller, gains)
     plant, ctrl = run_states(result, params, nominal)
-    pp, pn = params._packed, nominal._packed
+    pp, pn = params.packed(), nominal.packed()
     sig, t = result.signals, np.asarray(result.t, dtype=float)
     dist = params.disturbance
     d = dist.amplitude * np.sin(dist.omega * t) if disturbance else np.zeros_like(t)
@@ -362,7 +362,7 @@ def rise_bound_check(controller="RISE-NN-TAS", case=1, gains=None, params=None, 
     t, X, series, prob, t_ref = _closed_loop_run(controller, case, gains, params, nominal,
                                                  disturbance, dt)
     cp = prob.cp
-    pp, pn = params._packed, cp[C_NOMINAL:]
+    pp, pn = params.packed(), cp[C_NOMINAL:]
     n = int(cp[C_NN_N])
     geo = pn[L.MECH_L1:L.MECH_L6 + 1]
     cols = list(OUTPUT_NAMES) + list(signal_names(prob.controller))

@@ -188,7 +188,7 @@ def derived_stage_lambda(nominal):
     thrust error of an open-loop feedforward.  It ignores the tracking loop's
     reaction to the excess, which the report's sweep measures.
     """
-    pn = nominal._packed
+    pn = nominal.packed()
     return float(pn[L.CYL_A2Z] / (pn[L.CYL_A1Z] + pn[L.CYL_A2Z]))
 
 
@@ -218,7 +218,7 @@ def stage_prebuild_time(traj, nominal, lam, flow_share=0.5):
     lam = float(lam)
     if lam <= 0.0:
         return 0.0
-    pn = nominal._packed
+    pn = nominal.packed()
     geo = pn[L.MECH_L1:L.MECH_L6 + 1]
     t = np.linspace(0.0, traj.duration, 20001)
     R = traj(t)

@@ -229,7 +229,7 @@ def controller_vector(gains, nominal, centres=None, use_network=True, robust=Tru
         cp[C_NN_OFFSET:C_NN_OFFSET + N_INPUT] = net.offset
         cp[C_NN_SCALE:C_NN_SCALE + N_INPUT] = net.scale
         cp[C_CENTRES:C_CENTRES + net.centres.size] = net.centres.ravel()
-    cp[C_NOMINAL:] = nominal._packed
+    cp[C_NOMINAL:] = nominal.packed()
     return cp
 
 
@@ -237,7 +237,7 @@ def pid_vector(gains, nominal):
     """Pack PID-CC gains and the nominal geometry for :func:`pid_cc_law`."""
     cp = np.zeros(N_PID_PARAMS)
     cp[P_KP], cp[P_KI], cp[P_KD], cp[P_KC] = gains.kP, gains.kI, gains.kD, gains.kC
-    cp[P_NOMINAL:] = nominal._packed
+    cp[P_NOMINAL:] = nominal.packed()
     return cp
 
 

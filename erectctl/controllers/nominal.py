@@ -23,10 +23,10 @@ from .._jit import njit
 from ..model import packing as L
 from ..model.collision import contact_force, contact_force_rate
 from ..model.kinematics import extension_and_lever_arm, lever_arm
-from ..model.parameters import Faults, Parameters
+from ..model.parameters import Faults, Parameters, check_parameters, resolve_parameters
 from ..model.smoothing import smooth_pos, smooth_sign, smooth_step
 
-__all__ = ["NOMINAL_ERRORS", "UNMODELLED", "nominal_parameters", "nominal_areas",
+__all__ = ["NOMINAL_ERRORS", "UNMODELLED", "nominal_parameters", "resolve_models", "nominal_areas",
            "nominal_thrust", "area_thrust", "nominal_inertia", "nominal_stop_force",
            "nominal_end_stop_force",
            "nominal_retracted_stop_force", "nominal_stop_force_rate", "nominal_acceleration",
@@ -254,3 +254,32 @@ def _reference_thrust_at(ref, tau, dtau, pn):
     thrust = num / tau
     dthrust = dnum / tau - num * dtau * xd / (tau * tau)
     return thrust, dthrust
+
+
+def resolve_models(params=None, nominal=None, *, names=("params", "nominal")):
+    """The true plant and the controllers' model of an entry point, defaults resolved.
+
+    Every public function that takes ``params=None, nominal=None`` resolves
+    them here: ``params`` defaults to :class:`~erectctl.Parameters` (), and
+    ``nominal`` to :func:`nominal_parameters` (params), the stated errors of
+    :data:`NOMINAL_ERRORS` applied to the true plant.
+
+    Parameters
+    ----------
+    params, nominal : Parameters, optional
+        The true plant and the controllers' nominal model.
+    names : tuple of str
+        The two arguments' names in the caller, for the error messages.
+
+    Returns
+    -------
+    params, nominal : Parameters
+
+    Raises
+    ------
+    ParameterError
+        Either is neither None nor a :class:`~erectctl.Parameters`.
+    """
+    params = resolve_parameters(params, names[0])
+    nominal = check_parameters(names[1], nominal)
+    return params, (nominal_parameters(params) if nominal is None else nominal)

@@ -25,9 +25,9 @@ def packed_parameters(value, key="plant"):
         Name used in error messages.
     """
     if value is None:
-        return Parameters()._packed
+        return Parameters().packed()
     if isinstance(value, Parameters):
-        return value._packed
+        return value.packed()
     arr = np.asarray(value, dtype=float)
     if arr.shape != (L.N_PARAMS,):
         raise ParameterError(f"params[{key!r}] must be an erectctl.Parameters or a packed "

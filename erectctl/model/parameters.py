@@ -35,7 +35,7 @@ from ..errors import ParameterError
 __all__ = [
     "Mechanism", "Load", "Cylinder", "Pump", "Fluid", "Collision", "Twist",
     "Disturbance", "Faults", "Parameters", "describe", "read_text_file", "parse_toml",
-    "MAX_TOML_BYTES", "CIRCUIT_PRESETS",
+    "MAX_TOML_BYTES", "CIRCUIT_PRESETS", "check_parameters", "resolve_parameters",
 ]
 
 _INF = math.inf
@@ -433,7 +433,9 @@ class Parameters:
             object.__setattr__(self, name, _make_group(name, cls, getattr(self, name)))
         self._check()
         from . import packing as layout
-        object.__setattr__(self, "_packed", layout.pack(self))
+        vector = layout.pack(self)
+        vector.flags.writeable = False
+        object.__setattr__(self, "_packed", vector)
 
     def _check(self):
         from . import kinematics
@@ -570,7 +572,10 @@ class Parameters:
     def packed(self):
         """The float64 parameter vector read by the equation functions.
 
-        The layout is :data:`erectctl.model.packing.PLANT_FIELDS`.
+        The layout is :data:`erectctl.model.packing.PLANT_FIELDS`.  This is
+        the one accessor of the vector: it returns a writable copy, and the
+        vector the object holds is read-only, so no caller can change a
+        frozen parameter set through it.
         """
         return self._packed.copy()
 
@@ -654,3 +659,48 @@ def describe(params=None):
             rows.append((name, f.name, getattr(group, f.name), meta.get("unit", "-"),
                          meta["doc"], rng))
     return rows
+
+
+def check_parameters(name, value, allow_none=True):
+    """``value`` if it is a :class:`erectctl.Parameters` (or None).
+
+    A dict or a file name is refused with a message that says how to make
+    one (``Parameters.from_dict``, ``Parameters.from_toml``).
+    """
+    if value is None and allow_none:
+        return None
+    if isinstance(value, Parameters):
+        return value
+    hint = ""
+    if isinstance(value, dict):
+        hint = "; build one with erectctl.Parameters.from_dict(...)"
+    elif isinstance(value, str) or hasattr(value, "__fspath__"):
+        hint = "; read a file with erectctl.Parameters.from_toml(path)"
+    raise ParameterError(f"{name} = {value!r:.80} has type {type(value).__name__}; expected "
+                         f"an erectctl.Parameters{hint}")
+
+
+def resolve_parameters(params=None, name="params"):
+    """The plant parameters of an entry point: ``params`` checked, or the defaults.
+
+    Every public function that takes ``params=None`` resolves it here, so
+    the default and the type check are written once.
+
+    Parameters
+    ----------
+    params : Parameters, optional
+        The plant's parameters; None gives :class:`Parameters` ().
+    name : str
+        The argument's name in the caller, for the error message.
+
+    Returns
+    -------
+    Parameters
+
+    Raises
+    ------
+    ParameterError
+        ``params`` is neither None nor a :class:`Parameters`.
+    """
+    params = check_parameters(name, params)
+    return Parameters() if params is None else params

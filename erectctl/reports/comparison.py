@@ -414,7 +414,7 @@ def _sync_excess_text(runs, name):
 def _thrust_errors(result, nominal, gains=None):
     """z3 + z4 = x3 + x4 - F_t along a model-based run [N] (nominal areas, measured pressures)."""
     gains = Gains() if gains is None else gains
-    s, pn = result.signals, nominal._packed
+    s, pn = result.signals, nominal.packed()
     geo = nominal.mechanism.geometry
     out = np.empty(result.t.shape)
     for i, theta in enumerate(s["theta"]):
@@ -490,7 +490,7 @@ def _hold_text(runs, name):
         _plant, ctrl = run_states(r, runs.params, runs.nominal)
         theta, theta_dot = float(s["theta"][-1]), float(s["theta_dot"][-1])
         stop = nominal_stop_force(theta, theta_dot, ctrl[-1, 1], ctrl[-1, 2],
-                                  runs.nominal._packed)[0]
+                                  runs.nominal.packed())[0]
         Ft = float(s["F_t"][-1])
         text += (f" At the end F_t = {_fmt(Ft * _KN)} kN; the nominal stop force 2 F_0N at "
                  f"the measured angle is {_fmt(2.0 * stop * _KN)} kN, while the rods carry "

@@ -358,7 +358,7 @@ def lumped_uncertainty(result, params=None, nominal=None, gains=None, disturbanc
     params = Parameters() if params is None else params
     nominal = nominal_parameters(params) if nominal is None else nominal
     residual = residual_series(result, params, nominal, gains, disturbance)
-    pn = nominal._packed
+    pn = nominal.packed()
     theta = run_states(result, params, nominal)[0][:, 0]
     return np.array([nominal_inertia(th, pn)[0] for th in theta]) * residual
 
@@ -373,7 +373,7 @@ def rise_integral_thrust(result, params=None, nominal=None):
     params = Parameters() if params is None else params
     nominal = nominal_parameters(params) if nominal is None else nominal
     plant, ctrl = run_states(result, params, nominal)
-    pn = nominal._packed
+    pn = nominal.packed()
     return np.array([nominal_inertia(th, pn)[0] for th in plant[:, 0]]) * ctrl[:, 0]
 
 

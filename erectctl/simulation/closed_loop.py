@@ -184,7 +184,7 @@ def closed_loop_problem(controller, case=1, params=None, nominal=None, gains=Non
     x_plant = rest_state(params)
     names = list(STATE_NAMES) + list(ctrl.states)
     x0 = np.concatenate([x_plant, ctrl.x0])
-    p = fused.pack_closed_loop(params._packed, ctrl, traj.knots, traj.coeffs, x_plant[0],
+    p = fused.pack_closed_loop(params.packed(), ctrl, traj.knots, traj.coeffs, x_plant[0],
                                traj.spec.theta_end, disturbance)
     return ClosedLoopProblem(x0=x0, p=p, names=names, traj=traj, controller=ctrl,
                              functions=fused.loop_functions(ctrl), params=params,

@@ -12,7 +12,7 @@ Layer: simulation.  Imports the base and model layers only.
 
 from .._validate import check_duration, check_int, check_real, check_step
 from ..errors import ParameterError
-from ..model.parameters import Parameters
+from ..model.parameters import check_parameters
 
 __all__ = ["T_FINAL_MAX", "DT_MIN", "DT_MAX", "N_SAMPLES_MAX", "RTOL_MIN", "RTOL_MAX",
            "U_LIMIT", "check_parameters", "check_grid", "check_rtol", "check_samples"]
@@ -30,25 +30,6 @@ RTOL_MAX = 1e-2
 #: Largest |pump command| of an open-loop run [V] (the pumps saturate at
 #: pump.u_max, 10 V by default; beyond this a command means nothing).
 U_LIMIT = 1e3
-
-
-def check_parameters(name, value, allow_none=True):
-    """``value`` if it is a :class:`erectctl.Parameters` (or None).
-
-    A dict or a file name is refused with a message that says how to make
-    one (``Parameters.from_dict``, ``Parameters.from_toml``).
-    """
-    if value is None and allow_none:
-        return None
-    if isinstance(value, Parameters):
-        return value
-    hint = ""
-    if isinstance(value, dict):
-        hint = "; build one with erectctl.Parameters.from_dict(...)"
-    elif isinstance(value, str) or hasattr(value, "__fspath__"):
-        hint = "; read a file with erectctl.Parameters.from_toml(path)"
-    raise ParameterError(f"{name} = {value!r:.80} has type {type(value).__name__}; expected "
-                         f"an erectctl.Parameters{hint}")
 
 
 def check_grid(t_final, dt):
