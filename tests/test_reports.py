@@ -219,7 +219,7 @@ def test_sampled_study_on_a_short_run(short_runs):
             assert study.row(1, name, 1e-3, "ideal").ok
     text = reports.build_report([short_runs], {}, studies={"sampled": study})
     section = text.split("## Sampled-data control with realistic sensors")[1].split("\n## ")[0]
-    from erectctl.reports.runs import _fmt
+    from erectctl.reports.format import sig4 as _fmt
     r = study.row(1, "RISE-TAS", 1e-3)
     assert f"| RISE-TAS | {_fmt(short_runs.results['RISE-TAS'].tracking.Me)} | " \
         f"{_fmt(r.tracking_Me)} |" in section
@@ -238,7 +238,7 @@ def test_antiwindup_study_on_a_short_run(short_runs):
     """Off rows are the comparison runs; the freeze rows are runs with the option; the
     section's table and sentences carry the rows' numbers."""
     from erectctl.reports import studies
-    from erectctl.reports.runs import _fmt
+    from erectctl.reports.format import sig4 as _fmt
     study = studies.antiwindup_study([short_runs])
     assert [(r.controller, r.anti_windup) for r in study.rows] == [
         (n, m) for n in studies.ANTIWINDUP_CONTROLLERS for m in ("off", "freeze")]

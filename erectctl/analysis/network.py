@@ -157,3 +157,32 @@ def designed_network(cases=CASES, params=None, nominal=None, gains=None, samples
     if key is not None:
         _DESIGNS[key] = design
     return design
+
+
+#: Hidden layers of RISE-NN-TAS that :func:`network_choice` knows.
+CENTRES_CHOICES = ("paper", "designed")
+
+
+def network_choice(centres="paper", params=None, nominal=None, gains=None):
+    """(network, gains) of RISE-NN-TAS for ``centres`` in :data:`CENTRES_CHOICES`.
+
+    ``"paper"``: the paper's centres and ``gains`` (default :class:`Gains`);
+    ``"designed"``: :func:`designed_network` (K-means on the scaled input,
+    Section 3.3), with its width and Gamma in the gains.
+
+    Raises
+    ------
+    ParameterError
+        For ``centres`` not in :data:`CENTRES_CHOICES`.
+    """
+    from ..errors import ParameterError
+    gains = Gains() if gains is None else gains
+    if centres == "paper":
+        return paper_network(), gains
+    if centres == "designed":
+        design = designed_network(params=params, nominal=nominal, gains=gains)
+        return design.network, design.gains(gains)
+    raise ParameterError(f"centres = {centres!r} is not one of {list(CENTRES_CHOICES)}")
+
+
+__all__ += ["CENTRES_CHOICES", "network_choice"]

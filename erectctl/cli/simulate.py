@@ -155,8 +155,8 @@ def _run_simulate(args):
     params, nominal = _load_models(args)
     gains = load_gains(args.gains)
     sample_time, delay, sensors = _sampling(args)
+    from ..analysis.network import network_choice
     from ..reports import format_tables, run_case, summary_json, write_figures
-    from ..reports.runs import network_choice
     names = CONTROLLER_CHOICES if args.controller == _ALL else (args.controller,)
     centres = None
     if args.centres != "paper" and "RISE-NN-TAS" in names:

@@ -57,33 +57,28 @@ from ..model.kinematics import cylinder_extension
 from ..model.sensors import MEASUREMENT_NAMES, Sensors, realistic_sensors
 from ..simulation import DT_OUT, SETTLE
 from ..analysis.uncertainty import run_states
-from .frequency import _hz
 from .comparison_figures import ENERGY_FIGURE, figure_files, write_energy_figure, write_figures
+from .format import ERROR_LABELS, ERROR_UNITS, INDEX_METRICS, KN, hz, sig4
 from .runs import (
-    _KN,
-    _LABELS,
-    _METRICS,
-    _TAS,
-    _UNITS,
     FIGURE_NAMES,
     NN_CORRELATION_MIN,
     NN_SKIP,
     PAPER_TABLE_NUMBERS,
     PAPER_TABLES,
     SATURATION_WINDOW,
+    TAS_CONTROLLERS,
     TRANSIENT_FACTOR,
     TRANSIENT_WINDOW,
-    _correlation,
-    _fig_ref,
-    _fmt,
-    _rms,
-    _window,
+    correlation,
     event_times,
     lumped_uncertainty,
     nn_correlation,
+    paper_figure_ref,
     rise_integral_thrust,
+    rms,
     run_case,
     transient_ratios,
+    window_mask,
 )
 from .studies import (COLLISION_CONTROLLERS, COLLISION_LAMBDAS, DIVERGED_DEG, SENSOR_SETS,
                       antiwindup_study, collision_study, diverged, end_stop_reach,
@@ -117,18 +112,18 @@ def format_tables(runs):
         how += (f", controllers sampled every {1e3 * sampling['sample_time']:g} ms with a "
                 f"{1e3 * sampling['delay']:g} ms delay, {_sensors_label(sampling['sensors'])}")
     for kind in ("tracking", "sync"):
-        unit = _UNITS[kind]
+        unit = ERROR_UNITS[kind]
         number = PAPER_TABLE_NUMBERS[(runs.case, kind)]
-        lines.append(f"Case {runs.case}: {_LABELS[kind]} [{unit}] "
+        lines.append(f"Case {runs.case}: {ERROR_LABELS[kind]} [{unit}] "
                      f"(cf. paper Table {number}; {how})")
         header = f"{'controller':<13}" + "".join(
-            f"{label + ' [' + unit + ']':>16}" for _key, label in _METRICS)
+            f"{label + ' [' + unit + ']':>16}" for _key, label in INDEX_METRICS)
         lines.append(header)
         lines.append("-" * len(header))
         for name, res in runs.results.items():
             m = getattr(res, kind)
-            lines.append(f"{name:<13}" + "".join(f"{_fmt(getattr(m, key)):>16}"
-                                                 for key, _label in _METRICS))
+            lines.append(f"{name:<13}" + "".join(f"{sig4(getattr(m, key)):>16}"
+                                                 for key, _label in INDEX_METRICS))
         lines.append("")
     return "\n".join(lines).rstrip() + "\n"
 
@@ -229,20 +224,20 @@ def check_claims(runs):
     """
     res, case, claims = runs.results, runs.case, []
     if all(name in res for name in CONTROLLER_NAMES):
-        for key, label in _METRICS:
+        for key, label in INDEX_METRICS:
             values = [getattr(res[name].tracking, key) for name in CONTROLLER_NAMES]
             ok = all(a < b for a, b in zip(values, values[1:]))
             claims.append(Claim(case, f"tracking {label} ranks RISE-NN-TAS < RISE-TAS < "
                                       f"RFC-TAS < PID-CC", ok,
-                                " vs ".join(f"{_fmt(v)}" for v in values) + " deg"))
-    if "PID-CC" in res and any(name in res for name in _TAS):
+                                " vs ".join(f"{sig4(v)}" for v in values) + " deg"))
+    if "PID-CC" in res and any(name in res for name in TAS_CONTROLLERS):
         pid = res["PID-CC"].sync.Me
         parts, ok = [], True
-        for name in _TAS:
+        for name in TAS_CONTROLLERS:
             if name in res:
                 me = res[name].sync.Me
                 ok &= me < pid
-                parts.append(f"{name} {_fmt(me)} {'<' if me < pid else '>='} {_fmt(pid)}")
+                parts.append(f"{name} {sig4(me)} {'<' if me < pid else '>='} {sig4(pid)}")
         claims.append(Claim(case, "sync M_e of each TAS controller is below PID-CC's", ok,
                             "; ".join(parts) + " mm"))
     ratios = {name: transient_ratios(r, runs.params) for name, r in res.items()}
@@ -251,7 +246,7 @@ def check_claims(runs):
         for name, tr in ratios.items():
             x = tr[what]
             ok &= x.visible
-            parts.append(f"{name} {_fmt(x.ratio)} (t = {_fmt(x.time)} s)")
+            parts.append(f"{name} {sig4(x.ratio)} (t = {sig4(x.time)} s)")
         if parts:
             claims.append(Claim(
                 case, f"the {what} transient is visible in the tracking error of every "
@@ -266,7 +261,7 @@ def check_claims(runs):
             # RISE integral, which is no function approximator, is the yardstick
             rt = res["RISE-TAS"]
             m = (rt.t >= NN_SKIP) & (rt.t <= rt.t_end)
-            rho_i = _correlation(lumped_uncertainty(rt, runs.params, runs.nominal)[m],
+            rho_i = correlation(lumped_uncertainty(rt, runs.params, runs.nominal)[m],
                                  rise_integral_thrust(rt, runs.params, runs.nominal)[m])
             evidence += (f"; RISE-TAS's RISE integral, a plain integrator of z2, follows "
                          f"its lumped uncertainty at r = {rho_i:.3f}, so the criterion "
@@ -309,7 +304,7 @@ def study_claims(collision, network):
                 # lower by more than 1 % and in runs that track: rounding-level changes
                 # and diverged runs do not count as the compensation helping
                 ok &= b < 0.99 * a and not lost
-                parts.append(f"{name} {_fmt(a)} -> {_fmt(b)} deg{lost}")
+                parts.append(f"{name} {sig4(a)} -> {sig4(b)} deg{lost}")
             if parts:
                 claims.append(Claim(
                     case, f"the collision compensation lowers the {what} peak of RISE-TAS "
@@ -326,8 +321,8 @@ def study_claims(collision, network):
             claims.append(Claim(
                 case, f"{label} beats RISE-TAS with its integral gain matched to the "
                       f"network's (tracking M_e, mu and sigma)", ok,
-                ", ".join(f"{k} {_fmt(getattr(r.tracking, k))} vs "
-                          f"{_fmt(getattr(base.tracking, k))}" for k in keys) + " deg"))
+                ", ".join(f"{k} {sig4(getattr(r.tracking, k))} vs "
+                          f"{sig4(getattr(base.tracking, k))}" for k in keys) + " deg"))
     return claims
 
 
@@ -351,12 +346,12 @@ def _sync_text(runs, name):
     r = runs.results[name]
     s, t = r.signals, r.t
     i = int(np.argmax(np.abs(s["sync_error"])))
-    near = _window(t, t[i], SATURATION_WINDOW)
+    near = window_mask(t, t[i], SATURATION_WINDOW)
     u = float(np.max(np.maximum(np.abs(s["u1"][near]), np.abs(s["u2"][near]))))
     u_max = runs.params.pump.u_max
-    return (f"{name}: sync M_e {_fmt(r.sync.Me)} mm at t = {float(t[i]):.2f} s "
+    return (f"{name}: sync M_e {sig4(r.sync.Me)} mm at t = {float(t[i]):.2f} s "
             f"({_where(float(t[i]), event_times(r, runs.params))}); largest pump command "
-            f"within +-{SATURATION_WINDOW:g} s of it {_fmt(u)} V"
+            f"within +-{SATURATION_WINDOW:g} s of it {sig4(u)} V"
             + (f", beyond the +-{u_max:g} V saturation." if u > u_max else "."))
 
 
@@ -369,43 +364,43 @@ def _sync_excess_text(runs, name):
     i = int(np.argmax(sync))
     t_max = float(t[i])
     ev = event_times(res, runs.params)
-    near = _window(t, t_max, SATURATION_WINDOW)
+    near = window_mask(t, t_max, SATURATION_WINDOW)
     u1, u2 = float(np.max(np.abs(s["u1"][near]))), float(np.max(np.abs(s["u2"][near])))
     over = [f"pump {k}" for k, u in ((1, u1), (2, u2)) if u > u_max]
     dt_stage = t_max - ev.stage_change if math.isfinite(ev.stage_change) else math.nan
-    text = (f"{name}'s sync M_e ({_fmt(res.sync.Me)} mm) is not below PID-CC's "
-            f"({_fmt(pid.sync.Me)} mm). It occurs at t = {t_max:.3f} s")
+    text = (f"{name}'s sync M_e ({sig4(res.sync.Me)} mm) is not below PID-CC's "
+            f"({sig4(pid.sync.Me)} mm). It occurs at t = {t_max:.3f} s")
     if math.isfinite(dt_stage) and abs(dt_stage) <= TRANSIENT_WINDOW:
         text += f", {1e3 * dt_stage:+.0f} ms from the stage change (t = {ev.stage_change:.3f} s)"
     text += (f". Within +-{SATURATION_WINDOW:g} s of it the pump commands reach "
-             f"|u1| = {_fmt(u1)} V and |u2| = {_fmt(u2)} V")
+             f"|u1| = {sig4(u1)} V and |u2| = {sig4(u2)} V")
     text += (f", so {' and '.join(over)} {'exceed' if len(over) > 1 else 'exceeds'} the "
              f"+-{u_max:g} V saturation and cannot deliver the flows the allocation "
              f"alpha3 l1 = alpha4 l2 asks for." if over
              else f", inside the +-{u_max:g} V range.")
     k1 = Gains().k1
     z2 = np.abs(_z2(res, k1))
-    far = ~_window(t, t_max, TRANSIENT_WINDOW)
-    text += (f" |z2| peaks at {_fmt(float(np.max(z2[near])))} rad/s there (median elsewhere "
-             f"{_fmt(float(np.median(z2[far])))} rad/s)")
+    far = ~window_mask(t, t_max, TRANSIENT_WINDOW)
+    text += (f" |z2| peaks at {sig4(float(np.max(z2[near])))} rad/s there (median elsewhere "
+             f"{sig4(float(np.median(z2[far])))} rad/s)")
     if name == "RISE-NN-TAS":
-        nn = s["nn_thrust"][near] * _KN
-        ft = s["F_t"][near] * _KN
-        text += (f"; the network's thrust swings between {_fmt(float(nn.min()))} and "
-                 f"{_fmt(float(nn.max()))} kN and the total thrust F_t between "
-                 f"{_fmt(float(ft.min()))} and {_fmt(float(ft.max()))} kN within "
+        nn = s["nn_thrust"][near] * KN
+        ft = s["F_t"][near] * KN
+        text += (f"; the network's thrust swings between {sig4(float(nn.min()))} and "
+                 f"{sig4(float(nn.max()))} kN and the total thrust F_t between "
+                 f"{sig4(float(ft.min()))} and {sig4(float(ft.max()))} kN within "
                  f"+-{SATURATION_WINDOW:g} s (adaptation Gamma h z2 with Gamma = "
                  f"{Gains().gamma:g} I is driven by the z2 spike)")
     rest = float(np.max(sync[far])) if np.any(far) else math.nan
     text += (f". Away from that instant (|t - {t_max:.2f}| > {TRANSIENT_WINDOW:g} s) its "
-             f"largest sync error is {_fmt(rest)} mm, "
+             f"largest sync error is {sig4(rest)} mm, "
              f"{'below' if rest < pid.sync.Me else 'not below'} PID-CC's M_e.")
     if "RISE-TAS" in runs.results and name != "RISE-TAS":
         other = runs.results["RISE-TAS"]
-        w = _window(other.t, t_max, SATURATION_WINDOW)
+        w = window_mask(other.t, t_max, SATURATION_WINDOW)
         um = max(float(np.max(np.abs(other.signals["u1"][w]))),
                  float(np.max(np.abs(other.signals["u2"][w]))))
-        text += (f" RISE-TAS, the same law without the network, stays at |u| <= {_fmt(um)} V "
+        text += (f" RISE-TAS, the same law without the network, stays at |u| <= {sig4(um)} V "
                  f"in the same window.")
     return text
 
@@ -444,9 +439,9 @@ def _oscillation_text(result, params):
     v_min = float(np.min(np.abs(result.signals["xp1_dot"][m])))
     eps_v = params.cylinder.eps_v
     text = (f" Between {NN_SKIP:g} s and the stage change the dominant frequency of its "
-            f"tracking error is {f:.3g} Hz (RMS {_fmt(_rms(e))} deg; d(t) has "
+            f"tracking error is {f:.3g} Hz (RMS {sig4(rms(e))} deg; d(t) has "
             f"{params.disturbance.omega / (2.0 * math.pi):.3g} Hz) and cylinder 1's rod "
-            f"speed goes down to {_fmt(1e3 * v_min)} mm/s")
+            f"speed goes down to {sig4(1e3 * v_min)} mm/s")
     if v_min < eps_v:
         return text + (f", below the {1e3 * eps_v:g} mm/s width of the seal's Coulomb "
                        f"friction: the rod comes to rest once per cycle, consistent "
@@ -464,8 +459,8 @@ def _controller_text(runs, name):
     u = np.maximum(np.abs(r.signals["u1"]), np.abs(r.signals["u2"]))
     j = int(np.argmax(u))
     u_max = runs.params.pump.u_max
-    return (f"{name}: tracking M_e {_fmt(r.tracking.Me)} deg at t = {tm:.2f} s ({where}); "
-            f"largest pump command {_fmt(float(u[j]))} V at t = {float(r.t[j]):.2f} s; "
+    return (f"{name}: tracking M_e {sig4(r.tracking.Me)} deg at t = {tm:.2f} s ({where}); "
+            f"largest pump command {sig4(float(u[j]))} V at t = {float(r.t[j]):.2f} s; "
             f"commands beyond +-{u_max:g} V in {100 * float(np.mean(u > u_max)):.2g} % of "
             f"the samples." + _oscillation_text(r, runs.params))
 
@@ -482,8 +477,8 @@ def _hold_text(runs, name):
     if p_max < 0.9 * P.fluid.P_relief and abs(u_mean) < P.pump.u_max:
         return ""
     text = (f"{name}: after the reference stops (t > {r.t_end:.2f} s) the mean pump "
-            f"command is {_fmt(u_mean)} V and the piston-side pressure reaches "
-            f"{_fmt(p_max * 1e-6)} MPa (relief valve at {_fmt(P.fluid.P_relief * 1e-6)} MPa); "
+            f"command is {sig4(u_mean)} V and the piston-side pressure reaches "
+            f"{sig4(p_max * 1e-6)} MPa (relief valve at {sig4(P.fluid.P_relief * 1e-6)} MPa); "
             f"the load ends at theta = {math.degrees(s['theta'][-1]):.4f} deg, pressed into "
             f"the compliant end stops.")
     if name != "PID-CC":
@@ -492,9 +487,9 @@ def _hold_text(runs, name):
         stop = nominal_stop_force(theta, theta_dot, ctrl[-1, 1], ctrl[-1, 2],
                                   runs.nominal.packed())[0]
         Ft = float(s["F_t"][-1])
-        text += (f" At the end F_t = {_fmt(Ft * _KN)} kN; the nominal stop force 2 F_0N at "
-                 f"the measured angle is {_fmt(2.0 * stop * _KN)} kN, while the rods carry "
-                 f"F1 + F2 = {_fmt((s['F1'][-1] + s['F2'][-1]) * _KN)} kN.")
+        text += (f" At the end F_t = {sig4(Ft * KN)} kN; the nominal stop force 2 F_0N at "
+                 f"the measured angle is {sig4(2.0 * stop * KN)} kN, while the rods carry "
+                 f"F1 + F2 = {sig4((s['F1'][-1] + s['F2'][-1]) * KN)} kN.")
         if abs(Ft - 2.0 * stop) < 0.2 * abs(Ft):
             text += (" The stop term dominates the demanded thrust, so more penetration asks "
                      "for more thrust (Eq. 25 writes F_d, which holds F_0N, as a function of "
@@ -517,25 +512,25 @@ def _network_text(runs):
     ev = event_times(r, runs.params)
     stage = []
     if math.isfinite(ev.stage_change):
-        w = _window(r.t, ev.stage_change, SATURATION_WINDOW)
+        w = window_mask(r.t, ev.stage_change, SATURATION_WINDOW)
         stage = [
             f"RISE-NN-TAS: within +-{SATURATION_WINDOW:g} s of the stage change the lumped "
-            f"uncertainty spans {_fmt(float(actual[w].min()) * _KN)} to "
-            f"{_fmt(float(actual[w].max()) * _KN)} kN while the network's thrust spans "
-            f"{_fmt(float(nn[w].min()) * _KN)} to {_fmt(float(nn[w].max()) * _KN)} kN: the "
+            f"uncertainty spans {sig4(float(actual[w].min()) * KN)} to "
+            f"{sig4(float(actual[w].max()) * KN)} kN while the network's thrust spans "
+            f"{sig4(float(nn[w].min()) * KN)} to {sig4(float(nn[w].max()) * KN)} kN: the "
             f"network reacts to the z2 transient of the stage change (its adaptation is "
             f"driven by z2, not by the uncertainty itself) and swings far beyond what it "
             f"is meant to learn."]
     return stage + [
         f"RISE-NN-TAS: the network's thrust correlates with the lumped uncertainty at "
         f"r = {nn_correlation(r, actual):.3f} (network plus RISE integral: "
-        f"r = {_correlation(actual[m], nn[m] + rise[m]):.3f}) over {NN_SKIP:g} s <= t <= "
-        f"t_end; RMS lumped uncertainty {_fmt(_rms(actual[m]) * _KN)} kN, network "
-        f"{_fmt(_rms(nn[m]) * _KN)} kN, RISE integral {_fmt(_rms(rise[m]) * _KN)} kN.",
+        f"r = {correlation(actual[m], nn[m] + rise[m]):.3f}) over {NN_SKIP:g} s <= t <= "
+        f"t_end; RMS lumped uncertainty {sig4(rms(actual[m]) * KN)} kN, network "
+        f"{sig4(rms(nn[m]) * KN)} kN, RISE integral {sig4(rms(rise[m]) * KN)} kN.",
         f"RISE-NN-TAS: network plus RISE integral exceed the lumped uncertainty because the "
-        f"thrust loop lags: z3 + z4 = x3 + x4 - F_t has RMS {_fmt(_rms(z34[m]) * _KN)} kN "
-        f"(RMS F_t {_fmt(_rms(r.signals['F_t'][m]) * _KN)} kN) and follows the lumped "
-        f"uncertainty with slope {slope:.3g} (r = {_correlation(actual[m], z34[m]):.3f}); "
+        f"thrust loop lags: z3 + z4 = x3 + x4 - F_t has RMS {sig4(rms(z34[m]) * KN)} kN "
+        f"(RMS F_t {sig4(rms(r.signals['F_t'][m]) * KN)} kN) and follows the lumped "
+        f"uncertainty with slope {slope:.3g} (r = {correlation(actual[m], z34[m]):.3f}); "
         f"(k_r + k_s)/k_3 = {(g.k_r + g.k_s) / g.k3:.3g} is what the flow law leaves, since "
         f"it can only use the computable part of dF_t/dt (the nominal estimate of "
         f"theta_ddot).",
@@ -557,13 +552,13 @@ def _divergence_text(runs, name):
     after = t > ev.stage_change if math.isfinite(ev.stage_change) else np.zeros(t.shape, bool)
     s_min = (min(float(s["s1"][after].min()), float(s["s2"][after].min()))
              if np.any(after) else math.nan)
-    text = (f"{name} loses the reference (tracking M_e {_fmt(r.tracking.Me)} deg, sync M_e "
-            f"{_fmt(r.sync.Me)} mm): |theta - x1d| first exceeds 0.5 deg at t = "
+    text = (f"{name} loses the reference (tracking M_e {sig4(r.tracking.Me)} deg, sync M_e "
+            f"{sig4(r.sync.Me)} mm): |theta - x1d| first exceeds 0.5 deg at t = "
             f"{t_lost:.2f} s ({_where(t_lost, ev)}); the pump commands first exceed "
-            f"+-{P.pump.u_max:g} V at t = {t_sat:.2f} s and reach {_fmt(float(u.max()))} V "
+            f"+-{P.pump.u_max:g} V at t = {t_sat:.2f} s and reach {sig4(float(u.max()))} V "
             f"(no anti-windup: the integrators keep integrating while the pumps are "
-            f"saturated); the rod-side pressure reaches {_fmt(p_f * 1e-6)} MPa (relief at "
-            f"{_fmt(P.fluid.P_relief * 1e-6)} MPa)")
+            f"saturated); the rod-side pressure reaches {sig4(p_f * 1e-6)} MPa (relief at "
+            f"{sig4(P.fluid.P_relief * 1e-6)} MPa)")
     if math.isfinite(s_min):
         text += (f" and after the stage change the first stage is driven back off its "
                  f"stop to s = {s_min:.3f} m (l_s = {P.cylinder.stroke1:g} m)")
@@ -590,25 +585,25 @@ def discussion(all_runs):
             paper = PAPER_TABLES[(case, kind)]
             text = ", ".join(f"{name} {getattr(r, kind).Me / paper[name][0]:.3g}x"
                              for name, r in res.items())
-            items.append(f"Our {kind} M_e [{_UNITS[kind]}] over the paper's Table "
+            items.append(f"Our {kind} M_e [{ERROR_UNITS[kind]}] over the paper's Table "
                          f"{PAPER_TABLE_NUMBERS[(case, kind)]} value: {text}.")
         if all(name in res for name in CONTROLLER_NAMES):
-            tas = [res[name].sync.Me for name in _TAS]
-            paper_tas = [PAPER_TABLES[(case, "sync")][name][0] for name in _TAS]
+            tas = [res[name].sync.Me for name in TAS_CONTROLLERS]
+            paper_tas = [PAPER_TABLES[(case, "sync")][name][0] for name in TAS_CONTROLLERS]
             items.append(
                 f"The paper's three TAS controllers have nearly equal sync M_e (max/min "
                 f"{max(paper_tas) / min(paper_tas):.3g}); ours differ by max/min "
                 f"{max(tas) / min(tas):.3g} ("
-                + ", ".join(f"{n} {_fmt(v)} mm" for n, v in zip(_TAS, tas)) + ").")
+                + ", ".join(f"{n} {sig4(v)} mm" for n, v in zip(TAS_CONTROLLERS, tas)) + ").")
             mus = {name: res[name].sync.mu for name in CONTROLLER_NAMES}
             lowest = min(mus, key=mus.get)
             items.append(
                 f"Sync mu is lowest for {lowest} ("
-                + ", ".join(f"{n} {_fmt(v)}" for n, v in mus.items())
+                + ", ".join(f"{n} {sig4(v)}" for n, v in mus.items())
                 + " mm); in the paper's table PID-CC has the lowest mu and the highest M_e "
                   "and sigma.")
             pid = res["PID-CC"].sync.Me
-            items += [_sync_excess_text(runs, name) for name in _TAS
+            items += [_sync_excess_text(runs, name) for name in TAS_CONTROLLERS
                       if res[name].sync.Me >= pid and not diverged(res[name])]
         items += [_sync_text(runs, name) for name in res]
         items += [_controller_text(runs, name) for name in res]
@@ -623,12 +618,12 @@ def discussion(all_runs):
             v_pos = float(np.interp(ev.in_position, t, s["xp1_dot"])) * 1e3
             reach = end_stop_reach(r, runs.params) * 1e6
             touch = (f"its second stage never touches the end stop (it stops "
-                     f"{_fmt(-reach)} um short)" if reach < 0.0 else
-                     f"its second stage presses up to {_fmt(reach)} um into the end stop")
+                     f"{sig4(-reach)} um short)" if reach < 0.0 else
+                     f"its second stage presses up to {sig4(reach)} um into the end stop")
             items.append(
                 f"{name}: the in-position transient is not visible (ratio "
-                f"{_fmt(tr['in position'].ratio)}); cylinder 1 comes within 1 mm of its end "
-                f"stop at {_fmt(v_pos)} mm/s against {_fmt(v_stage)} mm/s at the stage change "
+                f"{sig4(tr['in position'].ratio)}); cylinder 1 comes within 1 mm of its end "
+                f"stop at {sig4(v_pos)} mm/s against {sig4(v_stage)} mm/s at the stage change "
                 f"(the reference comes to rest at 90 deg, where the full stroke ends), and "
                 f"{touch}.")
         items += [_divergence_text(runs, name) for name in res if diverged(res[name])]
@@ -661,16 +656,16 @@ _FIGURE_CAPTIONS = {
 
 
 def _md_table(runs, kind):
-    unit = _UNITS[kind]
+    unit = ERROR_UNITS[kind]
     paper = PAPER_TABLES[(runs.case, kind)]
     head = ["controller"] + [f"{label} ours [{unit}]" if i % 2 == 0 else f"{label} paper"
-                             for _key, label in _METRICS for i in (0, 1)]
+                             for _key, label in INDEX_METRICS for i in (0, 1)]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for name, r in runs.results.items():
         m = getattr(r, kind)
         cells = [name]
-        for k, (key, _label) in enumerate(_METRICS):
-            cells += [_fmt(getattr(m, key)), f"{paper[name][k]:.4f}" if name in paper else "-"]
+        for k, (key, _label) in enumerate(INDEX_METRICS):
+            cells += [sig4(getattr(m, key)), f"{paper[name][k]:.4f}" if name in paper else "-"]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -709,7 +704,7 @@ def _energy_lines(audit, figure=None):
            "| largest balance error [% of pump work] |", "|---|---|---|---|---|---|"]
     for (case, name), b in audit.balances.items():
         passive = ("all <= 0" if b.passive else
-                   "violated: " + ", ".join(f"{k} {_fmt(v)}" for k, v in b.violations.items()))
+                   "violated: " + ", ".join(f"{k} {sig4(v)}" for k, v in b.violations.items()))
         out.append(f"| {case} | {name} | {b.pump_work * 1e-3:.1f} | {b.supplied * 1e-3:.1f} | "
                    f"{passive} | {100 * b.residual:.2g} |")
     n_ok = sum(b.passive and b.residual < 0.01 for b in audit.balances.values())
@@ -740,7 +735,7 @@ def _energy_lines(audit, figure=None):
                 f"whatever its pressure, delivers {injected * 1e-3:.1f} kJ while its chamber "
                 f"is above the charge pressure (pump work {pump * 1e-3:.1f} kJ); the audit "
                 f"flags it: " + ", ".join(f"{k} (largest power / largest |power| "
-                                          f"{_fmt(v)})" for k, v in audit.ideal.violations.items())
+                                          f"{sig4(v)})" for k, v in audit.ideal.violations.items())
                 + f"; balance error {100 * audit.ideal.residual:.2g} %.", ""]
     return out
 
@@ -763,11 +758,11 @@ def _collision_lines(study):
     for r in study.rows:
         if r.mode == "events" and r.lam != lam_d:
             continue
-        out.append(f"| {r.case} | {r.controller} | {r.mode} | {_fmt(r.lift_off)} | "
-                   f"{_fmt(r.stage_change)} | {_fmt(r.in_position)} | {_fmt(r.Me)} | "
-                   f"{_fmt(r.sync_Me)} |")
-    reach = [f"case {r.case} {r.controller} {_fmt(-r.end_reach * 1e6)} um short (first "
-             f"stage {_fmt(r.stage_seat * 1e6)} um into its stop at the end)"
+        out.append(f"| {r.case} | {r.controller} | {r.mode} | {sig4(r.lift_off)} | "
+                   f"{sig4(r.stage_change)} | {sig4(r.in_position)} | {sig4(r.Me)} | "
+                   f"{sig4(r.sync_Me)} |")
+    reach = [f"case {r.case} {r.controller} {sig4(-r.end_reach * 1e6)} um short (first "
+             f"stage {sig4(r.stage_seat * 1e6)} um into its stop at the end)"
              for r in study.rows if r.mode == study.default_mode and r.end_reach < 0.0
              and r.Me <= DIVERGED_DEG]
     if reach:
@@ -791,7 +786,7 @@ def _collision_lines(study):
                 cells.append("-")
                 continue
             off = study.row(c, n, "off")
-            cells.append(f"{_fmt(r.stage_change)} ({r.stage_change / off.stage_change:.2f})")
+            cells.append(f"{sig4(r.stage_change)} ({r.stage_change / off.stage_change:.2f})")
         label = f"{lam:.3g}" + (" (derived)" if lam == lam_d else "")
         out.append(f"| {label} | " + " | ".join(cells) + " |")
     best, ratios = study.best_lambda()
@@ -836,8 +831,8 @@ def _network_lines(study):
            "|---|---|---|---|---|---|---|---|"]
     for r in study.rows:
         rn = "-" if not math.isfinite(r.r_network) else f"{r.r_network:.3f}"
-        out.append(f"| {r.case} | {r.label} | {_fmt(r.tracking.Me)} | {_fmt(r.tracking.mu)} | "
-                   f"{_fmt(r.tracking.sigma)} | {_fmt(r.sync.Me)} | {rn} | "
+        out.append(f"| {r.case} | {r.label} | {sig4(r.tracking.Me)} | {sig4(r.tracking.mu)} | "
+                   f"{sig4(r.tracking.sigma)} | {sig4(r.sync.Me)} | {rn} | "
                    f"{r.r_integral:.3f} |")
     out.append("")
     for case in sorted({r.case for r in study.rows}):
@@ -861,9 +856,9 @@ def _network_lines(study):
                   if getattr(d_row.tracking, k) < getattr(b.tracking, k)]
         text += (f" The designed network against the gain-matched RISE-TAS: lower in "
                  f"{', '.join(better) if better else 'none'} of (M_e, mu, sigma) "
-                 f"({_fmt(d_row.tracking.Me)} vs {_fmt(b.tracking.Me)}, "
-                 f"{_fmt(d_row.tracking.mu)} vs {_fmt(b.tracking.mu)}, "
-                 f"{_fmt(d_row.tracking.sigma)} vs {_fmt(b.tracking.sigma)} deg).")
+                 f"({sig4(d_row.tracking.Me)} vs {sig4(b.tracking.Me)}, "
+                 f"{sig4(d_row.tracking.mu)} vs {sig4(b.tracking.mu)}, "
+                 f"{sig4(d_row.tracking.sigma)} vs {sig4(b.tracking.sigma)} deg).")
         out += [f"- {text}"]
     corner = ((g.k_r + g.k_s) * study.matched_k2) / (g.k_r + g.k_s)
     out += ["", "What a function of the reference can learn here: the best least-squares fit "
@@ -894,21 +889,21 @@ def _sampled_tables(study, case, controllers):
     for kind, unit in (("tracking", "deg"), ("sync", "mm")):
         title = "Tracking error theta - x1d" if kind == "tracking" else \
             "Synchronisation error x_p1 - x_p2"
-        head = ["controller", "continuous M_e"] + [f"{_hz(T)} {m}" for T in times
+        head = ["controller", "continuous M_e"] + [f"{hz(T)} {m}" for T in times
                                                   for m in ("M_e", "mu", "sigma")]
         out += [f"*Case {case}. {title} [{unit}], continuous and sampled "
                 f"(realistic sensors, delay {study.delay_fraction:g} T).*", "",
                 "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
         for name in controllers:
-            cells = [name, _fmt(getattr(study.row(case, name, 0), f"{kind}_Me"))]
+            cells = [name, sig4(getattr(study.row(case, name, 0), f"{kind}_Me"))]
             for T in times:
                 r = study.row(case, name, T)
-                cells += [_fmt(getattr(r, f"{kind}_{m}")) for m in ("Me", "mu", "sigma")]
+                cells += [sig4(getattr(r, f"{kind}_{m}")) for m in ("Me", "mu", "sigma")]
             out.append("| " + " | ".join(cells) + " |")
         out.append("")
     verdicts = []
     for name in controllers:
-        parts = [f"{_hz(T)} {_sampled_verdict(study.row(case, name, T))}" for T in times]
+        parts = [f"{hz(T)} {_sampled_verdict(study.row(case, name, T))}" for T in times]
         verdicts.append(f"{name}: " + ", ".join(parts))
     out += [f"Verdicts (run diagnostics), case {case}: " + "; ".join(verdicts) + ".", ""]
     return out
@@ -956,7 +951,7 @@ def _sampled_lines(study, all_runs):
     if not decomp:
         return out
     out += ["### What breaks first", "",
-            f"Case {case0} at {_hz(T0)}, delay {study.delay_fraction:g} T: the ideal sampled "
+            f"Case {case0} at {hz(T0)}, delay {study.delay_fraction:g} T: the ideal sampled "
             "loop (exact readings and a rate sensor), each element of the realistic sensors "
             "alone, the encoder with the rate estimate, and all of them. Tracking M_e [deg] / "
             "sync M_e [mm]; a run that is not ok is marked.", ""]
@@ -964,10 +959,10 @@ def _sampled_lines(study, all_runs):
     out += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for name in decomp:
         c = study.row(case0, name, 0)
-        cells = [name, f"{_fmt(c.tracking_Me)} / {_fmt(c.sync_Me)}"]
+        cells = [name, f"{sig4(c.tracking_Me)} / {sig4(c.sync_Me)}"]
         for label in SENSOR_SETS:
             r = study.row(case0, name, T0, label)
-            cells.append(f"{_fmt(r.tracking_Me)} / {_fmt(r.sync_Me)}"
+            cells.append(f"{sig4(r.tracking_Me)} / {sig4(r.sync_Me)}"
                          + ("" if r.ok else " **not ok**"))
         out.append("| " + " | ".join(cells) + " |")
     out.append("")
@@ -980,22 +975,22 @@ def _sampled_lines(study, all_runs):
         real = study.row(case0, name, T0, "realistic")
 
         def state(row):
-            return (f"{_fmt(row.tracking_Me)} deg" + ("" if row.ok else " and is not ok ("
+            return (f"{sig4(row.tracking_Me)} deg" + ("" if row.ok else " and is not ok ("
                     + ", ".join(k.replace("_", " ") for k in row.fatal) + ")"))
 
         text = (f"**{name}**: the hold and the delay alone take tracking M_e from "
-                f"{_fmt(c.tracking_Me)} to {_fmt(ideal.tracking_Me)} deg. ")
+                f"{sig4(c.tracking_Me)} to {sig4(ideal.tracking_Me)} deg. ")
         both_breaks = (not both.ok) or both.tracking_Me >= BREAK_FACTOR * ideal.tracking_Me
         if bad or ratio >= BREAK_FACTOR:
             text += f"What breaks first is the {worst}: alone it gives {state(r)}."
         elif both_breaks:
             text += (f"No element alone raises it {BREAK_FACTOR:g}-fold (the largest, the "
-                     f"{worst}: {_fmt(r.tracking_Me)} deg); what breaks it is the encoder "
+                     f"{worst}: {sig4(r.tracking_Me)} deg); what breaks it is the encoder "
                      f"through the rate estimate: together they give {state(both)}.")
         else:
             text += (f"No element alone nor the encoder with the rate estimate raises it "
                      f"{BREAK_FACTOR:g}-fold (the largest alone, the {worst}: "
-                     f"{_fmt(r.tracking_Me)} deg; the two together {_fmt(both.tracking_Me)} "
+                     f"{sig4(r.tracking_Me)} deg; the two together {sig4(both.tracking_Me)} "
                      "deg).")
         text += f" All the sensors: {state(real)}."
         items.append(text)
@@ -1033,9 +1028,9 @@ def _antiwindup_verdict(off, on):
         return ", ".join(k.replace("_", " ") for k in row.fatal) or "not ok"
 
     head = f"**{on.controller}**, case {on.case}: "
-    numbers = (f"tracking M_e {_fmt(off.tracking_Me)} -> {_fmt(on.tracking_Me)} deg, sync M_e "
-               f"{_fmt(off.sync_Me)} -> {_fmt(on.sync_Me)} mm, pump saturated "
-               f"{_fmt(off.saturation_s)} -> {_fmt(on.saturation_s)} s")
+    numbers = (f"tracking M_e {sig4(off.tracking_Me)} -> {sig4(on.tracking_Me)} deg, sync M_e "
+               f"{sig4(off.sync_Me)} -> {sig4(on.sync_Me)} mm, pump saturated "
+               f"{sig4(off.saturation_s)} -> {sig4(on.saturation_s)} s")
     if not off.ok and on.ok:
         return head + f"the paper's law loses the run ({fatal(off)}); with the freeze it is " \
             f"ok ({numbers})."
@@ -1073,8 +1068,8 @@ def _antiwindup_lines(study):
            "|---|---|---|---|---|---|---|---|"]
     for r in study.rows:
         ok = "yes" if r.ok else "**no** (" + ", ".join(r.fatal) + ")"
-        out.append(f"| {r.case} | {r.controller} | {r.anti_windup} | {_fmt(r.tracking_Me)} | "
-                   f"{_fmt(r.sync_Me)} | {_fmt(r.saturation_s)} | {_fmt(r.u_peak)} | {ok} |")
+        out.append(f"| {r.case} | {r.controller} | {r.anti_windup} | {sig4(r.tracking_Me)} | "
+                   f"{sig4(r.sync_Me)} | {sig4(r.saturation_s)} | {sig4(r.u_peak)} | {ok} |")
     out.append("")
     pairs = [(r, study.row(r.case, r.controller, study.mode)) for r in study.rows
              if r.anti_windup != study.mode]
@@ -1162,12 +1157,12 @@ def build_report(all_runs, figures, command="erectctl compare", studies=None):
         for kind in ("tracking", "sync"):
             title = "Tracking" if kind == "tracking" else "Synchronisation"
             out += [f"### {title} (paper Table {PAPER_TABLE_NUMBERS[(case, kind)]}), "
-                    f"{_LABELS[kind]} [{_UNITS[kind]}]", "", _md_table(runs, kind), ""]
+                    f"{ERROR_LABELS[kind]} [{ERROR_UNITS[kind]}]", "", _md_table(runs, kind), ""]
         for name in FIGURE_NAMES:
             path = figures.get(case, {}).get(name)
             if path is None:
                 continue
-            caption = _FIGURE_CAPTIONS[name] + _fig_ref(case, name)
+            caption = _FIGURE_CAPTIONS[name] + paper_figure_ref(case, name)
             out += [f"![Case {case}: {name}]({pathlib.PurePath(path).as_posix()})", "",
                     f"*Case {case}. {caption}*", ""]
         out += _diagnostics_section(runs)

@@ -10,19 +10,17 @@ import numpy as np
 
 from .._io import OutputSet, check_output_dir, save_figure
 from ..figures import agg_figure
+from .format import ERROR_UNITS, KN, sig4
 from .runs import (
-    _KN,
-    _UNITS,
     FIGURE_NAMES,
     NN_SKIP,
     TRANSIENT_WINDOW,
-    _fig_ref,
-    _fmt,
-    _window,
     event_times,
     lumped_uncertainty,
     nn_correlation,
+    paper_figure_ref,
     rise_integral_thrust,
+    window_mask,
 )
 
 __all__ = ["plot_tracking", "plot_errors", "plot_nn_estimate", "plot_inputs", "write_figures",
@@ -61,7 +59,7 @@ def _whole_and_stage_change(fig, t, ev, draw, ylabel):
     panel repeats the whole run.  Returns the two axes.
     """
     whole = np.ones(t.shape, dtype=bool)
-    near = (_window(t, ev.stage_change, TRANSIENT_WINDOW) if math.isfinite(ev.stage_change)
+    near = (window_mask(t, ev.stage_change, TRANSIENT_WINDOW) if math.isfinite(ev.stage_change)
             else whole)
     axes = fig.subplots(2, 1)
     for ax, mask in zip(axes, (whole, near)):
@@ -106,8 +104,8 @@ def plot_tracking(runs, controller=None):
     ax2.set_xlabel("time [s]")
     ax2.grid(True, alpha=0.3)
     ax2.set_xlim(r.t[0], r.t[-1])
-    fig.suptitle(f"Case {runs.case}: tracking under {name}{_fig_ref(runs.case, 'tracking')}"
-                 f"\ntracking M_e = {_fmt(r.tracking.Me)} deg, mu = {_fmt(r.tracking.mu)} deg "
+    fig.suptitle(f"Case {runs.case}: tracking under {name}{paper_figure_ref(runs.case, 'tracking')}"
+                 f"\ntracking M_e = {sig4(r.tracking.Me)} deg, mu = {sig4(r.tracking.mu)} deg "
                  f"(dashed: stage change, dotted: in position)")
     return fig
 
@@ -126,11 +124,11 @@ def plot_errors(runs, kind):
         One panel per controller (own vertical scale), theta - x1d [deg] or
         x_p1 - x_p2 [mm], event instants marked.
     """
-    if kind not in _UNITS:
-        raise ValueError(f"kind = {kind!r} is not one of {list(_UNITS)}")
+    if kind not in ERROR_UNITS:
+        raise ValueError(f"kind = {kind!r} is not one of {list(ERROR_UNITS)}")
     signal, scale = (("tracking_error", math.degrees(1.0)) if kind == "tracking"
                      else ("sync_error", 1e3))
-    unit = _UNITS[kind]
+    unit = ERROR_UNITS[kind]
     names = list(runs.results)
     fig = agg_figure(figsize=(10.0, 2.0 + 1.9 * len(names)))
     axes = np.atleast_1d(fig.subplots(len(names), 1, sharex=True))
@@ -139,8 +137,8 @@ def plot_errors(runs, kind):
         ax.plot(r.t, r.signals[signal] * scale, color=_COLORS.get(name, "C0"), linewidth=0.9)
         _mark_events(ax, event_times(r, runs.params), label=ax is axes[0])
         m = getattr(r, kind)
-        ax.set_title(f"{name}: M_e = {_fmt(m.Me)} {unit}, mu = {_fmt(m.mu)} {unit}, "
-                     f"sigma = {_fmt(m.sigma)} {unit}", fontsize="medium", loc="left")
+        ax.set_title(f"{name}: M_e = {sig4(m.Me)} {unit}, mu = {sig4(m.mu)} {unit}, "
+                     f"sigma = {sig4(m.sigma)} {unit}", fontsize="medium", loc="left")
         ax.set_ylabel(("theta - x1d" if kind == "tracking" else "x_p1 - x_p2") + f" [{unit}]")
         ax.grid(True, alpha=0.3)
     if axes[0].get_legend_handles_labels()[0]:
@@ -150,7 +148,7 @@ def plot_errors(runs, kind):
                       max(r.t[-1] for r in runs.results.values()))
     what = "Tracking" if kind == "tracking" else "Synchronisation"
     fig.suptitle(f"Case {runs.case}: {what.lower()} errors of the controllers"
-                 f"{_fig_ref(runs.case, kind + '_errors')}\n(dashed: stage change, dotted: "
+                 f"{paper_figure_ref(runs.case, kind + '_errors')}\n(dashed: stage change, dotted: "
                  f"in position; each panel has its own scale)")
     return fig
 
@@ -174,11 +172,11 @@ def plot_nn_estimate(runs):
     fig = agg_figure(figsize=(10.0, 8.0))
 
     def draw(ax, t, mask):
-        ax.plot(t, actual[mask] * _KN, color="k", linewidth=1.1,
+        ax.plot(t, actual[mask] * KN, color="k", linewidth=1.1,
                 label="lumped uncertainty Delta_d = Jbar0 (theta_ddot - theta_ddot_nominal)")
-        ax.plot(t, nn[mask] * _KN, color="C0", linewidth=1.0,
+        ax.plot(t, nn[mask] * KN, color="C0", linewidth=1.0,
                 label="network estimate Jbar0 W_hat^T h")
-        ax.plot(t, (nn[mask] + rise[mask]) * _KN, color="C1", linewidth=0.7, alpha=0.8,
+        ax.plot(t, (nn[mask] + rise[mask]) * KN, color="C1", linewidth=0.7, alpha=0.8,
                 label="network + RISE integral Jbar0 (W_hat^T h + I)")
 
     ax1, _ax2 = _whole_and_stage_change(fig, r.t, ev, draw, "thrust [kN]")
@@ -186,7 +184,7 @@ def plot_nn_estimate(runs):
     ax1.set_title(f"whole run: correlation network / lumped uncertainty r = {rho:.3f} over "
                   f"{NN_SKIP:g} s <= t <= {r.t_end:.1f} s", fontsize="medium", loc="left")
     fig.suptitle(f"Case {runs.case}: RBF network estimate of the lumped uncertainty, "
-                 f"RISE-NN-TAS{_fig_ref(runs.case, 'nn_estimate')}\nDelta_d = thrust the "
+                 f"RISE-NN-TAS{paper_figure_ref(runs.case, 'nn_estimate')}\nDelta_d = thrust the "
                  f"nominal model needs for the actual motion - thrust produced")
     return fig
 
@@ -216,7 +214,7 @@ def plot_inputs(runs, controller=None):
     ax1.legend(loc="upper right", fontsize="small")
     ax1.set_title(f"whole run (dash-dot: pump saturation +-{u_max:g} V; commands shown "
                   f"before saturation)", fontsize="medium", loc="left")
-    fig.suptitle(f"Case {runs.case}: control inputs of {name}{_fig_ref(runs.case, 'inputs')}")
+    fig.suptitle(f"Case {runs.case}: control inputs of {name}{paper_figure_ref(runs.case, 'inputs')}")
     return fig
 
 

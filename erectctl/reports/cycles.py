@@ -23,7 +23,7 @@ from ..controllers.nominal import nominal_parameters
 from ..controllers.trajectory import TrajectorySpec, build_trajectory
 from ..errors import OperatingPointError
 from ..figures import describing_function_figure
-from .document import format_number as _g
+from .format import format_number as _g
 from .runs import event_times
 
 __all__ = ["MeasuredOscillation", "measure_run", "reference_speed", "section_limit_cycles",

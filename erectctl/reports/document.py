@@ -6,28 +6,19 @@ inlined as data URIs) and :func:`render_markdown` its Markdown twin, whose
 figures are files next to it.  Shared by the frequency-domain report and
 the campaign report.
 
-Layer: reports.  Imports nothing of the package.
+Layer: reports.  Imports only :mod:`erectctl.reports.format`.
 """
 
 import base64
 import html
 import io
-import math
 import re
 from dataclasses import dataclass, field
 
+from .format import format_number
+
 __all__ = ["Document", "Heading", "Paragraph", "Table", "Figure", "render_html",
            "render_markdown", "format_number"]
-
-
-def format_number(value, digits=4):
-    """A float for a table: ``inf``, ``-`` for NaN, else ``digits`` significant digits."""
-    v = float(value)
-    if math.isnan(v):
-        return "-"
-    if math.isinf(v):
-        return "inf" if v > 0 else "-inf"
-    return f"{v:.{digits}g}"
 
 
 @dataclass

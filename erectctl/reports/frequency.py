@@ -86,7 +86,8 @@ from ..model.sensors import MEASUREMENT_UNITS, SENSOR_FIELDS, Sensors, realistic
 from ..simulation.limits import T_FINAL_MAX
 from .comparison_figures import plot_errors
 from .document import Document, Figure, render_html, render_markdown
-from .document import format_number as _g
+from .format import format_number as _g
+from .format import hz, ms, yes
 from ..controllers.gainfile import GainSet
 from ..controllers.gains import CONTROLLER_NAMES
 from ..errors import OperatingPointError, ParameterError
@@ -127,14 +128,6 @@ FIGURE_DIR = "frequency"
 
 _DPI = 100
 _CASES = (1, 2)
-
-
-# ---------------------------------------------------------------------------
-# Number formatting
-# ---------------------------------------------------------------------------
-
-def _yes(flag):
-    return "yes" if flag else "**no**"
 
 
 # ---------------------------------------------------------------------------
@@ -449,7 +442,7 @@ def _section_margins(doc, angles, controllers, params, progress, gains):
                     _g(r["phase_margin_deg"], 3), _g(r["gain_crossover"], 3),
                     _g(r["phase_crossover"], 3), _g(r["disk_margin"], 3),
                     f"[{_g(r['disk_gmin'], 3)}, {_g(r['disk_gmax'], 3)}]",
-                    _g(r["disk_phase_margin_deg"], 3), _yes(r["closed_loop_stable"])]
+                    _g(r["disk_phase_margin_deg"], 3), yes(r["closed_loop_stable"])]
                    for r in rows],
                   f"Margins of {name} at the holds.")
         doc.figure(f"margins_{_slug(name)}", plot_margins(rows),
@@ -465,15 +458,6 @@ def _section_margins(doc, angles, controllers, params, progress, gains):
     doc.table(["controller", "smallest alpha [-]", "where", "unstable holds [deg]"],
               summary, "Summary: the weakest loop of each controller.")
     return all_rows
-
-
-def _hz(T):
-    f = 1.0 / T
-    return f"{f / 1e3:.3g} kHz" if f >= 1e3 else f"{f:.3g} Hz"
-
-
-def _ms(T):
-    return "inf" if math.isinf(T) else f"{T * 1e3:.3g}"
 
 
 def _sensor_rows(sensors):
@@ -543,7 +527,7 @@ def _section_sampled(doc, angles, controllers, params, progress, continuous, gai
                      f"{time.perf_counter() - t0:.1f} s")
         cont = continuous[name]
         at = {T: [r for r in rows if r["sample_time"] == T] for T in times}
-        doc.h(3, f"{name}: continuous, {' and '.join(_hz(T) for T in times)}")
+        doc.h(3, f"{name}: continuous, {' and '.join(hz(T) for T in times)}")
         body = []
         for r0 in cont:
             d = [_pm_at(at[T], r0["angle_deg"], r0["loop"]) for T in times]
@@ -552,9 +536,9 @@ def _section_sampled(doc, angles, controllers, params, progress, continuous, gai
                         + [" / ".join(_g(r["disk_margin"], 3) for r in [r0] + d)]
                         + [" / ".join(_g(r["gain_margin_db"], 3) for r in d)]
                         + [" / ".join(_g(r["gain_crossover"], 3) for r in [r0] + d)]
-                        + [" / ".join(_yes(r["closed_loop_stable"]) for r in d)])
-        lab = " / ".join(["cont"] + [_hz(T) for T in times])
-        labd = " / ".join(_hz(T) for T in times)
+                        + [" / ".join(yes(r["closed_loop_stable"]) for r in d)])
+        lab = " / ".join(["cont"] + [hz(T) for T in times])
+        labd = " / ".join(hz(T) for T in times)
         doc.table(["theta0 [deg]", "loop", f"PM [deg] {lab}", f"alpha [-] {lab}",
                    f"GM [dB] {labd}", f"w_gc [rad/s] {lab}", f"CL stable {labd}"], body,
                   f"{name}: margins of the continuous loop and of the sampled loops "
@@ -591,12 +575,12 @@ def _section_sampled(doc, angles, controllers, params, progress, continuous, gai
         ideal = min(limits[name + " ideal"], key=lambda m: m["sample_time"])
         for lim in (first, ideal):
             if not lim["stable_at_t_min"]:
-                row.append(f"<= {_ms(lim['sample_time'])} ({lim['angle_deg']:g} deg)")
+                row.append(f"<= {ms(lim['sample_time'])} ({lim['angle_deg']:g} deg)")
                 continue
             where = ("" if math.isinf(lim["sample_time"])
                      else f" ({lim['angle_deg']:g} deg, mode {_g(lim['mode_frequency'], 3)} "
                           f"rad/s)")
-            row.append(_ms(lim["sample_time"]) + where)
+            row.append(ms(lim["sample_time"]) + where)
         quiet = [m for m in noise[name] if m["closed_loop_stable"]]
         if quiet:
             loud = max(quiet, key=lambda m: max(m["u_rms"]))
@@ -605,11 +589,11 @@ def _section_sampled(doc, angles, controllers, params, progress, continuous, gai
             row.append("- (unstable)")
         summary.append(row)
     doc.table(["controller", "smallest alpha, continuous"]
-              + [f"smallest alpha, {_hz(T)}" for T in times]
-              + [f"largest PM loss [deg], {_hz(T)}" for T in times]
+              + [f"smallest alpha, {hz(T)}" for T in times]
+              + [f"largest PM loss [deg], {hz(T)}" for T in times]
               + [f"unstable from T [ms], realistic, tau = {frac:g} T",
                  "unstable from T [ms], rate sensor, tau = 0",
-                 f"command noise RMS [V] at {_hz(times[0])} (largest)"],
+                 f"command noise RMS [V] at {hz(times[0])} (largest)"],
               summary,
               "What sampling costs: the weakest loop continuous and sampled, the largest "
               "loss of phase margin, the shortest sample time at which the closed loop has "
@@ -628,7 +612,7 @@ def _section_sampled(doc, angles, controllers, params, progress, continuous, gai
     for name in controllers:
         c = _pm_at(continuous[name], deg, "common")
         for T in times:
-            cells = [name, _hz(T), _g(c["phase_margin_deg"], 3)]
+            cells = [name, hz(T), _g(c["phase_margin_deg"], 3)]
             for _label, f, sens in steps[:-1]:
                 m = an.discrete_margins(th, name, T, f * T, sens, params, loops=("common",),
                                         gains=_gains_of(name, gains))
@@ -665,13 +649,13 @@ def _section_sampled(doc, angles, controllers, params, progress, continuous, gai
                          "- (unstable)"])
     doc.table(["controller", "rate filter [ms]", "common PM [deg]", "common alpha [-]",
                "rate estimate noise RMS [rad/s]", "command noise RMS [V]"], body,
-              f"The rate estimate's low-pass at {deg:g} deg, {_hz(T)}, tau = {frac:g} T: "
+              f"The rate estimate's low-pass at {deg:g} deg, {hz(T)}, tau = {frac:g} T: "
               "margin against the encoder's quantization noise in the estimate and on the "
               "commands (white-noise model of the 17-bit encoder, linear small-signal "
               "propagation: an upper estimate where a smoothed term saturates).")
     doc.figure("sampled_margins", sampled_margins_figure(
         {"continuous": [r for n in controllers for r in continuous[n]]}
-        | {f"{_hz(T)}, tau = {frac:g} T": [r for n in controllers for r in sampled[n]
+        | {f"{hz(T)}, tau = {frac:g} T": [r for n in controllers for r in sampled[n]
                                           if r["sample_time"] == T] for T in times}),
         f"Smallest disk margin over the four loops and common-mode phase margin, continuous "
         f"and sampled (realistic sensors, tau = {frac:g} T), against the hold angle.")
@@ -692,7 +676,7 @@ def _sampled_verdict(controllers, continuous, sampled, limits, times):
         if common:
             lo, hi = _g(min(common), 3), _g(max(common), 3)
             parts.append(f"{name} {lo} deg" if lo == hi else f"{name} {lo} to {hi} deg")
-    text = (f"At {_hz(T1)} with the realistic sensors the common-mode phase margin drops by "
+    text = (f"At {hz(T1)} with the realistic sensors the common-mode phase margin drops by "
             + ", ".join(parts) + " over the holds where the sampled loop is stable.  "
             if parts else "")
     first = [(min(limits[n], key=lambda m: m["sample_time"]), n) for n in controllers]
@@ -701,24 +685,24 @@ def _sampled_verdict(controllers, continuous, sampled, limits, times):
         text += ("No loop loses stability for T up to "
                  f"{STABILITY_SEARCH[1] * 1e3:g} ms.")
     elif not lim["stable_at_t_min"]:
-        text += (f"{name} is unstable already at T = {_ms(lim['sample_time'])} ms at the "
+        text += (f"{name} is unstable already at T = {ms(lim['sample_time'])} ms at the "
                  f"{lim['angle_deg']:g} deg hold.")
     else:
         ideal = min(limits[name + " ideal"], key=lambda m: m["sample_time"])
         wc = _pm_at(continuous[name], lim["angle_deg"], "common")["gain_crossover"]
         text += (f"As T grows, {name} breaks first: at the {lim['angle_deg']:g} deg hold "
-                 f"its sampled loop is unstable from T = {_ms(lim['sample_time'])} ms "
-                 f"({_hz(lim['sample_time'])}; the eigenvalue leaving the unit circle "
+                 f"its sampled loop is unstable from T = {ms(lim['sample_time'])} ms "
+                 f"({hz(lim['sample_time'])}; the eigenvalue leaving the unit circle "
                  f"oscillates at {_g(lim['mode_frequency'], 3)} rad/s, the continuous "
                  f"common-mode crossover there is {_g(wc, 3)} rad/s), against "
-                 f"{_ms(ideal['sample_time'])} ms with a rate sensor and no delay.")
+                 f"{ms(ideal['sample_time'])} ms with a rate sensor and no delay.")
     unstable = [(n, T) for n in controllers for T in times
                 if any(not r["closed_loop_stable"] for r in sampled[n] if r["sample_time"] == T)]
     if unstable:
-        text += "  Unstable sampled loops: " + ", ".join(f"{n} at {_hz(T)}"
+        text += "  Unstable sampled loops: " + ", ".join(f"{n} at {hz(T)}"
                                                          for n, T in unstable) + "."
     else:
-        text += (f"  Every sampled loop at {' and '.join(_hz(T) for T in times)} is "
+        text += (f"  Every sampled loop at {' and '.join(hz(T) for T in times)} is "
                  "stable at every hold.")
     text += ("  These are margins at rest: at a hold the smoothed Coulomb friction acts as a "
              "strong viscous damping and the network sees the held reference; a sampled run "

@@ -16,8 +16,10 @@ import math
 import numpy as np
 
 from .document import Document
-from .robustness import (METRICS, _dist_text, _done, _g, _pct, _runs, _sweep_title,
-                         fault_sweeps, sensitivity, series, sweep_rows)
+from .format import format_optional as _g
+from .format import percent as _pct
+from .robustness import (METRICS, completed_runs, distribution_text, fault_sweeps, sensitivity,
+                         series, sweep_rows, sweep_title, variant_controllers)
 
 __all__ = ["load_campaign", "pairwise_inversions", "build_overview", "write_overview",
            "OVERVIEW_FILES"]
@@ -127,7 +129,7 @@ def pairwise_inversions(table, summary):
         over those samples.
     """
     rs = summary.get("rank_stability") or {}
-    done = _done(table)
+    done = completed_runs(table)
     out = {}
     for kind in ("tracking", "sync"):
         counts, values = {}, {}
@@ -349,7 +351,7 @@ def _paper_statements(camp):
         for kind, unit in (("tracking", "deg"), ("sync", "mm")):
             paper = PAPER_TABLES.get((case, kind), {})
             cells = []
-            for c in _runs(spec)[variant["name"]]:
+            for c in variant_controllers(spec)[variant["name"]]:
                 g = groups.get((first["name"], variant["name"], c, case))
                 med = None if g is None else _st(g, kind, "p50")
                 if med is not None and c in paper and paper[c][0] > 0:
@@ -425,7 +427,7 @@ def _campaign_conclusions(camp):
         th = spec["thresholds"].get("sync_Me_mm")
         for comp in _compare_variants(rows, th):
             out.append(f"`{camp['name']}`: " + _comparison_statements(comp,
-                                                                     _sweep_title(sweep)))
+                                                                     sweep_title(sweep)))
     if len(spec["scenarios"]) > 1 and not sweeps:
         out += _scenario_statements(camp)
     rs = summary.get("rank_stability")
@@ -481,14 +483,14 @@ def _rel(path, base):
 def _overview_setup(doc, camp, base):
     spec, summary = camp["spec"], camp["summary"]
     folder = _rel(camp["folder"], base)
-    runs = _runs(spec)
+    runs = variant_controllers(spec)
     variants = "; ".join(
         f"`{v['name']}`"
         + (f" ({', '.join(f'{k}={x!r}' for k, x in v['kwargs'].items())})" if v["kwargs"]
            else "")
         + (f" with {', '.join(runs[v['name']])}" if v.get("controllers") else "")
         for v in spec["variants"])
-    unc = ", ".join(f"`{u['name']}` {_dist_text(u)}" for u in spec["uncertain"]) or "none"
+    unc = ", ".join(f"`{u['name']}` {distribution_text(u)}" for u in spec["uncertain"]) or "none"
     th = ", ".join(f"{k} {str(x).lower() if isinstance(x, bool) else _g(x, 4)}"
                    for k, x in spec["thresholds"].items()) or "none (a run passes when it "\
                                                               "completes)"
@@ -574,7 +576,7 @@ def _overview_sweeps(doc, camp, base):
     spec, summary = camp["spec"], camp["summary"]
     folder = _rel(camp["folder"], base)
     for n, sweep in enumerate(fault_sweeps(spec)):
-        title = _sweep_title(sweep)
+        title = sweep_title(sweep)
         rows = sweep_rows(summary, spec, sweep)
         labels = list(dict.fromkeys(r["label"] for r in rows))
         sizes = [x for x, _name in sweep["points"]] + [None] * len(sweep["others"])

@@ -48,9 +48,12 @@ import warnings
 import numpy as np
 
 from ..figures import agg_figure
-from .document import Document, format_number
+from .document import Document
+from .format import format_optional as _g
+from .format import percent as _pct
 
 __all__ = ["build_robustness_report", "sensitivity", "fault_sweeps", "sweep_rows", "series",
+           "distribution_text", "completed_runs", "variant_controllers", "sweep_title",
            "METRICS", "WORST_RUNS", "MIN_SWEEP_SIZES"]
 
 #: Metrics of the figures and the sensitivity: column -> (label, unit, threshold key).
@@ -66,15 +69,8 @@ MIN_SWEEP_SIZES = 3
 _COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown")
 
 
-def _g(value, digits=3):
-    return "-" if value is None else format_number(value, digits)
-
-
-def _pct(value):
-    return "-" if value is None else f"{100.0 * value:.1f} %"
-
-
-def _dist_text(u):
+def distribution_text(u):
+    """An uncertain parameter's distribution in words (``u``: one item of ``spec["uncertain"]``)."""
     kind = u["kind"]
     rel = u.get("relative", False)
     unit = "" if rel else f" {u['unit']}"
@@ -96,11 +92,12 @@ def _dist_text(u):
     return f"log-normal (median {v('median')}, sigma of ln {u['sigma']:g})"
 
 
-def _done(table):
+def completed_runs(table):
+    """The rows of the results table whose run completed (no error)."""
     return table[table["error"] == ""]
 
 
-def _runs(spec):
+def variant_controllers(spec):
     """{variant name: the controllers it runs, in the campaign's order}."""
     ctl = list(spec["controllers"])
     return {v["name"]: ctl if v.get("controllers") is None
@@ -122,7 +119,8 @@ def series(spec):
         followed by the variant's in brackets when the campaign has several.
     """
     many = len(spec["variants"]) > 1
-    return [(c, v, f"{c} ({v})" if many else c) for v, ctl in _runs(spec).items() for c in ctl]
+    return [(c, v, f"{c} ({v})" if many else c)
+            for v, ctl in variant_controllers(spec).items() for c in ctl]
 
 
 def _log_axis(ax):
@@ -164,7 +162,7 @@ def _campaign_section(doc, table, summary, spec):
         doc.p(f"Sampled controller: T = {spec['sample_time']:g} s, measurement delay "
               f"{spec.get('delay') or 0.0:g} s.")
     if spec["uncertain"]:
-        rows = [(f"`{u['name']}`", _g(u["nominal"], 6), u["unit"], _dist_text(u))
+        rows = [(f"`{u['name']}`", _g(u["nominal"], 6), u["unit"], distribution_text(u))
                 for u in spec["uncertain"]]
         doc.table(("parameter", "nominal", "unit", "distribution"), rows,
                   caption="Uncertain parameters of the true plant")
@@ -180,7 +178,7 @@ def _campaign_section(doc, table, summary, spec):
     doc.table(("scenario", "faults"), [(s["name"], s["describe"]) for s in spec["scenarios"]],
               caption="Scenarios (each run on every sample)")
     if len(spec["variants"]) > 1 or spec["variants"][0]["kwargs"]:
-        runs = _runs(spec)
+        runs = variant_controllers(spec)
         doc.table(("variant", "keyword arguments of erectctl.simulate and controller options",
                    "gains", "controllers"),
                   [(v["name"], ", ".join(f"{k}={x!r}" for k, x in v["kwargs"].items()) or "-",
@@ -232,7 +230,7 @@ def _yield_section(doc, summary, spec):
 
 
 def _box_figure(table, spec):
-    done = _done(table)
+    done = completed_runs(table)
     scen = [s["name"] for s in spec["scenarios"]]
     ctl = series(spec)
     cases = spec["cases"]
@@ -432,7 +430,8 @@ def sweep_rows(summary, spec, sweep):
     return out
 
 
-def _sweep_title(sweep):
+def sweep_title(sweep):
+    """``kind.key (fixed keys)`` of one item of :func:`fault_sweeps`."""
     fixed = ", ".join(f"{k}={v}" for k, v in sweep["fixed"].items())
     return f"{sweep['kind']}.{sweep['key']}" + (f" ({fixed})" if fixed else "")
 
@@ -462,7 +461,7 @@ def _sweep_figure(rows, spec, sweep):
             if tkey in th:
                 ax.axhline(th[tkey], color="k", ls=":", lw=1)
             _log_axis(ax)
-            ax.set_xlabel(f"{_sweep_title(sweep)}")
+            ax.set_xlabel(f"{sweep_title(sweep)}")
             ax.set_ylabel(f"{label} [{unit}]")
             ax.set_title(f"case {case}: {label}", fontsize=10)
             ax.grid(True, alpha=0.3)
@@ -485,7 +484,7 @@ def _sweep_section(doc, summary, spec):
         return
     for n, sweep in enumerate(sweeps):
         rows = sweep_rows(summary, spec, sweep)
-        title = _sweep_title(sweep)
+        title = sweep_title(sweep)
         name = f"sweep_{sweep['kind']}_{sweep['key']}" + (f"_{n}" if n else "")
         others = (f"; the scenarios without the fault ({', '.join(sweep['others'])}) are in "
                   "the table only" if sweep["others"] else "")
@@ -525,7 +524,7 @@ def sensitivity(table, parameters, controllers, metrics=tuple(METRICS)):
         controller, metric, then |rho| (largest first).
     """
     from scipy.stats import spearmanr
-    done = _done(table)
+    done = completed_runs(table)
     out = []
     for c in controllers:
         sub = done[done["controller"] == c]
@@ -548,7 +547,7 @@ def sensitivity(table, parameters, controllers, metrics=tuple(METRICS)):
 
 
 def _scatter_figure(table, spec, controller):
-    done = _done(table)
+    done = completed_runs(table)
     sub = done[done["controller"] == controller]
     params = [u["name"] for u in spec["uncertain"]]
     nominal = {u["name"]: u["nominal"] for u in spec["uncertain"]}
@@ -621,7 +620,7 @@ def _sensitivity_section(doc, table, spec):
 
 def _worst_section(doc, table, spec):
     doc.h(2, "7. Worst runs")
-    done = _done(table)
+    done = completed_runs(table)
     params = [u["name"] for u in spec["uncertain"]]
     nominal = {u["name"]: u["nominal"] for u in spec["uncertain"]}
     many = len(spec["variants"]) > 1
@@ -710,7 +709,7 @@ def _rank_section(doc, summary, spec):
                     v["samples"], v["holds"], _pct(v["fraction"])) for label, v in per_variant],
                   caption="Per variant, over its cases and scenarios: each variant is judged "
                           "on the paper's order of its own controllers")
-    if any(len(c) == len(spec["controllers"]) for c in _runs(spec).values()):
+    if any(len(c) == len(spec["controllers"]) for c in variant_controllers(spec).values()):
         doc.p(f"Over the variants that run every controller of the campaign: the paper's "
               f"tracking order holds in {_pct(tr['fraction'])} of {tr['samples']} samples, "
               f"its synchronisation order in {_pct(sy['fraction'])}.")

@@ -15,10 +15,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..analysis.network import CENTRES_CHOICES
 from ..analysis.uncertainty import residual_series, run_states
 from ..controllers.gainfile import GainSet
 from ..errors import ParameterError
-from ..controllers.gains import CONTROLLER_NAMES, Gains
+from ..controllers.gains import CONTROLLER_NAMES
 from ..controllers.nominal import nominal_inertia, nominal_parameters
 from ..model.parameters import Parameters
 from ..simulation import OpenLoopEvents, simulate
@@ -27,9 +28,10 @@ from .tables import PAPER_TABLE_NUMBERS, PAPER_TABLES
 __all__ = [
     "PAPER_TABLES", "PAPER_TABLE_NUMBERS", "PAPER_FIGURES", "FIGURE_NAMES",
     "TRANSIENT_WINDOW", "TRANSIENT_FACTOR", "NN_SKIP", "NN_CORRELATION_MIN",
-    "SATURATION_WINDOW", "CENTRES_CHOICES", "network_choice", "CaseRuns", "Events",
+    "SATURATION_WINDOW", "CENTRES_CHOICES", "CaseRuns", "Events",
     "Transient", "run_case", "event_times",
     "transient_ratios", "lumped_uncertainty", "rise_integral_thrust", "nn_correlation",
+    "TAS_CONTROLLERS", "window_mask", "correlation", "rms", "paper_figure_ref",
 ]
 
 #: Names of the figures :func:`write_figures` draws (files ``case<n>_<name>.png``).
@@ -53,24 +55,16 @@ NN_CORRELATION_MIN = 0.7
 SATURATION_WINDOW = 0.5
 
 
-_TAS = ("RISE-NN-TAS", "RISE-TAS", "RFC-TAS")
-_UNITS = {"tracking": "deg", "sync": "mm"}
-_LABELS = {"tracking": "tracking error theta - x1d", "sync": "synchronisation error x_p1 - x_p2"}
-_METRICS = (("Me", "M_e"), ("mu", "mu"), ("sigma", "sigma"))
-_KN = 1e-3
+#: The controllers with the paper's tracking-and-synchronisation allocation.
+TAS_CONTROLLERS = ("RISE-NN-TAS", "RISE-TAS", "RFC-TAS")
 
 
-def _fmt(value):
-    return f"{value:.4g}" if math.isfinite(value) else "n/a"
-
-
-
-def _window(t, centre, half):
+def window_mask(t, centre, half):
+    """Samples of ``t`` within ``half`` of ``centre`` [s] (boolean array)."""
     return np.abs(t - centre) <= half
 
 
-
-def _correlation(a, b):
+def correlation(a, b):
     """Pearson's r of two series; NaN if fewer than three samples or one is constant."""
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     if a.size < 3 or np.std(a) == 0.0 or np.std(b) == 0.0:
@@ -78,7 +72,8 @@ def _correlation(a, b):
     return float(np.corrcoef(a, b)[0, 1])
 
 
-def _rms(x):
+def rms(x):
+    """Root mean square of ``x``; NaN for an empty series."""
     return float(np.sqrt(np.mean(np.square(x)))) if np.size(x) else math.nan
 
 
@@ -120,29 +115,6 @@ class CaseRuns:
     sampling: object = None
 
 
-#: Hidden layers of RISE-NN-TAS that :func:`network_choice` knows.
-CENTRES_CHOICES = ("paper", "designed")
-
-
-def network_choice(centres="paper", params=None, nominal=None, gains=None):
-    """(network, gains) of RISE-NN-TAS for ``centres`` in :data:`CENTRES_CHOICES`.
-
-    ``"paper"``: the paper's centres and ``gains`` (default :class:`Gains`);
-    ``"designed"``: :func:`erectctl.analysis.network.designed_network` (K-means
-    on the scaled input, Section 3.3), with its width and Gamma in the gains.
-    """
-    from ..analysis.network import designed_network
-    from ..controllers.nn import paper_network
-    from ..errors import ParameterError
-    gains = Gains() if gains is None else gains
-    if centres == "paper":
-        return paper_network(), gains
-    if centres == "designed":
-        design = designed_network(params=params, nominal=nominal, gains=gains)
-        return design.network, design.gains(gains)
-    raise ParameterError(f"centres = {centres!r} is not one of {list(CENTRES_CHOICES)}")
-
-
 def run_case(case, controllers=CONTROLLER_NAMES, params=None, nominal=None,
              engine="compiled", t_final=None, progress=None, gains=None, centres=None,
              sample_time=None, delay=0.0, sensors=None):
@@ -169,7 +141,8 @@ def run_case(case, controllers=CONTROLLER_NAMES, params=None, nominal=None,
         Gains of every controller (:class:`erectctl.GainSet`, e.g. from a gain
         file); default: the paper's.
     centres : RBFNetwork or array_like, optional
-        RISE-NN-TAS's hidden layer (default the paper's; see :func:`network_choice`).
+        RISE-NN-TAS's hidden layer (default the paper's; see
+        :func:`erectctl.analysis.network.network_choice`).
     sample_time, delay, sensors : optional
         Run the controllers sampled every ``sample_time`` [s] with a
         computation delay ``delay`` [s] and ``sensors`` (as in
@@ -396,10 +369,11 @@ def nn_correlation(result, actual, skip=NN_SKIP):
         are in the interval or either signal is constant there.
     """
     mask = (result.t >= skip) & (result.t <= result.t_end)
-    return _correlation(np.asarray(actual, dtype=float)[mask],
+    return correlation(np.asarray(actual, dtype=float)[mask],
                         result.signals["nn_thrust"][mask])
 
 
-def _fig_ref(case, name):
+def paper_figure_ref(case, name):
+    """`` (cf. paper Fig. n)`` for the paper's figure of ``name`` in ``case``, else ``""``."""
     number = PAPER_FIGURES.get(case, {}).get(name)
     return f" (cf. paper Fig. {number})" if number else ""

@@ -37,7 +37,7 @@ from ..controllers.nn import paper_network
 from ..model.sensors import Sensors, realistic_sensors
 from ..simulation import simulate
 from .frequency import DELAY_FRACTION, SAMPLE_TIMES
-from .runs import (NN_SKIP, TRANSIENT_WINDOW, _correlation, event_times, lumped_uncertainty,
+from .runs import (NN_SKIP, TRANSIENT_WINDOW, correlation, event_times, lumped_uncertainty,
                    rise_integral_thrust)
 
 __all__ = ["EnergyAudit", "energy_audit", "CollisionRow", "CollisionStudy", "collision_study",
@@ -308,8 +308,8 @@ def _correlations(result, params, nominal):
     rise = rise_integral_thrust(result, params, nominal)
     m = (result.t >= NN_SKIP) & (result.t <= result.t_end)
     nn = result.signals["nn_thrust"]
-    r_nn = _correlation(actual[m], nn[m]) if np.any(nn[m] != 0.0) else math.nan
-    return r_nn, _correlation(actual[m], nn[m] + rise[m])
+    r_nn = correlation(actual[m], nn[m]) if np.any(nn[m] != 0.0) else math.nan
+    return r_nn, correlation(actual[m], nn[m] + rise[m])
 
 
 def network_study(all_runs, progress=None):
