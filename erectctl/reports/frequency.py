@@ -79,20 +79,21 @@ from ..analysis import (
     plot_feasibility,
     plot_margins,
 )
-from ..figures import agg_figure, sampled_margins_figure
+from ..figures import agg_figure
 from ..model.dynamics import OUTPUT_NAMES, STATE_NAMES, plant_outputs, plant_rhs
 from ..model.parameters import Parameters
-from ..model.sensors import MEASUREMENT_UNITS, SENSOR_FIELDS, Sensors, realistic_sensors
 from ..simulation.limits import T_FINAL_MAX
 from .comparison_figures import plot_errors
 from .document import Document, Figure, render_html, render_markdown
 from .format import format_number as _g
-from .format import hz, ms, yes
+from .format import yes
 from ..controllers.gainfile import GainSet
 from ..controllers.gains import CONTROLLER_NAMES
 from ..errors import OperatingPointError, ParameterError
 from .cycles import section_limit_cycles
 from .runs import PAPER_TABLE_NUMBERS, PAPER_TABLES, run_case
+from .sampled_margins import (DELAY_FRACTION, RATE_FILTERS, SAMPLE_TIMES, STABILITY_SEARCH,
+                              sampled_margins_study, write_sampled_section)
 
 __all__ = ["build_frequency_report", "FrequencyReport", "linear_step_validation",
            "gain_differences",
@@ -111,16 +112,6 @@ VALIDATION_ANGLES = (15.0, 70.0)
 VALIDATION_STEP = 2e-4
 #: Horizon of the step responses [s].
 VALIDATION_HORIZON = 1.0
-#: Sample times of the sampled-data margins [s] (1 kHz and 500 Hz).
-SAMPLE_TIMES = (1e-3, 2e-3)
-#: Computation delay of the sampled-data margins as a fraction of T: the
-#: command is applied half a period after the sample (docs/model.md).
-DELAY_FRACTION = 0.5
-#: Time constants of the rate-filter trade-off [s].
-RATE_FILTERS = (1e-3, 2e-3, 5e-3, 10e-3)
-#: Range of the search for the sample time at which a loop loses stability [s]
-#: (from the report's shortest sample time up).
-STABILITY_SEARCH = (1e-3, 0.1)
 #: File names inside the output directory.
 HTML_NAME = "frequency_domain.html"
 MARKDOWN_NAME = "frequency_domain.md"
@@ -460,257 +451,6 @@ def _section_margins(doc, angles, controllers, params, progress, gains):
     return all_rows
 
 
-def _sensor_rows(sensors):
-    rows = []
-    for name, unit in zip(SENSOR_FIELDS, MEASUREMENT_UNITS):
-        sn = getattr(sensors, name)
-        if sn is None:
-            rows.append([name, "-", "-", "-", f"no rate sensor: filtered encoder difference, "
-                                              f"low-pass {sensors.rate_filter * 1e3:g} ms"])
-        else:
-            rows.append([name, unit, _g(sn.resolution), _g(sn.noise_sd), _g(sn.bias)])
-    return rows
-
-
-def _pm_at(rows, deg, loop):
-    return next(r for r in rows if r["angle_deg"] == deg and r["loop"] == loop)
-
-
-def _tradeoff_angle(angles):
-    return min(angles, key=lambda a: abs(a - 30.0))
-
-
-def _section_sampled(doc, angles, controllers, params, progress, continuous, gains):
-    """Section 3b: the sampled-data loop (margins, costs, limits, noise)."""
-    doc.h(2, "3b. Sampled-data control: discrete-time margins")
-    sensors = realistic_sensors()
-    frac = DELAY_FRACTION
-    doc.p(f"The controller as a digital one (`simulate(..., sample_time=T, delay=tau)`): it "
-          f"reads its measurements at t_k = k T, steps its states by forward Euler, and its "
-          f"command is held from t_k + tau to t_{{k+1}} + tau, here with tau = {frac:g} T.  "
-          "Its linear model (`erectctl.analysis.sampled_loop`, docs/model.md): the plant "
-          "and the controller linearized separately at the hold, the plant sampled exactly "
-          "with the zero-order hold and the delay (modified z-transform), the controller by "
-          "forward Euler and, with no rate sensor, the encoder's filtered difference "
-          "(1 - a)/T (1 - 1/z)/(1 - a/z), a = exp(-T / rate_filter), in front of its "
-          "theta_dot input.  Margins as in Section 3 on the unit circle z = exp(j w T) up "
-          "to the Nyquist frequency pi/T; a discrete loop's response is real at pi/T, so "
-          "every loop has a finite gain margin there (it grows by 6 dB per halving of T).  "
-          "The sensors are `erectctl.model.sensors.realistic_sensors()` (below; sources in "
-          "docs/model.md).  Their noise, bias and quantization do not enter a linear model "
-          "(a quantizer has no slope, a bias shifts the hold, noise is an input): only "
-          "the missing rate sensor, i.e. the rate estimate, changes the margins; the "
-          "noise is carried to the commands separately at the end of this section.")
-    doc.table(["signal", "unit", "resolution", "noise sd", "bias"], _sensor_rows(sensors),
-              "Realistic sensors of the sampled loop (SI units).")
-    times = tuple(SAMPLE_TIMES)
-    delay = (lambda T: frac * T)
-    sampled, limits, noise = {}, {}, {}
-    for name in controllers:
-        t0 = time.perf_counter()
-        g = _gains_of(name, gains)
-        rows = an.discrete_margins_table(angles, name, times, delay, sensors, params,
-                                         as_frame=False, gains=g)
-        sampled[name] = rows
-        for key, f, sens in ((name, frac, sensors), (name + " ideal", 0.0, Sensors())):
-            limits[key] = [dict(an.stability_limit(math.radians(a), name, f, sens, params,
-                                                   t_min=STABILITY_SEARCH[0],
-                                                   t_max=STABILITY_SEARCH[1], per_decade=6,
-                                                   gains=g),
-                                angle_deg=a)
-                           for a in angles]
-        noise[name] = [dict(an.measurement_noise(math.radians(a), name, times[0],
-                                                 frac * times[0], sensors, params, gains=g),
-                            angle_deg=a) for a in angles]
-        if progress is not None:
-            progress(f"sampled-data margins of {name} at {len(angles)} angles in "
-                     f"{time.perf_counter() - t0:.1f} s")
-        cont = continuous[name]
-        at = {T: [r for r in rows if r["sample_time"] == T] for T in times}
-        doc.h(3, f"{name}: continuous, {' and '.join(hz(T) for T in times)}")
-        body = []
-        for r0 in cont:
-            d = [_pm_at(at[T], r0["angle_deg"], r0["loop"]) for T in times]
-            body.append([f"{r0['angle_deg']:g}", r0["loop"]]
-                        + [" / ".join(_g(r["phase_margin_deg"], 3) for r in [r0] + d)]
-                        + [" / ".join(_g(r["disk_margin"], 3) for r in [r0] + d)]
-                        + [" / ".join(_g(r["gain_margin_db"], 3) for r in d)]
-                        + [" / ".join(_g(r["gain_crossover"], 3) for r in [r0] + d)]
-                        + [" / ".join(yes(r["closed_loop_stable"]) for r in d)])
-        lab = " / ".join(["cont"] + [hz(T) for T in times])
-        labd = " / ".join(hz(T) for T in times)
-        doc.table(["theta0 [deg]", "loop", f"PM [deg] {lab}", f"alpha [-] {lab}",
-                   f"GM [dB] {labd}", f"w_gc [rad/s] {lab}", f"CL stable {labd}"], body,
-                  f"{name}: margins of the continuous loop and of the sampled loops "
-                  f"(tau = {frac:g} T, realistic sensors).")
-
-    # What the sampling costs and where it breaks first.
-    summary = []
-    for name in controllers:
-        cont = continuous[name]
-        row = [name]
-        worst_c = min(cont, key=lambda r: r["disk_margin"])
-        row.append(f"{_g(worst_c['disk_margin'], 3)} ({worst_c['loop']}, "
-                   f"{worst_c['angle_deg']:g} deg)")
-        for T in times:
-            rows = [r for r in sampled[name] if r["sample_time"] == T]
-            worst = min(rows, key=lambda r: r["disk_margin"])
-            row.append(f"{_g(worst['disk_margin'], 3)} ({worst['loop']}, "
-                       f"{worst['angle_deg']:g} deg)")
-        for T in times:
-            rows = [r for r in sampled[name] if r["sample_time"] == T]
-            pairs = [(r0, _pm_at(rows, r0["angle_deg"], r0["loop"])) for r0 in cont]
-            bad = sorted({r["angle_deg"] for _r0, r in pairs if not r["closed_loop_stable"]})
-            loss = [(r0["phase_margin_deg"] - r["phase_margin_deg"], r0) for r0, r in pairs
-                    if r["closed_loop_stable"]]
-            loss = [x for x in loss if math.isfinite(x[0])]
-            cell = []
-            if loss:
-                big, r0 = max(loss, key=lambda x: x[0])
-                cell.append(f"{_g(big, 3)} ({r0['loop']}, {r0['angle_deg']:g} deg)")
-            if bad:
-                cell.append("unstable at " + ", ".join(f"{a:g}" for a in bad) + " deg")
-            row.append("; ".join(cell) or "-")
-        first = min(limits[name], key=lambda m: m["sample_time"])
-        ideal = min(limits[name + " ideal"], key=lambda m: m["sample_time"])
-        for lim in (first, ideal):
-            if not lim["stable_at_t_min"]:
-                row.append(f"<= {ms(lim['sample_time'])} ({lim['angle_deg']:g} deg)")
-                continue
-            where = ("" if math.isinf(lim["sample_time"])
-                     else f" ({lim['angle_deg']:g} deg, mode {_g(lim['mode_frequency'], 3)} "
-                          f"rad/s)")
-            row.append(ms(lim["sample_time"]) + where)
-        quiet = [m for m in noise[name] if m["closed_loop_stable"]]
-        if quiet:
-            loud = max(quiet, key=lambda m: max(m["u_rms"]))
-            row.append(f"{_g(max(loud['u_rms']), 3)} ({loud['angle_deg']:g} deg)")
-        else:
-            row.append("- (unstable)")
-        summary.append(row)
-    doc.table(["controller", "smallest alpha, continuous"]
-              + [f"smallest alpha, {hz(T)}" for T in times]
-              + [f"largest PM loss [deg], {hz(T)}" for T in times]
-              + [f"unstable from T [ms], realistic, tau = {frac:g} T",
-                 "unstable from T [ms], rate sensor, tau = 0",
-                 f"command noise RMS [V] at {hz(times[0])} (largest)"],
-              summary,
-              "What sampling costs: the weakest loop continuous and sampled, the largest "
-              "loss of phase margin, the shortest sample time at which the closed loop has "
-              "an eigenvalue outside the unit circle (search from "
-              f"{STABILITY_SEARCH[0] * 1e3:g} to {STABILITY_SEARCH[1] * 1e3:g} ms; inf: "
-              "stable throughout) with the frequency |arg z|/T of the escaping mode, "
-              "and the largest RMS of the pump commands from the sensors' noise.")
-
-    # The costs one by one, at one hold.
-    deg = _tradeoff_angle(angles)
-    th = math.radians(deg)
-    steps = [("rate sensor, tau = 0", 0.0, Sensors()),
-             (f"rate sensor, tau = {frac:g} T", frac, Sensors()),
-             (f"realistic (rate estimate), tau = {frac:g} T", frac, sensors)]
-    body = []
-    for name in controllers:
-        c = _pm_at(continuous[name], deg, "common")
-        for T in times:
-            cells = [name, hz(T), _g(c["phase_margin_deg"], 3)]
-            for _label, f, sens in steps[:-1]:
-                m = an.discrete_margins(th, name, T, f * T, sens, params, loops=("common",),
-                                        gains=_gains_of(name, gains))
-                cells.append(_g(m["loops"]["common"]["phase_margin_deg"], 3))
-            cells.append(_g(_pm_at([r for r in sampled[name] if r["sample_time"] == T], deg,
-                                   "common")["phase_margin_deg"], 3))
-            cells.append(_g(math.degrees(c["gain_crossover"] * T * (0.5 + frac)), 3))
-            body.append(cells)
-    doc.table(["controller", "rate", "continuous"] + [lab for lab, _f, _s in steps]
-              + ["w_gc (T/2 + tau) [deg]"], body,
-              f"Common-mode phase margin [deg] at {deg:g} deg, step by step: the hold and "
-              f"Euler alone, then the delay, then the rate estimate in place of a rate "
-              f"sensor; the last column is the first-order phase lag of hold and delay at "
-              f"the continuous crossover.")
-
-    # The rate filter's trade-off.
-    T = times[0]
-    body = []
-    for name in controllers:
-        for tf in RATE_FILTERS:
-            sens = Sensors(**{k: getattr(sensors, k) for k in ("theta", "P_Z1", "P_F1", "P_Z2",
-                                                               "P_F2", "xp1", "xp2")},
-                           theta_dot=None, rate_filter=tf)
-            g = _gains_of(name, gains)
-            m = an.discrete_margins(th, name, T, frac * T, sens, params, loops=("common",),
-                                    gains=g)
-            n = an.measurement_noise(th, name, T, frac * T, sens, params, gains=g)
-            body.append([name, f"{tf * 1e3:g}" + (" (used)" if tf == sensors.rate_filter
-                                                   else ""),
-                         _g(m["loops"]["common"]["phase_margin_deg"], 3),
-                         _g(m["loops"]["common"]["disk_margin"], 3),
-                         _g(n["rate_estimate_rms"], 3),
-                         _g(max(n["u_rms"]), 3) if n["closed_loop_stable"] else
-                         "- (unstable)"])
-    doc.table(["controller", "rate filter [ms]", "common PM [deg]", "common alpha [-]",
-               "rate estimate noise RMS [rad/s]", "command noise RMS [V]"], body,
-              f"The rate estimate's low-pass at {deg:g} deg, {hz(T)}, tau = {frac:g} T: "
-              "margin against the encoder's quantization noise in the estimate and on the "
-              "commands (white-noise model of the 17-bit encoder, linear small-signal "
-              "propagation: an upper estimate where a smoothed term saturates).")
-    doc.figure("sampled_margins", sampled_margins_figure(
-        {"continuous": [r for n in controllers for r in continuous[n]]}
-        | {f"{hz(T)}, tau = {frac:g} T": [r for n in controllers for r in sampled[n]
-                                          if r["sample_time"] == T] for T in times}),
-        f"Smallest disk margin over the four loops and common-mode phase margin, continuous "
-        f"and sampled (realistic sensors, tau = {frac:g} T), against the hold angle.")
-    doc.p(_sampled_verdict(controllers, continuous, sampled, limits, times))
-    return sampled
-
-
-def _sampled_verdict(controllers, continuous, sampled, limits, times):
-    """One paragraph of what the numbers of Section 3b say."""
-    T1 = times[0]
-    parts = []
-    for name in controllers:
-        rows = [r for r in sampled[name] if r["sample_time"] == T1]
-        common = [(_pm_at(continuous[name], r["angle_deg"], "common")["phase_margin_deg"]
-                   - r["phase_margin_deg"]) for r in rows
-                  if r["loop"] == "common" and r["closed_loop_stable"]]
-        common = [x for x in common if math.isfinite(x)]
-        if common:
-            lo, hi = _g(min(common), 3), _g(max(common), 3)
-            parts.append(f"{name} {lo} deg" if lo == hi else f"{name} {lo} to {hi} deg")
-    text = (f"At {hz(T1)} with the realistic sensors the common-mode phase margin drops by "
-            + ", ".join(parts) + " over the holds where the sampled loop is stable.  "
-            if parts else "")
-    first = [(min(limits[n], key=lambda m: m["sample_time"]), n) for n in controllers]
-    lim, name = min(first, key=lambda x: x[0]["sample_time"])
-    if math.isinf(lim["sample_time"]):
-        text += ("No loop loses stability for T up to "
-                 f"{STABILITY_SEARCH[1] * 1e3:g} ms.")
-    elif not lim["stable_at_t_min"]:
-        text += (f"{name} is unstable already at T = {ms(lim['sample_time'])} ms at the "
-                 f"{lim['angle_deg']:g} deg hold.")
-    else:
-        ideal = min(limits[name + " ideal"], key=lambda m: m["sample_time"])
-        wc = _pm_at(continuous[name], lim["angle_deg"], "common")["gain_crossover"]
-        text += (f"As T grows, {name} breaks first: at the {lim['angle_deg']:g} deg hold "
-                 f"its sampled loop is unstable from T = {ms(lim['sample_time'])} ms "
-                 f"({hz(lim['sample_time'])}; the eigenvalue leaving the unit circle "
-                 f"oscillates at {_g(lim['mode_frequency'], 3)} rad/s, the continuous "
-                 f"common-mode crossover there is {_g(wc, 3)} rad/s), against "
-                 f"{ms(ideal['sample_time'])} ms with a rate sensor and no delay.")
-    unstable = [(n, T) for n in controllers for T in times
-                if any(not r["closed_loop_stable"] for r in sampled[n] if r["sample_time"] == T)]
-    if unstable:
-        text += "  Unstable sampled loops: " + ", ".join(f"{n} at {hz(T)}"
-                                                         for n, T in unstable) + "."
-    else:
-        text += (f"  Every sampled loop at {' and '.join(hz(T) for T in times)} is "
-                 "stable at every hold.")
-    text += ("  These are margins at rest: at a hold the smoothed Coulomb friction acts as a "
-             "strong viscous damping and the network sees the held reference; a sampled run "
-             "along the erection can lose stability where no hold does (docs/model.md, "
-             "Section 14).")
-    return text
-
-
 def _lambda_gains(gains):
     """k1, k2, k3, k4, kr of the report's gains (the paper's without a gain set)."""
     if gains is None:
@@ -906,7 +646,9 @@ def build_frequency_report(out="reports", angles=DEFAULT_ANGLES, controllers=CON
         step("Bode diagrams")
         continuous = _section_margins(doc, good, controllers, params, progress, gains)
         step("margins")
-        _section_sampled(doc, good, controllers, params, progress, continuous, gains)
+        write_sampled_section(doc, sampled_margins_study(
+            good, controllers, params, continuous=continuous,
+            gains={name: _gains_of(name, gains) for name in controllers}, progress=progress))
         step("sampled-data margins")
         section_limit_cycles(doc, good, controllers, params, gains, runs)
         step("limit cycles")

@@ -36,7 +36,7 @@ from ..controllers.gains import Gains
 from ..controllers.nn import paper_network
 from ..model.sensors import Sensors, realistic_sensors
 from ..simulation import simulate
-from .frequency import DELAY_FRACTION, SAMPLE_TIMES
+from .sampled_margins import DELAY_FRACTION, SAMPLE_TIMES
 from .runs import (NN_SKIP, TRANSIENT_WINDOW, correlation, event_times, lumped_uncertainty,
                    rise_integral_thrust)
 
