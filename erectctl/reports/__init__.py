@@ -7,7 +7,11 @@ runs
 tables
     The paper's published metric tables (Tables 2-5).
 comparison
-    Tables, claim checks, discussion and ``reports/paper_comparison.md``.
+    Tables, claim checks and ``reports/paper_comparison.md``.
+discussion
+    The comparison's discussion, measured on the runs.
+study_sections
+    The Markdown sections of the comparison's studies.
 comparison_figures
     The figures of the comparison (the paper's Figures 10-17).
 studies
@@ -15,6 +19,8 @@ studies
     collision compensation, the RBF network, the sampled-data controllers.
 frequency
     The frequency-domain report (self-contained HTML and its Markdown twin).
+sampled_margins
+    Its sampled-data section (Section 3b), computed as data and written.
 cycles
     Its limit-cycle section: describing-function predictions beside the runs.
 robustness
@@ -23,6 +29,8 @@ overview
     The overview of several campaigns (``reports/robustness.md``).
 document
     The report document model and its HTML and Markdown renderers.
+format
+    The number formats and labels every report writes with.
 
 Layer: reports.  May import every layer below (model, controllers, blocks,
 figures, simulation, analysis), never the command line.
