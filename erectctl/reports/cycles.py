@@ -307,94 +307,113 @@ def _saturation_table(doc, pairs, params):
               "The pumps' saturation in the runs.")
 
 
+def _no_cycle_text(m, cycles, params):
+    """No stable cycle predicted: what the run's oscillation is instead."""
+    return (f"{m.controller}, case {m.case}: no stable cycle predicted at "
+            f"{_g(m.angle_deg, 3)} deg and "
+            f"{_g(m.speed, 3)} rad/s" + (f" (only an unstable one at "
+                                        f"{_g(cycles[0].frequency_hz, 4)} Hz)"
+                                        if cycles else "")
+            + f"; the run's tracking error oscillates at {_g(m.frequency_hz, 4)} Hz "
+            f"({_g(m.amplitude_deg, 3)} deg; d(t) has "
+            f"{_g(params.disturbance.omega / (2.0 * math.pi), 3)} Hz), its rate "
+            f"error at {_g(m.rate_frequency_hz, 4)} Hz ({_g(m.rate_amplitude, 3)} "
+            f"rad/s, {_g(m.rate_first, 3)} -> {_g(m.rate_last, 3)} rad/s from the "
+            f"first to the last third of the window).")
+
+
+def _mode_text(m, mode):
+    """The loop's mode linearized at the hold against the run's decay."""
+    zeta = -mode.real / abs(mode)
+    decay = m.decay_rate
+    text = (f".  Linearized at the hold without Coulomb that mode is {_g(mode.real, 3)} "
+            f"+- {_g(mode.imag, 4)}j 1/s (damping ratio {_g(zeta, 2)}")
+    if mode.real > 0.0:
+        text += ": unstable, so the balance has it grow to the switching amplitude)"
+    else:
+        text += ")"
+    if math.isfinite(decay):
+        trend = "decays" if decay > 0 else "grows"
+        text += (f"; in the run it {trend}, from {_g(m.rate_first, 3)} to "
+                 f"{_g(m.rate_last, 3)} rad/s between the first and the last third of the "
+                 f"window ({_g(abs(decay), 3)} 1/s)")
+        if decay > 0 and mode.real > 0.0:
+            text += (f": a damping ratio of {_g(abs(zeta), 2)} is small enough for the "
+                     f"difference between the loop at rest and the loop in motion to flip "
+                     f"its sign, while the frequency, set by the phase crossover, stays")
+    return text + "."
+
+
+def _amplitude_miss_text(m, c, ra, eps_v):
+    """Why the amplitude of a cycle the run shows misses: does the friction switch?"""
+    lo, hi = AMPLITUDE_BAND
+    text = (f", outside {lo:g}-{hi:g}: the frequency holds, the amplitude misses by a "
+            f"factor {_g(ra, 3)}.  Why: in motion the friction switches only when "
+            f"theta_dot falls to zero, so the balance puts the cycle's theta_dot amplitude "
+            f"at {c.amplitude / m.speed:.4f} times the reference speed v = {_g(m.speed, 3)} "
+            f"rad/s, i.e. theta swings by about v/w = "
+            f"{_g(math.degrees(m.speed / c.frequency), 3)} deg.  The run's rate error is "
+            f"{_g(m.rate_amplitude / m.speed, 2)} v: theta_dot stays at or above "
+            f"{_g(m.min_theta_dot, 3)} rad/s and the slower rod at or above "
+            f"{_g(1e3 * m.min_rod_speed, 3)} mm/s, {_g(m.min_rod_speed / eps_v, 3)} times "
+            f"the seal friction's width eps_v = {_g(1e3 * eps_v, 3)} mm/s")
+    if m.min_rod_speed > SWITCH_FACTOR * eps_v and m.min_theta_dot > 0.0:
+        return text + (f", so the friction never switches in the window: what the run shows "
+                       f"at {_g(m.rate_frequency_hz, 4)} Hz is not the stick-slip cycle but "
+                       f"the loop's own mode there")
+    return text + (", so the friction does switch: the cycle is stick-slip, and the "
+                   "describing function, which keeps only the fundamental of a far from "
+                   "sinusoidal motion, misses its amplitude")
+
+
+def _shown_text(m, c, params, gains):
+    """A stable predicted cycle the run shows: prediction against measurement."""
+    rf = _ratio(c.frequency_hz, m.rate_frequency_hz)
+    ra = _ratio(c.angle_amplitude_deg, m.amplitude_deg)
+    text = (f"{m.controller}, case {m.case}: predicted {_g(c.frequency_hz, 4)} Hz and "
+            f"{_g(c.angle_amplitude_deg, 3)} "
+            f"deg ({_g(c.amplitude, 3)} rad/s of theta_dot), measured "
+            f"{_g(m.rate_frequency_hz, 4)} Hz and {_g(m.amplitude_deg, 3)} deg "
+            f"({_g(m.rate_amplitude, 3)} rad/s): frequency ratio {rf:.4f}, amplitude "
+            f"ratio {_g(ra, 3)}")
+    lo, hi = AMPLITUDE_BAND
+    if lo <= ra <= hi:
+        return text + ": the prediction holds."
+    mode = an.loop_mode(math.radians(m.angle_deg), m.controller, c.frequency, params,
+                        gains=gains)
+    return text + _amplitude_miss_text(m, c, ra, params.cylinder.eps_v) + _mode_text(m, mode)
+
+
+def _run_verdict(m, cycles, params, gains):
+    """The verdict of one measured run; "" when there is nothing to say."""
+    c = _shown(m, cycles)
+    if c is not None:
+        return _shown_text(m, c, params, gains)
+    stable = [x for x in cycles or [] if x.stable]
+    if stable:
+        return (f"{m.controller}, case {m.case}: a stable cycle is predicted at "
+                f"{_g(stable[0].frequency_hz, 4)} Hz, but the run's rate error "
+                f"oscillates at {_g(m.rate_frequency_hz, 4)} Hz: the run does not show "
+                f"it.")
+    if m.controller == "RFC-TAS" or cycles:
+        return _no_cycle_text(m, cycles, params)
+    return ""
+
+
 def _verdict(pairs, params, gains):
     """The verdict paragraph: prediction against run, with the reasons of a miss."""
-    eps_v = params.cylinder.eps_v
-    parts, quiet = [], {}
-    for m, cycles in pairs:
-        if not m.measured:
-            continue
-        c = _shown(m, cycles)
-        stable = [x for x in cycles or [] if x.stable]
-        head = f"{m.controller}, case {m.case}"
-        if c is None and not stable:
-            if not cycles:
-                quiet.setdefault(m.controller, []).append(m)
-            if m.controller == "RFC-TAS" or cycles:
-                parts.append(
-                    f"{head}: no stable cycle predicted at {_g(m.angle_deg, 3)} deg and "
-                    f"{_g(m.speed, 3)} rad/s" + (f" (only an unstable one at "
-                                                f"{_g(cycles[0].frequency_hz, 4)} Hz)"
-                                                if cycles else "")
-                    + f"; the run's tracking error oscillates at {_g(m.frequency_hz, 4)} Hz "
-                    f"({_g(m.amplitude_deg, 3)} deg; d(t) has "
-                    f"{_g(params.disturbance.omega / (2.0 * math.pi), 3)} Hz), its rate "
-                    f"error at {_g(m.rate_frequency_hz, 4)} Hz ({_g(m.rate_amplitude, 3)} "
-                    f"rad/s, {_g(m.rate_first, 3)} -> {_g(m.rate_last, 3)} rad/s from the "
-                    f"first to the last third of the window).")
-            continue
-        if c is None:
-            parts.append(f"{head}: a stable cycle is predicted at "
-                         f"{_g(stable[0].frequency_hz, 4)} Hz, but the run's rate error "
-                         f"oscillates at {_g(m.rate_frequency_hz, 4)} Hz: the run does not show "
-                         f"it.")
-            continue
-        rf = _ratio(c.frequency_hz, m.rate_frequency_hz)
-        ra = _ratio(c.angle_amplitude_deg, m.amplitude_deg)
-        text = (f"{head}: predicted {_g(c.frequency_hz, 4)} Hz and {_g(c.angle_amplitude_deg, 3)} "
-                f"deg ({_g(c.amplitude, 3)} rad/s of theta_dot), measured "
-                f"{_g(m.rate_frequency_hz, 4)} Hz and {_g(m.amplitude_deg, 3)} deg "
-                f"({_g(m.rate_amplitude, 3)} rad/s): frequency ratio {rf:.4f}, amplitude "
-                f"ratio {_g(ra, 3)}")
-        lo, hi = AMPLITUDE_BAND
-        if lo <= ra <= hi:
-            parts.append(text + ": the prediction holds.")
-            continue
-        mode = an.loop_mode(math.radians(m.angle_deg), m.controller, c.frequency, params,
-                            gains=gains)
-        zeta = -mode.real / abs(mode)
-        decay = m.decay_rate
-        text += (f", outside {lo:g}-{hi:g}: the frequency holds, the amplitude misses by a "
-                 f"factor {_g(ra, 3)}.  Why: in motion the friction switches only when "
-                 f"theta_dot falls to zero, so the balance puts the cycle's theta_dot amplitude "
-                 f"at {c.amplitude / m.speed:.4f} times the reference speed v = {_g(m.speed, 3)} "
-                 f"rad/s, i.e. theta swings by about v/w = "
-                 f"{_g(math.degrees(m.speed / c.frequency), 3)} deg.  The run's rate error is "
-                 f"{_g(m.rate_amplitude / m.speed, 2)} v: theta_dot stays at or above "
-                 f"{_g(m.min_theta_dot, 3)} rad/s and the slower rod at or above "
-                 f"{_g(1e3 * m.min_rod_speed, 3)} mm/s, {_g(m.min_rod_speed / eps_v, 3)} times "
-                 f"the seal friction's width eps_v = {_g(1e3 * eps_v, 3)} mm/s")
-        if m.min_rod_speed > SWITCH_FACTOR * eps_v and m.min_theta_dot > 0.0:
-            text += (f", so the friction never switches in the window: what the run shows at "
-                     f"{_g(m.rate_frequency_hz, 4)} Hz is not the stick-slip cycle but the "
-                     f"loop's own mode there")
-        else:
-            text += (", so the friction does switch: the cycle is stick-slip, and the "
-                     "describing function, which keeps only the fundamental of a far from "
-                     "sinusoidal motion, misses its amplitude")
-        text += (f".  Linearized at the hold without Coulomb that mode is {_g(mode.real, 3)} "
-                 f"+- {_g(mode.imag, 4)}j 1/s (damping ratio {_g(zeta, 2)}")
-        if mode.real > 0.0:
-            text += ": unstable, so the balance has it grow to the switching amplitude)"
-        else:
-            text += ")"
-        if math.isfinite(decay):
-            trend = "decays" if decay > 0 else "grows"
-            text += (f"; in the run it {trend}, from {_g(m.rate_first, 3)} to "
-                     f"{_g(m.rate_last, 3)} rad/s between the first and the last third of the "
-                     f"window ({_g(abs(decay), 3)} 1/s)")
-            if decay > 0 and mode.real > 0.0:
-                text += (f": a damping ratio of {_g(abs(zeta), 2)} is small enough for the "
-                         f"difference between the loop at rest and the loop in motion to flip "
-                         f"its sign, while the frequency, set by the phase crossover, stays")
-        text += "."
-        parts.append(text)
-    others = {n: ms for n, ms in quiet.items() if n != "RFC-TAS"}
-    if others:
+    measured = [(m, cycles) for m, cycles in pairs if m.measured]
+    parts = [text for text in (_run_verdict(m, cycles, params, gains)
+                               for m, cycles in measured) if text]
+    quiet = {}
+    for m, cycles in measured:
+        if _shown(m, cycles) is None and not cycles and m.controller != "RFC-TAS":
+            quiet.setdefault(m.controller, []).append(m)
+    if quiet:
         parts.append("No cycle at all is predicted for " + "; ".join(
             f"{n} (rate error in its windows at "
             + ", ".join(f"{_g(m.rate_frequency_hz, 3)} Hz, {_g(m.rate_amplitude, 2)} rad/s"
-                        for m in ms) + ")" for n, ms in others.items()) + ".")
+                        for m in ms) + ")" for n, ms in quiet.items()) + ".")
     return "  ".join(parts)
 
 

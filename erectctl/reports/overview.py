@@ -253,13 +253,9 @@ def _order_statement(camp, kind, rs, inversions):
     return text
 
 
-def _scenario_statements(camp):
-    """One statement per scenario whose yields differ from the first scenario's."""
-    spec, summary = camp["spec"], camp["summary"]
-    groups = _groups_of(summary)
-    scen = [s["name"] for s in spec["scenarios"]]
-    describe = {s["name"]: s["describe"] for s in spec["scenarios"]}
-    ref = scen[0]
+def _reference_statement(camp, groups, ref, describe):
+    """The yields of the reference scenario (the first), every series and case."""
+    spec = camp["spec"]
     cells = []
     for c, v, label in series(spec):
         for case in spec["cases"]:
@@ -268,40 +264,64 @@ def _scenario_statements(camp):
                 why = _checks_text(g)
                 cells.append(f"{label} {_pct(g['yield'])}" + (f" (failed: {why})" if why
                                                                else ""))
-    out = [f"`{camp['name']}` / `{ref}` ({describe[ref]}), the reference below: yield "
-           + "; ".join(cells) + "."]
-    for s in scen[1:]:
-        changes, none_pass = [], True
-        for c, v, label in series(spec):
-            for case in spec["cases"]:
-                g, g0 = groups.get((s, v, c, case)), groups.get((ref, v, c, case))
-                if g is None or g0 is None:
-                    continue
-                if g["yield"]:
-                    none_pass = False
-                if g["yield"] != g0["yield"]:
-                    why = _checks_text(g, top=5)
-                    changes.append(f"{label} {_pct(g0['yield'])} -> {_pct(g['yield'])}"
-                                   + (f" (failed: {why})" if why else ""))
-        head = f"`{camp['name']}` / `{s}` ({describe[s]}) against `{ref}`"
-        if none_pass:
-            out.append(f"{head}: no controller passes" + (f"; {'; '.join(changes)}."
-                                                          if changes else "."))
-        elif changes:
-            out.append(f"{head}: yield {'; '.join(changes)}.")
-        else:
-            out.append(f"{head}: every controller keeps its yield.")
-        best = {}
-        for key in (s, ref):
-            cand = [(g["sync"]["Me"]["p50"], label) for c, v, label in series(spec)
-                    for case in spec["cases"]
-                    for g in [groups.get((key, v, c, case))]
-                    if g is not None and g["sync"]["Me"] is not None]
-            best[key] = min(cand) if cand else None
-        if best[s] and best[ref] and best[s][1] != best[ref][1]:
-            out[-1] += (f"  The lowest median sync M_e is {best[s][1]}'s ({_g(best[s][0])} mm), "
-                        f"no longer {best[ref][1]}'s.")
-    return out
+    return (f"`{camp['name']}` / `{ref}` ({describe[ref]}), the reference below: yield "
+            + "; ".join(cells) + ".")
+
+
+def _yield_changes(spec, groups, s, ref):
+    """(changes of yield against ``ref`` in words, whether no run of ``s`` passes)."""
+    changes, none_pass = [], True
+    for c, v, label in series(spec):
+        for case in spec["cases"]:
+            g, g0 = groups.get((s, v, c, case)), groups.get((ref, v, c, case))
+            if g is None or g0 is None:
+                continue
+            if g["yield"]:
+                none_pass = False
+            if g["yield"] != g0["yield"]:
+                why = _checks_text(g, top=5)
+                changes.append(f"{label} {_pct(g0['yield'])} -> {_pct(g['yield'])}"
+                               + (f" (failed: {why})" if why else ""))
+    return changes, none_pass
+
+
+def _lowest_sync(spec, groups, key):
+    """(median sync M_e [mm], label) of the series lowest in scenario ``key``, or None."""
+    cand = [(g["sync"]["Me"]["p50"], label) for c, v, label in series(spec)
+            for case in spec["cases"]
+            for g in [groups.get((key, v, c, case))]
+            if g is not None and g["sync"]["Me"] is not None]
+    return min(cand) if cand else None
+
+
+def _scenario_statement(camp, groups, s, ref, describe):
+    """What scenario ``s`` changes against the reference scenario ``ref``."""
+    spec = camp["spec"]
+    changes, none_pass = _yield_changes(spec, groups, s, ref)
+    head = f"`{camp['name']}` / `{s}` ({describe[s]}) against `{ref}`"
+    if none_pass:
+        text = f"{head}: no controller passes" + (f"; {'; '.join(changes)}."
+                                                  if changes else ".")
+    elif changes:
+        text = f"{head}: yield {'; '.join(changes)}."
+    else:
+        text = f"{head}: every controller keeps its yield."
+    best, best_ref = _lowest_sync(spec, groups, s), _lowest_sync(spec, groups, ref)
+    if best and best_ref and best[1] != best_ref[1]:
+        text += (f"  The lowest median sync M_e is {best[1]}'s ({_g(best[0])} mm), "
+                 f"no longer {best_ref[1]}'s.")
+    return text
+
+
+def _scenario_statements(camp):
+    """One statement per scenario whose yields differ from the first scenario's."""
+    spec = camp["spec"]
+    groups = _groups_of(camp["summary"])
+    scen = [s["name"] for s in spec["scenarios"]]
+    describe = {s["name"]: s["describe"] for s in spec["scenarios"]}
+    ref = scen[0]
+    return ([_reference_statement(camp, groups, ref, describe)]
+            + [_scenario_statement(camp, groups, s, ref, describe) for s in scen[1:]])
 
 
 def _single_scenario_statements(camp):

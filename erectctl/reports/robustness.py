@@ -144,6 +144,45 @@ def _log_axis(ax):
 # Sections
 # ---------------------------------------------------------------------------
 
+def _uncertain_tables(doc, spec):
+    if not spec["uncertain"]:
+        doc.p("No uncertain parameter: every sample is the base plant.")
+        return
+    rows = [(f"`{u['name']}`", _g(u["nominal"], 6), u["unit"], distribution_text(u))
+            for u in spec["uncertain"]]
+    doc.table(("parameter", "nominal", "unit", "distribution"), rows,
+              caption="Uncertain parameters of the true plant")
+    R = np.asarray(spec["correlation"], dtype=float)
+    if R.size and not np.allclose(R, np.eye(len(R))):
+        names = [u["name"] for u in spec["uncertain"]]
+        pairs = [(f"`{names[i]}`", f"`{names[j]}`", _g(R[i, j]))
+                 for i in range(len(R)) for j in range(i + 1, len(R)) if R[i, j] != 0]
+        doc.table(("parameter", "parameter", "rho"), pairs,
+                  caption="Correlations (of the normal scores, Gaussian copula)")
+
+
+def _variants_table(doc, spec):
+    if not (len(spec["variants"]) > 1 or spec["variants"][0]["kwargs"]):
+        return
+    runs = variant_controllers(spec)
+    doc.table(("variant", "keyword arguments of erectctl.simulate and controller options",
+               "gains", "controllers"),
+              [(v["name"], ", ".join(f"{k}={x!r}" for k, x in v["kwargs"].items()) or "-",
+                "own gain file" if v.get("gains") else "the campaign's",
+                ", ".join(runs[v["name"]])) for v in spec["variants"]],
+              caption="Variants (each on every sample and scenario, with its controllers)")
+
+
+def _thresholds_table(doc, spec):
+    th = spec["thresholds"]
+    if not th:
+        doc.p("No threshold: a run passes when it completes.")
+        return
+    rows = [(k, str(v).lower() if isinstance(v, bool) else _g(v, 4)) for k, v in th.items()]
+    doc.table(("threshold", "value"), rows,
+              caption="A run passes when it completes and meets every threshold")
+
+
 def _campaign_section(doc, table, summary, spec):
     doc.h(2, "1. The campaign")
     ctl = ", ".join(spec["controllers"])
@@ -161,37 +200,11 @@ def _campaign_section(doc, table, summary, spec):
     if spec.get("sample_time") is not None:
         doc.p(f"Sampled controller: T = {spec['sample_time']:g} s, measurement delay "
               f"{spec.get('delay') or 0.0:g} s.")
-    if spec["uncertain"]:
-        rows = [(f"`{u['name']}`", _g(u["nominal"], 6), u["unit"], distribution_text(u))
-                for u in spec["uncertain"]]
-        doc.table(("parameter", "nominal", "unit", "distribution"), rows,
-                  caption="Uncertain parameters of the true plant")
-        R = np.asarray(spec["correlation"], dtype=float)
-        if R.size and not np.allclose(R, np.eye(len(R))):
-            names = [u["name"] for u in spec["uncertain"]]
-            pairs = [(f"`{names[i]}`", f"`{names[j]}`", _g(R[i, j]))
-                     for i in range(len(R)) for j in range(i + 1, len(R)) if R[i, j] != 0]
-            doc.table(("parameter", "parameter", "rho"), pairs,
-                      caption="Correlations (of the normal scores, Gaussian copula)")
-    else:
-        doc.p("No uncertain parameter: every sample is the base plant.")
+    _uncertain_tables(doc, spec)
     doc.table(("scenario", "faults"), [(s["name"], s["describe"]) for s in spec["scenarios"]],
               caption="Scenarios (each run on every sample)")
-    if len(spec["variants"]) > 1 or spec["variants"][0]["kwargs"]:
-        runs = variant_controllers(spec)
-        doc.table(("variant", "keyword arguments of erectctl.simulate and controller options",
-                   "gains", "controllers"),
-                  [(v["name"], ", ".join(f"{k}={x!r}" for k, x in v["kwargs"].items()) or "-",
-                    "own gain file" if v.get("gains") else "the campaign's",
-                    ", ".join(runs[v["name"]])) for v in spec["variants"]],
-                  caption="Variants (each on every sample and scenario, with its controllers)")
-    th = spec["thresholds"]
-    if th:
-        rows = [(k, str(v).lower() if isinstance(v, bool) else _g(v, 4)) for k, v in th.items()]
-        doc.table(("threshold", "value"), rows,
-                  caption="A run passes when it completes and meets every threshold")
-    else:
-        doc.p("No threshold: a run passes when it completes.")
+    _variants_table(doc, spec)
+    _thresholds_table(doc, spec)
 
 
 def _group_label(g, spec):
@@ -364,6 +377,15 @@ def fault_sweeps(spec):
     if not scen:
         return []
     shared = [f for f in scen[0]["faults"] if all(f in s["faults"] for s in scen)]
+    out = [_sweep(kind, key, fixed, points, scen, shared)
+           for (kind, key, fixed), points in _sweep_candidates(scen, shared).items()
+           if _is_sweep([size for size, _name in points])]
+    out.sort(key=lambda w: (-len(w["points"]), w["kind"], w["key"]))
+    return out
+
+
+def _sweep_candidates(scen, shared):
+    """(kind, numeric key, the other keys) -> [(size, scenario)] of the one-fault scenarios."""
     candidates = {}
     for s in scen:
         own = [f for f in s["faults"] if f not in shared]
@@ -377,20 +399,21 @@ def fault_sweeps(spec):
                                  if k not in ("kind", key)))
             candidates.setdefault((fault["kind"], key, fixed), []).append(
                 (float(value), s["name"]))
-    out = []
-    for (kind, key, fixed), points in candidates.items():
-        sizes = [size for size, _name in points]
-        if len(set(sizes)) < MIN_SWEEP_SIZES or len(set(sizes)) != len(sizes):
-            continue
-        on_axis = {name for _size, name in points}
-        others = [s["name"] for s in scen
-                  if s["name"] not in on_axis
-                  and not any(f not in shared and f["kind"] == kind for f in s["faults"])]
-        out.append({"kind": kind, "key": key,
-                    "fixed": {k: list(v) if isinstance(v, tuple) else v for k, v in fixed},
-                    "points": sorted(points), "others": others})
-    out.sort(key=lambda w: (-len(w["points"]), w["kind"], w["key"]))
-    return out
+    return candidates
+
+
+def _is_sweep(sizes):
+    return len(set(sizes)) >= MIN_SWEEP_SIZES and len(set(sizes)) == len(sizes)
+
+
+def _sweep(kind, key, fixed, points, scen, shared):
+    on_axis = {name for _size, name in points}
+    others = [s["name"] for s in scen
+              if s["name"] not in on_axis
+              and not any(f not in shared and f["kind"] == kind for f in s["faults"])]
+    return {"kind": kind, "key": key,
+            "fixed": {k: list(v) if isinstance(v, tuple) else v for k, v in fixed},
+            "points": sorted(points), "others": others}
 
 
 def sweep_rows(summary, spec, sweep):
