@@ -273,6 +273,29 @@ def plot_margins(table, path=None):
     return fig
 
 
+def _sampled_margins_by_angle(rows):
+    """(angles, smallest alpha, common-mode PM, closed loop stable) of one controller's rows."""
+    angles = sorted({r["angle_deg"] for r in rows})
+    at = {a: [r for r in rows if r["angle_deg"] == a] for a in angles}
+    alpha = np.array([min(r["disk_margin"] for r in at[a]) for a in angles])
+    pm = np.array([next((r["phase_margin_deg"] for r in at[a] if r["loop"] == "common"),
+                        math.nan) for a in angles], dtype=float)
+    ok = np.array([all(bool(r["closed_loop_stable"]) for r in at[a]) for a in angles])
+    return angles, alpha, pm, ok
+
+
+def _plot_sampled_case(row, rows, label, i):
+    """One case's lines (hollow markers where unstable) on a controller's two panels."""
+    angles, alpha, pm, ok = _sampled_margins_by_angle(rows)
+    style = dict(color=f"C{i}", marker="osd^v"[i % 5])
+    for ax, val in zip(row, (alpha, pm)):
+        ax.plot(angles, np.where(np.isfinite(val), val, np.nan), label=label, **style)
+        if np.any(~ok):
+            ax.plot(np.array(angles)[~ok], val[~ok], linestyle="none",
+                    marker=style["marker"], markerfacecolor="white",
+                    color=style["color"])
+
+
 def sampled_margins_figure(cases, path=None):
     """Margins of continuous and sampled loops against the erection angle.
 
@@ -295,31 +318,14 @@ def sampled_margins_figure(cases, path=None):
     matplotlib.figure.Figure
     """
     cases = {label: _rows_of(rows) for label, rows in cases.items()}
-    names = []
-    for rows in cases.values():
-        for r in rows:
-            if r["controller"] not in names:
-                names.append(r["controller"])
+    names = list(dict.fromkeys(r["controller"] for rows in cases.values() for r in rows))
     if not names:
         raise ValueError("sampled_margins_figure needs non-empty margins tables")
     fig = agg_figure(figsize=(11.0, 2.9 * len(names) + 0.6))
     axes = np.atleast_2d(fig.subplots(len(names), 2, sharex=True, squeeze=False))
     for row, name in zip(axes, names):
         for i, (label, rows) in enumerate(cases.items()):
-            mine = [r for r in rows if r["controller"] == name]
-            angles = sorted({r["angle_deg"] for r in mine})
-            at = {a: [r for r in mine if r["angle_deg"] == a] for a in angles}
-            alpha = np.array([min(r["disk_margin"] for r in at[a]) for a in angles])
-            pm = np.array([next((r["phase_margin_deg"] for r in at[a] if r["loop"] == "common"),
-                                math.nan) for a in angles], dtype=float)
-            ok = np.array([all(bool(r["closed_loop_stable"]) for r in at[a]) for a in angles])
-            style = dict(color=f"C{i}", marker="osd^v"[i % 5])
-            for ax, val in zip(row, (alpha, pm)):
-                ax.plot(angles, np.where(np.isfinite(val), val, np.nan), label=label, **style)
-                if np.any(~ok):
-                    ax.plot(np.array(angles)[~ok], val[~ok], linestyle="none",
-                            marker=style["marker"], markerfacecolor="white",
-                            color=style["color"])
+            _plot_sampled_case(row, [r for r in rows if r["controller"] == name], label, i)
         row[0].set_ylabel(f"{name}\nsmallest alpha [-]")
         row[1].set_ylabel("common-mode PM [deg]")
         for ax in row:
@@ -382,7 +388,7 @@ def bode_figure(data, path=None):
 # Feasibility of Lambda
 # ---------------------------------------------------------------------------
 
-def feasibility_figure(X, Y, kappa, gain_x, gain_y, fixed, kappa_fixed, path=None):
+def feasibility_figure(X, Y, kappa, *, gain_x, gain_y, fixed, kappa_fixed, path=None):
     """Figure of where Lambda of Eq. 60 is positive definite over two gains.
 
     Filled contours of kappa_min(Lambda) [1/s], the boundary kappa_min = 0
@@ -432,7 +438,7 @@ def feasibility_figure(X, Y, kappa, gain_x, gain_y, fixed, kappa_fixed, path=Non
 # Energy flow of a run (power audit)
 # ---------------------------------------------------------------------------
 
-def energy_flow_figure(t, grouped, stored, pump_work, residual, path=None, title=""):
+def energy_flow_figure(t, grouped, stored, *, pump_work, residual, path=None, title=""):
     """Energy flow of a run: cumulative work of each group of elements and the
     stored energy (top), the work of each group over the run (bottom).
 

@@ -196,7 +196,7 @@ def test_limit_cycle_section_without_runs_gives_the_predictions(tmp_path):
     from erectctl.reports.cycles import section_limit_cycles
     from erectctl.reports.document import Document, Figure
     doc = Document()
-    assert section_limit_cycles(doc, (30.0,), ("RFC-TAS",), erectctl.Parameters()) == []
+    assert section_limit_cycles(doc, (30.0,), ("RFC-TAS",), params=erectctl.Parameters()) == []
     text = " ".join(getattr(b, "text", "") for b in doc.blocks)
     assert "simulated side was not run" in text
     table = next(b for b in doc.blocks if hasattr(b, "rows"))
@@ -218,7 +218,7 @@ def test_limit_cycle_verdict_for_rfc_tas_is_computed():
     params = erectctl.Parameters()
     runs = {c: run_case(c, ("RFC-TAS",), params=params) for c in (1, 2)}
     doc = Document()
-    pairs = section_limit_cycles(doc, (30.0,), ("RFC-TAS",), params, runs=runs)
+    pairs = section_limit_cycles(doc, (30.0,), ("RFC-TAS",), params=params, runs=runs)
     verdict = next(b.text for b in doc.blocks if getattr(b, "text", "").startswith("**Verdict"))
     res = runs[2].results["RFC-TAS"]
     ev = event_times(res, params)

@@ -224,4 +224,5 @@ def plot_power_balance(balance, path=None, title=""):
     from ..figures import energy_flow_figure
     grouped = balance.grouped()
     return energy_flow_figure(balance.t, grouped, balance.energy - balance.energy[0],
-                              balance.pump_work, balance.residual, path=path, title=title)
+                              pump_work=balance.pump_work, residual=balance.residual,
+                              path=path, title=title)

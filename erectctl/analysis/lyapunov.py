@@ -222,5 +222,6 @@ def plot_feasibility(gain_x="kr", gain_y="k3", x_values=None, y_values=None, gai
         y_values = np.linspace(0.0, 2.5 * fixed.get(gain_y, 1.0), 201)
     X, Y, kap = feasibility_map(gain_x, gain_y, x_values, y_values, gains=fixed)
     check = lyapunov_matrix(*(fixed[g] for g in LAMBDA_GAINS))
-    return feasibility_figure(X, Y, kap, gain_x, gain_y, {g: fixed[g] for g in LAMBDA_GAINS},
-                              check.kappa_min, path)
+    return feasibility_figure(X, Y, kap, gain_x=gain_x, gain_y=gain_y,
+                              fixed={g: fixed[g] for g in LAMBDA_GAINS},
+                              kappa_fixed=check.kappa_min, path=path)

@@ -488,7 +488,7 @@ def build_report(all_runs, figures, command="erectctl compare", studies=None):
     return "\n".join(out)
 
 
-def write_comparison(out_dir="reports", cases=(1, 2), engine="compiled", t_final=None,
+def write_comparison(out_dir="reports", cases=(1, 2), *, engine="compiled", t_final=None,
                      progress=None, command="erectctl compare", runs=None, studies=True):
     """Run both cases, write the figures and ``paper_comparison.md``.
 
@@ -558,7 +558,8 @@ def write_comparison(out_dir="reports", cases=(1, 2), engine="compiled", t_final
         key = (all_runs[0].case, "RISE-NN-TAS")
         if studies and key in found["energy"].balances:
             path = write_energy_figure(found["energy"].balances[key], fig_dir,
-                                       f"Case {key[0]}: energy flow of {key[1]}", output=output)
+                                       title=f"Case {key[0]}: energy flow of {key[1]}",
+                                       output=output)
             figures["energy_flow"] = path.relative_to(out)
         path = output.write_text(REPORT_NAME, build_report(all_runs, figures, command=command,
                                                            studies=found))

@@ -214,7 +214,8 @@ def plot_inputs(runs, controller=None):
     ax1.legend(loc="upper right", fontsize="small")
     ax1.set_title(f"whole run (dash-dot: pump saturation +-{u_max:g} V; commands shown "
                   f"before saturation)", fontsize="medium", loc="left")
-    fig.suptitle(f"Case {runs.case}: control inputs of {name}{paper_figure_ref(runs.case, 'inputs')}")
+    fig.suptitle(f"Case {runs.case}: control inputs of {name}"
+                 f"{paper_figure_ref(runs.case, 'inputs')}")
     return fig
 
 
@@ -285,7 +286,7 @@ def write_figures(runs, out_dir, dpi=110, output=None):
     return paths
 
 
-def write_energy_figure(balance, out_dir, title="", dpi=90, output=None):
+def write_energy_figure(balance, out_dir, *, title="", dpi=90, output=None):
     """Draw the energy flow of one run (:func:`erectctl.analysis.plot_power_balance`)
     as ``out_dir/energy_flow.png`` and return the path.
 

@@ -417,7 +417,7 @@ def _verdict(pairs, params, gains):
     return "  ".join(parts)
 
 
-def section_limit_cycles(doc, angles, controllers, params, gains=None, runs=None):
+def section_limit_cycles(doc, angles, controllers, *, params, gains=None, runs=None):
     """Write Section 3c into ``doc``.
 
     Parameters

@@ -81,7 +81,7 @@ from ..analysis import (
 )
 from ..figures import agg_figure
 from ..model.dynamics import OUTPUT_NAMES, STATE_NAMES, plant_outputs, plant_rhs
-from ..model.parameters import Parameters
+from ..model.parameters import resolve_parameters
 from ..simulation.limits import T_FINAL_MAX
 from .comparison_figures import plot_errors
 from .document import Document, Figure, render_html, render_markdown
@@ -157,7 +157,7 @@ class StepValidation:
     max_stage_rate: float
 
 
-def linear_step_validation(angle_deg, step=VALIDATION_STEP, horizon=VALIDATION_HORIZON,
+def linear_step_validation(angle_deg, step=VALIDATION_STEP, *, horizon=VALIDATION_HORIZON,
                            outputs=("theta", "P_Z1", "F1"), params=None, n_samples=201):
     """Compare the linear plant with the nonlinear one on a common-mode pump step.
 
@@ -201,7 +201,7 @@ def linear_step_validation(angle_deg, step=VALIDATION_STEP, horizon=VALIDATION_H
         raise ParameterError(f"unknown output(s) {unknown}; choose from {list(OUTPUT_NAMES)}")
     if not (math.isfinite(horizon) and horizon > 0.0):
         raise ParameterError(f"horizon = {horizon!r} must be a positive number [s]")
-    params = Parameters() if params is None else params
+    params = resolve_parameters(params)
     p = params.packed()
     op = an.operating_point(math.radians(float(angle_deg)), params)
     x0 = np.array(op.x)
@@ -551,7 +551,7 @@ def _section_time_domain(doc, all_runs, t_final):
 
 
 def build_frequency_report(out="reports", angles=DEFAULT_ANGLES, controllers=CONTROLLER_NAMES,
-                           include_time_domain=True, *, validation_angles=VALIDATION_ANGLES,
+                           *, include_time_domain=True, validation_angles=VALIDATION_ANGLES,
                            t_final=None, params=None, gains=None, gains_source=None,
                            progress=None, command="erectctl report", before_writing=None):
     """Write the frequency-domain report as self-contained HTML and as Markdown.
@@ -613,7 +613,7 @@ def build_frequency_report(out="reports", angles=DEFAULT_ANGLES, controllers=CON
     always matches and an interrupted build leaves the old report.
     """
     angles, controllers = _check_inputs(angles, controllers, validation_angles)
-    params = Parameters() if params is None else params
+    params = resolve_parameters(params)
     if gains is not None and not isinstance(gains, GainSet):
         raise ParameterError(f"gains must be an erectctl.GainSet (one set for every "
                              f"controller), got {type(gains).__name__}")
@@ -650,7 +650,7 @@ def build_frequency_report(out="reports", angles=DEFAULT_ANGLES, controllers=CON
             good, controllers, params, continuous=continuous,
             gains={name: _gains_of(name, gains) for name in controllers}, progress=progress))
         step("sampled-data margins")
-        section_limit_cycles(doc, good, controllers, params, gains, runs)
+        section_limit_cycles(doc, good, controllers, params=params, gains=gains, runs=runs)
         step("limit cycles")
     else:
         doc.p("No hold was found at any of the angles: no Bode diagrams, margins or limit "

@@ -20,8 +20,8 @@ from ..analysis.uncertainty import residual_series, run_states
 from ..controllers.gainfile import GainSet
 from ..errors import ParameterError
 from ..controllers.gains import CONTROLLER_NAMES
-from ..controllers.nominal import nominal_inertia, nominal_parameters
-from ..model.parameters import Parameters
+from ..controllers.nominal import nominal_inertia, resolve_models
+from ..model.parameters import resolve_parameters
 from ..simulation import OpenLoopEvents, simulate
 from .tables import PAPER_TABLE_NUMBERS, PAPER_TABLES
 
@@ -115,7 +115,7 @@ class CaseRuns:
     sampling: object = None
 
 
-def run_case(case, controllers=CONTROLLER_NAMES, params=None, nominal=None,
+def run_case(case, controllers=CONTROLLER_NAMES, *, params=None, nominal=None,
              engine="compiled", t_final=None, progress=None, gains=None, centres=None,
              sample_time=None, delay=0.0, sensors=None):
     """Simulate controllers on one erection case.
@@ -155,8 +155,7 @@ def run_case(case, controllers=CONTROLLER_NAMES, params=None, nominal=None,
     if gains is not None and not isinstance(gains, GainSet):
         raise ParameterError(f"gains must be an erectctl.GainSet (one set for every "
                              f"controller), got {type(gains).__name__}")
-    params = Parameters() if params is None else params
-    nominal = nominal_parameters(params) if nominal is None else nominal
+    params, nominal = resolve_models(params, nominal)
     results = {}
     for name in controllers:
         if progress is not None:
@@ -208,7 +207,7 @@ def event_times(result, params=None):
     -------
     Events
     """
-    params = Parameters() if params is None else params
+    params = resolve_parameters(params)
     ev = OpenLoopEvents.from_outputs(result.t, result.signals, params)
 
     def first(times):
@@ -282,7 +281,7 @@ def transient_ratios(result, params=None, window=TRANSIENT_WINDOW):
     return out
 
 
-def lumped_uncertainty(result, params=None, nominal=None, gains=None, disturbance=True):
+def lumped_uncertainty(result, params=None, nominal=None, *, gains=None, disturbance=True):
     """The lumped uncertainty Delta_d (Eq. 27) the network is meant to learn [N].
 
     Evaluated along a model-based run as the thrust-equivalent of the
@@ -328,8 +327,7 @@ def lumped_uncertainty(result, params=None, nominal=None, gains=None, disturbanc
     ValueError
         For a PID-CC run (it has no nominal model of the dynamics).
     """
-    params = Parameters() if params is None else params
-    nominal = nominal_parameters(params) if nominal is None else nominal
+    params, nominal = resolve_models(params, nominal)
     residual = residual_series(result, params, nominal, gains, disturbance)
     pn = nominal.packed()
     theta = run_states(result, params, nominal)[0][:, 0]
@@ -343,8 +341,7 @@ def rise_integral_thrust(result, params=None, nominal=None):
     -Jbar0 (W_hat^T h + I) besides the feedback on z2, so the network's
     thrust and this one together compensate the lumped uncertainty.
     """
-    params = Parameters() if params is None else params
-    nominal = nominal_parameters(params) if nominal is None else nominal
+    params, nominal = resolve_models(params, nominal)
     plant, ctrl = run_states(result, params, nominal)
     pn = nominal.packed()
     return np.array([nominal_inertia(th, pn)[0] for th in plant[:, 0]]) * ctrl[:, 0]

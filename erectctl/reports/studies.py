@@ -460,7 +460,7 @@ def _sampled_row(res, case, T, tau, label):
                       warnings=tuple(w.kind for w in res.warnings))
 
 
-def sampled_study(all_runs, sample_times=SAMPLE_TIMES, delay_fraction=DELAY_FRACTION, seed=0,
+def sampled_study(all_runs, sample_times=SAMPLE_TIMES, *, delay_fraction=DELAY_FRACTION, seed=0,
                   decomposition=True, progress=None):
     """The comparison's controllers as digital controllers with realistic sensors.
 
