@@ -7,6 +7,7 @@ installed).
 """
 
 import base64
+import math
 import re
 import shutil
 import subprocess
@@ -284,3 +285,47 @@ def test_cli_report_refuses_a_bad_gain_file_before_any_work(tmp_path, capsys, te
 def test_report_refuses_gains_that_are_not_a_gain_set(tmp_path):
     with pytest.raises(ParameterError, match="GainSet"):
         build_frequency_report(tmp_path, gains={"k1": 1.0})
+
+
+def _margins_row(deg, loop, pm, stable=True, T=None, wc=10.0):
+    row = {"angle_deg": deg, "loop": loop, "phase_margin_deg": pm, "closed_loop_stable": stable,
+           "gain_crossover": wc, "disk_margin": 0.5, "gain_margin_db": 10.0}
+    return row if T is None else dict(row, sample_time=T)
+
+
+def _sampled_margins(limit_a, limit_b, stable_b=True):
+    """A Section 3b study of two controllers, A and B, at one hold and 1 kHz, by hand."""
+    from erectctl.reports.sampled_margins import SampledMargins
+
+    def limit(T, at_min=True):
+        return [{"sample_time": T, "stable_at_t_min": at_min, "angle_deg": 30.0,
+                 "mode_frequency": 50.0}]
+
+    return SampledMargins(
+        controllers=("A", "B"), angles=(30.0,), times=(1e-3,), delay_fraction=0.5,
+        sensors=erectctl.realistic_sensors(),
+        continuous={"A": [_margins_row(30.0, "common", 60.0)],
+                    "B": [_margins_row(30.0, "common", 50.0, wc=20.0)]},
+        sampled={"A": [_margins_row(30.0, "common", 55.0, T=1e-3)],
+                 "B": [_margins_row(30.0, "common", 40.0, stable=stable_b, T=1e-3)]},
+        limits={"A": limit(limit_a), "A ideal": limit(math.inf),
+                "B": limit(limit_b), "B ideal": limit(0.04)},
+        noise={"A": [], "B": []}, tradeoff_angle=30.0, steps=(), step_pm={}, filters=())
+
+
+def test_sampled_verdict_is_computed_from_the_study_numbers():
+    """The prose of Section 3b follows its numbers: the phase-margin drop of each stable
+    sampled loop, the controller that loses stability at the shortest T, unstable loops."""
+    from erectctl.reports.sampled_margins import sampled_verdict, summary_row
+    text = sampled_verdict(_sampled_margins(0.02, 0.01))
+    assert "drops by A 5 deg, B 10 deg" in text
+    assert "B breaks first" in text and "unstable from T = 10 ms" in text
+    assert "continuous common-mode crossover there is 20 rad/s" in text
+    assert "against 40 ms with a rate sensor and no delay" in text
+    assert "Every sampled loop at 1 kHz is stable at every hold." in text
+    quiet = sampled_verdict(_sampled_margins(math.inf, math.inf, stable_b=False))
+    assert "No loop loses stability for T up to 100 ms." in quiet
+    assert "drops by A 5 deg over" in quiet                   # B's sampled loop is unstable
+    assert "Unstable sampled loops: B at 1 kHz." in quiet
+    assert summary_row(_sampled_margins(math.inf, 0.01), "B")[-3:] == [
+        "10 (30 deg, mode 50 rad/s)", "40 (30 deg, mode 50 rad/s)", "- (unstable)"]

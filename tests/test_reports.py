@@ -271,3 +271,33 @@ def test_simulate_with_designed_centres(capsys):
     assert json.loads(out)["results"][0]["controller"] == "RISE-NN-TAS"
     status, _out, err = run(["simulate", "--centres", "kmeans"], capsys)
     assert status == 2 and "--centres" in err
+
+
+def test_network_choice_lives_with_the_network_design():
+    """The paper's centres come with the gains unchanged; an unknown choice is refused
+    with the value and the choices (the CLI's --centres reads this function)."""
+    from erectctl.analysis.network import CENTRES_CHOICES, network_choice
+    from erectctl.controllers.nn import paper_network
+    gains = Gains(k1=3.0)
+    net, same = network_choice("paper", gains=gains)
+    assert same is gains
+    assert np.array_equal(net.centres, paper_network().centres)
+    with pytest.raises(erectctl.ParameterError, match=r"'hexagonal'.*\['paper', 'designed'\]"):
+        network_choice("hexagonal")
+    assert CENTRES_CHOICES == ("paper", "designed")
+    from erectctl.cli import common
+    assert common.CENTRES_CHOICES == CENTRES_CHOICES
+
+
+def test_report_formats_read_the_same_in_every_report():
+    """The shared formats: a sample rate, a percentage, a missing statistic, a non-finite
+    table entry -- one function each, used by the comparison, frequency and campaign reports."""
+    from erectctl.reports import format as fmt
+    assert (fmt.hz(1e-3), fmt.hz(2e-3), fmt.hz(1e-4)) == ("1 kHz", "500 Hz", "10 kHz")
+    assert (fmt.ms(2.5e-3), fmt.ms(math.inf)) == ("2.5", "inf")
+    assert (fmt.percent(0.1234), fmt.percent(None)) == ("12.3 %", "-")
+    assert (fmt.sig4(math.nan), fmt.sig4(1234.567)) == ("n/a", "1235")
+    assert (fmt.format_number(math.nan), fmt.format_number(-math.inf)) == ("-", "-inf")
+    assert fmt.format_optional(None) == "-" and fmt.format_optional(0.123456) == "0.123"
+    from erectctl.reports.document import format_number
+    assert format_number is fmt.format_number
