@@ -16,8 +16,10 @@ import math
 import numpy as np
 
 from .document import Document
-from .robustness import (METRICS, _dist_text, _done, _g, _pct, _runs, _sweep_title,
-                         fault_sweeps, sensitivity, series, sweep_rows)
+from .format import format_optional as _g
+from .format import percent as _pct
+from .robustness import (METRICS, completed_runs, distribution_text, fault_sweeps, sensitivity,
+                         series, sweep_rows, sweep_title, variant_controllers)
 
 __all__ = ["load_campaign", "pairwise_inversions", "build_overview", "write_overview",
            "OVERVIEW_FILES"]
@@ -127,7 +129,7 @@ def pairwise_inversions(table, summary):
         over those samples.
     """
     rs = summary.get("rank_stability") or {}
-    done = _done(table)
+    done = completed_runs(table)
     out = {}
     for kind in ("tracking", "sync"):
         counts, values = {}, {}
@@ -251,13 +253,9 @@ def _order_statement(camp, kind, rs, inversions):
     return text
 
 
-def _scenario_statements(camp):
-    """One statement per scenario whose yields differ from the first scenario's."""
-    spec, summary = camp["spec"], camp["summary"]
-    groups = _groups_of(summary)
-    scen = [s["name"] for s in spec["scenarios"]]
-    describe = {s["name"]: s["describe"] for s in spec["scenarios"]}
-    ref = scen[0]
+def _reference_statement(camp, groups, ref, describe):
+    """The yields of the reference scenario (the first), every series and case."""
+    spec = camp["spec"]
     cells = []
     for c, v, label in series(spec):
         for case in spec["cases"]:
@@ -266,40 +264,64 @@ def _scenario_statements(camp):
                 why = _checks_text(g)
                 cells.append(f"{label} {_pct(g['yield'])}" + (f" (failed: {why})" if why
                                                                else ""))
-    out = [f"`{camp['name']}` / `{ref}` ({describe[ref]}), the reference below: yield "
-           + "; ".join(cells) + "."]
-    for s in scen[1:]:
-        changes, none_pass = [], True
-        for c, v, label in series(spec):
-            for case in spec["cases"]:
-                g, g0 = groups.get((s, v, c, case)), groups.get((ref, v, c, case))
-                if g is None or g0 is None:
-                    continue
-                if g["yield"]:
-                    none_pass = False
-                if g["yield"] != g0["yield"]:
-                    why = _checks_text(g, top=5)
-                    changes.append(f"{label} {_pct(g0['yield'])} -> {_pct(g['yield'])}"
-                                   + (f" (failed: {why})" if why else ""))
-        head = f"`{camp['name']}` / `{s}` ({describe[s]}) against `{ref}`"
-        if none_pass:
-            out.append(f"{head}: no controller passes" + (f"; {'; '.join(changes)}."
-                                                          if changes else "."))
-        elif changes:
-            out.append(f"{head}: yield {'; '.join(changes)}.")
-        else:
-            out.append(f"{head}: every controller keeps its yield.")
-        best = {}
-        for key in (s, ref):
-            cand = [(g["sync"]["Me"]["p50"], label) for c, v, label in series(spec)
-                    for case in spec["cases"]
-                    for g in [groups.get((key, v, c, case))]
-                    if g is not None and g["sync"]["Me"] is not None]
-            best[key] = min(cand) if cand else None
-        if best[s] and best[ref] and best[s][1] != best[ref][1]:
-            out[-1] += (f"  The lowest median sync M_e is {best[s][1]}'s ({_g(best[s][0])} mm), "
-                        f"no longer {best[ref][1]}'s.")
-    return out
+    return (f"`{camp['name']}` / `{ref}` ({describe[ref]}), the reference below: yield "
+            + "; ".join(cells) + ".")
+
+
+def _yield_changes(spec, groups, s, ref):
+    """(changes of yield against ``ref`` in words, whether no run of ``s`` passes)."""
+    changes, none_pass = [], True
+    for c, v, label in series(spec):
+        for case in spec["cases"]:
+            g, g0 = groups.get((s, v, c, case)), groups.get((ref, v, c, case))
+            if g is None or g0 is None:
+                continue
+            if g["yield"]:
+                none_pass = False
+            if g["yield"] != g0["yield"]:
+                why = _checks_text(g, top=5)
+                changes.append(f"{label} {_pct(g0['yield'])} -> {_pct(g['yield'])}"
+                               + (f" (failed: {why})" if why else ""))
+    return changes, none_pass
+
+
+def _lowest_sync(spec, groups, key):
+    """(median sync M_e [mm], label) of the series lowest in scenario ``key``, or None."""
+    cand = [(g["sync"]["Me"]["p50"], label) for c, v, label in series(spec)
+            for case in spec["cases"]
+            for g in [groups.get((key, v, c, case))]
+            if g is not None and g["sync"]["Me"] is not None]
+    return min(cand) if cand else None
+
+
+def _scenario_statement(camp, groups, s, ref, describe):
+    """What scenario ``s`` changes against the reference scenario ``ref``."""
+    spec = camp["spec"]
+    changes, none_pass = _yield_changes(spec, groups, s, ref)
+    head = f"`{camp['name']}` / `{s}` ({describe[s]}) against `{ref}`"
+    if none_pass:
+        text = f"{head}: no controller passes" + (f"; {'; '.join(changes)}."
+                                                  if changes else ".")
+    elif changes:
+        text = f"{head}: yield {'; '.join(changes)}."
+    else:
+        text = f"{head}: every controller keeps its yield."
+    best, best_ref = _lowest_sync(spec, groups, s), _lowest_sync(spec, groups, ref)
+    if best and best_ref and best[1] != best_ref[1]:
+        text += (f"  The lowest median sync M_e is {best[1]}'s ({_g(best[0])} mm), "
+                 f"no longer {best_ref[1]}'s.")
+    return text
+
+
+def _scenario_statements(camp):
+    """One statement per scenario whose yields differ from the first scenario's."""
+    spec = camp["spec"]
+    groups = _groups_of(camp["summary"])
+    scen = [s["name"] for s in spec["scenarios"]]
+    describe = {s["name"]: s["describe"] for s in spec["scenarios"]}
+    ref = scen[0]
+    return ([_reference_statement(camp, groups, ref, describe)]
+            + [_scenario_statement(camp, groups, s, ref, describe) for s in scen[1:]])
 
 
 def _single_scenario_statements(camp):
@@ -349,7 +371,7 @@ def _paper_statements(camp):
         for kind, unit in (("tracking", "deg"), ("sync", "mm")):
             paper = PAPER_TABLES.get((case, kind), {})
             cells = []
-            for c in _runs(spec)[variant["name"]]:
+            for c in variant_controllers(spec)[variant["name"]]:
                 g = groups.get((first["name"], variant["name"], c, case))
                 med = None if g is None else _st(g, kind, "p50")
                 if med is not None and c in paper and paper[c][0] > 0:
@@ -425,7 +447,7 @@ def _campaign_conclusions(camp):
         th = spec["thresholds"].get("sync_Me_mm")
         for comp in _compare_variants(rows, th):
             out.append(f"`{camp['name']}`: " + _comparison_statements(comp,
-                                                                     _sweep_title(sweep)))
+                                                                     sweep_title(sweep)))
     if len(spec["scenarios"]) > 1 and not sweeps:
         out += _scenario_statements(camp)
     rs = summary.get("rank_stability")
@@ -481,14 +503,14 @@ def _rel(path, base):
 def _overview_setup(doc, camp, base):
     spec, summary = camp["spec"], camp["summary"]
     folder = _rel(camp["folder"], base)
-    runs = _runs(spec)
+    runs = variant_controllers(spec)
     variants = "; ".join(
         f"`{v['name']}`"
         + (f" ({', '.join(f'{k}={x!r}' for k, x in v['kwargs'].items())})" if v["kwargs"]
            else "")
         + (f" with {', '.join(runs[v['name']])}" if v.get("controllers") else "")
         for v in spec["variants"])
-    unc = ", ".join(f"`{u['name']}` {_dist_text(u)}" for u in spec["uncertain"]) or "none"
+    unc = ", ".join(f"`{u['name']}` {distribution_text(u)}" for u in spec["uncertain"]) or "none"
     th = ", ".join(f"{k} {str(x).lower() if isinstance(x, bool) else _g(x, 4)}"
                    for k, x in spec["thresholds"].items()) or "none (a run passes when it "\
                                                               "completes)"
@@ -574,7 +596,7 @@ def _overview_sweeps(doc, camp, base):
     spec, summary = camp["spec"], camp["summary"]
     folder = _rel(camp["folder"], base)
     for n, sweep in enumerate(fault_sweeps(spec)):
-        title = _sweep_title(sweep)
+        title = sweep_title(sweep)
         rows = sweep_rows(summary, spec, sweep)
         labels = list(dict.fromkeys(r["label"] for r in rows))
         sizes = [x for x, _name in sweep["points"]] + [None] * len(sweep["others"])

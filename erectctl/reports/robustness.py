@@ -48,9 +48,12 @@ import warnings
 import numpy as np
 
 from ..figures import agg_figure
-from .document import Document, format_number
+from .document import Document
+from .format import format_optional as _g
+from .format import percent as _pct
 
 __all__ = ["build_robustness_report", "sensitivity", "fault_sweeps", "sweep_rows", "series",
+           "distribution_text", "completed_runs", "variant_controllers", "sweep_title",
            "METRICS", "WORST_RUNS", "MIN_SWEEP_SIZES"]
 
 #: Metrics of the figures and the sensitivity: column -> (label, unit, threshold key).
@@ -66,15 +69,8 @@ MIN_SWEEP_SIZES = 3
 _COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown")
 
 
-def _g(value, digits=3):
-    return "-" if value is None else format_number(value, digits)
-
-
-def _pct(value):
-    return "-" if value is None else f"{100.0 * value:.1f} %"
-
-
-def _dist_text(u):
+def distribution_text(u):
+    """An uncertain parameter's distribution in words (``u``: one item of ``spec["uncertain"]``)."""
     kind = u["kind"]
     rel = u.get("relative", False)
     unit = "" if rel else f" {u['unit']}"
@@ -96,11 +92,12 @@ def _dist_text(u):
     return f"log-normal (median {v('median')}, sigma of ln {u['sigma']:g})"
 
 
-def _done(table):
+def completed_runs(table):
+    """The rows of the results table whose run completed (no error)."""
     return table[table["error"] == ""]
 
 
-def _runs(spec):
+def variant_controllers(spec):
     """{variant name: the controllers it runs, in the campaign's order}."""
     ctl = list(spec["controllers"])
     return {v["name"]: ctl if v.get("controllers") is None
@@ -122,7 +119,8 @@ def series(spec):
         followed by the variant's in brackets when the campaign has several.
     """
     many = len(spec["variants"]) > 1
-    return [(c, v, f"{c} ({v})" if many else c) for v, ctl in _runs(spec).items() for c in ctl]
+    return [(c, v, f"{c} ({v})" if many else c)
+            for v, ctl in variant_controllers(spec).items() for c in ctl]
 
 
 def _log_axis(ax):
@@ -146,6 +144,45 @@ def _log_axis(ax):
 # Sections
 # ---------------------------------------------------------------------------
 
+def _uncertain_tables(doc, spec):
+    if not spec["uncertain"]:
+        doc.p("No uncertain parameter: every sample is the base plant.")
+        return
+    rows = [(f"`{u['name']}`", _g(u["nominal"], 6), u["unit"], distribution_text(u))
+            for u in spec["uncertain"]]
+    doc.table(("parameter", "nominal", "unit", "distribution"), rows,
+              caption="Uncertain parameters of the true plant")
+    R = np.asarray(spec["correlation"], dtype=float)
+    if R.size and not np.allclose(R, np.eye(len(R))):
+        names = [u["name"] for u in spec["uncertain"]]
+        pairs = [(f"`{names[i]}`", f"`{names[j]}`", _g(R[i, j]))
+                 for i in range(len(R)) for j in range(i + 1, len(R)) if R[i, j] != 0]
+        doc.table(("parameter", "parameter", "rho"), pairs,
+                  caption="Correlations (of the normal scores, Gaussian copula)")
+
+
+def _variants_table(doc, spec):
+    if not (len(spec["variants"]) > 1 or spec["variants"][0]["kwargs"]):
+        return
+    runs = variant_controllers(spec)
+    doc.table(("variant", "keyword arguments of erectctl.simulate and controller options",
+               "gains", "controllers"),
+              [(v["name"], ", ".join(f"{k}={x!r}" for k, x in v["kwargs"].items()) or "-",
+                "own gain file" if v.get("gains") else "the campaign's",
+                ", ".join(runs[v["name"]])) for v in spec["variants"]],
+              caption="Variants (each on every sample and scenario, with its controllers)")
+
+
+def _thresholds_table(doc, spec):
+    th = spec["thresholds"]
+    if not th:
+        doc.p("No threshold: a run passes when it completes.")
+        return
+    rows = [(k, str(v).lower() if isinstance(v, bool) else _g(v, 4)) for k, v in th.items()]
+    doc.table(("threshold", "value"), rows,
+              caption="A run passes when it completes and meets every threshold")
+
+
 def _campaign_section(doc, table, summary, spec):
     doc.h(2, "1. The campaign")
     ctl = ", ".join(spec["controllers"])
@@ -163,37 +200,11 @@ def _campaign_section(doc, table, summary, spec):
     if spec.get("sample_time") is not None:
         doc.p(f"Sampled controller: T = {spec['sample_time']:g} s, measurement delay "
               f"{spec.get('delay') or 0.0:g} s.")
-    if spec["uncertain"]:
-        rows = [(f"`{u['name']}`", _g(u["nominal"], 6), u["unit"], _dist_text(u))
-                for u in spec["uncertain"]]
-        doc.table(("parameter", "nominal", "unit", "distribution"), rows,
-                  caption="Uncertain parameters of the true plant")
-        R = np.asarray(spec["correlation"], dtype=float)
-        if R.size and not np.allclose(R, np.eye(len(R))):
-            names = [u["name"] for u in spec["uncertain"]]
-            pairs = [(f"`{names[i]}`", f"`{names[j]}`", _g(R[i, j]))
-                     for i in range(len(R)) for j in range(i + 1, len(R)) if R[i, j] != 0]
-            doc.table(("parameter", "parameter", "rho"), pairs,
-                      caption="Correlations (of the normal scores, Gaussian copula)")
-    else:
-        doc.p("No uncertain parameter: every sample is the base plant.")
+    _uncertain_tables(doc, spec)
     doc.table(("scenario", "faults"), [(s["name"], s["describe"]) for s in spec["scenarios"]],
               caption="Scenarios (each run on every sample)")
-    if len(spec["variants"]) > 1 or spec["variants"][0]["kwargs"]:
-        runs = _runs(spec)
-        doc.table(("variant", "keyword arguments of erectctl.simulate and controller options",
-                   "gains", "controllers"),
-                  [(v["name"], ", ".join(f"{k}={x!r}" for k, x in v["kwargs"].items()) or "-",
-                    "own gain file" if v.get("gains") else "the campaign's",
-                    ", ".join(runs[v["name"]])) for v in spec["variants"]],
-                  caption="Variants (each on every sample and scenario, with its controllers)")
-    th = spec["thresholds"]
-    if th:
-        rows = [(k, str(v).lower() if isinstance(v, bool) else _g(v, 4)) for k, v in th.items()]
-        doc.table(("threshold", "value"), rows,
-                  caption="A run passes when it completes and meets every threshold")
-    else:
-        doc.p("No threshold: a run passes when it completes.")
+    _variants_table(doc, spec)
+    _thresholds_table(doc, spec)
 
 
 def _group_label(g, spec):
@@ -232,7 +243,7 @@ def _yield_section(doc, summary, spec):
 
 
 def _box_figure(table, spec):
-    done = _done(table)
+    done = completed_runs(table)
     scen = [s["name"] for s in spec["scenarios"]]
     ctl = series(spec)
     cases = spec["cases"]
@@ -366,6 +377,15 @@ def fault_sweeps(spec):
     if not scen:
         return []
     shared = [f for f in scen[0]["faults"] if all(f in s["faults"] for s in scen)]
+    out = [_sweep(kind, key, fixed, points, scen, shared)
+           for (kind, key, fixed), points in _sweep_candidates(scen, shared).items()
+           if _is_sweep([size for size, _name in points])]
+    out.sort(key=lambda w: (-len(w["points"]), w["kind"], w["key"]))
+    return out
+
+
+def _sweep_candidates(scen, shared):
+    """(kind, numeric key, the other keys) -> [(size, scenario)] of the one-fault scenarios."""
     candidates = {}
     for s in scen:
         own = [f for f in s["faults"] if f not in shared]
@@ -379,20 +399,21 @@ def fault_sweeps(spec):
                                  if k not in ("kind", key)))
             candidates.setdefault((fault["kind"], key, fixed), []).append(
                 (float(value), s["name"]))
-    out = []
-    for (kind, key, fixed), points in candidates.items():
-        sizes = [size for size, _name in points]
-        if len(set(sizes)) < MIN_SWEEP_SIZES or len(set(sizes)) != len(sizes):
-            continue
-        on_axis = {name for _size, name in points}
-        others = [s["name"] for s in scen
-                  if s["name"] not in on_axis
-                  and not any(f not in shared and f["kind"] == kind for f in s["faults"])]
-        out.append({"kind": kind, "key": key,
-                    "fixed": {k: list(v) if isinstance(v, tuple) else v for k, v in fixed},
-                    "points": sorted(points), "others": others})
-    out.sort(key=lambda w: (-len(w["points"]), w["kind"], w["key"]))
-    return out
+    return candidates
+
+
+def _is_sweep(sizes):
+    return len(set(sizes)) >= MIN_SWEEP_SIZES and len(set(sizes)) == len(sizes)
+
+
+def _sweep(kind, key, fixed, points, scen, shared):
+    on_axis = {name for _size, name in points}
+    others = [s["name"] for s in scen
+              if s["name"] not in on_axis
+              and not any(f not in shared and f["kind"] == kind for f in s["faults"])]
+    return {"kind": kind, "key": key,
+            "fixed": {k: list(v) if isinstance(v, tuple) else v for k, v in fixed},
+            "points": sorted(points), "others": others}
 
 
 def sweep_rows(summary, spec, sweep):
@@ -432,7 +453,8 @@ def sweep_rows(summary, spec, sweep):
     return out
 
 
-def _sweep_title(sweep):
+def sweep_title(sweep):
+    """``kind.key (fixed keys)`` of one item of :func:`fault_sweeps`."""
     fixed = ", ".join(f"{k}={v}" for k, v in sweep["fixed"].items())
     return f"{sweep['kind']}.{sweep['key']}" + (f" ({fixed})" if fixed else "")
 
@@ -462,7 +484,7 @@ def _sweep_figure(rows, spec, sweep):
             if tkey in th:
                 ax.axhline(th[tkey], color="k", ls=":", lw=1)
             _log_axis(ax)
-            ax.set_xlabel(f"{_sweep_title(sweep)}")
+            ax.set_xlabel(f"{sweep_title(sweep)}")
             ax.set_ylabel(f"{label} [{unit}]")
             ax.set_title(f"case {case}: {label}", fontsize=10)
             ax.grid(True, alpha=0.3)
@@ -485,7 +507,7 @@ def _sweep_section(doc, summary, spec):
         return
     for n, sweep in enumerate(sweeps):
         rows = sweep_rows(summary, spec, sweep)
-        title = _sweep_title(sweep)
+        title = sweep_title(sweep)
         name = f"sweep_{sweep['kind']}_{sweep['key']}" + (f"_{n}" if n else "")
         others = (f"; the scenarios without the fault ({', '.join(sweep['others'])}) are in "
                   "the table only" if sweep["others"] else "")
@@ -525,7 +547,7 @@ def sensitivity(table, parameters, controllers, metrics=tuple(METRICS)):
         controller, metric, then |rho| (largest first).
     """
     from scipy.stats import spearmanr
-    done = _done(table)
+    done = completed_runs(table)
     out = []
     for c in controllers:
         sub = done[done["controller"] == c]
@@ -548,7 +570,7 @@ def sensitivity(table, parameters, controllers, metrics=tuple(METRICS)):
 
 
 def _scatter_figure(table, spec, controller):
-    done = _done(table)
+    done = completed_runs(table)
     sub = done[done["controller"] == controller]
     params = [u["name"] for u in spec["uncertain"]]
     nominal = {u["name"]: u["nominal"] for u in spec["uncertain"]}
@@ -621,7 +643,7 @@ def _sensitivity_section(doc, table, spec):
 
 def _worst_section(doc, table, spec):
     doc.h(2, "7. Worst runs")
-    done = _done(table)
+    done = completed_runs(table)
     params = [u["name"] for u in spec["uncertain"]]
     nominal = {u["name"]: u["nominal"] for u in spec["uncertain"]}
     many = len(spec["variants"]) > 1
@@ -710,7 +732,7 @@ def _rank_section(doc, summary, spec):
                     v["samples"], v["holds"], _pct(v["fraction"])) for label, v in per_variant],
                   caption="Per variant, over its cases and scenarios: each variant is judged "
                           "on the paper's order of its own controllers")
-    if any(len(c) == len(spec["controllers"]) for c in _runs(spec).values()):
+    if any(len(c) == len(spec["controllers"]) for c in variant_controllers(spec).values()):
         doc.p(f"Over the variants that run every controller of the campaign: the paper's "
               f"tracking order holds in {_pct(tr['fraction'])} of {tr['samples']} samples, "
               f"its synchronisation order in {_pct(sy['fraction'])}.")
