@@ -185,3 +185,101 @@ def test_fused_loop_reads_the_declared_measurements_in_order(user):
     e_sync = series[0, cols.index("e_sync")]
     assert e_sync == pytest.approx(series[0, cols.index("xp1")] - series[0, cols.index("xp2")],
                                    abs=1e-15)
+
+
+# -- names and bounds a law must keep (issue 20, items 9 and 10) ---------------------
+
+@njit
+def _diagnostic_law(t, xc, ref, meas, cp, y, dxc):
+    e = ref[0] - meas[0]
+    y[0] = cp[0] * e + cp[1] * (ref[1] - meas[1])
+    y[1] = y[0]
+    y[2] = 57.29577951308232 * e                       # the error in degrees
+
+
+@pytest.mark.parametrize("name, kind", [("twist", "plant output"), ("omega1", "plant state"),
+                                        ("dx1d", "reference signal"), ("P_Z1", "measurement"),
+                                        ("d", "loop input"),
+                                        ("tracking_error", "derived run signal")])
+def test_output_named_like_a_loop_signal_is_refused(name, kind):
+    # the reference and measurements are the block's inputs, refused as such first
+    said = "input names" if kind in ("reference signal", "measurement") else kind
+    with pytest.raises(ParameterError, match=rf"'{name}'.*{said}"):
+        Controller("PD", _diagnostic_law, parameters={"kp": 300.0, "kd": 60.0},
+                   outputs=("u1", "u2", name))
+
+
+@pytest.mark.parametrize("engine, t_final", [("compiled", 1.0), ("control", 0.05)])
+def test_diagnostic_output_keeps_its_name_and_the_plant_its_signals(engine, t_final):
+    ctrl = Controller("PD", _diagnostic_law, parameters={"kp": 300.0, "kd": 60.0},
+                      outputs=("u1", "u2", "e_deg"))
+    res = erectctl.simulate(ctrl, case=1, engine=engine, t_final=t_final)
+    np.testing.assert_allclose(res.signals["e_deg"], -np.degrees(res.signals["tracking_error"]),
+                               rtol=1e-9, atol=1e-12)
+    assert np.ptp(res.signals["theta"]) > 0.0          # the plant's own angle, moving
+    assert "twist" in res.signals and "e_deg" in res.signals
+
+
+@njit
+def _reads_cp8(t, xc, ref, meas, cp, y, dxc):
+    y[0] = cp[0] * (ref[0] - meas[0]) + cp[8]
+    y[1] = y[0]
+
+
+@njit
+def _reads_cp8_times_zero(t, xc, ref, meas, cp, y, dxc):
+    y[0] = cp[0] * (ref[0] - meas[0]) + 0.0 * cp[8]    # NaN * 0 is still NaN
+    y[1] = y[0]
+
+
+@njit
+def _reads_meas1(t, xc, ref, meas, cp, y, dxc):
+    y[0] = cp[0] * (ref[0] - meas[0]) - 10.0 * meas[1]
+    y[1] = y[0]
+
+
+@njit
+def _reads_xc0(t, xc, ref, meas, cp, y, dxc):
+    y[0] = cp[0] * (ref[0] - meas[0]) + xc[0]
+    y[1] = y[0]
+
+
+@njit
+def _reads_cp1_in_a_comparison(t, xc, ref, meas, cp, y, dxc):
+    y[0] = cp[0] * (ref[0] - meas[0]) if cp[1] < 1.0 else 0.0
+    y[1] = y[0]
+
+
+@njit
+def _writes_y2(t, xc, ref, meas, cp, y, dxc):
+    y[0] = cp[0] * (ref[0] - meas[0])
+    y[1] = y[0]
+    y[2] = 1.0
+
+
+@njit
+def _leaves_y1(t, xc, ref, meas, cp, y, dxc):
+    y[0] = cp[0] * (ref[0] - meas[0])
+
+
+@pytest.mark.parametrize("law, match", [
+    (_reads_cp8, r"reads past the end of cp \(its parameters: 1 declared\)"),
+    (_reads_cp8_times_zero, "reads past the end of cp"),
+    (_reads_cp1_in_a_comparison, "reads past the end of cp"),
+    (_reads_meas1, r"reads past the end of meas \(its measurements: 1 declared\)"),
+    (_reads_xc0, r"reads past the end of xc \(its states: 0 declared\)"),
+    (_writes_y2, "writes past the end of y"),
+    (_leaves_y1, "does not write u2"),
+])
+def test_law_reading_or_writing_past_what_it_declares_is_refused(law, match):
+    with pytest.raises(ParameterError, match=match):
+        Controller("P", law, parameters={"kp": 300.0}, measurements=("theta",))
+
+
+def test_paper_controllers_and_the_example_read_only_what_they_declare(user):
+    for kind in erectctl.CONTROLLER_NAMES:
+        assert paper_controller(kind).law is not None
+    assert paper_controller("RISE-TAS", allocation="adaptive").n_outputs == \
+        len(RISE_TAS_OUTPUTS) + 1
+    ctrl = user.pi_cross_coupling()
+    assert ctrl.replace(kP=60.0).parameter("kP") == 60.0   # replace checks again, and passes

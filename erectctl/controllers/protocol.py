@@ -59,10 +59,11 @@ from numba import types
 from numba.core.registry import CPUDispatcher
 
 from ..errors import ParameterError
-from ..model.dynamics import STATE_NAMES
+from ..model.dynamics import INPUT_NAMES, OUTPUT_NAMES, STATE_NAMES
 from ..model.sensors import MEASUREMENT_NAMES
 
-__all__ = ["Controller", "LAW_TYPE", "REFERENCE_NAMES", "MEASUREMENT_NAMES", "law_signature"]
+__all__ = ["Controller", "LAW_TYPE", "REFERENCE_NAMES", "MEASUREMENT_NAMES", "RESERVED_NAMES",
+           "law_signature", "check_output_names", "check_law_bounds", "PROBE_TAIL"]
 
 #: The reference a law receives, in order.
 REFERENCE_NAMES = ("x1d", "dx1d", "ddx1d", "dddx1d")
@@ -227,6 +228,8 @@ class Controller:
         object.__setattr__(self, "linear_states", keep)
         if self.hold_state is not None and not callable(self.hold_state):
             raise ParameterError(f"{owner}: hold_state must be callable")
+        check_output_names(self)
+        check_law_bounds(self)
 
     # -- numbers -----------------------------------------------------------
     @property
@@ -294,3 +297,155 @@ class Controller:
         """Positions of the declared measurements in :data:`MEASUREMENT_NAMES`."""
         return np.array([MEASUREMENT_NAMES.index(m) for m in self.measurements],
                         dtype=np.int64)
+
+
+# -- checks of a controller against the loop it runs in -----------------------------
+
+#: Signal names a controller output may not take: the plant's outputs and states, the
+#: reference, the measurements, the disturbance ``d`` and the run's derived
+#: ``tracking_error`` (:mod:`erectctl.simulation.results`).  The engines keep every
+#: signal of a run under one name, so a controller output of one of these names would
+#: replace the plant's signal (compiled engine) or duplicate a label (python-control).
+RESERVED_NAMES = tuple(dict.fromkeys(
+    OUTPUT_NAMES + STATE_NAMES + REFERENCE_NAMES + MEASUREMENT_NAMES
+    + tuple(n for n in INPUT_NAMES if n not in ("u1", "u2")) + ("tracking_error",)))
+
+
+def check_output_names(ctrl):
+    """Refuse controller outputs (u1, u2 aside) named like a signal of the loop.
+
+    Parameters
+    ----------
+    ctrl : Controller
+        The controller (its :attr:`~Controller.outputs` are checked against
+        :data:`RESERVED_NAMES`).
+
+    Raises
+    ------
+    ParameterError
+        Naming each clashing output and what it clashes with.
+    """
+    kinds = (("plant output", OUTPUT_NAMES), ("plant state", STATE_NAMES),
+             ("reference signal", REFERENCE_NAMES), ("measurement", MEASUREMENT_NAMES),
+             ("loop input", tuple(n for n in INPUT_NAMES if n not in ("u1", "u2"))),
+             ("derived run signal", ("tracking_error",)))
+    clashes = []
+    for name in ctrl.outputs[2:]:
+        what = [kind for kind, names in kinds if name in names]
+        if what:
+            clashes.append(f"{name!r} ({' and '.join(what)})")
+    if clashes:
+        raise ParameterError(f"controller {ctrl.name!r}: output name(s) {', '.join(clashes)} "
+                             f"clash with signals of the loop; give the diagnostic another "
+                             f"name (e.g. with a prefix)")
+
+
+#: Entries the probe call of :func:`check_law_bounds` puts after each vector it passes.
+PROBE_TAIL = 256
+# the probe point: t [s]; reference [rad, rad/s, rad/s^2, rad/s^3]; measurements in the
+# order of MEASUREMENT_NAMES [rad, rad/s, Pa, Pa, Pa, Pa, m, m], near a 30 deg hold in motion
+_PROBE_T = 1.0
+_PROBE_REF = (0.53, 0.05, 0.01, 0.001)
+_PROBE_MEAS = dict(zip(MEASUREMENT_NAMES, (0.52, 0.045, 2.6e6, 1.0e6, 3.0e6, 1.0e6,
+                                           1.34, 1.338)))
+# tail fills compared with the finite baseline 0: NaN propagates through products with
+# zero, the two numbers flip comparisons and min/max either way
+_PROBE_FILLS = (float("nan"), 0.5, -1.0e6)
+
+
+def _probe(ctrl, tails, out_fill):
+    """Call the law once on exact-length views of longer buffers; (y, dxc) buffers, whole.
+
+    ``tails`` maps "states", "reference", "measurements", "parameters" to the
+    fill of that buffer's tail (default 0); ``y`` and ``dxc`` are prefilled
+    with ``out_fill`` over their whole length.
+    """
+    vectors = {"states": ctrl.x0, "reference": _PROBE_REF,
+               "measurements": [_PROBE_MEAS[m] for m in ctrl.measurements],
+               "parameters": ctrl.parameters}
+    views = []
+    for what, values in vectors.items():
+        n = len(values)
+        buf = np.full(n + PROBE_TAIL, tails.get(what, 0.0))
+        buf[:n] = values
+        views.append(buf[:n])
+    y = np.full(ctrl.n_outputs + PROBE_TAIL, out_fill)
+    dxc = np.full(ctrl.n_states + PROBE_TAIL, out_fill)
+    try:
+        ctrl.law(_PROBE_T, *views, y[:ctrl.n_outputs], dxc[:ctrl.n_states])
+    except Exception as exc:  # noqa: BLE001 -- the law's own error (or numba's typing error)
+        raise ParameterError(f"controller {ctrl.name!r}: the law failed when called at "
+                             f"t = {_PROBE_T} s near a 30 deg hold: "
+                             f"{type(exc).__name__}: {exc}") from None
+    return y, dxc
+
+
+#: The law's argument holding each vector.
+_ARGUMENT = {"states": "xc", "reference": "ref", "measurements": "meas", "parameters": "cp"}
+
+
+def _same(a, b):
+    return np.array_equal(a, b, equal_nan=True)
+
+
+def check_law_bounds(ctrl):
+    """Refuse a law that reads or writes beyond the vectors its controller declares.
+
+    The law is called (compiled, as every engine calls it) at one plausible
+    point of an erection (t = 1 s, near a 30 deg hold, the controller's
+    ``x0`` and parameters) with each input vector (states, reference,
+    measurements, parameters) an exact-length view of a longer buffer, as in
+    the engines, where the vector is followed by other data.  numba does not
+    check bounds, so a read past the end gets the tail of the buffer: the
+    outputs are compared between a tail of zeros and tails of NaN, 0.5 and
+    -1e6.  Any change means the law reads past the end of that vector.  The
+    tails of ``y`` and ``dxc`` are checked to be untouched (no write past
+    the end), and the declared entries to be written (same result with
+    ``y``, ``dxc`` prefilled with NaN and with 0).
+
+    Limits: one point of the state space, so a read only on a branch not
+    taken there (e.g. only once the load has landed) is not seen; reads more
+    than :data:`PROBE_TAIL` entries past the end are not seen (they read
+    other memory in the probe as in the run); a read whose value has no
+    effect on the outputs at the point (a dead read) is not reported.  Cost:
+    ten calls of the compiled law (microseconds); the first controller of a
+    law in a process loads the law's compiled code from the disk cache (on
+    a warm cache about 10-30 ms for the paper's RISE law; compiled once on a
+    cold cache), the same code the python-control engine and
+    :meth:`Controller.evaluate` use.
+
+    Parameters
+    ----------
+    ctrl : Controller
+        The controller.
+
+    Raises
+    ------
+    ParameterError
+        Naming the vector read past its end (with its declared length), the
+        outputs or state rates written past the end or not written, or the
+        law's own error at the probe point.
+    """
+    owner = f"controller {ctrl.name!r}"
+    y0, dxc0 = _probe(ctrl, {}, float("nan"))
+    sizes = {"states": ctrl.n_states, "reference": len(REFERENCE_NAMES),
+             "measurements": len(ctrl.measurements), "parameters": ctrl.parameters.size}
+    for what, n in sizes.items():
+        for fill in _PROBE_FILLS:
+            y, dxc = _probe(ctrl, {what: fill}, float("nan"))
+            if not (_same(y, y0) and _same(dxc, dxc0)):
+                raise ParameterError(
+                    f"{owner}: the law reads past the end of {_ARGUMENT[what]} (its "
+                    f"{what}: {n} declared); a law may read only the entries its "
+                    f"controller declares")
+    n_out, n_st = ctrl.n_outputs, ctrl.n_states
+    if not (np.all(np.isnan(y0[n_out:])) and np.all(np.isnan(dxc0[n_st:]))):
+        raise ParameterError(f"{owner}: the law writes past the end of y (it declares "
+                             f"{n_out} outputs) or of dxc ({n_st} states)")
+    y1, dxc1 = _probe(ctrl, {}, 0.0)
+    unwritten = ([ctrl.outputs[i] for i in range(n_out) if not _same(y0[i], y1[i])]
+                 + [f"d{ctrl.states[i]}/dt" for i in range(n_st)
+                    if not _same(dxc0[i], dxc1[i])])
+    if unwritten:
+        raise ParameterError(f"{owner}: the law does not write {', '.join(unwritten)}; it "
+                             f"must write every entry of y and dxc at every call")
