@@ -104,16 +104,47 @@ def _check_dir(directory, what):
     if not base.is_dir():
         where = "is" if base == pathlib.Path(os.path.abspath(directory)) else f"has {base} which is"
         raise OutputError(f"{what} {directory}: {where} not a directory")
+    exists = base == pathlib.Path(os.path.abspath(directory))
     if not os.access(base, os.W_OK | os.X_OK):
-        reason = "is not writable" if base == pathlib.Path(os.path.abspath(directory)) \
-            else f"cannot be created ({base} is not writable)"
+        reason = "is not writable" if exists else f"cannot be created ({base} is not writable)"
         raise OutputError(f"{what} {directory}: {reason}")
+    failure = _probe_create(base, directory=not exists)
+    if failure is not None:
+        reason = (f"is not writable ({failure})" if exists
+                  else f"cannot be created ({base}: {failure})")
+        raise OutputError(f"{what} {directory}: {reason}")
+
+
+def _probe_create(base, directory):
+    """None if an entry (a folder if ``directory``, else a file) can be made in ``base``.
+
+    :func:`os.access` answers from the permission bits, which root passes
+    everywhere, also in ``/sys``, ``/proc`` or a read-only mount, where the
+    creation fails: the probe makes and at once removes a temporary of this
+    module's name (a leftover of a killed process is removed by
+    :func:`remove_stale`).  Returns the reason (the system's message) otherwise.
+    """
+    probe = _temp_name(pathlib.Path(base) / "probe")
+    try:
+        if directory:
+            os.mkdir(probe, 0o700)
+            os.rmdir(probe)
+        else:
+            os.close(os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600))
+            os.unlink(probe)
+    except OSError as exc:
+        return exc.strerror or type(exc).__name__
+    return None
 
 
 def check_output_dir(path, names=(), what="output directory"):
     """Check that files ``names`` can be written under directory ``path``, before any work.
 
-    Nothing is created.  The check passes when ``path`` is a writable
+    Nothing is left behind: writability is probed by creating and removing
+    a temporary (a file in an existing directory, a folder in the nearest
+    existing ancestor of a missing one), since the permission bits say
+    nothing for root or on a read-only or virtual file system (``/sys``,
+    ``/proc``).  The check passes when ``path`` is a writable
     directory, or does not exist and its nearest existing ancestor is a
     writable directory; and when no name of ``names`` (relative paths under
     ``path``, e.g. ``"figures/case1_tracking.png"``) is an existing

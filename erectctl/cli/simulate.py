@@ -17,6 +17,7 @@ Shell::
     erectctl simulate --case 1 --controller RISE-NN-TAS --centres designed
     erectctl simulate --case 1 --sample-time 1e-3 --delay 5e-4 --sensors realistic
     erectctl compare --out reports/                    # reports/paper_comparison.md
+    erectctl compare --strict                          # status 3 if one of its runs is not ok
 """
 
 import argparse
@@ -29,7 +30,7 @@ from .common import (CENTRES_CHOICES, CONTROLLER_CHOICES, DEFAULT_OUTPUT_DIR, EN
                      check_interrupt, check_out, duration, finite_float, load_gains,
                      load_params, print_diagnostics)
 
-__all__ = ["commands", "DEFAULT_FIGURE_DIR", "DEFAULT_REPORT_DIR"]
+__all__ = ["commands", "compare_status", "DEFAULT_FIGURE_DIR", "DEFAULT_REPORT_DIR"]
 
 #: Where ``erectctl simulate`` writes its figures unless ``--out`` says otherwise:
 #: not a tracked folder (``erectctl compare`` writes the committed reports/figures/).
@@ -190,7 +191,53 @@ def _compare_arguments(parser):
     parser.add_argument("--out", type=pathlib.Path, default=DEFAULT_REPORT_DIR, metavar="DIR",
                         help="directory of paper_comparison.md; figures go to DIR/figures "
                              "(created if missing; default: %(default)s/)")
+    parser.add_argument("--strict", action="store_true",
+                        help="exit with status 3 when one of the eight runs (four "
+                             "controllers, two cases) is not ok; default: status 0 once the "
+                             "report is written, which records the runs that are not ok")
     _add_common(parser)
+
+
+def compare_status(all_runs, path, strict=False):
+    """The exit status of ``erectctl compare`` once its report is written, and its summary.
+
+    The report is the product of ``compare``: a run of the eight that is not
+    ok (e.g. RISE-NN-TAS losing the reference in case 2 on the default
+    plant) is one of its findings, recorded in the report, so the status is
+    :data:`EXIT_OK` and one line on stderr lists those runs; ``strict`` (the
+    ``--strict`` option, for a check that every run erects) makes it
+    :data:`EXIT_NOT_ERECTED`.
+
+    Parameters
+    ----------
+    all_runs : sequence of CaseRuns
+        The runs of the report (:func:`erectctl.reports.run_case`).
+    path : path-like
+        The report written.
+    strict : bool
+        Status 3 when a run is not ok.
+
+    Returns
+    -------
+    status : int
+    summary : str or None
+        The stderr line naming the runs that are not ok and why (the kinds
+        of their fatal warnings), or None when every run is ok.
+    """
+    failed = []
+    for runs in all_runs:
+        for name, res in runs.results.items():
+            if not res.ok:
+                why = sorted({w.kind for w in res.warnings if w.fatal})
+                failed.append(f"case {runs.case} {name} ({', '.join(why) or 'not ok'})")
+    if not failed:
+        return EXIT_OK, None
+    total = sum(len(runs.results) for runs in all_runs)
+    status = EXIT_NOT_ERECTED if strict else EXIT_OK
+    summary = (f"erectctl compare: {len(failed)} of {total} runs not ok, recorded in {path}: "
+               f"{'; '.join(failed)} (exit status {status}"
+               f"{'' if strict else '; --strict makes it 3'})")
+    return status, summary
 
 
 def _run_compare(args):
@@ -207,10 +254,12 @@ def _run_compare(args):
     all_runs = [run_case(case, engine=args.engine, t_final=args.t_final, progress=_progress)
                 for case in (1, 2)]
     check_interrupt()
-    path = write_comparison(args.out, command=command, runs=all_runs)
-    status = EXIT_OK
+    path = write_comparison(args.out, command=command, runs=all_runs, progress=_progress)
     for runs in all_runs:
-        status = max(status, _status(runs, sys.stderr))
+        _status(runs, sys.stderr)
+    status, summary = compare_status(all_runs, path, strict=args.strict)
+    if summary is not None:
+        print(summary, file=sys.stderr)
     print(f"wrote {path}")
     return status
 
@@ -238,8 +287,11 @@ def commands():
                         "DIR/figures and DIR/paper_comparison.md: our indexes beside the "
                         "paper's Tables 2-5, the figures, PASS/FAIL checks of the paper's "
                         "claims, the warnings of each run and a discussion of the "
-                        "differences.  Takes a few minutes; progress goes to stderr.  "
-                        "Exit status 3 if a run is not ok.",
+                        "differences.  Takes a few minutes; progress of every run, also "
+                        "of the studies, goes to stderr.  Exit status 0 once the report is "
+                        "written, also when some of its eight runs are not ok (the report "
+                        "records them and one stderr line lists them); with --strict, 3 "
+                        "if one of them is not ok.",
             add_arguments=_compare_arguments,
             run=_run_compare),
     ]
