@@ -438,3 +438,112 @@ def test_simulate_writes_its_figures_into_the_default_folder(tmp_path, capsys, m
         "case1_inputs.png", "case1_sync_errors.png", "case1_tracking.png",
         "case1_tracking_errors.png"]
     assert "wrote erectctl-output/case1_tracking.png" in out
+
+
+# -- issue 20: output locations the permission bits do not judge; compare's status -------
+
+def _unwritable_locations(tmp_path):
+    """Locations no run can write: below a regular file, and (Linux) below /proc, where
+    even root's permission bits say "writable" but nothing can be created."""
+    blocker = tmp_path / "a-file"
+    blocker.write_text("x")
+    places = [blocker / "sub"]
+    if os.path.isdir("/proc/self"):
+        places.append(pathlib.Path("/proc/erectctl-out"))
+    return places
+
+
+def _writing_commands(out, tmp_path):
+    from helpers import REPO
+    folder = tmp_path / "campaign-folder"
+    folder.mkdir(exist_ok=True)
+    spec = str(REPO / "campaigns" / "load_uncertainty.toml")
+    return [["plant", "--open-loop", "--out", str(out)],
+            ["simulate", "--out", str(out)],
+            ["simulate", "--json", "--out", str(out)],
+            ["compare", "--out", str(out)],
+            ["report", "--out", str(out)],
+            ["campaign", spec, "--out", str(out)],
+            ["campaign-overview", str(folder), "--out", str(out / "overview.md")],
+            ["gains", "--write", str(out / "gains.toml")]]
+
+
+def test_every_writing_command_refuses_an_unwritable_location_before_computing(
+        tmp_path, capsys, monkeypatch):
+    import erectctl.campaign
+    import erectctl.reports
+    import erectctl.reports.frequency
+    import erectctl.reports.overview
+    import erectctl.simulation
+
+    def no_run(*args, **kwargs):
+        raise AssertionError("computed before checking the output location")
+
+    monkeypatch.setattr(erectctl.reports, "run_case", no_run)
+    monkeypatch.setattr(erectctl.simulation, "simulate_open_loop", no_run)
+    monkeypatch.setattr(erectctl.reports.frequency, "build_frequency_report", no_run)
+    monkeypatch.setattr(erectctl.campaign, "run", no_run)
+    monkeypatch.setattr(erectctl.reports.overview, "write_overview", no_run)
+    for out in _unwritable_locations(tmp_path):
+        for argv in _writing_commands(out, tmp_path):
+            line = _one_error_line(*run(argv, capsys))
+            assert str(out) in line, (argv, line)
+            assert not out.exists()
+
+
+def test_the_output_probe_leaves_nothing_behind(tmp_path):
+    from erectctl._io import check_output_dir
+    (tmp_path / "figures").mkdir()
+    check_output_dir(tmp_path, ["a.md", "figures/b.png", "new/c.png"])
+    check_output_dir(tmp_path / "missing" / "deeper", ["a.md"])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["figures"]
+    assert list((tmp_path / "figures").iterdir()) == []
+
+
+def _case_runs(case, failed=()):
+    from types import SimpleNamespace
+    lost = SimpleNamespace(kind="tracking_lost", fatal=True,
+                           message="the load lost the reference (|theta - x1d| > 5 deg)")
+    relief = SimpleNamespace(kind="relief_open", fatal=False, message="relief valve open")
+    results = {name: SimpleNamespace(ok=name not in failed,
+                                     warnings=[relief] + ([lost] if name in failed else []))
+               for name in cli.common.CONTROLLER_CHOICES}
+    return SimpleNamespace(case=case, results=results)
+
+
+def test_compare_status_separates_a_written_report_from_a_strict_check():
+    from erectctl.cli.simulate import compare_status
+    good = [_case_runs(1), _case_runs(2)]
+    assert compare_status(good, "r/paper_comparison.md") == (0, None)
+    assert compare_status(good, "r/paper_comparison.md", strict=True) == (0, None)
+    mixed = [_case_runs(1), _case_runs(2, failed=("RISE-NN-TAS",))]
+    status, line = compare_status(mixed, "r/paper_comparison.md")
+    assert status == cli.common.EXIT_OK
+    assert "1 of 8 runs not ok" in line and "case 2 RISE-NN-TAS (tracking_lost)" in line
+    assert "r/paper_comparison.md" in line and "\n" not in line
+    status, line = compare_status(mixed, "r/paper_comparison.md", strict=True)
+    assert status == cli.common.EXIT_NOT_ERECTED and "exit status 3" in line
+
+
+@pytest.mark.parametrize("extra, code", [([], 0), (["--strict"], 3)])
+def test_compare_reports_progress_of_the_studies_and_its_status(tmp_path, capsys,
+                                                                  monkeypatch, extra, code):
+    import erectctl.reports
+
+    def fake_run_case(case, progress=None, **kwargs):
+        progress(f"case {case}: started")
+        return _case_runs(case, failed=("RISE-NN-TAS",) if case == 2 else ())
+
+    def fake_write(out, command, runs, progress=None):
+        assert progress is not None, "the studies get no progress callback"
+        progress("sampled study, case 1: PID-CC at 1000 Hz")
+        return pathlib.Path(out) / "paper_comparison.md"
+
+    monkeypatch.setattr(erectctl.reports, "run_case", fake_run_case)
+    monkeypatch.setattr(erectctl.reports, "write_comparison", fake_write)
+    status, out, err = run(["compare", "--out", str(tmp_path)] + extra, capsys)
+    assert status == code, err
+    assert "erectctl: sampled study, case 1: PID-CC at 1000 Hz" in err.splitlines()
+    summary = [line for line in err.splitlines() if line.startswith("erectctl compare:")]
+    assert len(summary) == 1 and "case 2 RISE-NN-TAS (tracking_lost)" in summary[0]
+    assert out.strip() == f"wrote {tmp_path / 'paper_comparison.md'}"
