@@ -246,6 +246,7 @@ def _run_compare(args):
         command += f" --engine {args.engine}"
     if args.t_final is not None:
         command += f" --t-final {args.t_final:g}"
+    check_out(args.out, [])             # the folder at once, before the reports' imports
     from ..reports.comparison import FIGURE_DIR, REPORT_NAME
     from ..reports.comparison_figures import ENERGY_FIGURE, figure_files
     check_out(args.out, [REPORT_NAME, f"{FIGURE_DIR}/{ENERGY_FIGURE}"]
