@@ -198,6 +198,11 @@ def _compare_arguments(parser):
     _add_common(parser)
 
 
+def _fatal_kinds(result):
+    """The kinds of the fatal warnings of a run (why it is not ok), sorted."""
+    return sorted({w.kind for w in result.warnings if w.fatal})
+
+
 def compare_status(all_runs, path, strict=False):
     """The exit status of ``erectctl compare`` once its report is written, and its summary.
 
@@ -224,12 +229,8 @@ def compare_status(all_runs, path, strict=False):
         The stderr line naming the runs that are not ok and why (the kinds
         of their fatal warnings), or None when every run is ok.
     """
-    failed = []
-    for runs in all_runs:
-        for name, res in runs.results.items():
-            if not res.ok:
-                why = sorted({w.kind for w in res.warnings if w.fatal})
-                failed.append(f"case {runs.case} {name} ({', '.join(why) or 'not ok'})")
+    failed = [f"case {runs.case} {name} ({', '.join(_fatal_kinds(res)) or 'not ok'})"
+              for runs in all_runs for name, res in runs.results.items() if not res.ok]
     if not failed:
         return EXIT_OK, None
     total = sum(len(runs.results) for runs in all_runs)

@@ -388,6 +388,15 @@ def _same(a, b):
     return np.array_equal(a, b, equal_nan=True)
 
 
+def _unwritten(ctrl, y0, dxc0):
+    """Names of the outputs and state rates the law leaves as ``y0``, ``dxc0`` had them
+    (NaN): those that change when the buffers start at 0 instead."""
+    y1, dxc1 = _probe(ctrl, {}, 0.0)
+    return ([ctrl.outputs[i] for i in range(ctrl.n_outputs) if not _same(y0[i], y1[i])]
+            + [f"d{ctrl.states[i]}/dt" for i in range(ctrl.n_states)
+               if not _same(dxc0[i], dxc1[i])])
+
+
 def check_law_bounds(ctrl):
     """Refuse a law that reads or writes beyond the vectors its controller declares.
 
@@ -442,10 +451,7 @@ def check_law_bounds(ctrl):
     if not (np.all(np.isnan(y0[n_out:])) and np.all(np.isnan(dxc0[n_st:]))):
         raise ParameterError(f"{owner}: the law writes past the end of y (it declares "
                              f"{n_out} outputs) or of dxc ({n_st} states)")
-    y1, dxc1 = _probe(ctrl, {}, 0.0)
-    unwritten = ([ctrl.outputs[i] for i in range(n_out) if not _same(y0[i], y1[i])]
-                 + [f"d{ctrl.states[i]}/dt" for i in range(n_st)
-                    if not _same(dxc0[i], dxc1[i])])
+    unwritten = _unwritten(ctrl, y0, dxc0)
     if unwritten:
         raise ParameterError(f"{owner}: the law does not write {', '.join(unwritten)}; it "
                              f"must write every entry of y and dxc at every call")
