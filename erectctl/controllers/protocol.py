@@ -306,9 +306,11 @@ class Controller:
 #: ``tracking_error`` (:mod:`erectctl.simulation.results`).  The engines keep every
 #: signal of a run under one name, so a controller output of one of these names would
 #: replace the plant's signal (compiled engine) or duplicate a label (python-control).
-RESERVED_NAMES = tuple(dict.fromkeys(
-    OUTPUT_NAMES + STATE_NAMES + REFERENCE_NAMES + MEASUREMENT_NAMES
-    + tuple(n for n in INPUT_NAMES if n not in ("u1", "u2")) + ("tracking_error",)))
+_RESERVED_KINDS = (("plant output", OUTPUT_NAMES), ("plant state", STATE_NAMES),
+                   ("reference signal", REFERENCE_NAMES), ("measurement", MEASUREMENT_NAMES),
+                   ("loop input", tuple(n for n in INPUT_NAMES if n not in ("u1", "u2"))),
+                   ("derived run signal", ("tracking_error",)))
+RESERVED_NAMES = tuple(dict.fromkeys(n for _kind, names in _RESERVED_KINDS for n in names))
 
 
 def check_output_names(ctrl):
@@ -325,13 +327,9 @@ def check_output_names(ctrl):
     ParameterError
         Naming each clashing output and what it clashes with.
     """
-    kinds = (("plant output", OUTPUT_NAMES), ("plant state", STATE_NAMES),
-             ("reference signal", REFERENCE_NAMES), ("measurement", MEASUREMENT_NAMES),
-             ("loop input", tuple(n for n in INPUT_NAMES if n not in ("u1", "u2"))),
-             ("derived run signal", ("tracking_error",)))
     clashes = []
     for name in ctrl.outputs[2:]:
-        what = [kind for kind, names in kinds if name in names]
+        what = [kind for kind, names in _RESERVED_KINDS if name in names]
         if what:
             clashes.append(f"{name!r} ({' and '.join(what)})")
     if clashes:
