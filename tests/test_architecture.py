@@ -118,43 +118,72 @@ def test_imports_point_down(module):
                           + "; ".join(upward))
 
 
-def test_no_import_cycle_between_modules():
-    """Module-level imports form a directed acyclic graph."""
+def _owner(target):
+    """The module that ``target`` names: itself, or the nearest package or module above it."""
+    while target not in MODULES and "." in target:
+        target = target.rpartition(".")[0]
+    return target
+
+
+def import_graph():
+    """{module: modules it imports}, from every import statement (module level and inside
+    functions).  An import of a module's own parent package is left out: importing the
+    module has executed the package already, so that edge can close no cycle."""
     graph = {}
     for module, path in MODULES.items():
         targets = set()
-        for target, _line, top in _imports(module, path):
-            if not top:
-                continue
-            # the module itself, or the package whose __init__ is executed
-            while target not in MODULES and "." in target:
-                target = target.rpartition(".")[0]
-            if target != module:
+        for target, _line, _top in _imports(module, path):
+            target = _owner(target)
+            if target != module and not module.startswith(target + "."):
                 targets.add(target)
         graph[module] = targets
-    # importing a module executes its parent packages first; that edge is not a cycle
-    state, stack, cycles = {}, [], []
+    return graph
+
+
+def strongly_connected_components(graph):
+    """The strongly connected components of ``graph`` (Tarjan), each a sorted list."""
+    index, low, on_stack, stack, components = {}, {}, set(), [], []
 
     def visit(node):
-        state[node] = "open"
+        index[node] = low[node] = len(index)
         stack.append(node)
-        for nxt in graph.get(node, ()):
-            if module_is_parent(nxt, node):
-                continue
-            if state.get(nxt) == "open":
-                cycles.append(stack[stack.index(nxt):] + [nxt])
-            elif nxt not in state:
+        on_stack.add(node)
+        for nxt in sorted(graph.get(node, ())):
+            if nxt not in index:
                 visit(nxt)
-        stack.pop()
-        state[node] = "done"
+                low[node] = min(low[node], low[nxt])
+            elif nxt in on_stack:
+                low[node] = min(low[node], index[nxt])
+        if low[node] == index[node]:
+            component = []
+            while True:
+                member = stack.pop()
+                on_stack.discard(member)
+                component.append(member)
+                if member == node:
+                    break
+            components.append(sorted(component))
 
-    def module_is_parent(parent, child):
-        return child.startswith(parent + ".")
-
-    for node in graph:
-        if node not in state:
+    for node in sorted(graph):
+        if node not in index:
             visit(node)
-    assert cycles == []
+    return components
+
+
+def test_strongly_connected_components_finds_a_cycle():
+    """The cycle finder itself: a three-module ring and a self-contained pair are found,
+    a chain is not a cycle."""
+    graph = {"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"e"}, "e": {"d"}, "f": {"a"}}
+    found = sorted(c for c in strongly_connected_components(graph) if len(c) > 1)
+    assert found == [["a", "b", "c"], ["d", "e"]]
+
+
+def test_no_import_cycle_between_modules():
+    """Every import statement, at module level or inside a function, forms a directed
+    acyclic graph of modules: no strongly connected component has more than one module.
+    An import hidden inside a function still couples the two modules both ways."""
+    cycles = [c for c in strongly_connected_components(import_graph()) if len(c) > 1]
+    assert cycles == [], "import cycles: " + "; ".join(" <-> ".join(c) for c in cycles)
 
 
 _PROBE = """

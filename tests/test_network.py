@@ -1,4 +1,4 @@
-"""The RBF network (controllers/nn.py, analysis/network.py): scaling, diagnostic, design.
+"""The RBF network (controllers/nn.py, network_design.py, analysis/network.py).
 
 * the paper's network sees the raw input (offset 0, scale 1) and along the
   references its features are all ~1: the feature matrix has effective rank 1
@@ -17,6 +17,7 @@ import pytest
 import erectctl
 from erectctl import Gains, ParameterError
 from erectctl.analysis import network as anet
+from erectctl.controllers import network_design as nd
 from erectctl.controllers import nn
 from erectctl.controllers.gains import C_CENTRES, C_NN_N, C_NN_OFFSET, C_NN_SCALE, controller_vector
 
@@ -36,21 +37,21 @@ def test_paper_scaling_is_the_identity():
 def test_paper_network_is_an_integrator(ref):
     """The issue's numbers: features within 0.94-0.997, singular values 1 : 3.6e-3 : 4e-6,
     equivalent gain ~4800 1/s^2 against the RISE integral's 250."""
-    d = nn.network_diagnostic(nn.paper_network(), ref)
+    d = nd.network_diagnostic(nn.paper_network(), ref)
     assert 0.93 < d.h_min and d.h_max < 0.998
     assert d.effective_rank == 1 and d.relative[1] < 1e-2 and d.relative[2] < 1e-4
     g = Gains()
     assert d.gain_mean == pytest.approx(g.gamma * 5 * 0.97 ** 2, rel=0.03)
     assert d.rise_integral_gain == (g.k_r + g.k_s) * g.k2 == 250.0
     assert "effective rank 1" in d.summary()
-    matched = nn.matched_rise_gains(nn.paper_network(), ref)
+    matched = nd.matched_rise_gains(nn.paper_network(), ref)
     assert matched.k2 == pytest.approx(g.k2 + d.gain_mean / (g.k_r + g.k_s), rel=1e-12)
     assert (matched.k1, matched.k_r, matched.k_s, matched.beta) == (g.k1, g.k_r, g.k_s, g.beta)
     assert anet.gain_matched_gains().k2 == pytest.approx(matched.k2)
 
 
 def test_input_scaling_maps_the_references_to_the_unit_interval(ref):
-    offset, scale = nn.input_scaling(ref)
+    offset, scale = nd.input_scaling(ref)
     net = nn.RBFNetwork(centres=np.zeros((2, 4)), offset=offset, scale=scale)
     chi = np.array([nn.network_input(*ref[:3, i], net.offset, net.scale)
                     for i in range(0, ref.shape[1], 7)])
@@ -60,7 +61,7 @@ def test_input_scaling_maps_the_references_to_the_unit_interval(ref):
 
 def test_scaled_feature_rate_is_the_time_derivative():
     t, r = anet.reference_inputs(1)
-    offset, scale = nn.input_scaling(r)
+    offset, scale = nd.input_scaling(r)
     centres = np.array([[0.0, 0.2, 0.5, 0.5], [0.0, 0.7, 0.3, 0.6], [0.0, 0.5, 0.9, 0.4]])
     net = nn.RBFNetwork(centres=centres, offset=offset, scale=scale)
     flat, b = net.flat_centres(), 0.4
@@ -77,18 +78,18 @@ def test_design_recovers_a_function_it_can_represent(ref):
     """Samples of a function of the scaled reference: the design's validation error is
     far below the target's RMS, Gamma matches the paper network's mean equivalent gain,
     and the features are local (rank > 1)."""
-    offset, scale = nn.input_scaling(ref)
+    offset, scale = nd.input_scaling(ref)
     chi = np.array([nn.network_input(*ref[:3, i], offset, scale) for i in range(ref.shape[1])])
     f = np.sin(3.0 * chi[:, 1]) * 0.2 + 0.1 * chi[:, 2]
-    design = nn.design_network([(ref, f)], ref, candidates=(3, 6, 10))
+    design = nd.design_network([(ref, f)], ref, candidates=(3, 6, 10))
     assert design.chosen in (3, 6, 10)
     assert min(v[1] for v in design.errors.values()) < 0.2 * design.target_rms
-    d = nn.network_diagnostic(design.network, ref, design.gains())
-    paper = nn.network_diagnostic(nn.paper_network(), ref)
+    d = nd.network_diagnostic(design.network, ref, design.gains())
+    paper = nd.network_diagnostic(nn.paper_network(), ref)
     assert d.gain_mean == pytest.approx(paper.gain_mean, rel=1e-9)
     assert d.effective_rank > 1 and d.h_min < 0.5
     assert design.gains().nn_width == design.width == pytest.approx(
-        nn.nearest_neighbour_width(design.network.centres))
+        nd.nearest_neighbour_width(design.network.centres))
 
 
 def test_controller_vector_carries_the_network():

@@ -1,12 +1,13 @@
 """The RBF network along the erection references: diagnostic, gain matching, design.
 
-The drivers of :mod:`erectctl.controllers.nn` that need the planned
+The drivers of :mod:`erectctl.controllers.network_design` that need the planned
 references or closed-loop runs:
 
 * :func:`reference_samples`: the references of the cases as the controllers
   plan them (nominal model), sampled like a run;
 * :func:`diagnose`: singular values of a network's feature matrix along
-  them and its equivalent integral gain (:class:`~erectctl.controllers.nn.NetworkDiagnostic`);
+  them and its equivalent integral gain
+  (:class:`~erectctl.controllers.network_design.NetworkDiagnostic`);
 * :func:`gain_matched_gains`: RISE-TAS gains whose integral action matches
   a network's mean equivalent gain;
 * :func:`uncertainty_samples` and :func:`designed_network`: the paper's
@@ -19,8 +20,8 @@ Layer: analysis.  Imports the model, controllers and simulation layers.
 import numpy as np
 
 from ..controllers.gains import Gains
-from ..controllers.nn import (design_network, matched_rise_gains, network_diagnostic,
-                              paper_network)
+from ..controllers.network_design import design_network, matched_rise_gains, network_diagnostic
+from ..controllers.nn import paper_network
 from ..controllers.nominal import nominal_parameters
 from ..controllers.trajectory import TrajectorySpec, build_trajectory
 from ..simulation.closed_loop import DT_OUT, SETTLE, simulate
@@ -81,7 +82,7 @@ def gain_matched_gains(network=None, gains=None, cases=CASES, params=None, nomin
                        which="mean"):
     """RISE-TAS gains with k2 raised so that its integral matches ``network``'s.
 
-    See :func:`erectctl.controllers.nn.matched_rise_gains`; the equivalent
+    See :func:`erectctl.controllers.network_design.matched_rise_gains`; the equivalent
     gain is averaged (or maximised, ``which="max"``) along the references
     of ``cases``.  ``gains`` are the network controller's (nn_width, gamma);
     the result keeps everything but k2.
@@ -123,7 +124,7 @@ def designed_network(cases=CASES, params=None, nominal=None, gains=None, samples
                      **options):
     """The Section 3.3 design of the hidden layer on the references of ``cases``.
 
-    :func:`erectctl.controllers.nn.design_network` on
+    :func:`erectctl.controllers.network_design.design_network` on
     :func:`uncertainty_samples` of RISE-TAS runs (unless ``samples`` are
     given), with the input scaling and Gamma matched along
     :func:`reference_samples`.  The result of a call without ``samples`` is
@@ -135,7 +136,7 @@ def designed_network(cases=CASES, params=None, nominal=None, gains=None, samples
         The reference gains (RISE integral, the paper network's width and
         Gamma whose mean equivalent gain is matched).
     **options
-        Passed to :func:`~erectctl.controllers.nn.design_network`
+        Passed to :func:`~erectctl.controllers.network_design.design_network`
         (candidates, seed, tolerance, n_blocks, width_factor).
 
     Returns

@@ -12,8 +12,11 @@ trajectory
 nominal
     The controllers' nominal model: its parameters and its equations.
 nn
-    The RBF network of RISE-NN-TAS (Eqs. 29-33): input scaling, the paper's
-    and designed hidden layers (K-means, Section 3.3), the feature diagnostic.
+    The RBF network of RISE-NN-TAS (Eqs. 29-33): input scaling, features,
+    the paper's hidden layer.
+network_design
+    The network against the gains: the feature diagnostic, matched RISE
+    gains, the designed hidden layer (K-means, Section 3.3).
 compensation
     The collision compensation (stage change, in position) and its switch.
 rise
