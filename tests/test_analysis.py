@@ -276,7 +276,8 @@ def test_disk_margin_of_a_textbook_loop():
     # [0.6273, 1.5942] (MathWorks, diskmargin reference page), i.e.
     # alpha = 2 (1.5942 - 1)/(1.5942 + 1) = 0.458 and phase margin 2 atan(alpha/2).
     L = control.ss(control.tf(25.0, [1.0, 10.0, 10.0, 10.0]))
-    m = an_frequency._siso_margins(L.A, L.B, L.C, L.D, np.logspace(-2, 2, 2001), True)
+    m = an_frequency.siso_margins((L.A, L.B, L.C, L.D), np.logspace(-2, 2, 2001),
+                                   closed_stable=True)
     gmin, gmax = m["disk_gain_margin"]
     assert gmin == pytest.approx(0.6273, abs=2e-4)
     assert gmax == pytest.approx(1.5942, abs=2e-4)
@@ -296,13 +297,13 @@ def test_loop_at_a_time_of_the_spinning_satellite():
     # Doyle's spinning satellite with K = I: each loop, the other closed, is 1/s.
     A = np.array([[0.0, 10.0], [-10.0, 0.0]])
     B, C, D = np.eye(2), np.array([[1.0, 10.0], [-10.0, 1.0]]), np.zeros((2, 2))
-    loops = an_frequency._loops((A, B, -C, -D))          # break-point system G = -L
+    loops = an_frequency.siso_loops((A, B, -C, -D))          # break-point system G = -L
     w = np.logspace(-2, 3, 51)
     for name in ("u1", "u2"):
         Ai, Bi, Ci, Di = loops[name]
         H = an_frequency._response(Ai, Bi, Ci, Di, w)[0, 0]
         np.testing.assert_allclose(H, 1.0 / (1j * w), rtol=1e-9)
-        m = an_frequency._siso_margins(Ai, Bi, Ci, Di, w, True)
+        m = an_frequency.siso_margins((Ai, Bi, Ci, Di), w, closed_stable=True)
         assert m["disk_margin"] == pytest.approx(2.0, rel=1e-6)
         assert m["phase_margin_deg"] == pytest.approx(90.0, abs=1e-3)
         assert m["gain_margin"] == math.inf

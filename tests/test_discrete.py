@@ -21,6 +21,7 @@ from scipy.integrate import solve_ivp
 
 from erectctl import analysis as an
 from erectctl.analysis import discrete as dc
+from erectctl.analysis import discretize as dz
 from erectctl.analysis.linear import _linear_model
 from erectctl.errors import ParameterError
 from erectctl.model.sensors import Sensor, Sensors, encoder, realistic_sensors
@@ -77,7 +78,7 @@ def test_zero_delay_is_control_sample_system_zoh(rise_parts):
     P = rise_parts[0]
     Ps = P.statespace(scaled=True)
     for T in (1e-3, 2e-3):
-        ours = dc.sample_with_delay(Ps, T)
+        ours = dz.sample_with_delay(Ps, T)
         ref = control.sample_system(Ps, T, "zoh")
         assert ours.nstates == ref.nstates and ours.dt == T
         for a, b in ((ours.A, ref.A), (ours.B, ref.B), (ours.C, ref.C), (ours.D, ref.D)):
@@ -87,7 +88,7 @@ def test_zero_delay_is_control_sample_system_zoh(rise_parts):
 def test_full_sample_delay_is_one_sample_of_delay(rise_parts):
     Ps = rise_parts[0].statespace(scaled=True)
     T = 2e-3
-    ours = dc.sample_with_delay(Ps, T, delay=T)
+    ours = dz.sample_with_delay(Ps, T, delay=T)
     zoh = control.sample_system(Ps, T, "zoh")
     assert ours.nstates == Ps.nstates + 2
     assert ours.state_labels[-2:] == ["u1_prev", "u2_prev"]
@@ -114,7 +115,7 @@ def test_delayed_hold_matches_the_continuous_system_driven_by_the_held_command(f
                 x = solve_ivp(lambda t, z, u=u: A @ z + B @ u, (t0, t1), x, method="DOP853",
                               rtol=1e-12, atol=1e-14).y[:, -1]
         y_ref.append(C @ x)
-    d = dc.sample_with_delay(sys, T, tau)
+    d = dz.sample_with_delay(sys, T, tau)
     y = control.forced_response(d, np.arange(N) * T, v.T).outputs
     assert np.allclose(y.T, np.array(y_ref), rtol=1e-9, atol=1e-11)
 
@@ -160,8 +161,8 @@ def test_assembled_loop_is_the_interconnect_of_its_parts():
                    rng.normal(size=(2, 3)), inputs=["theta", "theta_dot", "P_Z1"],
                    outputs=["u1_ctrl", "u2_ctrl"], name="K")
     T, tau, tf = 0.01, 0.004, 0.02
-    G = dc.discretize_loop(P, K, T, tau, rate_filter=tf)
-    Pd = dc.sample_with_delay(P, T, tau, name="Pd")
+    G = dz.discretize_loop(P, K, T, delay=tau, rate_filter=tf)
+    Pd = dz.sample_with_delay(P, T, tau, name="Pd")
     Kd = control.sample_system(K, T, "euler", name="Kd")
     Kd = control.ss(Kd.A, Kd.B, Kd.C, Kd.D, T, inputs=["theta", "rate", "P_Z1"],
                     outputs=["u1_ctrl", "u2_ctrl"], name="Kd")
@@ -172,7 +173,7 @@ def test_assembled_loop_is_the_interconnect_of_its_parts():
     for zk in np.exp(1j * np.linspace(0.05, math.pi, 25)):
         assert np.allclose(G(zk), ref(zk), rtol=1e-10, atol=1e-12)
     # With a rate sensor the controller reads the plant's theta_dot.
-    G2 = dc.discretize_loop(P, K, T, tau)
+    G2 = dz.discretize_loop(P, K, T, delay=tau)
     Kd2 = control.sample_system(K, T, "euler", name="Kd2")
     ref2 = control.interconnect([Pd, Kd2], inputs=["u1", "u2"],
                                 outputs=["u1_ctrl", "u2_ctrl"], check_unused=False)
@@ -181,7 +182,7 @@ def test_assembled_loop_is_the_interconnect_of_its_parts():
 
 
 def test_sampled_loop_names_and_sizes():
-    G = an.sampled_loop(THETA, "RISE-TAS", 1e-3, 0.5e-3, realistic_sensors())
+    G = an.sampled_loop(THETA, "RISE-TAS", 1e-3, delay=0.5e-3, sensors=realistic_sensors())
     assert G.dt == 1e-3 and G.input_labels == ["u1", "u2"]
     assert G.output_labels == ["u1_ctrl", "u2_ctrl"]
     assert G.state_labels[14:] == ["u1_prev", "u2_prev", "theta_prev", "theta_dot_est",
@@ -207,7 +208,7 @@ def test_margins_of_a_sampled_integrator_in_closed_form(kT):
     """L(z) = kT / (z - 1): GM = 2 / (kT) at Nyquist, PM = 90 deg - asin(kT / 2)."""
     T = 0.01
     P, K = _integrators(kT / T)
-    m = an.loop_margins(dc.discretize_loop(P, K, T))
+    m = an.loop_margins(dz.discretize_loop(P, K, T))
     assert m["closed_loop_stable"]
     assert m["closed_loop_spectral_radius"] == pytest.approx(1 - kT, abs=1e-12)
     for name in an.LOOPS:
@@ -227,7 +228,7 @@ def test_margins_of_a_sampled_integrator_with_a_one_sample_delay():
     """L(z) = kT / (z (z - 1)): GM = 1 / (kT) at w T = pi/3, PM = 90 deg - 3 asin(kT/2)."""
     T, kT = 0.01, 0.3
     P, K = _integrators(kT / T)
-    m = an.loop_margins(dc.discretize_loop(P, K, T, delay=T))
+    m = an.loop_margins(dz.discretize_loop(P, K, T, delay=T))
     v = m["loops"]["common"]
     assert m["closed_loop_stable"]
     assert v["gain_margin"] == pytest.approx(1.0 / kT, rel=1e-6)
@@ -236,7 +237,7 @@ def test_margins_of_a_sampled_integrator_with_a_one_sample_delay():
                                                   abs=1e-3)
     # kT > 1: unstable (z^2 - z + kT has roots outside the unit circle).
     P, K = _integrators(1.2 / T)
-    m = an.loop_margins(dc.discretize_loop(P, K, T, delay=T))
+    m = an.loop_margins(dz.discretize_loop(P, K, T, delay=T))
     assert not m["closed_loop_stable"]
     assert all(v["disk_margin"] == 0.0 for v in m["loops"].values())
 
@@ -245,7 +246,7 @@ def test_general_delay_is_the_modified_z_transform_of_an_integrator():
     """1/s with ZOH and delay tau: ((T - tau) z + tau) / (z (z - 1))."""
     T, tau = 0.01, 0.0037
     P, _K = _integrators(1.0)
-    Pd = dc.sample_with_delay(P[0, 0], T, tau)
+    Pd = dz.sample_with_delay(P[0, 0], T, tau)
     for zk in np.exp(1j * np.linspace(0.1, 3.0, 12)):
         assert Pd(zk) == pytest.approx(((T - tau) * zk + tau) / (zk * (zk - 1)), rel=1e-10)
 
@@ -298,20 +299,20 @@ def test_zoh_and_delay_cost_about_wc_times_the_lag(rise_parts, continuous_rise):
 
 def test_discrete_margins_api_and_table():
     s = realistic_sensors()
-    m = an.discrete_margins(THETA, "RFC-TAS", 2e-3, 1e-3, s)
+    m = an.discrete_margins(THETA, "RFC-TAS", 2e-3, delay=1e-3, sensors=s)
     assert m["sample_time"] == 2e-3 and m["delay"] == 1e-3 and m["rate_estimate"]
     assert m["rate_filter"] == s.rate_filter and m["nyquist"] == pytest.approx(math.pi / 2e-3)
     assert m["closed_loop_stable"] and 0 < m["closed_loop_spectral_radius"] < 1
     assert set(m["loops"]) == set(an.LOOPS)
     for v in m["loops"].values():
         assert v["gain_crossover"] <= m["nyquist"]
-    rows = an.discrete_margins_table((30.0,), "RFC-TAS", (1e-3, 2e-3), lambda T: T / 2, s,
+    rows = an.discrete_margins_table((30.0,), "RFC-TAS", (1e-3, 2e-3), delay=lambda T: T / 2, sensors=s,
                                      as_frame=False)
     assert len(rows) == 8 and {r["sample_time"] for r in rows} == {1e-3, 2e-3}
     same = [r for r in rows if r["sample_time"] == 2e-3 and r["loop"] == "common"][0]
     assert same["phase_margin_deg"] == pytest.approx(
         m["loops"]["common"]["phase_margin_deg"], abs=1e-9)
-    one = an.discrete_margins(THETA, "RFC-TAS", 2e-3, 1e-3, s, loops=("common",))
+    one = an.discrete_margins(THETA, "RFC-TAS", 2e-3, delay=1e-3, sensors=s, loops=("common",))
     assert list(one["loops"]) == ["common"]
     assert one["loops"]["common"] == m["loops"]["common"]
     with pytest.raises(ParameterError, match="unknown loop"):
@@ -319,18 +320,18 @@ def test_discrete_margins_api_and_table():
 
 
 def test_stability_limit_brackets_the_loss_of_stability():
-    out = an.stability_limit(THETA, "RISE-TAS", 0.5, None, t_min=1e-3, t_max=0.1)
+    out = an.stability_limit(THETA, "RISE-TAS", 0.5, sensors=None, t_min=1e-3, t_max=0.1)
     lo, hi = out["bracket"]
     assert out["stable_at_t_min"] and lo < hi <= 0.1 and hi - lo <= 1e-3 * hi
     assert out["mode_frequency"] > 0.0
     for T, stable in ((lo, True), (hi, False)):
-        assert an.discrete_margins(THETA, "RISE-TAS", T, T / 2, loops=("common",))[
+        assert an.discrete_margins(THETA, "RISE-TAS", T, delay=T / 2, loops=("common",))[
             "closed_loop_stable"] is stable
 
 
 def test_measurement_noise_adds_up_and_has_the_rate_estimate_in_closed_form():
     s = realistic_sensors()
-    out = an.measurement_noise(THETA, "RFC-TAS", 1e-3, 0.5e-3, s)
+    out = an.measurement_noise(THETA, "RFC-TAS", 1e-3, delay=0.5e-3, sensors=s)
     parts = np.array(list(out["by_sensor"].values()))
     assert set(out["by_sensor"]) == {"theta", "P_Z1", "P_F1", "P_Z2", "P_F2"}
     assert np.all(parts > 0.0)
@@ -345,7 +346,7 @@ def test_measurement_noise_adds_up_and_has_the_rate_estimate_in_closed_form():
     assert ideal["u_rms"] == (0.0, 0.0) and ideal["rate_estimate_rms"] is None
     assert out["closed_loop_stable"] and ideal["closed_loop_stable"]
     # an unstable sampled loop has no stationary noise
-    slow = an.measurement_noise(THETA, "RISE-TAS", 0.1, 0.05, s)
+    slow = an.measurement_noise(THETA, "RISE-TAS", 0.1, delay=0.05, sensors=s)
     assert not slow["closed_loop_stable"] and slow["u_rms"] == (math.inf, math.inf)
 
 
@@ -353,17 +354,17 @@ def test_measurement_noise_against_the_interconnected_parts():
     """The command noise of a loop assembled independently by control.interconnect."""
     from scipy.linalg import solve_discrete_lyapunov
 
-    from erectctl.analysis.frequency import _effective_integrators
+    from erectctl.analysis.frequency import effective_integrators
 
     T, tau, tf, sd = 2e-3, 1e-3, 2e-3, 1e-4
     s = Sensors(theta=Sensor(noise_sd=sd), theta_dot=None, rate_filter=tf)
-    out = an.measurement_noise(THETA, "RFC-TAS", T, tau, s)
+    out = an.measurement_noise(THETA, "RFC-TAS", T, delay=tau, sensors=s)
     P, K = dc._parts(THETA, "RFC-TAS", None, None, None, None)
     Ps = P.statespace(scaled=True)
-    Pd = dc.sample_with_delay(Ps, T, tau)
+    Pd = dz.sample_with_delay(Ps, T, tau)
     Pd = control.ss(Pd.A, Pd.B, np.asarray(Pd.C) * P.y_scale[:, None], Pd.D, T,
                     inputs=["u1", "u2"], outputs=list(P.outputs), name="P")
-    Ak, Bk, Ck, Dk, _xs, _names = _effective_integrators(K)
+    Ak, Bk, Ck, Dk, _xs, _names = effective_integrators(K)
     Kd = control.sample_system(control.ss(Ak, Bk, Ck, Dk), T, "euler")
     read = [{"theta": "theta_m", "theta_dot": "rate_m"}.get(n, n) for n in K.inputs]
     Kd = control.ss(Kd.A, Kd.B, Kd.C, Kd.D, T, inputs=read, outputs=["u1", "u2"], name="K")

@@ -30,7 +30,7 @@ def test_missing_tables_and_fields_take_the_defaults():
 
 @pytest.mark.parametrize("text, match", [
     ("[rise]\nk9 = 1.0\n", "unknown gain.*rise.k9"),
-    ("[rise]\nk1 = -1.0\n", "gains.k1 = -1.0 is outside"),
+    ("[rise]\nk1 = -1.0\n", "gains.k1 = -1 1/s is outside"),
     ('[pid]\nkP = "fast"\n', "pid.kP"),
     ("[lqr]\nq = 1.0\n", "unknown table"),
     ("rise = 3\n", "must be a table"),

@@ -15,6 +15,7 @@ import pytest
 
 import erectctl
 from erectctl import ParameterError, Parameters
+from erectctl._validate import number_text
 from erectctl.model import kinematics as kin
 from erectctl.model.hydraulics import chamber_volumes
 from erectctl.model.parameters import describe
@@ -75,6 +76,8 @@ def _with(group, name, value):
 
 
 def _assert_message(exc, group, name, value_text, *fragments):
+    """The message names the field, shows the value (as erectctl._validate writes numbers:
+    %g when exact, else the repr) and contains every fragment (the range, the cause)."""
     msg = str(exc.value)
     assert f"{group}.{name}" in msg, msg
     assert value_text in msg, msg
@@ -101,7 +104,7 @@ def test_positive_fields_reject_nonpositive_and_nonfinite(group, name):
     for value in [0, 0.0, -1, -1.0, -1e-300] + NON_FINITE:
         with pytest.raises(ParameterError) as exc:
             _with(group, name, value)
-        _assert_message(exc, group, name, repr(float(value)), "(0, inf)")
+        _assert_message(exc, group, name, number_text(float(value)), "(0, inf)")
 
 
 @pytest.mark.parametrize("group,name", POSITIVE + NONNEGATIVE)
@@ -123,7 +126,7 @@ def test_nonnegative_fields_accept_zero_reject_negative(group, name):
     for value in [-1.0, -1e-12] + NON_FINITE:
         with pytest.raises(ParameterError) as exc:
             _with(group, name, value)
-        _assert_message(exc, group, name, repr(float(value)), "[0, ")
+        _assert_message(exc, group, name, number_text(float(value)), "[0, ")
 
 
 @pytest.mark.parametrize("group,name,rng,bad", BOUNDED)
@@ -131,7 +134,7 @@ def test_bounded_fields(group, name, rng, bad):
     for value in bad + [math.nan, math.inf]:
         with pytest.raises(ParameterError) as exc:
             _with(group, name, value)
-        _assert_message(exc, group, name, repr(float(value)), rng)
+        _assert_message(exc, group, name, number_text(float(value)), rng)
 
 
 def test_ints_and_numpy_scalars_are_accepted_as_floats():

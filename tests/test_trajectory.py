@@ -7,6 +7,7 @@ the compiled evaluator, the vectorised call and the python-control block.
 
 import dataclasses
 import math
+import re
 from types import SimpleNamespace
 
 import control
@@ -252,13 +253,14 @@ def test_unknown_case_is_rejected(case):
 def test_bad_spec_values_name_the_field(name, value):
     with pytest.raises(ParameterError, match=rf"trajectory\.{name} = ") as info:
         TrajectorySpec(**{name: value})
-    assert "[" in str(info.value)
+    # the allowed interval is stated, e.g. "(0, inf)" or "(-1.5708, 0.5)"
+    assert re.search(r"\(-?[\d.e+-]+, (inf|-?[\d.e+-]+)[)\]]", str(info.value)), info.value
 
 
 def test_bad_value_message_states_the_range():
     with pytest.raises(ParameterError) as info:
         TrajectorySpec(omega_max=-1.0)
-    assert str(info.value) == "trajectory.omega_max = -1.0 is outside (0, inf) [rad/s]"
+    assert str(info.value) == "trajectory.omega_max = -1 rad/s is outside (0, inf) rad/s"
 
 
 def test_caps_too_tight_for_the_power_arc_are_rejected():

@@ -16,7 +16,7 @@ from erectctl.simulation import T_FINAL_MAX, simulate_open_loop
     (1, 1.0), (2.5, 2.5), (np.float32(0.5), 0.5), (np.int64(3), 3.0),
 ])
 def test_check_real_accepts_real_numbers(value, ok):
-    assert v.check_real("x", value, 0.0, 10.0) == ok
+    assert v.check_real("x", value, lo=0.0, hi=10.0) == ok
 
 
 @pytest.mark.parametrize("value, match", [
@@ -27,7 +27,7 @@ def test_check_real_accepts_real_numbers(value, ok):
 ])
 def test_check_real_names_the_argument_and_the_bound(value, match):
     with pytest.raises(ParameterError, match=match) as info:
-        v.check_real("x", value, 0.0, 10.0, unit="m")
+        v.check_real("x", value, lo=0.0, hi=10.0, unit="m")
     assert str(info.value).startswith("x = ")
 
 

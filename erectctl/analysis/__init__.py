@@ -14,13 +14,16 @@ frequency
     Frequency domain: :func:`margins` (loop-at-a-time, common/differential
     mode, disk margins), :func:`margins_table`, :func:`bode_data` and
     :func:`bode_by_angle`; :func:`plot_margins` draws a table.
+discretize
+    Discretisation of any continuous linear system or loop: the exact
+    zero-order-hold and delay discretisation (:func:`sample_with_delay`),
+    the encoder's rate estimate (:func:`rate_estimate`), a plant and a
+    controller wired into the discrete loop (:func:`discretize_loop`).
 discrete
     The sampled-data loop of a digital controller (sample time T, delay
     tau): the plant and the controller linearized separately
-    (:func:`linearize_parts`), the exact zero-order-hold and delay
-    discretisation (:func:`sample_with_delay`), the encoder's rate estimate
-    (:func:`rate_estimate`), the discrete loop (:func:`sampled_loop`,
-    :func:`discretize_loop`), its margins on the unit circle
+    (:func:`linearize_parts`), the discrete loop (:func:`sampled_loop`),
+    its margins on the unit circle
     (:func:`discrete_margins`, :func:`discrete_margins_table`,
     :func:`loop_margins`), the sample time where it loses stability
     (:func:`stability_limit`) and the sensor noise on the commands
@@ -74,9 +77,9 @@ _WHERE = {
     "..figures": ("plot_margins",),
     ".describing": ("LimitCycle", "describing_locus", "limit_cycle_table", "limit_cycles",
                     "loop_mode", "oscillation"),
-    ".discrete": ("LoopParts", "discrete_margins", "discrete_margins_table", "discretize_loop",
-                  "linearize_parts", "loop_margins", "measurement_noise", "rate_estimate",
-                  "sample_with_delay", "sampled_loop", "stability_limit"),
+    ".discrete": ("LoopParts", "discrete_margins", "discrete_margins_table", "linearize_parts",
+                  "loop_margins", "measurement_noise", "sampled_loop", "stability_limit"),
+    ".discretize": ("discretize_loop", "rate_estimate", "sample_with_delay"),
     ".linear": ("linearize",),
     ".lyapunov": ("LAMBDA_GAINS", "PAPER_LAMBDA_GAINS", "LambdaCheck", "feasibility_map",
                   "lyapunov_matrix", "plot_feasibility"),

@@ -41,13 +41,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._lazy import control
-from ..controllers.nominal import nominal_parameters
+from ..controllers.nominal import resolve_models
 from ..errors import OperatingPointError, ParameterError
 from ..model.kinematics import lever_arm
-from ..model.parameters import Parameters
-from .frequency import _MODE_T, _MODE_TINV, _close, _scaled
+from ..model.parameters import resolve_parameters
+from .frequency import MODE_T, MODE_TINV, close_channels, scaled_realisation
 from .linear import _linear_model
-from .operating import REDUCED_STATE_NAMES, _check_params
+from .operating import REDUCED_STATE_NAMES
 
 __all__ = ["friction_loop", "friction_nonlinearity", "LimitCycle", "limit_cycles",
            "limit_cycle_table", "describing_locus", "loop_mode", "oscillation",
@@ -86,7 +86,7 @@ def friction_nonlinearity(theta0, params=None, speed=0.0):
     amplitude : float
         A_f + tau (F_c1 + F_c2) [N m].
     """
-    params = _check_params(params)
+    params = resolve_parameters(params)
     tau = float(lever_arm(float(theta0), params.mechanism.geometry)[0])
     ld, cyl = params.load, params.cylinder
     Fc = cyl.Fc1 + cyl.Fc2
@@ -125,13 +125,12 @@ def friction_loop(theta0, controller, params=None, *, gains=None, nominal=None):
         [rad/s]; positive feedback of the friction moment closes it
         (d = f(theta_dot)).
     """
-    params = _check_params(params)
-    nominal = nominal_parameters(params) if nominal is None else nominal
+    params, nominal = resolve_models(params, nominal)
     bare = _without_coulomb(params)
     loop = _linear_model(theta0, controller, bare, gains, nominal)
     plant = _linear_model(theta0, None, bare)
-    A, B, C, D = _scaled(loop.A, loop.B, loop.C, loop.D, loop.x_scale)
-    Ac, _Bc, _Cc, _Dc = _close(A, B, C, D, [0, 1])
+    A, B, C, D = scaled_realisation((loop.A, loop.B, loop.C, loop.D), loop.x_scale)
+    Ac, _Bc, _Cc, _Dc = close_channels((A, B, C, D), [0, 1])
     n_plant = len(REDUCED_STATE_NAMES)
     b_d = np.zeros(A.shape[0])
     b_d[:n_plant] = plant.B[:, 2] / loop.x_scale[:n_plant]
@@ -248,10 +247,10 @@ def _coulomb_parts(theta0, controller, params, gains, nominal, speed):
 def _saturation_parts(theta0, controller, params, gains, nominal, speed):
     """H (negative feedback), the saturation, its amplitude grid and the margin [V]."""
     lin = _linear_model(theta0, controller, params, gains, nominal)
-    A, B, C, D = _scaled(lin.A, lin.B, lin.C, lin.D, lin.x_scale)
+    A, B, C, D = scaled_realisation((lin.A, lin.B, lin.C, lin.D), lin.x_scale)
     # common mode, loop broken at u_c: G = break-point system, L = -G
-    Bm, Cm, Dm = B @ _MODE_T, _MODE_TINV @ C, _MODE_TINV @ D @ _MODE_T
-    A2, B2, C2, D2 = _close(A, Bm, Cm, Dm, [1])
+    Bm, Cm, Dm = B @ MODE_T, MODE_TINV @ C, MODE_TINV @ D @ MODE_T
+    A2, B2, C2, D2 = close_channels((A, Bm, Cm, Dm), [1])
     H = control.ss(A2, B2, -C2, -D2)
     margin = params.pump.u_max - float(np.max(np.abs(lin.op.u)))
     sat = control.saturation_nonlinearity(margin)
@@ -275,7 +274,7 @@ def _check_call(nonlinearity, params, omega, speed):
     if nonlinearity not in NONLINEARITIES:
         raise ParameterError(f"nonlinearity = {nonlinearity!r} is not one of "
                              f"{list(NONLINEARITIES)}")
-    params = _check_params(params)
+    params = resolve_parameters(params)
     omega = np.logspace(-2.0, 3.0, 4000) if omega is None else np.asarray(omega, float)
     if not (math.isfinite(speed) and speed >= 0.0):
         raise ParameterError(f"speed = {speed!r} must be a finite rate >= 0 [rad/s]")
@@ -354,7 +353,7 @@ def describing_locus(theta0, controller, params=None, *, nonlinearity="coulomb",
             "level": level}
 
 
-def loop_mode(theta0, controller, frequency, params=None, *, gains=None, nominal=None):
+def loop_mode(theta0, controller, frequency, *, params=None, gains=None, nominal=None):
     """The eigenvalue of the friction loop (no Coulomb) nearest j ``frequency``.
 
     The loop's own mode at a predicted cycle's frequency: its real part says
@@ -409,7 +408,7 @@ def limit_cycle_table(angles_deg, controllers, params=None, *, nonlinearities=NO
         ``cycles`` (the :class:`LimitCycle` list; empty: none predicted) or
         ``error`` (no hold).
     """
-    params = Parameters() if params is None else params
+    params = resolve_parameters(params)
     rows = []
     for name in controllers:
         for deg in angles_deg:

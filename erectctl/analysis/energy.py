@@ -185,8 +185,8 @@ def power_balance(result, params=None, disturbance=True, check=PASSIVE):
     -------
     PowerBalance
     """
-    from ..model.parameters import Parameters
-    params = Parameters() if params is None else params
+    from ..model.parameters import resolve_parameters
+    params = resolve_parameters(params)
     if result.states is None:
         raise ValueError("power_balance needs the states of the run (result.states)")
     p = params.packed()

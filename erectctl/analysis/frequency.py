@@ -1,8 +1,16 @@
 """Frequency-domain margins of the loops at holds.
 
 :func:`margins` (loop-at-a-time, common/differential mode, disk margins),
-:func:`margins_table` over erection angles, and the frequency responses of
-:func:`bode_data` (drawn by :func:`bode_by_angle`).
+:func:`margins_table` over erection angles, the frequency responses of
+:func:`bode_data` (drawn by :func:`bode_by_angle`), and the poles, zeros and
+margins at a hold of ``erectctl linearize`` (:func:`hold_summary`).
+
+The steps the discrete-time and describing-function analyses share are
+public here: the common/differential coordinates (:data:`MODE_T`), closing
+channels (:func:`close_channels`), merging the controller's integrators
+(:func:`effective_integrators`), the scaled realisation, the SISO loops of
+:data:`LOOPS` and their margins (:func:`siso_margins`,
+:func:`mimo_disk_margin`, :func:`margin_row`).
 
 Layer: analysis.  Imports the model layer, the linear models and
 :mod:`erectctl.figures` (for :func:`bode_by_angle`).
@@ -22,9 +30,13 @@ from ..model.dynamics import OUTPUT_NAMES
 from .linear import _linear_model
 from .operating import DEFAULT_ANGLES_DEG
 
-__all__ = ["margins", "margins_table", "bode_data", "BodeData", "bode_by_angle", "LOOPS"]
+__all__ = ["margins", "margins_table", "bode_data", "BodeData", "bode_by_angle", "LOOPS",
+           "DEFAULT_OMEGA", "MODE_T", "MODE_TINV", "close_channels", "effective_integrators",
+           "scaled_realisation", "siso_loops", "siso_margins", "mimo_disk_margin",
+           "margin_row", "controller_name", "transmission_zeros", "hold_summary"]
 
-_OMEGA = np.logspace(-4.0, 5.0, 901)
+#: Default frequency grid of the margins [rad/s]: 1e-4 .. 1e5 rad/s, 901 points.
+DEFAULT_OMEGA = np.logspace(-4.0, 5.0, 901)
 
 #: The loops of :func:`margins`: name -> (coordinates, channel broken).
 LOOPS = {
@@ -33,16 +45,28 @@ LOOPS = {
     "common": ("mode", 0),
     "differential": ("mode", 1),
 }
-#: u = T v with v = (u_c, u_d): u1 = u_c + u_d, u2 = u_c - u_d.
-_MODE_T = np.array([[1.0, 1.0], [1.0, -1.0]])
-_MODE_TINV = 0.5 * _MODE_T
+#: u = T v with v = (u_c, u_d): u1 = u_c + u_d, u2 = u_c - u_d (common and
+#: differential mode); :data:`MODE_TINV` is its inverse.
+MODE_T = np.array([[1.0, 1.0], [1.0, -1.0]])
+MODE_TINV = 0.5 * MODE_T
 
 
-def _close(A, B, C, D, closed):
-    """Close the channels ``closed`` of the square system with u_c = y_c (positive).
+def close_channels(G, closed):
+    """Close the channels ``closed`` of the square system G with u_c = y_c (positive).
 
-    Returns (A, B, C, D) from the remaining inputs to the remaining outputs.
+    Parameters
+    ----------
+    G : tuple of ndarray
+        (A, B, C, D) of a system with as many inputs as outputs.
+    closed : sequence of int
+        The channels closed (input i fed by output i).
+
+    Returns
+    -------
+    tuple of ndarray
+        (A, B, C, D) from the remaining inputs to the remaining outputs.
     """
+    A, B, C, D = G
     m = B.shape[1]
     c = np.asarray(closed, dtype=int)
     o = np.array([i for i in range(m) if i not in set(c.tolist())], dtype=int)
@@ -55,8 +79,8 @@ def _close(A, B, C, D, closed):
     return A2, B2, C2, D2
 
 
-def _effective_integrators(lin):
-    """Matrices of ``lin`` with the controller's integrators merged into one.
+def effective_integrators(lin):
+    """Matrices of the linear model ``lin`` with the controller's integrators merged into one.
 
     At a held reference the RISE integral I and the network weights W_hat
     act on the loop only through I + h^T W_hat (h is constant), so their
@@ -68,7 +92,8 @@ def _effective_integrators(lin):
     the kept coordinate is named ``I_eff``.  Without a network, or if the
     columns are not of rank one, the matrices are returned unchanged.
 
-    Returns (A, B, C, D, x_scale, state names).
+    ``lin`` has A, B, C, D, x_scale and states (the linear models of
+    :mod:`erectctl.analysis.linear`).  Returns (A, B, C, D, x_scale, state names).
     """
     names = list(lin.states)
     block = [i for i, s in enumerate(names) if s == "rise_integral" or re.fullmatch(r"W\d+", s)]
@@ -90,8 +115,14 @@ def _effective_integrators(lin):
     return A2[np.ix_(keep, keep)], B2[keep, :], C2[:, keep], D, xs, names
 
 
-def _scaled(A, B, C, D, xs):
-    """The realisation in states divided by their typical magnitude (same transfer)."""
+def scaled_realisation(G, x_scale):
+    """The realisation G = (A, B, C, D) in states divided by their typical magnitude.
+
+    The transfer function is the same; ``x_scale`` holds the typical
+    magnitude of each state (SI units).  Returns (A, B, C, D).
+    """
+    A, B, C, D = G
+    xs = x_scale
     return (A * xs[None, :] / xs[:, None], B / xs[:, None], C * xs[None, :], D)
 
 
@@ -154,16 +185,21 @@ def _s_poles(poles, dt):
     return out
 
 
-def _siso_margins(A, B, C, D, omega, closed_stable, dt=0.0):
+def siso_margins(L, omega, *, closed_stable, dt=0.0):
     """Classical and disk margins of the SISO negative-feedback loop L = (A, B, C, D).
 
-    ``dt`` > 0: a discrete loop of sample time ``dt`` [s], its response on
-    the unit circle for ``omega`` up to the Nyquist frequency pi / dt.  Its
+    ``omega`` is the frequency grid [rad/s] (refined here around lightly
+    damped poles); ``closed_stable`` whether the closed loop is stable (the
+    disk margin is 0 otherwise).  ``dt`` > 0: a discrete loop of sample time
+    ``dt`` [s], its response on the unit circle for ``omega`` up to the
+    Nyquist frequency pi / dt.  Its
     response is real at pi / dt, where the phase may cross -180 deg; the
     classical margins are read from the response mirrored a little beyond
     pi / dt (H(e^{j(2 pi/dt - w) dt}) = conj H(e^{j w dt})), so that a
-    crossing there is found like any other.
+    crossing there is found like any other.  Returns the dict of one loop of
+    :func:`margins` (``margins(...)["loops"][loop]``).
     """
+    A, B, C, D = L
     ol = np.linalg.eigvals(A)
     cl = np.linalg.eigvals(A - B @ C / (1.0 + D[0, 0]))
     ol_s = _s_poles(ol, dt)
@@ -201,8 +237,13 @@ def _siso_margins(A, B, C, D, omega, closed_stable, dt=0.0):
     }
 
 
-def _mimo_disk(A, B, C, D, omega, dt=0.0):
-    """Multiloop disk margin of L = (A, B, C, D), or the reason it is skipped."""
+def mimo_disk_margin(L, omega, *, dt=0.0):
+    """Multiloop disk margin of L = (A, B, C, D) on ``omega`` [rad/s], or why it is skipped.
+
+    ``dt``: sample time of a discrete loop [s] (0: continuous).  Returns the
+    ``mimo`` dict of :func:`margins`.
+    """
+    A, B, C, D = L
     try:
         import slycot  # noqa: F401
     except ImportError:
@@ -214,28 +255,31 @@ def _mimo_disk(A, B, C, D, omega, dt=0.0):
             "disk_phase_margin_deg": dpm}
 
 
-def _name(controller):
+def controller_name(controller):
     """The name of a controller given by name or as a Controller."""
     return getattr(controller, "name", controller)
 
 
 def _loop_matrices(theta0, controller, params, gains, nominal, weights):
     lin = _linear_model(theta0, controller, params, gains, nominal, weights)
-    A, B, C, D, xs, names = _effective_integrators(lin)
-    A, B, C, D = _scaled(A, B, C, D, xs)
-    return lin, (A, B, C, D), names
+    A, B, C, D, xs, names = effective_integrators(lin)
+    return lin, scaled_realisation((A, B, C, D), xs), names
 
 
-def _loops(G):
-    """The SISO negative-feedback loops of :data:`LOOPS` from the break-point system G."""
+def siso_loops(G):
+    """The SISO negative-feedback loops of :data:`LOOPS` from the break-point system G.
+
+    G = (A, B, C, D) is a loop broken at the plant input (closing it is
+    u = G u).  Returns {loop name: (A, B, C, D) of its L}.
+    """
     A, B, C, D = G
     out = {}
     for name, (coords, ch) in LOOPS.items():
         if coords == "mode":
-            Bm, Cm, Dm = B @ _MODE_T, _MODE_TINV @ C, _MODE_TINV @ D @ _MODE_T
+            Bm, Cm, Dm = B @ MODE_T, MODE_TINV @ C, MODE_TINV @ D @ MODE_T
         else:
             Bm, Cm, Dm = B, C, D
-        A1, B1, C1, D1 = _close(A, Bm, Cm, Dm, [1 - ch])
+        A1, B1, C1, D1 = close_channels((A, Bm, Cm, Dm), [1 - ch])
         out[name] = (A1, -B1, C1, -D1)
     return out
 
@@ -300,25 +344,106 @@ def margins(theta0, controller, params=None, *, omega=None, gains=None, nominal=
     only through I + h^T W_hat at a held reference; the combinations nothing
     sees (unobservable integrators) are removed first.
     """
-    omega = _OMEGA if omega is None else np.asarray(omega, dtype=float)
+    omega = DEFAULT_OMEGA if omega is None else np.asarray(omega, dtype=float)
     if controller is None:
         raise ParameterError("margins need a controller: the plant alone has no loop")
     lin, G, _names = _loop_matrices(theta0, controller, params, gains, nominal, weights)
     A, B, C, D = G
-    Acl = _close(A, B, C, D, [0, 1])[0]
+    Acl = close_channels(G, [0, 1])[0]
     cl = np.linalg.eigvals(Acl)
     stable = bool(np.all(cl.real < 0.0))
-    loops = {name: _siso_margins(*m, omega, stable) for name, m in _loops(G).items()}
+    loops = {name: siso_margins(m, omega, closed_stable=stable)
+             for name, m in siso_loops(G).items()}
     return {
         "angle_deg": math.degrees(lin.op.theta0),
-        "controller": _name(controller),
+        "controller": controller_name(controller),
         "closed_loop_stable": stable,
         "closed_loop_max_real": float(cl.real.max()),
         "loops": loops,
-        "mimo": _mimo_disk(A, -B, C, -D, omega),
+        "mimo": mimo_disk_margin((A, -B, C, -D), omega),
         "u_hold": [float(v) for v in lin.op.u],
         "u_ctrl_at_hold": [float(v) for v in lin.u_ctrl],
     }
+
+
+def _pairs(values):
+    """Complex numbers as sorted [re, im] pairs (stable order: real part, then imag)."""
+    vals = sorted(np.asarray(values, dtype=complex).tolist(), key=lambda z: (z.real, z.imag))
+    return [[float(z.real), float(z.imag)] for z in vals]
+
+
+
+def transmission_zeros(G):
+    """Finite invariant zeros of a square system G = (A, B, C, D) (Rosenbrock pencil).
+
+    Generalised eigenvalues beyond 100 times the fastest pole are the
+    numerical images of zeros at infinity (relative degree > 1, D ~ 0) and
+    are dropped.  Returns a complex array [1/s].
+    """
+    from scipy.linalg import eigvals
+
+    A, B, C, D = G
+    n = A.shape[0]
+    pencil = np.block([[A, B], [C, D]])
+    E = np.zeros_like(pencil)
+    E[:n, :n] = np.eye(n)
+    z = eigvals(pencil, E)
+    scale = max(1.0, float(np.max(np.abs(np.linalg.eigvals(A)))))
+    return z[np.isfinite(z) & (np.abs(z) < 1e2 * scale)]
+
+
+def hold_summary(angle_deg, controller=None, params=None, *, gains=None):
+    """Poles, zeros and margins of the linear model at a hold, as a JSON-able dict.
+
+    Parameters
+    ----------
+    angle_deg : float
+        Erection angle of the hold [deg].
+    controller : str, optional
+        None for the plant alone, else a controller name (loop opened at u).
+    params : Parameters, optional
+    gains : Gains or PIDGains, optional
+
+    Returns
+    -------
+    dict
+        ``angle_deg``; ``controller``; ``hold`` (u1, u2 [V], pressures [Pa],
+        stage); ``poles`` ([re, im] pairs [1/s], the eigenvalues of
+        :func:`erectctl.analysis.linearize`'s model); ``zeros`` ([re, im]
+        pairs) and ``zeros_of`` (which map: the plant's (u1, u2) -> (theta,
+        sync_error), or the loop's (u1, u2) -> (u1_ctrl, u2_ctrl), with the
+        controller's integrators merged as in
+        :func:`erectctl.analysis.margins`); with a controller also
+        ``closed_loop_poles`` and ``margins`` (:func:`erectctl.analysis.margins`),
+        else ``margins`` is empty.
+    """
+    theta0 = math.radians(angle_deg)
+    lin = _linear_model(theta0, controller, params, gains)
+    op = lin.op
+    report = {
+        "angle_deg": float(angle_deg),
+        "controller": controller,
+        "hold": {"stage": op.stage, "u1": float(op.u[0]), "u2": float(op.u[1]),
+                 **{k: op.outputs[k] for k in ("P_Z1", "P_F1", "P_Z2", "P_F2", "F1", "F2")}},
+        "poles": _pairs(np.linalg.eigvals(lin.A)),
+    }
+    if controller is None:
+        A, B, C, D = scaled_realisation((lin.A, lin.B, lin.C, lin.D), lin.x_scale)
+        iy = [OUTPUT_NAMES.index("theta"), OUTPUT_NAMES.index("sync_error")]
+        report["zeros"] = _pairs(transmission_zeros((A, B[:, :2], C[iy, :],
+                                                     D[np.ix_(iy, [0, 1])])))
+        report["zeros_of"] = ("transmission zeros of the plant's 2x2 map "
+                              "(u1, u2) -> (theta, sync_error)")
+        report["margins"] = {}
+        return report
+    A, B, C, D, xs, _names = effective_integrators(lin)
+    A, B, C, D = scaled_realisation((A, B, C, D), xs)
+    report["zeros"] = _pairs(transmission_zeros((A, B, C, D)))
+    report["zeros_of"] = ("transmission zeros of the 2x2 loop broken at the plant input, "
+                          "(u1, u2) -> (u1_ctrl, u2_ctrl), controller integrators merged")
+    report["closed_loop_poles"] = _pairs(np.linalg.eigvals(A + B @ C))
+    report["margins"] = margins(theta0, controller, params, gains=gains)
+    return report
 
 
 def _table_rows(angles, controller, params, gains, nominal, weights, omega):
@@ -327,13 +452,13 @@ def _table_rows(angles, controller, params, gains, nominal, weights, omega):
         m = margins(math.radians(float(deg)), controller, params, omega=omega, gains=gains,
                     nominal=nominal, weights=weights)
         for loop, v in m["loops"].items():
-            rows.append({"angle_deg": float(deg), "controller": _name(controller),
-                         "loop": loop, **_margin_row(v),
+            rows.append({"angle_deg": float(deg), "controller": controller_name(controller),
+                         "loop": loop, **margin_row(v),
                          "closed_loop_stable": m["closed_loop_stable"]})
     return rows
 
 
-def _margin_row(v):
+def margin_row(v):
     """The flat table columns of one loop's margins (``margins(...)["loops"][loop]``)."""
     return {
         "gain_margin_db": v["gain_margin_db"],
@@ -450,21 +575,21 @@ def bode_data(controller, angles=DEFAULT_ANGLES_DEG, params=None, *,
         theta0 = math.radians(float(deg))
         if controller is None:
             lin = _linear_model(theta0, None, params)
-            A, B, C, D = _scaled(lin.A, lin.B, lin.C, lin.D, lin.x_scale)
+            A, B, C, D = scaled_realisation((lin.A, lin.B, lin.C, lin.D), lin.x_scale)
             iy = [OUTPUT_NAMES.index("theta"), OUTPUT_NAMES.index("sync_error")]
-            Bm = B[:, :2] @ _MODE_T
-            H = _response(A, Bm, C[iy, :], D[np.ix_(iy, [0, 1])] @ _MODE_T, omega)
+            Bm = B[:, :2] @ MODE_T
+            H = _response(A, Bm, C[iy, :], D[np.ix_(iy, [0, 1])] @ MODE_T, omega)
             curves.append((H[0, 0], H[1, 1]))
         else:
             _lin, G, _n = _loop_matrices(theta0, controller, params, gains, nominal, weights)
-            sis = _loops(G)
+            sis = siso_loops(G)
             curves.append(tuple(_response(*sis[lp], omega)[0, 0] for lp in loops))
-    return BodeData(controller=None if controller is None else _name(controller),
+    return BodeData(controller=None if controller is None else controller_name(controller),
                     omega=omega, angles=tuple(float(a) for a in angles), panels=panels,
                     curves=tuple(curves))
 
 
-def bode_by_angle(controller, angles=DEFAULT_ANGLES_DEG, path=None, params=None, *,
+def bode_by_angle(controller, angles=DEFAULT_ANGLES_DEG, path=None, *, params=None,
                   loops=("common", "differential"), omega=None, gains=None, nominal=None,
                   weights=None):
     """Bode diagrams of the loops of ``controller`` at several holds.

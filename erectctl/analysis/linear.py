@@ -41,9 +41,11 @@ from ..model.dynamics import (OUTPUT_NAMES, cylinder_offset,
 from ..model.sensors import N_MEASUREMENTS, true_measurements
 from ..simulation.closed_loop import resolve_controller
 from ..simulation.limits import check_parameters
-from .operating import (_INPUT_SCALE, _MEMORY, _OUTPUT_SCALE, _REDUCED, _REL_STEP,
-                        _STATE_SCALE, REDUCED_STATE_NAMES, OperatingPoint, _scales,
-                        operating_point)
+from .operating import INPUT_SCALE as _INPUT_SCALE, MEMORY_INDEX as _MEMORY
+from .operating import OUTPUT_SCALE as _OUTPUT_SCALE, REDUCED_INDEX as _REDUCED
+from .operating import REL_STEP as _REL_STEP, STATE_SCALE as _STATE_SCALE
+from .operating import REDUCED_STATE_NAMES, OperatingPoint, operating_point
+from .operating import typical_scales as _scales
 
 __all__ = ["linearize"]
 

@@ -22,10 +22,9 @@ import numpy as np
 from ..controllers.gains import Gains
 from ..controllers.network_design import design_network, matched_rise_gains, network_diagnostic
 from ..controllers.nn import paper_network
-from ..controllers.nominal import nominal_parameters
+from ..controllers.nominal import resolve_models
 from ..controllers.trajectory import TrajectorySpec, build_trajectory
 from ..simulation.closed_loop import DT_OUT, SETTLE, simulate
-from .operating import _check_params
 from .uncertainty import residual_series
 
 __all__ = ["reference_inputs", "reference_samples", "diagnose", "gain_matched_gains",
@@ -48,8 +47,7 @@ def reference_inputs(case, params=None, nominal=None, dt=DT_OUT, settle=SETTLE):
     t : ndarray (N,)
     ref : ndarray (4, N)
     """
-    params = _check_params(params)
-    nominal = nominal_parameters(params) if nominal is None else nominal
+    params, nominal = resolve_models(params, nominal)
     traj = build_trajectory(TrajectorySpec.for_case(case, nominal))
     t = np.arange(0.0, traj.duration + settle + 0.5 * dt, dt)
     return t, traj(t)
@@ -105,8 +103,7 @@ def uncertainty_samples(cases=CASES, controller="RISE-TAS", params=None, nominal
     -------
     list of (case, t, ref, f)
     """
-    params = _check_params(params)
-    nominal = nominal_parameters(params) if nominal is None else nominal
+    params, nominal = resolve_models(params, nominal)
     out = []
     for case in cases:
         res = simulate(controller, case, params=params, nominal=nominal, gains=gains)
@@ -144,8 +141,7 @@ def designed_network(cases=CASES, params=None, nominal=None, gains=None, samples
     NetworkDesign
         ``.network`` for ``centres=``, ``.gains(base)`` for the width and Gamma.
     """
-    params = _check_params(params)
-    nominal = nominal_parameters(params) if nominal is None else nominal
+    params, nominal = resolve_models(params, nominal)
     gains = Gains() if gains is None else gains
     key = None
     if samples is None:

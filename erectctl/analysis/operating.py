@@ -17,15 +17,16 @@ import numpy as np
 
 from .._lazy import control   # the analysis layer imports python-control
 from ..blocks import plant as plant_block
-from ..errors import OperatingPointError, ParameterError
+from ..errors import OperatingPointError
 from ..model.dynamics import (INPUT_NAMES, N_STATES, OUTPUT_NAMES, STATE_NAMES,
                               cylinder_offset,
                               plant_outputs, plant_rhs)
 from ..model.kinematics import cylinder_extension, lever_arm
-from ..model.parameters import Parameters
+from ..model.parameters import resolve_parameters
 
 __all__ = ["OperatingPoint", "NamedVector", "operating_point", "REDUCED_STATE_NAMES",
-           "DEFAULT_ANGLES_DEG"]
+           "DEFAULT_ANGLES_DEG", "STATE_SCALE", "INPUT_SCALE", "OUTPUT_SCALE", "REL_STEP",
+           "REDUCED_INDEX", "MEMORY_INDEX", "typical_scales"]
 
 # ---------------------------------------------------------------------------
 # Typical magnitudes: the scale of each variable at a hold.  They set the
@@ -37,7 +38,8 @@ __all__ = ["OperatingPoint", "NamedVector", "operating_point", "REDUCED_STATE_NA
 # by their size.
 # ---------------------------------------------------------------------------
 
-_STATE_SCALE = {
+#: Typical magnitude of each state, by name without the cylinder / neuron index.
+STATE_SCALE = {
     "theta": 1e-3, "theta_dot": 1e-3,                  # [rad], [rad/s]
     "omega": 1e-4, "omega_dot": 1e-3,                  # [rad], [rad/s]
     "s": 1e-3, "s_dot": 1e-3,                          # [m], [m/s]
@@ -47,19 +49,23 @@ _STATE_SCALE = {
     "W": 1.0,                                          # [rad/s^2]
     "int_e": 1e-2,                                     # [rad s]
 }
-_INPUT_SCALE = {"u1": 1.0, "u2": 1.0, "d": 1e4}        # [V], [V], [N m]
-_OUTPUT_SCALE = {
+#: Typical magnitude of each input: the pump commands and the external moment.
+INPUT_SCALE = {"u1": 1.0, "u2": 1.0, "d": 1e4}        # [V], [V], [N m]
+#: Typical magnitude of each output and measurement.
+OUTPUT_SCALE = {
     "theta": 1e-3, "theta_dot": 1e-3, "xp": 1e-3, "xp_dot": 1e-3, "P_Z": 1e7, "P_F": 1e7,
     "F": 1e5, "sync_error": 1e-3, "twist": 1e-4, "internal_moment": 1e4, "s": 1e-3,
     "F_N": 1e5, "u_ctrl": 1.0,
 }
 #: Central-difference step as a fraction of the typical magnitude [-].
-_REL_STEP = 1e-6
+REL_STEP = 1e-6
 
 #: Plant states of the linear models: all but the eight impact-speed memories.
 REDUCED_STATE_NAMES = tuple(n for n in STATE_NAMES if not n.startswith("v0_"))
-_REDUCED = np.array([STATE_NAMES.index(n) for n in REDUCED_STATE_NAMES])
-_MEMORY = np.array([i for i, n in enumerate(STATE_NAMES) if n.startswith("v0_")])
+#: Indices in the plant state of :data:`REDUCED_STATE_NAMES`.
+REDUCED_INDEX = np.array([STATE_NAMES.index(n) for n in REDUCED_STATE_NAMES])
+#: Indices in the plant state of the eight impact-speed memories.
+MEMORY_INDEX = np.array([i for i, n in enumerate(STATE_NAMES) if n.startswith("v0_")])
 
 #: Erection angles of the default margins table [deg].
 DEFAULT_ANGLES_DEG = (5.0, 15.0, 30.0, 45.0, 60.0, 75.0, 85.0)
@@ -72,7 +78,9 @@ def _scale_of(name, table):
     return table[re.sub(r"\d", "", name)]
 
 
-def _scales(names, table):
+def typical_scales(names, table):
+    """The typical magnitudes of the signals ``names`` from ``table`` (:data:`STATE_SCALE`,
+    :data:`INPUT_SCALE` or :data:`OUTPUT_SCALE`), as an array (SI units)."""
     return np.array([_scale_of(n, table) for n in names])
 
 
@@ -257,16 +265,16 @@ def _rate_scales(x, params):
     mgl = ld.m * ld.g * ld.L8
     q1v = params.pump.D_p * params.pump.k_w / 60.0
     scale = np.empty(N_STATES)
-    scale[0], scale[1] = _STATE_SCALE["theta_dot"], mgl / ld.J
-    scale[2], scale[3] = _STATE_SCALE["omega_dot"], mgl / tw.J1
-    scale[4], scale[5] = _STATE_SCALE["omega_dot"], mgl / tw.J2
+    scale[0], scale[1] = STATE_SCALE["theta_dot"], mgl / ld.J
+    scale[2], scale[3] = STATE_SCALE["omega_dot"], mgl / tw.J1
+    scale[4], scale[5] = STATE_SCALE["omega_dot"], mgl / tw.J2
     xp = float(cylinder_extension(x[0], params.mechanism.geometry))
     for k in range(2):
         o = cylinder_offset(k)
         s, q = x[o], xp - x[o]
         VZ = cyl.V0Z + cyl.V_line + cyl.A1Z * s + cyl.A2Z * q
         VF = cyl.V0F + cyl.V_line - cyl.A1F * s - cyl.A2F * q
-        scale[o] = _STATE_SCALE["s_dot"]
+        scale[o] = STATE_SCALE["s_dot"]
         scale[o + 1] = fl.P_relief * cyl.A1Z / cyl.m_stage
         scale[o + 2] = fl.beta_e * q1v / VZ
         scale[o + 3] = fl.beta_e * q1v / VF
@@ -285,14 +293,6 @@ def _check_angle(theta0):
             f"erection range (0, 90) deg: at 0 and 90 deg the load rests on the stops, "
             f"which is no hydraulic hold (angles are in radians)")
     return theta0
-
-
-def _check_params(params):
-    params = Parameters() if params is None else params
-    if not isinstance(params, Parameters):
-        raise ParameterError(f"params must be an erectctl.Parameters, got "
-                             f"{type(params).__name__}")
-    return params
 
 
 def operating_point(theta0, params=None):
@@ -353,7 +353,7 @@ def operating_point(theta0, params=None):
     """
 
     theta0 = _check_angle(theta0)
-    params = _check_params(params)
+    params = resolve_parameters(params)
     fl, pump = params.fluid, params.pump
     x0, u0, _stage, _forces, pz = _static_hold(theta0, params)
     deg = math.degrees(theta0)
@@ -375,8 +375,8 @@ def operating_point(theta0, params=None):
             f"{np.max(np.abs(u0)):.3f} V, beyond the pump limit pump.u_max = {pump.u_max} V")
 
     p = params.packed()
-    free_scale = np.concatenate([_scales([STATE_NAMES[i] for i in _HOLD_FREE], _STATE_SCALE),
-                                 [0.1, 0.1]])
+    free_scale = np.concatenate([typical_scales([STATE_NAMES[i] for i in _HOLD_FREE],
+                                                STATE_SCALE), [0.1, 0.1]])
     sys = plant_block(params)
     with warnings.catch_warnings():
         # find_operating_point counts the (unconstrained) outputs as

@@ -19,15 +19,16 @@ from ..controllers.gains import (C_BETA, C_CENTRES, C_EPS_STAGE, C_K2, C_NN_N, C
 from ..controllers.gainfile import coerce_gains
 from ..controllers.nn import (N_INPUT, network_input, network_input_rate, rbf_features,
                               rbf_features_rate)
-from ..controllers.nominal import nominal_acceleration, nominal_stop_force, nominal_thrust
+from ..controllers.nominal import (nominal_acceleration, nominal_stop_force, nominal_thrust,
+                                   resolve_models)
 from ..errors import ParameterError
 from ..model import packing as L
 from ..model.dynamics import N_STATES, OUTPUT_NAMES, cylinder_offset, plant_rhs
 from ..model.kinematics import cylinder_extension
+from ..model.parameters import resolve_parameters
 from ..simulation.closed_loop import closed_loop_problem
 from ..simulation.fused import signal_names
 from .linear import _MEAS_INDEX
-from .operating import _check_params
 
 __all__ = ["acceleration_residual", "residual_series", "run_states", "bound_estimates",
            "RiseBoundCheck", "rise_bound_check"]
@@ -79,13 +80,11 @@ def run_states(result, params=None, nominal=None):
     python-control engine's states are reordered by name.
     """
     from ..blocks import closed_loop
-    from ..controllers.nominal import nominal_parameters
     from ..model.dynamics import STATE_NAMES
-    params = _check_params(params)
+    params, nominal = resolve_models(params, nominal)
     X = np.asarray(result.states, dtype=float)
     if result.engine == "compiled":
         return X[:, :N_STATES], X[:, N_STATES:]
-    nominal = nominal_parameters(params) if nominal is None else nominal
     sys_ = closed_loop(result.controller, result.case, params, nominal)
     idx = sys_.state_index
     plant = X[:, [idx[f"plant_{name}"] for name in STATE_NAMES]]
@@ -116,12 +115,10 @@ def residual_series(result, params=None, nominal=None, gains=None, disturbance=T
     ValueError
         For a PID-CC run (it has no nominal model of the dynamics).
     """
-    from ..controllers.nominal import nominal_parameters
     if result.controller == "PID-CC":
         raise ValueError("the lumped uncertainty needs a model-based controller's run, "
                          "got PID-CC")
-    params = _check_params(params)
-    nominal = nominal_parameters(params) if nominal is None else nominal
+    params, nominal = resolve_models(params, nominal)
     gains = coerce_gains(result.controller, gains)
     plant, ctrl = run_states(result, params, nominal)
     pp, pn = params.packed(), nominal.packed()
@@ -353,7 +350,7 @@ def rise_bound_check(controller="RISE-NN-TAS", case=1, gains=None, params=None, 
     the true mass -- the same check gave sigma_1 = 8.13, sigma_3 = 547.3 and
     beta >= 62.9.)
     """
-    params = _check_params(params)
+    params = resolve_parameters(params)
     if controller not in ("RISE-NN-TAS", "RISE-TAS", "RFC-TAS"):
         raise ParameterError(f"rise_bound_check needs a model-based controller "
                              f"(RISE-NN-TAS, RISE-TAS, RFC-TAS), got {controller!r}")

@@ -66,7 +66,7 @@ import numpy as np
 from ..controllers.gainfile import GainSet
 from ..controllers.gains import CONTROLLER_NAMES
 from ..errors import ParameterError
-from ..model.parameters import _GROUPS, Parameters, parse_toml, read_text_file
+from ..model.parameters import GROUPS as _GROUPS, Parameters, parse_toml, read_text_file
 from . import faults as _faults
 
 __all__ = ["CampaignSpec", "Distribution", "Uncertain", "Scenario", "Variant", "Thresholds",

@@ -42,13 +42,6 @@ def _nonnegative_float(text):
 
 # -- JSON helpers ------------------------------------------------------------------
 
-def _pairs(values):
-    """Complex numbers as sorted [re, im] pairs (stable order: real part, then imag)."""
-    import numpy as np
-    vals = sorted(np.asarray(values, dtype=complex).tolist(), key=lambda z: (z.real, z.imag))
-    return [[float(z.real), float(z.imag)] for z in vals]
-
-
 def _clean(obj):
     """JSON-safe copy: non-finite floats become None (no crossover / infinite margin)."""
     import numpy as np
@@ -67,82 +60,10 @@ def _clean(obj):
 
 # -- erectctl linearize ------------------------------------------------------------
 
-def _transmission_zeros(A, B, C, D):
-    """Finite invariant zeros of a square (A, B, C, D) from the Rosenbrock pencil.
-
-    Generalised eigenvalues beyond 100 times the fastest pole are the
-    numerical images of zeros at infinity (relative degree > 1, D ~ 0) and
-    are dropped.
-    """
-    import numpy as np
-    from scipy.linalg import eigvals
-    n = A.shape[0]
-    pencil = np.block([[A, B], [C, D]])
-    E = np.zeros_like(pencil)
-    E[:n, :n] = np.eye(n)
-    z = eigvals(pencil, E)
-    scale = max(1.0, float(np.max(np.abs(np.linalg.eigvals(A)))))
-    return z[np.isfinite(z) & (np.abs(z) < 1e2 * scale)]
-
-
 def linearize_report(angle_deg, controller=None, params=None, gains=None):
-    """Poles, zeros and margins of the linear model at a hold, as a JSON-able dict.
-
-    Parameters
-    ----------
-    angle_deg : float
-        Erection angle of the hold [deg].
-    controller : str, optional
-        None for the plant alone, else a controller name (loop opened at u).
-    params : Parameters, optional
-
-    Returns
-    -------
-    dict
-        ``angle_deg``; ``controller``; ``hold`` (u1, u2 [V], pressures [Pa],
-        stage); ``poles`` ([re, im] pairs [1/s], the eigenvalues of
-        :func:`erectctl.analysis.linearize`'s model); ``zeros`` ([re, im]
-        pairs) and ``zeros_of`` (which map: the plant's (u1, u2) -> (theta,
-        sync_error), or the loop's (u1, u2) -> (u1_ctrl, u2_ctrl), with the
-        controller's integrators merged as in
-        :func:`erectctl.analysis.margins`); with a controller also
-        ``closed_loop_poles`` and ``margins`` (:func:`erectctl.analysis.margins`),
-        else ``margins`` is empty.
-    """
-    import numpy as np
-
-    from .. import analysis as an
-    from ..analysis.frequency import _effective_integrators, _scaled
-    from ..analysis.linear import _linear_model
-    from ..model.dynamics import OUTPUT_NAMES
-
-    theta0 = math.radians(angle_deg)
-    lin = _linear_model(theta0, controller, params, gains)
-    op = lin.op
-    report = {
-        "angle_deg": float(angle_deg),
-        "controller": controller,
-        "hold": {"stage": op.stage, "u1": float(op.u[0]), "u2": float(op.u[1]),
-                 **{k: op.outputs[k] for k in ("P_Z1", "P_F1", "P_Z2", "P_F2", "F1", "F2")}},
-        "poles": _pairs(np.linalg.eigvals(lin.A)),
-    }
-    if controller is None:
-        A, B, C, D = _scaled(lin.A, lin.B, lin.C, lin.D, lin.x_scale)
-        iy = [OUTPUT_NAMES.index("theta"), OUTPUT_NAMES.index("sync_error")]
-        report["zeros"] = _pairs(_transmission_zeros(A, B[:, :2], C[iy, :],
-                                                     D[np.ix_(iy, [0, 1])]))
-        report["zeros_of"] = ("transmission zeros of the plant's 2x2 map "
-                              "(u1, u2) -> (theta, sync_error)")
-        report["margins"] = {}
-        return report
-    A, B, C, D, xs, _names = _effective_integrators(lin)
-    A, B, C, D = _scaled(A, B, C, D, xs)
-    report["zeros"] = _pairs(_transmission_zeros(A, B, C, D))
-    report["zeros_of"] = ("transmission zeros of the 2x2 loop broken at the plant input, "
-                          "(u1, u2) -> (u1_ctrl, u2_ctrl), controller integrators merged")
-    report["closed_loop_poles"] = _pairs(np.linalg.eigvals(A + B @ C))
-    report["margins"] = an.margins(theta0, controller, params, gains=gains)
-    return report
+    """Poles, zeros and margins at a hold: :func:`erectctl.analysis.frequency.hold_summary`."""
+    from ..analysis.frequency import hold_summary
+    return hold_summary(angle_deg, controller, params, gains=gains)
 
 
 def _fmt_complex(pair):

@@ -24,8 +24,8 @@ import math
 from dataclasses import dataclass, field, fields
 
 from .._jit import njit
+from .._validate import check_field
 from ..errors import ParameterError
-from ..model.parameters import _check_float
 from ..model.smoothing import smooth_step
 
 __all__ = ["adaptive_allocation_law", "AllocationAdaptation"]
@@ -99,8 +99,8 @@ class AllocationAdaptation:
 
     def __post_init__(self):
         for f in fields(self):
-            object.__setattr__(self, f.name, _check_float("allocation", f.name,
-                                                          getattr(self, f.name), f.metadata))
+            object.__setattr__(self, f.name, check_field(f"allocation.{f.name}",
+                                                         getattr(self, f.name), f.metadata))
         if not self.a_min < self.a_max:
             raise ParameterError(f"allocation.a_min = {self.a_min!r} must be below "
                                  f"allocation.a_max = {self.a_max!r}")

@@ -17,9 +17,9 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
+from .._validate import check_field
 from ..errors import ParameterError
 from ..model import packing as L
-from ..model.parameters import _check_float
 from .compensation import (COLLISION_CODES, CollisionCompensation, collision_mode,
                            derived_stage_lambda, stage_prebuild_time)
 from .nn import MAX_NEURONS, N_INPUT, RBFNetwork, paper_network
@@ -79,8 +79,8 @@ def _validate(obj, group):
     for f in fields(obj):
         if "unit" in f.metadata and not (f.metadata.get("optional")
                                          and getattr(obj, f.name) is None):
-            object.__setattr__(obj, f.name, _check_float(group, f.name, getattr(obj, f.name),
-                                                         f.metadata))
+            object.__setattr__(obj, f.name, check_field(f"{group}.{f.name}",
+                                                        getattr(obj, f.name), f.metadata))
 
 
 @dataclass(frozen=True)

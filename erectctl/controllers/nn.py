@@ -24,7 +24,6 @@ centres), so that neither of these two imports the other's user.
 Layer: controllers.  Imports numpy only.
 """
 
-import dataclasses
 import math
 from dataclasses import dataclass
 

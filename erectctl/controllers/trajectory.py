@@ -46,6 +46,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from .._jit import njit
+from .._validate import check_real
 from ..errors import ParameterError
 
 __all__ = ["TrajectorySpec", "Trajectory", "build_trajectory", "reference_eval",
@@ -135,20 +136,9 @@ class TrajectorySpec:
         self._check("beta2", -math.pi / 2, math.pi / 2 - self.theta_end, True, "rad")
 
     def _check(self, name, lo, hi, hi_open, unit):
-        value = getattr(self, name)
-        right = ")" if hi_open else "]"
-        where = f"trajectory.{name} = {value!r}"
-        allowed = f"({lo:g}, {hi:g}{right} [{unit}]"
-        if isinstance(value, bool) or not isinstance(value, (int, float, np.integer,
-                                                             np.floating)):
-            raise ParameterError(f"{where} has type {type(value).__name__}; expected a "
-                                 f"real number in {allowed}")
-        value = float(value)
-        inside = math.isfinite(value) and value > lo and (value < hi if hi_open
-                                                          else value <= hi)
-        if not inside:
-            raise ParameterError(f"{where} is outside {allowed}")
-        object.__setattr__(self, name, value)
+        object.__setattr__(self, name, check_real(f"trajectory.{name}", getattr(self, name),
+                                                  lo=lo, hi=hi, lo_open=True, hi_open=hi_open,
+                                                  unit=unit))
 
     @classmethod
     def for_case(cls, case, params=None):

@@ -30,12 +30,13 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 
 from .._io import atomic_write_text
+from .._validate import check_field, interval_text
 from ..errors import ParameterError
 
 __all__ = [
     "Mechanism", "Load", "Cylinder", "Pump", "Fluid", "Collision", "Twist",
     "Disturbance", "Faults", "Parameters", "describe", "read_text_file", "parse_toml",
-    "MAX_TOML_BYTES", "CIRCUIT_PRESETS", "check_parameters", "resolve_parameters",
+    "MAX_TOML_BYTES", "CIRCUIT_PRESETS", "check_parameters", "resolve_parameters", "GROUPS",
 ]
 
 _INF = math.inf
@@ -52,30 +53,7 @@ def _nonneg(default, unit, doc, hi=_INF):
 
 
 def _range_text(meta):
-    left = "(" if meta["lo_open"] else "["
-    right = ")" if meta["hi_open"] else "]"
-    return f"{left}{meta['lo']:g}, {meta['hi']:g}{right}"
-
-
-def _check_float(group, name, value, meta):
-    where = f"{group}.{name}"
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise ParameterError(
-            f"{where} = {value!r} has type {type(value).__name__}; expected a real "
-            f"number in {_range_text(meta)} [{meta['unit']}]")
-    try:
-        value = float(value)
-    except OverflowError:                           # an integer beyond 1.8e308
-        value = math.inf
-    lo, hi = meta["lo"], meta["hi"]
-    ok = math.isfinite(value)
-    ok = ok and (value > lo if meta["lo_open"] else value >= lo)
-    ok = ok and (value < hi if meta["hi_open"] else value <= hi)
-    if not ok:
-        raise ParameterError(
-            f"{where} = {value!r} is outside the allowed range {_range_text(meta)} "
-            f"[{meta['unit']}] ({meta['doc']})")
-    return value
+    return interval_text(meta["lo"], meta["hi"], meta["lo_open"], meta["hi_open"])
 
 
 class _Group:
@@ -95,7 +73,7 @@ class _Group:
                 continue
             if value is None and meta.get("derived"):
                 continue
-            object.__setattr__(self, f.name, _check_float(self._group, f.name, value, meta))
+            object.__setattr__(self, f.name, check_field(f"{self._group}.{f.name}", value, meta))
         self._check()
 
     def _check(self):
@@ -383,7 +361,8 @@ class Faults(_Group):
                            "0 = stuck)", hi=1.0)
 
 
-_GROUPS = {"mechanism": Mechanism, "load": Load, "cylinder": Cylinder, "pump": Pump,
+#: The parameter groups by name: the fields of :class:`Parameters` and their classes.
+GROUPS = {"mechanism": Mechanism, "load": Load, "cylinder": Cylinder, "pump": Pump,
            "fluid": Fluid, "collision": Collision, "twist": Twist,
            "disturbance": Disturbance, "faults": Faults}
 
@@ -429,7 +408,7 @@ class Parameters:
     faults: Faults = field(default_factory=Faults)
 
     def __post_init__(self):
-        for name, cls in _GROUPS.items():
+        for name, cls in GROUPS.items():
             object.__setattr__(self, name, _make_group(name, cls, getattr(self, name)))
         self._check()
         from . import packing as layout
@@ -480,11 +459,11 @@ class Parameters:
         """
         new = {}
         for name, change in groups.items():
-            if name not in _GROUPS:
+            if name not in GROUPS:
                 raise ParameterError(f"unknown parameter group {name!r}; known: "
-                                     f"{', '.join(_GROUPS)}")
+                                     f"{', '.join(GROUPS)}")
             current = getattr(self, name)
-            if isinstance(change, _GROUPS[name]):
+            if isinstance(change, GROUPS[name]):
                 new[name] = change
                 continue
             if not isinstance(change, dict):
@@ -502,26 +481,26 @@ class Parameters:
                 for derived in CIRCUIT_PRESETS[change["circuit"]]:
                     if derived not in change:
                         data[derived] = None
-            new[name] = _GROUPS[name](**data)
+            new[name] = GROUPS[name](**data)
         if "mechanism" in new and "cylinder" not in new:
             new["cylinder"] = dataclasses.replace(self.cylinder, stroke2=None)
         return dataclasses.replace(self, **new)
 
     def as_dict(self):
         """Nested dict ``{group: {field: value}}``."""
-        return {name: getattr(self, name).as_dict() for name in _GROUPS}
+        return {name: getattr(self, name).as_dict() for name in GROUPS}
 
     @classmethod
     def from_dict(cls, data):
         """Build from a nested dict; missing fields take their defaults."""
         if not isinstance(data, dict):
             raise ParameterError(f"parameters must be a table, got {type(data).__name__}")
-        unknown = sorted(set(data) - set(_GROUPS))
+        unknown = sorted(set(data) - set(GROUPS))
         if unknown:
             raise ParameterError(f"unknown parameter group(s) {', '.join(unknown)}; "
-                                 f"known: {', '.join(_GROUPS)}")
-        return cls(**{name: _make_group(name, _GROUPS[name], dict(value))
-                      if isinstance(value, dict) else _make_group(name, _GROUPS[name], value)
+                                 f"known: {', '.join(GROUPS)}")
+        return cls(**{name: _make_group(name, GROUPS[name], dict(value))
+                      if isinstance(value, dict) else _make_group(name, GROUPS[name], value)
                       for name, value in data.items()})
 
     # -- TOML ----------------------------------------------------------------
@@ -554,7 +533,7 @@ class Parameters:
         or the new one, never a part.
         """
         lines = ["# erectctl parameter set, SI units", ""]
-        for name in _GROUPS:
+        for name in GROUPS:
             group = getattr(self, name)
             lines.append(f"[{name}]")
             for f in fields(group):
@@ -649,9 +628,9 @@ def _toml_value(value):
 
 def describe(params=None):
     """Rows ``(group, field, value, unit, meaning, range)`` of a parameter set."""
-    params = Parameters() if params is None else params
+    params = resolve_parameters(params)
     rows = []
-    for name in _GROUPS:
+    for name in GROUPS:
         group = getattr(params, name)
         for f in fields(group):
             meta = f.metadata

@@ -22,9 +22,9 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 
 from .._jit import njit
+from .._validate import check_field, check_real
 from ..errors import ParameterError
 from .dynamics import cylinder_kinematics, cylinder_offset
-from .parameters import _check_float
 
 __all__ = ["MEASUREMENT_NAMES", "MEASUREMENT_UNITS", "N_MEASUREMENTS", "true_measurements",
            "true_measurements_at", "sensor_reading", "Sensor", "Sensors", "encoder",
@@ -107,17 +107,8 @@ class Sensor:
 
     def __post_init__(self):
         for f in fields(self):
-            meta = dict(f.metadata)
-            if f.name == "bias":
-                value = getattr(self, f.name)
-                if isinstance(value, bool) or not isinstance(value, (int, float, np.floating,
-                                                                     np.integer)) \
-                        or not math.isfinite(float(value)):
-                    raise ParameterError(f"sensor.bias = {value!r} must be a finite number")
-                object.__setattr__(self, f.name, float(value))
-                continue
-            object.__setattr__(self, f.name, _check_float("sensor", f.name,
-                                                          getattr(self, f.name), meta))
+            object.__setattr__(self, f.name, check_field(f"sensor.{f.name}",
+                                                         getattr(self, f.name), f.metadata))
 
     @property
     def ideal(self):
@@ -196,10 +187,9 @@ class Sensors:
                 raise ParameterError(f"sensors.{name} must be an erectctl.Sensor"
                                      + (" or None" if name == "theta_dot" else "")
                                      + f", got {type(value).__name__}")
-        object.__setattr__(self, "rate_filter", _check_float(
-            "sensors", "rate_filter", self.rate_filter,
-            dict(unit="s", doc="time constant of the rate estimate's low-pass", lo=0.0,
-                 hi=math.inf, lo_open=False, hi_open=True)))
+        object.__setattr__(self, "rate_filter", check_real(
+            "sensors.rate_filter", self.rate_filter, lo=0.0, hi_open=True, unit="s",
+            what="time constant of the rate estimate's low-pass"))
         if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) \
                 or self.seed < 0:
             raise ParameterError(f"sensors.seed = {self.seed!r} must be a non-negative integer")

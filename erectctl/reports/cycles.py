@@ -350,8 +350,8 @@ def _verdict(pairs, params, gains):
         if lo <= ra <= hi:
             parts.append(text + ": the prediction holds.")
             continue
-        mode = an.loop_mode(math.radians(m.angle_deg), m.controller, c.frequency, params,
-                            gains=gains)
+        mode = an.loop_mode(math.radians(m.angle_deg), m.controller, c.frequency,
+                            params=params, gains=gains)
         zeta = -mode.real / abs(mode)
         decay = m.decay_rate
         text += (f", outside {lo:g}-{hi:g}: the frequency holds, the amplitude misses by a "

@@ -525,18 +525,19 @@ def _section_sampled(doc, angles, controllers, params, progress, continuous, gai
     for name in controllers:
         t0 = time.perf_counter()
         g = _gains_of(name, gains)
-        rows = an.discrete_margins_table(angles, name, times, delay, sensors, params,
-                                         as_frame=False, gains=g)
+        rows = an.discrete_margins_table(angles, name, times, delay=delay, sensors=sensors,
+                                         params=params, as_frame=False, gains=g)
         sampled[name] = rows
         for key, f, sens in ((name, frac, sensors), (name + " ideal", 0.0, Sensors())):
-            limits[key] = [dict(an.stability_limit(math.radians(a), name, f, sens, params,
-                                                   t_min=STABILITY_SEARCH[0],
+            limits[key] = [dict(an.stability_limit(math.radians(a), name, f, sensors=sens,
+                                                   params=params, t_min=STABILITY_SEARCH[0],
                                                    t_max=STABILITY_SEARCH[1], per_decade=6,
                                                    gains=g),
                                 angle_deg=a)
                            for a in angles]
         noise[name] = [dict(an.measurement_noise(math.radians(a), name, times[0],
-                                                 frac * times[0], sensors, params, gains=g),
+                                                 delay=frac * times[0], sensors=sensors,
+                                                 params=params, gains=g),
                             angle_deg=a) for a in angles]
         if progress is not None:
             progress(f"sampled-data margins of {name} at {len(angles)} angles in "
@@ -630,8 +631,8 @@ def _section_sampled(doc, angles, controllers, params, progress, continuous, gai
         for T in times:
             cells = [name, _hz(T), _g(c["phase_margin_deg"], 3)]
             for _label, f, sens in steps[:-1]:
-                m = an.discrete_margins(th, name, T, f * T, sens, params, loops=("common",),
-                                        gains=_gains_of(name, gains))
+                m = an.discrete_margins(th, name, T, delay=f * T, sensors=sens, params=params,
+                                        loops=("common",), gains=_gains_of(name, gains))
                 cells.append(_g(m["loops"]["common"]["phase_margin_deg"], 3))
             cells.append(_g(_pm_at([r for r in sampled[name] if r["sample_time"] == T], deg,
                                    "common")["phase_margin_deg"], 3))
@@ -653,9 +654,10 @@ def _section_sampled(doc, angles, controllers, params, progress, continuous, gai
                                                                "P_F2", "xp1", "xp2")},
                            theta_dot=None, rate_filter=tf)
             g = _gains_of(name, gains)
-            m = an.discrete_margins(th, name, T, frac * T, sens, params, loops=("common",),
-                                    gains=g)
-            n = an.measurement_noise(th, name, T, frac * T, sens, params, gains=g)
+            m = an.discrete_margins(th, name, T, delay=frac * T, sensors=sens, params=params,
+                                    loops=("common",), gains=g)
+            n = an.measurement_noise(th, name, T, delay=frac * T, sensors=sens, params=params,
+                                     gains=g)
             body.append([name, f"{tf * 1e3:g}" + (" (used)" if tf == sensors.rate_filter
                                                    else ""),
                          _g(m["loops"]["common"]["phase_margin_deg"], 3),

@@ -46,7 +46,7 @@ def check_grid(t_final, dt):
 
 def check_rtol(rtol):
     """``rtol`` in [RTOL_MIN, RTOL_MAX]."""
-    return check_real("rtol", rtol, RTOL_MIN, RTOL_MAX)
+    return check_real("rtol", rtol, lo=RTOL_MIN, hi=RTOL_MAX)
 
 
 def check_samples(name, n):

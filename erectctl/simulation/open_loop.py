@@ -265,8 +265,8 @@ def simulate_open_loop(u1=4.0, u2=4.0, t_final=40.0, params=None, disturbance=Tr
     >>> round(math.degrees(res.events.stage_change_angle[0]))   # doctest: +SKIP
     51
     """
-    u1 = check_real("u1", u1, -U_LIMIT, U_LIMIT, unit="V")
-    u2 = check_real("u2", u2, -U_LIMIT, U_LIMIT, unit="V")
+    u1 = check_real("u1", u1, lo=-U_LIMIT, hi=U_LIMIT, unit="V")
+    u2 = check_real("u2", u2, lo=-U_LIMIT, hi=U_LIMIT, unit="V")
     t_final = check_duration("t_final", t_final, T_FINAL_MAX)
     n_points = check_samples("n_points", n_points)
     check_parameters("params", params)
