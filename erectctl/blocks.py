@@ -255,7 +255,7 @@ def backstepping(kind, gains=None, nominal=None, centres=None, name="ctrl"):
     if kind == "PID-CC":
         raise ParameterError("PID-CC has no backstepping block; use erectctl.controller")
     nominal = nominal_parameters() if nominal is None else nominal
-    cp = paper_controller_vector(kind, gains, nominal, centres)
+    cp = paper_controller_vector(kind, gains, nominal, centres=centres)
     n = int(cp[C_NN_N])
     states = ["rise_integral", "v0_end", "v0_base"] + [f"W{j + 1}" for j in range(n)]
 
@@ -296,7 +296,7 @@ def flow(gains=None, nominal=None, name="flow"):
     P_F1, P_Z2, P_F2; outputs u1, u2 [V] and the thrust errors z3, z4 [N].
     """
     nominal = nominal_parameters() if nominal is None else nominal
-    cp = paper_controller_vector("RISE-TAS", gains, nominal, None)
+    cp = paper_controller_vector("RISE-TAS", gains, nominal)
 
     def out(t, x, u, params):
         c = params[name]

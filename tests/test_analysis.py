@@ -217,7 +217,7 @@ def test_rise_sign_term_is_linearised_with_the_smoothed_slope(holds):
         # I_dot = (k_r + k_s) k2 z2 + beta tanh(z2 / eps), z2 = theta_dot + k1 (theta - theta0)
         assert sys.A[i, j] == pytest.approx(slope, rel=1e-6)
         assert sys.A[i, k] == pytest.approx(g.k1 * slope, rel=1e-6)
-    assert paper_controller_vector("RISE-TAS", g, nominal_parameters(), None)[C_EPS_SIGN] == \
+    assert paper_controller_vector("RISE-TAS", g, nominal_parameters())[C_EPS_SIGN] == \
         g.eps_sign
 
 
@@ -359,7 +359,8 @@ def test_lambda_of_bad_gains_is_not(gains):
 def test_lambda_sign_flip_keeps_the_eigenvalues():
     rng = np.random.default_rng(0)
     for g in rng.uniform(0.05, 40.0, size=(50, 5)):
-        plus, minus = an.lyapunov_matrix(*g), an.lyapunov_matrix(*g, coupling_sign=-1)
+        k = dict(zip(an.LAMBDA_GAINS, g))
+        plus, minus = an.lyapunov_matrix(**k), an.lyapunov_matrix(**k, coupling_sign=-1)
         np.testing.assert_allclose(plus.eigenvalues, minus.eigenvalues, rtol=1e-10,
                                    atol=1e-10)
         assert plus.matrix[2, 3] == -minus.matrix[2, 3]
@@ -370,22 +371,22 @@ def test_lambda_agrees_with_the_schur_criterion():
     for k1, k2, k3, k4, kr in rng.uniform(0.05, 30.0, size=(400, 5)):
         c = k1 * k2 - 0.25
         schur = k1 > 0 and c > 0 and (kr - (k3 + k4) / 4.0) * c > k1 / 4.0
-        assert an.lyapunov_matrix(k1, k2, k3, k4, kr).positive_definite == schur
+        assert an.lyapunov_matrix(k1=k1, k2=k2, k3=k3, k4=k4, kr=kr).positive_definite == schur
 
 
 def test_feasibility_map(tmp_path):
     kr = np.linspace(0.0, 40.0, 81)
     k3 = np.linspace(1.0, 60.0, 60)
-    X, Y, kap = an.feasibility_map("kr", "k3", kr, k3)
+    X, Y, kap = an.feasibility_map("kr", "k3", x_values=kr, y_values=k3)
     assert X.shape == Y.shape == kap.shape == (60, 81)
     for i in (0, 17, 59):
         for j in (0, 40, 80):
             g = dict(an.PAPER_LAMBDA_GAINS, kr=X[i, j], k3=Y[i, j])
             assert kap[i, j] == pytest.approx(an.lyapunov_matrix(**g).kappa_min, abs=1e-12)
     with pytest.raises(erectctl.ParameterError):
-        an.feasibility_map("k1", "k1", kr, k3)
+        an.feasibility_map("k1", "k1", x_values=kr, y_values=k3)
     with pytest.raises(erectctl.ParameterError):
-        an.feasibility_map("k1", "beta", kr, k3)
+        an.feasibility_map("k1", "beta", x_values=kr, y_values=k3)
     an.plot_feasibility("k1", "k2", path=tmp_path / "lambda.png")
     assert (tmp_path / "lambda.png").stat().st_size > 0
 

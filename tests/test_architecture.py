@@ -218,3 +218,260 @@ def test_layer_table_matches_the_architecture_document():
     assert missing == []
     for name in LAYER_NAMES:
         assert f"\n {name}" in text, name
+
+
+# -- public seams ------------------------------------------------------------------
+
+def private_imports():
+    """{(importing module, "module.name")} of every ``from X import _name`` of another
+    module of the package (module level and inside functions).  Importing a private
+    *module* (``from erectctl import _jit``: the base layer's modules are named so) is
+    not an underscore name; dunders are not private."""
+    found = set()
+    for module, path in MODULES.items():
+        package = module if path.name == "__init__.py" else module.rpartition(".")[0]
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if not isinstance(node, ast.ImportFrom):
+                continue
+            if node.level:
+                base = package.split(".")
+                base = base[:len(base) - node.level + 1]
+                source = ".".join(base + ([node.module] if node.module else []))
+            else:
+                source = node.module or ""
+            if not source.startswith("erectctl") or source == module:
+                continue
+            for alias in node.names:
+                name = alias.name
+                if (name.startswith("_") and not name.startswith("__")
+                        and f"{source}.{name}" not in MODULES):
+                    found.add((module, f"{source}.{name}"))
+    return found
+
+
+#: Cross-module imports of underscore names that stay, each with its reason.
+PRIVATE_IMPORTS = {}
+
+#: PENDING, for the lead to shrink after merging issue 17's branches: the private imports
+#: that remained on branch ``seams`` in or from modules other work of issue 17 owns
+#: (reports/ -- helper "reports"; analysis/linear.py -- helper "loop").  Each entry is the
+#: state of branch ``seams``; delete an entry when its import becomes public, and the
+#: stale-entry test below says which ones have.
+PENDING_PRIVATE_IMPORTS = {
+    # analysis/linear.py keeps these private; the analyses built on its Jacobians need them
+    ("erectctl.analysis.discrete", "erectctl.analysis.linear._checked_hold"):
+        "linear.py (loop helper): the checked hold of linearize, shared by the sampled loop",
+    ("erectctl.analysis.discrete", "erectctl.analysis.linear._check_left_out"):
+        "linear.py (loop helper): the inert-state check of linearize",
+    ("erectctl.analysis.discrete", "erectctl.analysis.linear._held_controller"):
+        "linear.py (loop helper): the controller at a hold",
+    ("erectctl.analysis.discrete", "erectctl.analysis.linear._jacobian"):
+        "linear.py (loop helper): the scaled central differences",
+    ("erectctl.analysis.discrete", "erectctl.analysis.linear._Linear"):
+        "linear.py (loop helper): the linear model with its signal scales",
+    ("erectctl.analysis.discrete", "erectctl.analysis.linear._plant_linear"):
+        "linear.py (loop helper): the plant's Jacobians at a hold",
+    ("erectctl.analysis.discrete", "erectctl.analysis.linear._system_name"):
+        "linear.py (loop helper): python-control's system-name rule",
+    ("erectctl.analysis.describing", "erectctl.analysis.linear._linear_model"):
+        "linear.py (loop helper): the linear model behind linearize",
+    ("erectctl.analysis.frequency", "erectctl.analysis.linear._linear_model"):
+        "linear.py (loop helper): the linear model behind linearize",
+    ("erectctl.analysis.uncertainty", "erectctl.analysis.linear._MEAS_INDEX"):
+        "linear.py (loop helper): plant-state indices of the measured signals",
+    # reports/ (helper "reports": a reports/format.py and public seams in runs/robustness)
+    ("erectctl.reports.comparison", "erectctl.reports.frequency._hz"): "reports helper",
+    ("erectctl.reports.comparison", "erectctl.reports.runs._KN"): "reports helper",
+    ("erectctl.reports.comparison", "erectctl.reports.runs._LABELS"): "reports helper",
+    ("erectctl.reports.comparison", "erectctl.reports.runs._METRICS"): "reports helper",
+    ("erectctl.reports.comparison", "erectctl.reports.runs._TAS"): "reports helper",
+    ("erectctl.reports.comparison", "erectctl.reports.runs._UNITS"): "reports helper",
+    ("erectctl.reports.comparison", "erectctl.reports.runs._correlation"): "reports helper",
+    ("erectctl.reports.comparison", "erectctl.reports.runs._fig_ref"): "reports helper",
+    ("erectctl.reports.comparison", "erectctl.reports.runs._fmt"): "reports helper",
+    ("erectctl.reports.comparison", "erectctl.reports.runs._rms"): "reports helper",
+    ("erectctl.reports.comparison", "erectctl.reports.runs._window"): "reports helper",
+    ("erectctl.reports.comparison_figures", "erectctl.reports.runs._KN"): "reports helper",
+    ("erectctl.reports.comparison_figures", "erectctl.reports.runs._UNITS"): "reports helper",
+    ("erectctl.reports.comparison_figures", "erectctl.reports.runs._fig_ref"): "reports helper",
+    ("erectctl.reports.comparison_figures", "erectctl.reports.runs._fmt"): "reports helper",
+    ("erectctl.reports.comparison_figures", "erectctl.reports.runs._window"):
+        "reports helper",
+    ("erectctl.reports.overview", "erectctl.reports.robustness._dist_text"): "reports helper",
+    ("erectctl.reports.overview", "erectctl.reports.robustness._done"): "reports helper",
+    ("erectctl.reports.overview", "erectctl.reports.robustness._g"): "reports helper",
+    ("erectctl.reports.overview", "erectctl.reports.robustness._pct"): "reports helper",
+    ("erectctl.reports.overview", "erectctl.reports.robustness._runs"): "reports helper",
+    ("erectctl.reports.overview", "erectctl.reports.robustness._sweep_title"):
+        "reports helper",
+    ("erectctl.reports.studies", "erectctl.reports.runs._correlation"): "reports helper",
+}
+
+#: The issue's target: at most this many cross-module underscore imports, each with a
+#: reason (issue 17, item 3).  PENDING entries count.
+MAX_PRIVATE_IMPORTS = 10
+
+
+def test_what_one_module_needs_from_another_is_public_there():
+    """Every cross-module import of an underscore name is on an allow-list with its reason
+    (PRIVATE_IMPORTS; PENDING_PRIVATE_IMPORTS while issue 17's branches merge)."""
+    allowed = set(PRIVATE_IMPORTS) | set(PENDING_PRIVATE_IMPORTS)
+    unlisted = sorted(private_imports() - allowed)
+    assert unlisted == [], ("private names imported across modules (make them public "
+                            "there: rename, __all__, docstring): "
+                            + "; ".join(f"{m} imports {n}" for m, n in unlisted))
+    reasons = list(PRIVATE_IMPORTS.values()) + list(PENDING_PRIVATE_IMPORTS.values())
+    assert all(isinstance(r, str) and r for r in reasons), "every entry has a reason"
+
+
+def test_private_import_allow_lists_have_no_stale_entries():
+    """An allow-list entry whose import is gone must be deleted, so the lists only shrink."""
+    stale = sorted((set(PRIVATE_IMPORTS) | set(PENDING_PRIVATE_IMPORTS)) - private_imports())
+    assert stale == [], "delete from the allow-list: " + "; ".join(f"{m}: {n}" for m, n in stale)
+
+
+@pytest.mark.xfail(reason="PENDING: the lead tightens PENDING_PRIVATE_IMPORTS after merging "
+                          "issue 17's branches (reports/, analysis/linear.py); when this passes, "
+                          "remove the marker", strict=True)
+def test_at_most_ten_private_imports_across_modules():
+    assert len(private_imports()) <= MAX_PRIVATE_IMPORTS, sorted(private_imports())
+
+
+# -- keyword-only arguments ----------------------------------------------------------
+
+#: Most positional parameters a public function with more than four parameters may have.
+MAX_POSITIONAL = 3
+
+#: Public functions with more than four parameters and more than three positional ones
+#: that stay so, each with its reason.
+POSITIONAL_OK = {}
+
+#: PENDING, for the lead to shrink after merging issue 17's branches: the wide positional
+#: signatures that remained on branch ``seams`` in modules other work of issue 17 owns
+#: (simulation/, blocks.py, controllers/paper.py -- helper "loop"; reports/, figures.py --
+#: helper "reports"; campaign/ -- helper "campaign").  Delete an entry when its function
+#: gets its keyword-only marker; the stale-entry test below says which ones have.
+PENDING_POSITIONAL = {
+    "erectctl.blocks.controller": "loop helper",
+    "erectctl.blocks.backstepping": "loop helper",
+    "erectctl.blocks.closed_loop": "loop helper",
+    "erectctl.controllers.paper.paper_controller": "loop helper",
+    "erectctl.simulation.closed_loop.resolve_controller": "loop helper",
+    "erectctl.simulation.closed_loop.closed_loop_problem": "loop helper",
+    "erectctl.simulation.closed_loop.simulate": "loop helper",
+    "erectctl.simulation.cvode.CvodeSolver.start": "loop helper",
+    "erectctl.simulation.cvode.CvodeSolver.solve": "loop helper",
+    "erectctl.simulation.cvode.integrate": "loop helper",
+    "erectctl.simulation.diagnostics.diagnose": "loop helper",
+    "erectctl.simulation.fused.pack_closed_loop": "loop helper",
+    "erectctl.simulation.open_loop.simulate_open_loop": "loop helper",
+    "erectctl.simulation.results.make_result": "loop helper",
+    "erectctl.simulation.sampled.check_sampling": "loop helper",
+    "erectctl.simulation.sampled.SampledRun.__init__": "loop helper",
+    "erectctl.simulation.sampled.run_sampled": "loop helper",
+    "erectctl.figures.feasibility_figure": "reports helper",
+    "erectctl.figures.energy_flow_figure": "reports helper",
+    "erectctl.reports.comparison.write_comparison": "reports helper",
+    "erectctl.reports.comparison_figures.write_energy_figure": "reports helper",
+    "erectctl.reports.cycles.section_limit_cycles": "reports helper",
+    "erectctl.reports.frequency.linear_step_validation": "reports helper",
+    "erectctl.reports.frequency.build_frequency_report": "reports helper",
+    "erectctl.reports.runs.run_case": "reports helper",
+    "erectctl.reports.runs.lumped_uncertainty": "reports helper",
+    "erectctl.reports.studies.sampled_study": "reports helper",
+    "erectctl.campaign.run.run": "campaign helper",
+}
+
+
+def _public_callables():
+    """{qualified name: function} of every public function and method reachable through the
+    ``__all__`` of the package's modules, each under the module that defines it.  Methods:
+    the public ones and a hand-written ``__init__``/``__call__`` (not one a dataclass
+    generates).  numba-compiled functions are left out: they are equations called
+    positionally from compiled code, in the python-control order (t, x, u, params)."""
+    import importlib
+    import inspect
+
+    found = {}
+
+    def add(qualname, func):
+        func = inspect.unwrap(func)
+        if getattr(func, "__code__", None) is None or func.__code__.co_filename == "<string>":
+            return
+        found.setdefault(qualname, func)
+
+    for module in sorted(MODULES):
+        if module == "erectctl" or module.endswith("__main__"):
+            continue
+        mod = importlib.import_module(module)
+        for name in getattr(mod, "__all__", ()):
+            obj = getattr(mod, name)
+            owner = getattr(obj, "__module__", None)
+            if owner != module:
+                continue                        # checked where it is defined
+            if type(obj).__name__ in ("CPUDispatcher", "CFunc"):
+                continue
+            if inspect.isfunction(obj):
+                add(f"{module}.{name}", obj)
+            elif inspect.isclass(obj):
+                for attr, member in vars(obj).items():
+                    if attr.startswith("_") and attr not in ("__init__", "__call__"):
+                        continue
+                    if isinstance(member, (staticmethod, classmethod)):
+                        member = member.__func__
+                    if inspect.isfunction(member):
+                        add(f"{module}.{name}.{attr}", member)
+    return found
+
+
+def _wide_positional(func):
+    """True if ``func`` has more than four parameters (``self``/``cls`` aside) and more than
+    :data:`MAX_POSITIONAL` of them can be passed by position."""
+    import inspect
+
+    params = list(inspect.signature(func).parameters.values())
+    if params and params[0].name in ("self", "cls"):
+        params = params[1:]
+    if any(p.kind is p.VAR_POSITIONAL for p in params):
+        return False
+    positional = [p for p in params if p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD)]
+    named = [p for p in params if p.kind is not p.VAR_KEYWORD]
+    return len(named) > 4 and len(positional) > MAX_POSITIONAL
+
+
+@pytest.fixture(scope="module")
+def public_callables():
+    return _public_callables()
+
+
+def test_wide_public_functions_take_keyword_only_arguments(public_callables):
+    """Every public function or method with more than four parameters has a keyword-only
+    marker after the first three (or is on an allow-list with its reason)."""
+    wide = {name for name, func in public_callables.items() if _wide_positional(func)}
+    unlisted = sorted(wide - set(POSITIONAL_OK) - set(PENDING_POSITIONAL))
+    assert unlisted == [], ("more than four parameters and more than three positional "
+                            "(add '*' after the first two or three): " + ", ".join(unlisted))
+
+
+def test_keyword_only_allow_lists_have_no_stale_entries(public_callables):
+    wide = {name for name, func in public_callables.items() if _wide_positional(func)}
+    stale = sorted((set(POSITIONAL_OK) | set(PENDING_POSITIONAL)) - wide)
+    assert stale == [], "delete from the allow-list: " + ", ".join(stale)
+
+
+def test_the_keyword_only_check_sees_a_wide_signature():
+    """The check itself: five positional parameters are wide, three and a marker are not,
+    nor is a method's self."""
+    def wide(a, b, c, d, e=0):
+        return a, b, c, d, e
+
+    def marked(a, b, c, *, d=0, e=0):
+        return a, b, c, d, e
+
+    class Thing:
+        def method(self, a, b, c, *, d=0):
+            return a, b, c, d
+
+    assert _wide_positional(wide)
+    assert not _wide_positional(marked)
+    assert not _wide_positional(Thing.method)

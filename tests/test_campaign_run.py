@@ -249,9 +249,9 @@ def test_gain_files_reach_the_runs_of_a_campaign_and_its_variants(tmp_path, caps
         assert t.loc[(variant, "PID-CC"), "tracking_Me"] == pytest.approx(ours.tracking.Me,
                                                                           rel=1e-9)
     g = Gains()
-    kappa = erectctl.lyapunov_matrix(10.0, g.k2, g.k3, g.k4, g.k_r).kappa_min
+    kappa = erectctl.lyapunov_matrix(k1=10.0, k2=g.k2, k3=g.k3, k4=g.k4, kr=g.k_r).kappa_min
     assert t.loc[("campaign", "RISE-TAS"), "lambda_min"] == pytest.approx(kappa)
-    paper = erectctl.lyapunov_matrix(g.k1, g.k2, g.k3, g.k4, g.k_r).kappa_min
+    paper = erectctl.lyapunov_matrix(k1=g.k1, k2=g.k2, k3=g.k3, k4=g.k4, kr=g.k_r).kappa_min
     assert t.loc[("stiff", "RISE-TAS"), "lambda_min"] == pytest.approx(paper)
     assert spec.with_gains(None).fingerprint() != spec.fingerprint()
     # --gains replaces the campaign's gains (the variant keeps its own)

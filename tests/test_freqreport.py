@@ -252,8 +252,8 @@ def test_cli_report_with_a_gain_file(tmp_path, capsys):
     md = (out / MARKDOWN_NAME).read_text(encoding="utf-8")
     assert f"Gains: the gain file `{path}`" in md and "rise.k3 = 45 (paper: 30)" in md
     lam = md.split("## 4.")[1].split("## 5.")[0]
-    ours = lyapunov_matrix(10.0, 10.0, 45.0, 30.0, 20.0).kappa_min
-    paper = lyapunov_matrix(10.0, 10.0, 30.0, 30.0, 20.0).kappa_min
+    ours = lyapunov_matrix(k1=10.0, k2=10.0, k3=45.0, k4=30.0, kr=20.0).kappa_min
+    paper = lyapunov_matrix(k1=10.0, k2=10.0, k3=30.0, k4=30.0, kr=20.0).kappa_min
     assert f"kappa_min = {ours:.4g} 1/s" in lam and f"{ours:.4g}" != f"{paper:.4g}"
     g = GainSet.from_toml(path)
     pm = margins(math.radians(30.0), "RISE-TAS", gains=g.rise)["loops"]["common"]

@@ -63,7 +63,7 @@ Examples
 >>> op = analysis.operating_point(np.radians(30.0))
 >>> bool(op.residual < 1e-9)
 True
->>> analysis.lyapunov_matrix(10, 10, 30, 30, 20).positive_definite
+>>> analysis.lyapunov_matrix(k1=10, k2=10, k3=30, k4=30, kr=20).positive_definite
 True
 """
 

@@ -76,7 +76,7 @@ def _gain_value(name, value):
     return v
 
 
-def lyapunov_matrix(k1, k2, k3, k4, kr, coupling_sign=1):
+def lyapunov_matrix(*, k1, k2, k3, k4, kr, coupling_sign=1):
     """The matrix Lambda of Eq. 60 for the given gains, and whether it is positive definite.
 
     With z = (z1, z2, r, z3, z4), Eq. 59 reads V_dot = -z^T Lambda z
@@ -92,7 +92,8 @@ def lyapunov_matrix(k1, k2, k3, k4, kr, coupling_sign=1):
     Parameters
     ----------
     k1, k2, k3, k4, kr : float
-        The gains [1/s], in the normalisation of :mod:`erectctl.controllers`.
+        The gains [1/s], in the normalisation of :mod:`erectctl.controllers`
+        (keyword-only: five gains of one unit are easily swapped by position).
     coupling_sign : {1, -1}
         s above: +1 is Lambda as printed.  -z^T Lambda z with s = +1 gives the
         -k3 r z3 - k4 r z4 of Eq. 59 exactly; s = -1 is the other reading
@@ -120,10 +121,10 @@ def lyapunov_matrix(k1, k2, k3, k4, kr, coupling_sign=1):
     Examples
     --------
     >>> from erectctl.analysis import lyapunov_matrix
-    >>> check = lyapunov_matrix(10, 10, 30, 30, 20)
+    >>> check = lyapunov_matrix(k1=10, k2=10, k3=30, k4=30, kr=20)
     >>> check.positive_definite, round(check.kappa_min, 4)
     (True, 3.1828)
-    >>> lyapunov_matrix(0.1, 0.1, 30, 30, 20).positive_definite
+    >>> lyapunov_matrix(k1=0.1, k2=0.1, k3=30, k4=30, kr=20).positive_definite
     False
     """
     gains = {name: _gain_value(name, v) for name, v in zip(LAMBDA_GAINS, (k1, k2, k3, k4, kr))}
@@ -144,7 +145,7 @@ def _check_gain_name(name):
                              f"{', '.join(LAMBDA_GAINS)}")
 
 
-def feasibility_map(gain_x, gain_y, x_values, y_values, gains=None, coupling_sign=1):
+def feasibility_map(gain_x, gain_y, *, x_values, y_values, gains=None, coupling_sign=1):
     """kappa_min(Lambda) over a grid of two gains, the others fixed.
 
     Parameters
@@ -189,7 +190,7 @@ def feasibility_map(gain_x, gain_y, x_values, y_values, gains=None, coupling_sig
     return X, Y, np.linalg.eigvalsh(M)[..., 0]
 
 
-def plot_feasibility(gain_x="kr", gain_y="k3", x_values=None, y_values=None, gains=None,
+def plot_feasibility(gain_x="kr", gain_y="k3", *, x_values=None, y_values=None, gains=None,
                      path=None):
     """Figure of where Lambda > 0 over two gains of the user's choice.
 
@@ -220,7 +221,8 @@ def plot_feasibility(gain_x="kr", gain_y="k3", x_values=None, y_values=None, gai
         x_values = np.linspace(0.0, 2.5 * fixed.get(gain_x, 1.0), 201)
     if y_values is None:
         y_values = np.linspace(0.0, 2.5 * fixed.get(gain_y, 1.0), 201)
-    X, Y, kap = feasibility_map(gain_x, gain_y, x_values, y_values, gains=fixed)
-    check = lyapunov_matrix(*(fixed[g] for g in LAMBDA_GAINS))
+    X, Y, kap = feasibility_map(gain_x, gain_y, x_values=x_values, y_values=y_values,
+                                gains=fixed)
+    check = lyapunov_matrix(**{g: fixed[g] for g in LAMBDA_GAINS})
     return feasibility_figure(X, Y, kap, gain_x, gain_y, {g: fixed[g] for g in LAMBDA_GAINS},
                               check.kappa_min, path)

@@ -34,7 +34,7 @@ __all__ = ["reference_inputs", "reference_samples", "diagnose", "gain_matched_ga
 CASES = (1, 2)
 
 
-def reference_inputs(case, params=None, nominal=None, dt=DT_OUT, settle=SETTLE):
+def reference_inputs(case, params=None, nominal=None, *, dt=DT_OUT, settle=SETTLE):
     """Sample times and the reference [x1d, dx1d, ddx1d, dddx1d] of a case.
 
     Planned from the nominal model, as :func:`erectctl.simulate` does, and
@@ -58,7 +58,7 @@ def reference_samples(cases=CASES, params=None, nominal=None):
     return np.concatenate([reference_inputs(c, params, nominal)[1] for c in cases], axis=1)
 
 
-def diagnose(network=None, cases=CASES, gains=None, params=None, nominal=None):
+def diagnose(network=None, cases=CASES, *, gains=None, params=None, nominal=None):
     """Feature diagnostic of ``network`` along the references of ``cases``.
 
     Parameters
@@ -76,7 +76,7 @@ def diagnose(network=None, cases=CASES, gains=None, params=None, nominal=None):
     return network_diagnostic(network, reference_samples(cases, params, nominal), gains)
 
 
-def gain_matched_gains(network=None, gains=None, cases=CASES, params=None, nominal=None,
+def gain_matched_gains(network=None, gains=None, *, cases=CASES, params=None, nominal=None,
                        which="mean"):
     """RISE-TAS gains with k2 raised so that its integral matches ``network``'s.
 
@@ -89,7 +89,7 @@ def gain_matched_gains(network=None, gains=None, cases=CASES, params=None, nomin
     return matched_rise_gains(network, reference_samples(cases, params, nominal), gains, which)
 
 
-def uncertainty_samples(cases=CASES, controller="RISE-TAS", params=None, nominal=None,
+def uncertainty_samples(cases=CASES, controller="RISE-TAS", *, params=None, nominal=None,
                         gains=None):
     """Samples of the network input and of the lumped uncertainty along closed-loop runs.
 
@@ -107,7 +107,7 @@ def uncertainty_samples(cases=CASES, controller="RISE-TAS", params=None, nominal
     out = []
     for case in cases:
         res = simulate(controller, case, params=params, nominal=nominal, gains=gains)
-        f = residual_series(res, params, nominal, gains)
+        f = residual_series(res, params, nominal, gains=gains)
         _t, ref = reference_inputs(case, params, nominal)
         n = min(ref.shape[1], res.t.size)
         out.append((case, res.t[:n], ref[:, :n], f[:n]))
@@ -117,7 +117,7 @@ def uncertainty_samples(cases=CASES, controller="RISE-TAS", params=None, nominal
 _DESIGNS = {}
 
 
-def designed_network(cases=CASES, params=None, nominal=None, gains=None, samples=None,
+def designed_network(cases=CASES, *, params=None, nominal=None, gains=None, samples=None,
                      **options):
     """The Section 3.3 design of the hidden layer on the references of ``cases``.
 
@@ -148,9 +148,11 @@ def designed_network(cases=CASES, params=None, nominal=None, gains=None, samples
         key = (tuple(cases), params, nominal, gains, tuple(sorted(options.items())))
         if key in _DESIGNS:
             return _DESIGNS[key]
-        samples = uncertainty_samples(cases, "RISE-TAS", params, nominal, gains)
+        samples = uncertainty_samples(cases, "RISE-TAS", params=params, nominal=nominal,
+                                      gains=gains)
     design = design_network([(s[2], s[3]) for s in samples],
-                            reference_samples(cases, params, nominal), gains, **options)
+                            reference_samples(cases, params, nominal), gains=gains,
+                            **options)
     if key is not None:
         _DESIGNS[key] = design
     return design

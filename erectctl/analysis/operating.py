@@ -172,7 +172,7 @@ class OperatingPoint(control.OperatingPoint):
         :data:`erectctl.INPUT_NAMES` and :data:`erectctl.OUTPUT_NAMES`.
     """
 
-    def __init__(self, theta0, x, u, d, y, stage, residual, params):
+    def __init__(self, theta0, x, u, *, d, y, stage, residual, params):
         x = NamedVector(x, STATE_NAMES)
         u = np.array(u, dtype=float)
         u.setflags(write=False)

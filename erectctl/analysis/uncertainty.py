@@ -92,7 +92,7 @@ def run_states(result, params=None, nominal=None):
     return plant, X[:, [idx[label] for label in ctrl]]
 
 
-def residual_series(result, params=None, nominal=None, gains=None, disturbance=True):
+def residual_series(result, params=None, nominal=None, *, gains=None, disturbance=True):
     """:func:`acceleration_residual` at every sample of a model-based run [rad/s^2].
 
     The lumped uncertainty in the controller's normalisation (the units of
@@ -179,7 +179,7 @@ def _savgol_derivative(y, dt, window):
     return savgol_filter(y, n, 3, deriv=1, delta=dt, mode="interp")
 
 
-def bound_estimates(t, n_d, n_b=None, mask=None, window=0.05):
+def bound_estimates(t, n_d, n_b=None, *, mask=None, window=0.05):
     """Estimates of the bounds sigma_1..sigma_4 of Property 1 (Eq. 44) from signals.
 
     Parameters
@@ -281,7 +281,7 @@ def _first_time(t, cond):
     return float(t[idx[0]]) if idx.size else math.nan
 
 
-def rise_bound_check(controller="RISE-NN-TAS", case=1, gains=None, params=None, *,
+def rise_bound_check(controller="RISE-NN-TAS", case=1, gains=None, *, params=None,
                      nominal=None, disturbance=True, exclude=2.0, window=0.05, dt=1e-3):
     """Estimate sigma_1..sigma_4 from a closed-loop erection and test Eq. 53.
 

@@ -75,7 +75,7 @@ def _lambda_min(gains=None):
         memo = _state["lambda"] = {}
     if key not in memo:
         from ..analysis.lyapunov import lyapunov_matrix
-        memo[key] = lyapunov_matrix(*key).kappa_min
+        memo[key] = lyapunov_matrix(k1=g.k1, k2=g.k2, k3=g.k3, k4=g.k4, kr=g.k_r).kappa_min
     return memo[key]
 
 

@@ -48,9 +48,9 @@ from . import plant as _plant
 from . import precompile as _precompile
 from . import report as _report
 from . import simulate as _simulate
-from .common import (_INTERRUPT, EXIT_BROKEN_PIPE, EXIT_FAILED, EXIT_INTERRUPTED, EXIT_USAGE,
+from .common import (EXIT_BROKEN_PIPE, EXIT_FAILED, EXIT_INTERRUPTED, EXIT_USAGE,
                      PROG, ArgumentParser, Command, UsageError, check_interrupt,
-                     matplotlib_config_dir, one_line)
+                     matplotlib_config_dir, one_line, set_interrupted)
 
 __all__ = ["main", "build_parser", "Command", "COMMANDS"]
 
@@ -79,7 +79,7 @@ def build_parser():
 
 
 def _on_sigint(_signum, _frame):
-    _INTERRUPT["received"] = True
+    set_interrupted(True)
     raise KeyboardInterrupt
 
 
@@ -139,7 +139,7 @@ def main(argv=None):
         argparse does.
     """
     previous = _install_sigint()
-    _INTERRUPT["received"] = False
+    set_interrupted(False)
     try:
         try:
             args = build_parser().parse_args(argv)
@@ -162,6 +162,6 @@ def main(argv=None):
         _quiet_stdout()
         return EXIT_BROKEN_PIPE
     finally:
-        _INTERRUPT["received"] = False
+        set_interrupted(False)
         if previous is not None:
             signal.signal(signal.SIGINT, previous)

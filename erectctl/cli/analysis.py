@@ -140,10 +140,10 @@ def _run_linearize(args):
 
 # -- erectctl check-gains ----------------------------------------------------------
 
-def check_gains_report(k1, k2, k3, k4, kr):
+def check_gains_report(*, k1, k2, k3, k4, kr):
     """Lambda of Eq. 60, its eigenvalues and the verdict as a JSON-able dict."""
     from ..analysis import lyapunov_matrix
-    c = lyapunov_matrix(k1, k2, k3, k4, kr)
+    c = lyapunov_matrix(k1=k1, k2=k2, k3=k3, k4=k4, kr=kr)
     return {"gains": c.gains, "matrix": c.matrix.tolist(),
             "eigenvalues": [float(v) for v in c.eigenvalues], "kappa_min": c.kappa_min,
             "positive_definite": c.positive_definite}
@@ -177,7 +177,7 @@ def _lambda_gains(args):
 
 def _run_check_gains(args):
     g = _lambda_gains(args)
-    rep = check_gains_report(g["k1"], g["k2"], g["k3"], g["k4"], g["kr"])
+    rep = check_gains_report(**{k: g[k] for k in ("k1", "k2", "k3", "k4", "kr")})
     if args.json:
         print(json.dumps(_clean(rep), allow_nan=False))
     else:

@@ -24,6 +24,7 @@ __all__ = ["PROG", "Command", "ArgumentParser", "UsageError", "one_line", "finit
            "add_gains_option", "load_gains",
            "check_out", "interrupted", "check_interrupt", "EXIT_OK", "EXIT_FAILED",
            "EXIT_USAGE", "EXIT_NOT_ERECTED", "EXIT_INTERRUPTED", "EXIT_BROKEN_PIPE",
+           "set_interrupted",
            "CONTROLLER_CHOICES", "CENTRES_CHOICES", "ENGINE_CHOICES", "T_FINAL_MAX", "U_LIMIT",
            "DEFAULT_ANGLES", "PAPER_LAMBDA_GAINS", "DEFAULT_OUTPUT_DIR", "print_diagnostics",
            "matplotlib_config_dir"]
@@ -115,6 +116,12 @@ def interrupted():
     """True once SIGINT arrived during :func:`erectctl.cli.main` (even if a library
     swallowed the KeyboardInterrupt it raised)."""
     return _INTERRUPT["received"]
+
+
+def set_interrupted(received):
+    """Record whether SIGINT arrived (the handler of :func:`erectctl.cli.main` sets it,
+    ``main`` clears it before and after a command)."""
+    _INTERRUPT["received"] = bool(received)
 
 
 def check_interrupt():

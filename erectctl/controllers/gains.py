@@ -164,7 +164,8 @@ class PIDGains:
         _validate(self, "pid")
 
 
-def controller_vector(gains, nominal, centres=None, use_network=True, robust=True, traj=None):
+def controller_vector(gains, nominal, centres=None, *, use_network=True, robust=True,
+                      traj=None):
     """Pack gains, network, collision compensation and the nominal model for :func:`rise_law`.
 
     Parameters
@@ -255,7 +256,7 @@ def check_controller(kind):
                              f"{', '.join(CONTROLLER_NAMES)}")
 
 
-def paper_controller_vector(kind, gains, nominal, centres=None, traj=None):
+def paper_controller_vector(kind, gains, nominal, *, centres=None, traj=None):
     """The parameter vector of the paper's model-based controller ``kind``.
 
     RISE-NN-TAS uses the network, RFC-TAS drops the robust terms

@@ -244,7 +244,7 @@ class NetworkDesign:
         return dataclasses.replace(base, nn_width=self.width, gamma=self.gamma)
 
 
-def design_network(samples, reference_ref, gains=None, reference=None,
+def design_network(samples, reference_ref, *, gains=None, reference=None,
                    candidates=(3, 4, 5, 6, 8, 10, 12, 16), seed=0, tolerance=0.02,
                    n_blocks=10, width_factor=1.0):
     """The Section 3.3 design: K-means centres on scaled inputs, n by estimation error.

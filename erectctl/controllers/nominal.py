@@ -26,11 +26,12 @@ from ..model.kinematics import extension_and_lever_arm, lever_arm
 from ..model.parameters import Faults, Parameters, check_parameters, resolve_parameters
 from ..model.smoothing import smooth_pos, smooth_sign, smooth_step
 
-__all__ = ["NOMINAL_ERRORS", "UNMODELLED", "nominal_parameters", "resolve_models", "nominal_areas",
-           "nominal_thrust", "area_thrust", "nominal_inertia", "nominal_stop_force",
-           "nominal_end_stop_force",
-           "nominal_retracted_stop_force", "nominal_stop_force_rate", "nominal_acceleration",
-           "reference_thrust"]
+__all__ = ["NOMINAL_ERRORS", "UNMODELLED", "nominal_parameters", "resolve_models",
+           "nominal_areas", "nominal_thrust", "area_thrust", "nominal_inertia",
+           "nominal_stop_force", "nominal_end_stop_force", "nominal_end_stop_force_at",
+           "nominal_retracted_stop_force", "nominal_retracted_stop_force_at",
+           "nominal_stop_force_rate", "nominal_acceleration", "nominal_acceleration_at",
+           "reference_thrust", "reference_thrust_at"]
 
 #: (group, field) -> factor applied to the true value to get the nominal one.
 NOMINAL_ERRORS = {
@@ -139,13 +140,19 @@ def nominal_inertia(theta, pn):
 
 
 @njit
-def _end_stop_at(xp, rate, v0_end, pn):
+def nominal_end_stop_force_at(xp, rate, v0_end, pn):
+    """:func:`nominal_end_stop_force` at a known extension ``xp`` [m] and rate [m/s].
+
+    For a law that has the cylinder kinematics of the angle already
+    (:func:`erectctl.controllers.rise.rise_law_at`).
+    """
     return contact_force(xp - pn[L.CYL_stroke1] - pn[L.CYL_stroke2], rate, v0_end,
                          pn[L.COL_K_b], pn[L.COL_n], pn[L.COL_zeta], pn[L.COL_v0_min])
 
 
 @njit
-def _retracted_stop_at(xp, rate, v0_base, pn):
+def nominal_retracted_stop_force_at(xp, rate, v0_base, pn):
+    """:func:`nominal_retracted_stop_force` at a known extension ``xp`` [m] and rate [m/s]."""
     n = pn[L.COL_n]
     return contact_force(-xp, -rate, v0_base, pn[L.COL_K_a] / 2.0 ** n, n, pn[L.COL_zeta],
                          pn[L.COL_v0_min])
@@ -161,7 +168,7 @@ def nominal_end_stop_force(theta, theta_dot, v0_end, pn):
     """
     geo = pn[L.MECH_L1:L.MECH_L6 + 1]
     xp, tau, _dtau = extension_and_lever_arm(theta, geo)
-    return _end_stop_at(xp, tau * theta_dot, v0_end, pn)
+    return nominal_end_stop_force_at(xp, tau * theta_dot, v0_end, pn)
 
 
 @njit
@@ -173,7 +180,7 @@ def nominal_retracted_stop_force(theta, theta_dot, v0_base, pn):
     """
     geo = pn[L.MECH_L1:L.MECH_L6 + 1]
     xp, tau, _dtau = extension_and_lever_arm(theta, geo)
-    return _retracted_stop_at(xp, tau * theta_dot, v0_base, pn)
+    return nominal_retracted_stop_force_at(xp, tau * theta_dot, v0_base, pn)
 
 
 @njit
@@ -195,7 +202,8 @@ def nominal_stop_force(theta, theta_dot, v0_end, v0_base, pn):
     geo = pn[L.MECH_L1:L.MECH_L6 + 1]
     xp, tau, _dtau = extension_and_lever_arm(theta, geo)
     rate = tau * theta_dot
-    f = _end_stop_at(xp, rate, v0_end, pn) - _retracted_stop_at(xp, rate, v0_base, pn)
+    f = (nominal_end_stop_force_at(xp, rate, v0_end, pn)
+         - nominal_retracted_stop_force_at(xp, rate, v0_base, pn))
     return f, xp - pn[L.CYL_stroke1] - pn[L.CYL_stroke2], -xp, rate
 
 
@@ -218,11 +226,12 @@ def nominal_acceleration(theta, theta_dot, x3, x4, F0N, pn):
     """
     geo = pn[L.MECH_L1:L.MECH_L6 + 1]
     tau, _dtau = lever_arm(theta, geo)
-    return _acceleration_at(theta, theta_dot, tau, x3, x4, F0N, pn)
+    return nominal_acceleration_at(theta, theta_dot, tau, x3, x4, F0N, pn)
 
 
 @njit
-def _acceleration_at(theta, theta_dot, tau, x3, x4, F0N, pn):
+def nominal_acceleration_at(theta, theta_dot, tau, x3, x4, F0N, pn):
+    """:func:`nominal_acceleration` with the lever arm ``tau`` [m] of ``theta`` known."""
     grav = pn[L.LOAD_m] * pn[L.LOAD_g] * pn[L.LOAD_L8] * math.cos(pn[L.LOAD_beta2] + theta)
     fric = pn[L.LOAD_B] * theta_dot + pn[L.LOAD_A_f] * smooth_sign(theta_dot, pn[L.LOAD_eps_f])
     return (tau * (x3 + x4 - 2.0 * F0N) - grav - fric) / pn[L.LOAD_J]
@@ -238,11 +247,13 @@ def reference_thrust(ref, pn):
     """
     geo = pn[L.MECH_L1:L.MECH_L6 + 1]
     tau, dtau = lever_arm(ref[0], geo)
-    return _reference_thrust_at(ref, tau, dtau, pn)
+    return reference_thrust_at(ref, tau, dtau, pn)
 
 
 @njit
-def _reference_thrust_at(ref, tau, dtau, pn):
+def reference_thrust_at(ref, tau, dtau, pn):
+    """:func:`reference_thrust` with the lever arm ``tau`` [m] of x1d and its derivative
+    ``dtau`` [m/rad] known."""
     x, xd, xdd, xddd = ref[0], ref[1], ref[2], ref[3]
     J, B, Af, eps = pn[L.LOAD_J], pn[L.LOAD_B], pn[L.LOAD_A_f], pn[L.LOAD_eps_f]
     mgl = pn[L.LOAD_m] * pn[L.LOAD_g] * pn[L.LOAD_L8]

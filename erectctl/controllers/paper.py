@@ -274,7 +274,7 @@ def paper_controller(kind, gains=None, nominal=None, centres=None, allocation="f
             info={"kind": kind, "gains": gains, "nominal": nominal})
     if centres is not None and kind != "RISE-NN-TAS":
         raise ParameterError(f"{kind} has no network; centres must be None")
-    cp = paper_controller_vector(kind, gains, nominal, centres, traj)
+    cp = paper_controller_vector(kind, gains, nominal, centres=centres, traj=traj)
     n = int(cp[C_NN_N])
     weights = tuple(f"W{j + 1}" for j in range(n))
     states = ("rise_integral", "v0_end", "v0_base") + weights

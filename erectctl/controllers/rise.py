@@ -47,8 +47,9 @@ from .gains import (C_BETA, C_CENTRES, C_COLL_LAMBDA, C_COLL_MODE, C_COLL_TP, C_
                     C_EPS_STAGE, C_GAMMA, C_K1, C_K2, C_KR, C_KS, C_NN_N, C_NN_OFFSET,
                     C_NN_SCALE, C_NN_WIDTH, C_NOMINAL)
 from .nn import N_INPUT, network_input, network_input_rate, rbf_features, rbf_features_rate
-from .nominal import (_acceleration_at, _end_stop_at, _reference_thrust_at, _retracted_stop_at,
-                      area_thrust, nominal_areas)
+from .nominal import (area_thrust, nominal_acceleration_at, nominal_areas,
+                      nominal_end_stop_force_at, nominal_retracted_stop_force_at,
+                      reference_thrust_at)
 
 __all__ = ["rise_law", "rise_law_at", "rise_state_size", "RISE_FIXED_STATES",
            "anti_windup_factor", "apply_anti_windup"]
@@ -132,12 +133,12 @@ def rise_law_at(xc, ref, meas, cp, xp, tau, dtau, areas):
     z2 = z1_dot + k1 * z1
 
     rate = tau * theta_dot
-    f_end = _end_stop_at(xp, rate, xc[1], pn)
-    f_base = _retracted_stop_at(xp, rate, xc[2], pn)
-    acc = _acceleration_at(theta, theta_dot, tau, x3, x4, f_end - f_base, pn)
+    f_end = nominal_end_stop_force_at(xp, rate, xc[1], pn)
+    f_base = nominal_retracted_stop_force_at(xp, rate, xc[2], pn)
+    acc = nominal_acceleration_at(theta, theta_dot, tau, x3, x4, f_end - f_base, pn)
     mode = cp[C_COLL_MODE]
     if uses_paper_term(mode):
-        F0N_comp = _end_stop_at(xp_d, tau_d * ref[1], xc[1], pn) - f_base
+        F0N_comp = nominal_end_stop_force_at(xp_d, tau_d * ref[1], xc[1], pn) - f_base
     else:
         F0N_comp = 0.0
     z2_dot = acc - ref[2] + k1 * z1_dot
@@ -173,7 +174,7 @@ def rise_law_at(xc, ref, meas, cp, xp, tau, dtau, areas):
     robust = nn + (kr + ks) * z2 + integral
     robust_dot = nn_dot + (kr + ks) * z2_dot + integral_dot
 
-    thrust_d, thrust_d_dot = _reference_thrust_at(ref, tau_d, dtau_d, pn)
+    thrust_d, thrust_d_dot = reference_thrust_at(ref, tau_d, dtau_d, pn)
     Ft = thrust_d + 2.0 * F0N_comp - Jb * robust
     Ft_dot = thrust_d_dot - Jb_dot * robust - Jb * robust_dot
     if uses_event_terms(mode):

@@ -65,7 +65,7 @@ def rest_state(params=None):
                              f"{exc}") from None
 
 
-def static_balance(params, P_Z, P_F, theta_guess, s_guess):
+def static_balance(params, P_Z, P_F, *, theta_guess, s_guess):
     """The mechanical equilibrium of the plant at given chamber pressures.
 
     Zero velocities and impact-speed memories; the erection angle, the two

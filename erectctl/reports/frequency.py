@@ -740,7 +740,7 @@ def _lambda_gains(gains):
 def _section_lambda(doc, gains):
     doc.h(2, "4. The gain condition Lambda > 0 (Eq. 60)")
     g = _lambda_gains(gains)
-    chk = lyapunov_matrix(*(g[k] for k in LAMBDA_GAINS))
+    chk = lyapunov_matrix(**{k: g[k] for k in LAMBDA_GAINS})
     whose = "The paper's gains" if g == dict(PAPER_LAMBDA_GAINS) else "The report's gains"
     doc.p(f"{whose}: " + ", ".join(f"{k} = {g[k]:g} 1/s" for k in LAMBDA_GAINS)
           + ".  Lambda in the coordinates z = (z1, z2, r, z3, z4), as printed "

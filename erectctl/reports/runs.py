@@ -357,7 +357,7 @@ def lumped_uncertainty(result, params=None, nominal=None, gains=None, disturbanc
     """
     params = Parameters() if params is None else params
     nominal = nominal_parameters(params) if nominal is None else nominal
-    residual = residual_series(result, params, nominal, gains, disturbance)
+    residual = residual_series(result, params, nominal, gains=gains, disturbance=disturbance)
     pn = nominal.packed()
     theta = run_states(result, params, nominal)[0][:, 0]
     return np.array([nominal_inertia(th, pn)[0] for th in theta]) * residual
