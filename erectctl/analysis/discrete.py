@@ -317,8 +317,11 @@ def _check_loops(loops):
     return loops
 
 
-def _margins_of(G, T, omega, loops=None):
-    """Closed-loop stability and the margins of the scaled loop G = (A, B, C, D) at dt T."""
+def _margins_of(G, T, omega, loops=tuple(LOOPS)):
+    """Closed-loop stability and the margins of the scaled loop G = (A, B, C, D) at dt T.
+
+    ``loops``: the names of :data:`LOOPS` to compute, already checked.
+    """
     A, B, C, D = G
     Acl = close_channels(G, [0, 1])[0]
     cl = np.linalg.eigvals(Acl)
@@ -328,11 +331,10 @@ def _margins_of(G, T, omega, loops=None):
     else:
         radius = math.nan
         stable = bool(np.all(cl.real < 0.0))
-    want = _check_loops(loops)
-    loops = {name: siso_margins(m, omega, closed_stable=stable, dt=T)
-             for name, m in siso_loops(G).items() if name in want}
+    margins = {name: siso_margins(m, omega, closed_stable=stable, dt=T)
+               for name, m in siso_loops(G).items() if name in loops}
     return {"closed_loop_stable": stable, "closed_loop_spectral_radius": radius,
-            "closed_loop_eigenvalues": cl, "loops": loops,
+            "closed_loop_eigenvalues": cl, "loops": margins,
             "mimo": mimo_disk_margin((A, -B, C, -D), omega, dt=T)}
 
 
@@ -377,7 +379,7 @@ def loop_margins(loop, omega=None):
     return _margins_of(G, T, w)
 
 
-def _discrete(P, K, T, tau, sensors, omega, loops=None):
+def _discrete(P, K, T, tau, sensors, omega, loops=tuple(LOOPS)):
     loop = _sampled_from(P, K, T, tau, sensors, reduce=True)
     out = _margins_of((loop.A, loop.B, loop.C, loop.D), T, _omega(T, omega), loops)
     out.update(sample_time=T, delay=tau, nyquist=math.pi / T,

@@ -19,7 +19,7 @@ Layer: analysis.  Imports the model, controllers and simulation layers.
 
 import numpy as np
 
-from ..controllers.gains import Gains
+from ..controllers.gainfile import coerce_gains
 from ..controllers.network_design import design_network, matched_rise_gains, network_diagnostic
 from ..controllers.nn import paper_network
 from ..controllers.nominal import resolve_models
@@ -142,7 +142,7 @@ def designed_network(cases=CASES, *, params=None, nominal=None, gains=None, samp
         ``.network`` for ``centres=``, ``.gains(base)`` for the width and Gamma.
     """
     params, nominal = resolve_models(params, nominal)
-    gains = Gains() if gains is None else gains
+    gains = coerce_gains("RISE-NN-TAS", gains)
     key = None
     if samples is None:
         key = (tuple(cases), params, nominal, gains, tuple(sorted(options.items())))

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ParameterError
-from .gains import Gains
+from .gainfile import coerce_gains
 from .nn import (MAX_NEURONS, N_INPUT, RBFNetwork, feature_matrix, paper_network,
                  rbf_features, scaled_inputs)
 
@@ -124,7 +124,7 @@ def network_diagnostic(network, ref, gains=None):
     -------
     NetworkDiagnostic
     """
-    gains = Gains() if gains is None else gains
+    gains = coerce_gains("RISE-NN-TAS", gains)
     H = feature_matrix(network, ref, gains.nn_width)
     sv = np.linalg.svd(H, compute_uv=False)
     g = gains.gamma * np.sum(H * H, axis=1)
@@ -164,7 +164,7 @@ def matched_rise_gains(network, ref, gains=None, which="mean"):
     Gains
         ``gains`` with k2 replaced.
     """
-    gains = Gains() if gains is None else gains
+    gains = coerce_gains("RISE-NN-TAS", gains)
     if which not in ("mean", "max"):
         raise ParameterError(f"which = {which!r} is not one of ['mean', 'max']")
     diag = network_diagnostic(network, ref, gains)
@@ -240,7 +240,7 @@ class NetworkDesign:
 
     def gains(self, base=None):
         """``base`` (default :class:`Gains`) with nn_width and gamma of this design."""
-        base = Gains() if base is None else base
+        base = coerce_gains("RISE-NN-TAS", base)
         return dataclasses.replace(base, nn_width=self.width, gamma=self.gamma)
 
 
@@ -290,7 +290,7 @@ def design_network(samples, reference_ref, *, gains=None, reference=None,
     """
     from scipy.cluster.vq import kmeans2
 
-    gains = Gains() if gains is None else gains
+    gains = coerce_gains("RISE-NN-TAS", gains)
     reference = paper_network() if reference is None else reference
     offset, scale = input_scaling(reference_ref)
     probe = RBFNetwork(centres=np.zeros((1, N_INPUT)), offset=offset, scale=scale)

@@ -23,7 +23,7 @@ from .._jit import njit
 from ..model import packing as L
 from ..model.collision import contact_force, contact_force_rate
 from ..model.kinematics import extension_and_lever_arm, lever_arm
-from ..model.parameters import Faults, Parameters, check_parameters, resolve_parameters
+from ..model.parameters import Faults, check_parameters, resolve_parameters
 from ..model.smoothing import smooth_pos, smooth_sign, smooth_step
 
 __all__ = ["NOMINAL_ERRORS", "UNMODELLED", "nominal_parameters", "resolve_models",
@@ -69,7 +69,7 @@ def nominal_parameters(true=None, errors=None):
         ``faults`` group is reset to the healthy defaults (a fault of the
         true plant is unknown to the controllers).
     """
-    true = Parameters() if true is None else true
+    true = resolve_parameters(true, "true")
     errors = NOMINAL_ERRORS if errors is None else errors
     changes = {}
     for (group, name), factor in errors.items():

@@ -9,7 +9,7 @@ import numpy as np
 from ..errors import ParameterError
 from . import packing as L
 from .dynamics import N_STATES, cylinder_offset, plant_rhs
-from .parameters import Parameters
+from .parameters import Parameters, resolve_parameters
 
 __all__ = ["packed_parameters", "rest_state", "static_balance"]
 
@@ -56,7 +56,7 @@ def rest_state(params=None):
     -------
     ndarray, shape (22,)
     """
-    params = Parameters() if params is None else params
+    params = resolve_parameters(params)
     P = params.fluid.P_charge
     try:
         return static_balance(params, P, P, theta_guess=-2e-3, s_guess=-2e-3)
