@@ -41,6 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._lazy import control
+from .._validate import check_real
 from ..controllers.nominal import resolve_models
 from ..errors import OperatingPointError, ParameterError
 from ..model.kinematics import lever_arm
@@ -276,9 +277,7 @@ def _check_call(nonlinearity, params, omega, speed):
                              f"{list(NONLINEARITIES)}")
     params = resolve_parameters(params)
     omega = np.logspace(-2.0, 3.0, 4000) if omega is None else np.asarray(omega, float)
-    if not (math.isfinite(speed) and speed >= 0.0):
-        raise ParameterError(f"speed = {speed!r} must be a finite rate >= 0 [rad/s]")
-    return params, omega, float(speed)
+    return params, omega, check_real("speed", speed, lo=0.0, unit="rad/s")
 
 
 def limit_cycles(theta0, controller, params=None, *, nonlinearity="coulomb", speed=0.0,

@@ -7,11 +7,11 @@ Layer: analysis.  Imports nothing of the package but the errors and
 :mod:`erectctl.figures`.
 """
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from .._validate import check_real
 from ..errors import ParameterError
 from ..figures import feasibility_figure
 
@@ -66,16 +66,6 @@ def _lambda_matrices(k1, k2, k3, k4, kr, sign):
     return M
 
 
-def _gain_value(name, value):
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ParameterError(f"gain {name} = {value!r} is not a number [1/s]") from None
-    if not math.isfinite(v):
-        raise ParameterError(f"gain {name} = {value!r} is not finite [1/s]")
-    return v
-
-
 def lyapunov_matrix(*, k1, k2, k3, k4, kr, coupling_sign=1):
     """The matrix Lambda of Eq. 60 for the given gains, and whether it is positive definite.
 
@@ -127,7 +117,8 @@ def lyapunov_matrix(*, k1, k2, k3, k4, kr, coupling_sign=1):
     >>> lyapunov_matrix(k1=0.1, k2=0.1, k3=30, k4=30, kr=20).positive_definite
     False
     """
-    gains = {name: _gain_value(name, v) for name, v in zip(LAMBDA_GAINS, (k1, k2, k3, k4, kr))}
+    gains = {name: check_real(name, v, unit="1/s")
+             for name, v in zip(LAMBDA_GAINS, (k1, k2, k3, k4, kr))}
     if coupling_sign not in (1, -1):
         raise ParameterError(f"coupling_sign = {coupling_sign!r} must be +1 or -1")
     M = _lambda_matrices(*(gains[g] for g in LAMBDA_GAINS), coupling_sign)
@@ -177,7 +168,7 @@ def feasibility_map(gain_x, gain_y, *, x_values, y_values, gains=None, coupling_
         if unknown:
             raise ParameterError(f"unknown gain(s) {', '.join(unknown)}; Lambda depends "
                                  f"on {', '.join(LAMBDA_GAINS)}")
-        fixed.update({k: _gain_value(k, v) for k, v in gains.items()})
+        fixed.update({k: check_real(k, v, unit="1/s") for k, v in gains.items()})
     xv = np.asarray(x_values, dtype=float).ravel()
     yv = np.asarray(y_values, dtype=float).ravel()
     if xv.size == 0 or yv.size == 0 or not (np.all(np.isfinite(xv))
