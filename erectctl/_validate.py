@@ -36,8 +36,7 @@ def _shown(value):
     """``value`` for a message: huge integers by their order of magnitude, long reprs cut."""
     if isinstance(value, numbers.Integral) and not isinstance(value, bool) \
             and abs(int(value)) >= 10**15:
-        digits = len(str(abs(int(value))))
-        return f"{'-' if value < 0 else ''}{str(abs(int(value)))[0]}e{digits - 1} (an integer)"
+        return f"~{'-' if value < 0 else ''}1e{int(math.log10(abs(int(value))))} (an integer)"
     text = repr(value)
     return text if len(text) <= 80 else text[:77] + "..."
 
@@ -128,8 +127,7 @@ def check_int(name, value, lo, hi):
                                  f"[{lo}, {hi}]")
         n = int(x)
     if not lo <= n <= hi:
-        shown = n if abs(n) < 10**15 else f"{'-' if n < 0 else ''}1e{len(str(abs(n))) - 1}"
-        raise ParameterError(f"{name} = {shown} is outside [{lo}, {hi}]")
+        raise ParameterError(f"{name} = {_shown(n)} is outside [{lo}, {hi}]")
     return n
 
 
