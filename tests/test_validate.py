@@ -8,6 +8,7 @@ import pytest
 import erectctl
 from erectctl import _validate as v
 from erectctl.analysis import linearize
+from erectctl.controllers.trajectory import TrajectorySpec
 from erectctl.errors import ParameterError
 from erectctl.simulation import T_FINAL_MAX, simulate_open_loop
 
@@ -112,3 +113,40 @@ def test_linearize_refuses_bad_arguments(theta0, match):
 def test_the_bound_is_the_documented_one():
     assert T_FINAL_MAX == 600.0
     assert "T_FINAL_MAX" in erectctl.simulate.__doc__
+
+
+# -- one validator family: every dataclass field is checked by _validate.check_field --------
+
+@pytest.mark.parametrize("build, expected", [
+    (lambda: erectctl.Parameters(load={"m": -1.0}),
+     "load.m = -1 kg is outside (0, inf) kg (mass of the erection load (Table 1))"),
+    (lambda: erectctl.Gains(k1=-2.5), "gains.k1 = -2.5 1/s is outside (0, inf) 1/s"),
+    (lambda: erectctl.PIDGains(kP=-1.0), "pid.kP = -1 V/rad is outside [0, inf) V/rad"),
+    (lambda: erectctl.Sensor(noise_sd=-0.1), "sensor.noise_sd = -0.1 signal unit is outside"),
+    (lambda: erectctl.Sensors(rate_filter=-1e-3),
+     "sensors.rate_filter = -0.001 s is outside [0, inf) s"),
+    (lambda: erectctl.AllocationAdaptation(gamma=-1.0),
+     "allocation.gamma = -1 1/(m s) is outside [0, inf) 1/(m s)"),
+    (lambda: TrajectorySpec(omega_max=-1.0),
+     "trajectory.omega_max = -1 rad/s is outside (0, inf) rad/s"),
+])
+def test_every_field_family_writes_one_message_style(build, expected):
+    """Parameters, gains, sensors, the adaptive allocation and the trajectory spec all
+    say '<group>.<field> = <value> <unit> is outside <interval> <unit>' (the meaning in
+    parentheses where the field has one): the field, the value as given and the bound."""
+    with pytest.raises(ParameterError) as info:
+        build()
+    assert str(info.value).startswith(expected), str(info.value)
+
+
+def test_a_value_just_outside_a_bound_is_shown_exactly():
+    """%g would print 1 for 1 + 1e-9 and make the message contradict itself."""
+    with pytest.raises(ParameterError, match=r"C_r = 1\.000000001 is outside \(0, 1\]"):
+        erectctl.Parameters(collision={"C_r": 1.0 + 1e-9})
+
+
+def test_huge_integers_are_named_by_their_size():
+    with pytest.raises(ParameterError, match=r"x = ~1e5000 \(an integer\) is not a finite"):
+        v.check_real("x", 10**5000, lo=0.0, hi=1.0)
+    with pytest.raises(ParameterError, match=r"n = ~-1e400 \(an integer\) is outside \[2, 5\]"):
+        v.check_int("n", -10**400, 2, 5)
