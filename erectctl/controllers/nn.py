@@ -17,9 +17,9 @@ A hidden layer is an :class:`RBFNetwork` (centres and input scaling);
 in the gains).  Its features along a reference are :func:`feature_matrix`.
 What needs the gains as well -- the feature diagnostic, the matched RISE
 gains and the Section 3.3 design of the centres -- is
-:mod:`erectctl.controllers.network_design`, which imports this module and
-:mod:`erectctl.controllers.gains` (whose controller vector packs the
-centres), so that neither of these two imports the other's user.
+:mod:`erectctl.controllers.network_design`: :mod:`erectctl.controllers.gains`
+imports this module (its controller vector packs the centres), and this
+module imports nothing of the gains.
 
 Layer: controllers.  Imports numpy only.
 """
