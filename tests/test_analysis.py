@@ -217,7 +217,7 @@ def test_rise_sign_term_is_linearised_with_the_smoothed_slope(holds):
         # I_dot = (k_r + k_s) k2 z2 + beta tanh(z2 / eps), z2 = theta_dot + k1 (theta - theta0)
         assert sys.A[i, j] == pytest.approx(slope, rel=1e-6)
         assert sys.A[i, k] == pytest.approx(g.k1 * slope, rel=1e-6)
-    assert paper_controller_vector("RISE-TAS", g, nominal_parameters(), None)[C_EPS_SIGN] == \
+    assert paper_controller_vector("RISE-TAS", g, nominal_parameters())[C_EPS_SIGN] == \
         g.eps_sign
 
 
@@ -276,7 +276,8 @@ def test_disk_margin_of_a_textbook_loop():
     # [0.6273, 1.5942] (MathWorks, diskmargin reference page), i.e.
     # alpha = 2 (1.5942 - 1)/(1.5942 + 1) = 0.458 and phase margin 2 atan(alpha/2).
     L = control.ss(control.tf(25.0, [1.0, 10.0, 10.0, 10.0]))
-    m = an_frequency._siso_margins(L.A, L.B, L.C, L.D, np.logspace(-2, 2, 2001), True)
+    m = an_frequency.siso_margins((L.A, L.B, L.C, L.D), np.logspace(-2, 2, 2001),
+                                   closed_stable=True)
     gmin, gmax = m["disk_gain_margin"]
     assert gmin == pytest.approx(0.6273, abs=2e-4)
     assert gmax == pytest.approx(1.5942, abs=2e-4)
@@ -296,13 +297,13 @@ def test_loop_at_a_time_of_the_spinning_satellite():
     # Doyle's spinning satellite with K = I: each loop, the other closed, is 1/s.
     A = np.array([[0.0, 10.0], [-10.0, 0.0]])
     B, C, D = np.eye(2), np.array([[1.0, 10.0], [-10.0, 1.0]]), np.zeros((2, 2))
-    loops = an_frequency._loops((A, B, -C, -D))          # break-point system G = -L
+    loops = an_frequency.siso_loops((A, B, -C, -D))          # break-point system G = -L
     w = np.logspace(-2, 3, 51)
     for name in ("u1", "u2"):
         Ai, Bi, Ci, Di = loops[name]
         H = an_frequency._response(Ai, Bi, Ci, Di, w)[0, 0]
         np.testing.assert_allclose(H, 1.0 / (1j * w), rtol=1e-9)
-        m = an_frequency._siso_margins(Ai, Bi, Ci, Di, w, True)
+        m = an_frequency.siso_margins((Ai, Bi, Ci, Di), w, closed_stable=True)
         assert m["disk_margin"] == pytest.approx(2.0, rel=1e-6)
         assert m["phase_margin_deg"] == pytest.approx(90.0, abs=1e-3)
         assert m["gain_margin"] == math.inf
@@ -358,7 +359,8 @@ def test_lambda_of_bad_gains_is_not(gains):
 def test_lambda_sign_flip_keeps_the_eigenvalues():
     rng = np.random.default_rng(0)
     for g in rng.uniform(0.05, 40.0, size=(50, 5)):
-        plus, minus = an.lyapunov_matrix(*g), an.lyapunov_matrix(*g, coupling_sign=-1)
+        k = dict(zip(an.LAMBDA_GAINS, g))
+        plus, minus = an.lyapunov_matrix(**k), an.lyapunov_matrix(**k, coupling_sign=-1)
         np.testing.assert_allclose(plus.eigenvalues, minus.eigenvalues, rtol=1e-10,
                                    atol=1e-10)
         assert plus.matrix[2, 3] == -minus.matrix[2, 3]
@@ -369,22 +371,22 @@ def test_lambda_agrees_with_the_schur_criterion():
     for k1, k2, k3, k4, kr in rng.uniform(0.05, 30.0, size=(400, 5)):
         c = k1 * k2 - 0.25
         schur = k1 > 0 and c > 0 and (kr - (k3 + k4) / 4.0) * c > k1 / 4.0
-        assert an.lyapunov_matrix(k1, k2, k3, k4, kr).positive_definite == schur
+        assert an.lyapunov_matrix(k1=k1, k2=k2, k3=k3, k4=k4, kr=kr).positive_definite == schur
 
 
 def test_feasibility_map(tmp_path):
     kr = np.linspace(0.0, 40.0, 81)
     k3 = np.linspace(1.0, 60.0, 60)
-    X, Y, kap = an.feasibility_map("kr", "k3", kr, k3)
+    X, Y, kap = an.feasibility_map("kr", "k3", x_values=kr, y_values=k3)
     assert X.shape == Y.shape == kap.shape == (60, 81)
     for i in (0, 17, 59):
         for j in (0, 40, 80):
             g = dict(an.PAPER_LAMBDA_GAINS, kr=X[i, j], k3=Y[i, j])
             assert kap[i, j] == pytest.approx(an.lyapunov_matrix(**g).kappa_min, abs=1e-12)
     with pytest.raises(erectctl.ParameterError):
-        an.feasibility_map("k1", "k1", kr, k3)
+        an.feasibility_map("k1", "k1", x_values=kr, y_values=k3)
     with pytest.raises(erectctl.ParameterError):
-        an.feasibility_map("k1", "beta", kr, k3)
+        an.feasibility_map("k1", "beta", x_values=kr, y_values=k3)
     an.plot_feasibility("k1", "k2", path=tmp_path / "lambda.png")
     assert (tmp_path / "lambda.png").stat().st_size > 0
 

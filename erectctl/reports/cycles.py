@@ -379,8 +379,8 @@ def _shown_text(m, c, params, gains):
     lo, hi = AMPLITUDE_BAND
     if lo <= ra <= hi:
         return text + ": the prediction holds."
-    mode = an.loop_mode(math.radians(m.angle_deg), m.controller, c.frequency, params,
-                        gains=gains)
+    mode = an.loop_mode(math.radians(m.angle_deg), m.controller, c.frequency,
+                        params=params, gains=gains)
     return text + _amplitude_miss_text(m, c, ra, params.cylinder.eps_v) + _mode_text(m, mode)
 
 

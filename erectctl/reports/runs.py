@@ -328,7 +328,7 @@ def lumped_uncertainty(result, params=None, nominal=None, *, gains=None, disturb
         For a PID-CC run (it has no nominal model of the dynamics).
     """
     params, nominal = resolve_models(params, nominal)
-    residual = residual_series(result, params, nominal, gains, disturbance)
+    residual = residual_series(result, params, nominal, gains=gains, disturbance=disturbance)
     pn = nominal.packed()
     theta = run_states(result, params, nominal)[0][:, 0]
     return np.array([nominal_inertia(th, pn)[0] for th in theta]) * residual

@@ -111,8 +111,8 @@ def _tradeoff_angle(angles):
 def _limits(name, angles, frac, sensors, params, gains):
     limits = {}
     for key, f, sens in ((name, frac, sensors), (name + " ideal", 0.0, Sensors())):
-        limits[key] = [dict(an.stability_limit(math.radians(a), name, f, sens, params,
-                                               t_min=STABILITY_SEARCH[0],
+        limits[key] = [dict(an.stability_limit(math.radians(a), name, f, sensors=sens,
+                                               params=params, t_min=STABILITY_SEARCH[0],
                                                t_max=STABILITY_SEARCH[1], per_decade=6,
                                                gains=gains),
                             angle_deg=a)
@@ -154,11 +154,13 @@ def sampled_margins_study(angles, controllers, params, *, continuous, gains, pro
     for name in controllers:
         t0 = time.perf_counter()
         g = gains[name]
-        sampled[name] = an.discrete_margins_table(angles, name, times, lambda T: frac * T,
-                                                  sensors, params, as_frame=False, gains=g)
+        sampled[name] = an.discrete_margins_table(angles, name, times, delay=lambda T: frac * T,
+                                                  sensors=sensors, params=params,
+                                                  as_frame=False, gains=g)
         limits.update(_limits(name, angles, frac, sensors, params, g))
         noise[name] = [dict(an.measurement_noise(math.radians(a), name, times[0],
-                                                 frac * times[0], sensors, params, gains=g),
+                                                 delay=frac * times[0], sensors=sensors,
+                                                 params=params, gains=g),
                             angle_deg=a) for a in angles]
         if progress is not None:
             progress(f"sampled-data margins of {name} at {len(angles)} angles in "
@@ -171,7 +173,8 @@ def sampled_margins_study(angles, controllers, params, *, continuous, gains, pro
     for name in controllers:
         for T in times:
             step_pm[name, T] = [
-                an.discrete_margins(th, name, T, f * T, Sensors(), params, loops=("common",),
+                an.discrete_margins(th, name, T, delay=f * T, sensors=Sensors(), params=params,
+                                    loops=("common",),
                                     gains=gains[name])["loops"]["common"]["phase_margin_deg"]
                 for f in (0.0, frac)]
     filters = []
@@ -179,9 +182,11 @@ def sampled_margins_study(angles, controllers, params, *, continuous, gains, pro
         for tf in RATE_FILTERS:
             sens = _filter_sensors(sensors, tf)
             T = times[0]
-            m = an.discrete_margins(th, name, T, frac * T, sens, params, loops=("common",),
+            m = an.discrete_margins(th, name, T, delay=frac * T, sensors=sens, params=params,
+                                    loops=("common",),
                                     gains=gains[name])
-            n = an.measurement_noise(th, name, T, frac * T, sens, params, gains=gains[name])
+            n = an.measurement_noise(th, name, T, delay=frac * T, sensors=sens, params=params,
+                                     gains=gains[name])
             filters.append((name, tf, m["loops"]["common"], n))
     return SampledMargins(controllers=tuple(controllers), angles=tuple(angles), times=times,
                           delay_fraction=frac, sensors=sensors,
