@@ -22,6 +22,7 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import optimize
 
 from .._lazy import control
 from ..errors import ParameterError
@@ -185,6 +186,54 @@ def _s_poles(poles, dt):
     return out
 
 
+def _bracket(w, f, w0):
+    """The grid interval [w_k, w_k+1] nearest ``w0`` where ``f`` changes sign, or None."""
+    k = np.flatnonzero(np.sign(f[:-1]) * np.sign(f[1:]) <= 0.0)
+    if k.size == 0:
+        return None
+    j = k[np.argmin(np.abs(0.5 * (w[k] + w[k + 1]) - w0))]
+    return float(w[j]), float(w[j + 1])
+
+
+def _exact_crossings(L, w, H, gm, pm, w180, wc, dt):
+    """The margins at the crossover frequencies refined on the exact response.
+
+    :func:`control.stability_margins` finds the crossings of a frequency
+    response by interpolating a smoothing spline through the grid, whose
+    error (about 0.4 % on a 100-per-decade grid, and changing with scipy's
+    spline code) shows in the margins.  Each crossing it reports is
+    bracketed by the two grid points around it where the exact response
+    changes sign (Im H for the phase crossover, where Re H < 0; |H| - 1 for
+    the gain crossover) and solved there by :func:`scipy.optimize.brentq`
+    (xtol 1e-12 relative) on H = C (s - A)^-1 B + D itself; the margins are
+    then read from H at those frequencies.  A crossing at the Nyquist
+    frequency of a discrete loop, where H is real, is exact already.
+    """
+    A, B, C, D = L
+
+    def h(x):
+        return complex(_response(A, B, C, D, np.array([x]), dt)[0, 0, 0])
+
+    nyq = math.pi / dt if dt else math.inf
+    if np.isfinite(w180) and w180 < nyq * (1.0 - 1e-12):
+        f = np.where(H.real < 0.0, H.imag, np.nan)
+        ok = np.isfinite(f)
+        br = _bracket(w[ok], f[ok], w180) if ok.sum() > 1 else None
+        if br is not None and br[0] < br[1] and np.sign(h(br[0]).imag) != np.sign(h(br[1]).imag):
+            w180 = optimize.brentq(lambda x: h(x).imag, *br, xtol=1e-12 * br[1])
+            gm = 1.0 / abs(h(w180))
+    elif np.isfinite(w180):
+        gm = 1.0 / abs(h(w180))
+    if np.isfinite(wc) and wc < nyq * (1.0 - 1e-12):
+        br = _bracket(w, np.abs(H) - 1.0, wc)
+        if br is not None and br[0] < br[1]:
+            g0, g1 = abs(h(br[0])) - 1.0, abs(h(br[1])) - 1.0
+            if g0 == 0.0 or g1 == 0.0 or np.sign(g0) != np.sign(g1):
+                wc = optimize.brentq(lambda x: abs(h(x)) - 1.0, *br, xtol=1e-12 * br[1])
+                pm = (math.degrees(np.angle(h(wc))) + 360.0) % 360.0 - 180.0
+    return gm, pm, w180, wc
+
+
 def siso_margins(L, omega, *, closed_stable, dt=0.0):
     """Classical and disk margins of the SISO negative-feedback loop L = (A, B, C, D).
 
@@ -217,6 +266,7 @@ def siso_margins(L, omega, *, closed_stable, dt=0.0):
         dm, _dgm, _dpm = control.disk_margins(control.ss(A, B, C, D, dt), w, skew=0.0)
     if dt:
         w180, wc = (min(float(v), math.pi / dt) if np.isfinite(v) else v for v in (w180, wc))
+    gm, pm, w180, wc = _exact_crossings(L, w, H, gm, pm, w180, wc, dt)
     alpha = float(dm) if closed_stable else 0.0
     (gmin, gmax), dpm = _disk(alpha)
     finite = ol_s[np.isfinite(ol_s)]
