@@ -226,7 +226,7 @@ def reinit_only(h, count, period):
 
 
 def _run(solver, prob, slot, pe, period, n_samples, t_out, mode, rtol, atol, typ, reuse):
-    solver.start(0.0, prob.x0, pe, rtol, atol, typ, max_steps=10 ** 9)
+    solver.start(0.0, prob.x0, pe, rtol=rtol, atol=atol, typ=typ, max_steps=10 ** 9)
     X = np.full((t_out.shape[0], prob.x0.shape[0]), np.nan)
     start = time.perf_counter()
     flag, _k = march_sampled(solver.handle, slot, period, n_samples, t_out, X, mode, reuse)
@@ -253,9 +253,9 @@ def sampled(period=1e-3, kind="RISE-TAS", case=1):
     R = fused.N_REFERENCE
     sig0 = fused.closed_loop_signals(0.0, prob.x0, prob.p, _paper.rise_tas_law)
     pe, slot = with_held_inputs(prob.p, [sig0[R], sig0[R + 1]])
-    integrate(prob.functions.rhs, prob.x0, prob.p, t_out, 1e-6, atol)
+    integrate(prob.functions.rhs, prob.x0, prob.p, t_out, rtol=1e-6, atol=atol)
     start = time.perf_counter()
-    cont = integrate(prob.functions.rhs, prob.x0, prob.p, t_out, 1e-6, atol)
+    cont = integrate(prob.functions.rhs, prob.x0, prob.p, t_out, rtol=1e-6, atol=atol)
     w_cont = time.perf_counter() - start
     print(f"{kind} case {case}, {t_end:.2f} s, T = {period * 1e3:g} ms ({n_samples} samples), "
           "rtol 1e-6, per-state atol")

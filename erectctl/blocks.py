@@ -28,7 +28,7 @@ from .controllers.allocation import allocation_law
 from .controllers.flow import flow_law
 from .controllers.gains import (C_EPS_STAGE, C_K3, C_K4, C_NN_N, C_NOMINAL, check_controller,
                                 paper_controller_vector)
-from .controllers.nominal import nominal_parameters
+from .controllers.nominal import resolve_models
 from .controllers.paper import RISE_TAS_MEASUREMENTS, paper_controller
 from .controllers.protocol import REFERENCE_NAMES, Controller
 from .controllers.rise import rise_law
@@ -37,7 +37,7 @@ from .controllers.trajectory import TrajectorySpec, build_trajectory, reference_
 from .errors import ParameterError
 from .model.dynamics import INPUT_NAMES, OUTPUT_NAMES, STATE_NAMES, plant_outputs, plant_rhs
 from .model.equilibrium import packed_parameters, rest_state
-from .model.parameters import Parameters
+from .model.parameters import resolve_parameters
 
 __all__ = ["plant", "disturbance", "trajectory", "controller", "backstepping", "allocation",
            "flow", "closed_loop", "closed_loop_initial_state"]
@@ -70,9 +70,7 @@ def plant(params=None, name="plant"):
     >>> T = np.linspace(0, 1, 11)
     >>> resp = control.input_output_response(sys, T, [5.0, 5.0, 0.0], erectctl.rest_state())
     """
-    params = Parameters() if params is None else params
-    if not isinstance(params, Parameters):
-        raise ParameterError(f"params must be an erectctl.Parameters, got {type(params).__name__}")
+    params = resolve_parameters(params)
 
     def updfcn(t, x, u, blockparams):
         p = packed_parameters(blockparams.get(name), name)
@@ -94,8 +92,7 @@ def disturbance(params=None, name="dist"):
     control.NonlinearIOSystem
         No inputs, no states, one output ``d`` [N m].
     """
-    params = Parameters() if params is None else params
-    dist = params.disturbance
+    dist = resolve_parameters(params).disturbance
 
     def outfcn(t, x, u, blockparams):
         dp = blockparams.get(name, dist)
@@ -151,7 +148,7 @@ def trajectory(case=1, params=None, name="traj", theta0=0.0):
 # Controllers (paper Sections 3-4) as blocks.
 # ---------------------------------------------------------------------------
 
-def controller(controller, gains=None, nominal=None, centres=None, name="ctrl", traj=None):
+def controller(controller, gains=None, nominal=None, *, centres=None, name="ctrl", traj=None):
     """A controller as a :class:`control.NonlinearIOSystem`.
 
     The block of any :class:`~erectctl.controllers.protocol.Controller`: its
@@ -201,7 +198,7 @@ def controller(controller, gains=None, nominal=None, centres=None, name="ctrl", 
         ctrl = controller
     else:
         check_controller(controller)
-        ctrl = paper_controller(controller, gains, nominal, centres, traj=traj)
+        ctrl = paper_controller(controller, gains, nominal, centres=centres, traj=traj)
     return _controller_block(ctrl, name)
 
 
@@ -229,7 +226,7 @@ def _controller_block(ctrl, name):
                          name=name, params={name: np.array(ctrl.parameters)})
 
 
-def backstepping(kind, gains=None, nominal=None, centres=None, name="ctrl"):
+def backstepping(kind, gains=None, nominal=None, *, centres=None, name="ctrl"):
     """The backstepping thrust of a model-based controller (Eqs. 21-36) as a block.
 
     The first of the paper's three blocks of Fig. 9, for users who wire the
@@ -254,7 +251,7 @@ def backstepping(kind, gains=None, nominal=None, centres=None, name="ctrl"):
     check_controller(kind)
     if kind == "PID-CC":
         raise ParameterError("PID-CC has no backstepping block; use erectctl.controller")
-    nominal = nominal_parameters() if nominal is None else nominal
+    nominal = resolve_models(None, nominal)[1]
     cp = paper_controller_vector(kind, gains, nominal, centres)
     n = int(cp[C_NN_N])
     states = ["rise_integral", "v0_end", "v0_base"] + [f"W{j + 1}" for j in range(n)]
@@ -277,7 +274,7 @@ def allocation(nominal=None, name="alloc"):
     alpha4_dot [N/s], split so that alpha3 l1 = alpha4 l2 with the nominal
     centre of mass.
     """
-    nominal = nominal_parameters() if nominal is None else nominal
+    nominal = resolve_models(None, nominal)[1]
     arms = np.array([nominal.twist.l1, nominal.twist.l2])
 
     def out(t, x, u, params):
@@ -295,7 +292,7 @@ def flow(gains=None, nominal=None, name="flow"):
     Inputs alpha3, alpha4, alpha3_dot, alpha4_dot, theta, theta_dot, P_Z1,
     P_F1, P_Z2, P_F2; outputs u1, u2 [V] and the thrust errors z3, z4 [N].
     """
-    nominal = nominal_parameters() if nominal is None else nominal
+    nominal = resolve_models(None, nominal)[1]
     cp = paper_controller_vector("RISE-TAS", gains, nominal, None)
 
     def out(t, x, u, params):
@@ -311,7 +308,7 @@ def flow(gains=None, nominal=None, name="flow"):
                          params={name: cp})
 
 
-def closed_loop(controller, case=1, params=None, nominal=None, gains=None, centres=None,
+def closed_loop(controller, case=1, *, params=None, nominal=None, gains=None, centres=None,
                 disturbance_on=True, name="loop"):
     """The closed loop of Figure 9 built with :func:`control.interconnect`.
 
@@ -350,8 +347,7 @@ def closed_loop(controller, case=1, params=None, nominal=None, gains=None, centr
         (u1, u2 and its diagnostics).  Initial state:
         :func:`closed_loop_initial_state`.
     """
-    params = Parameters() if params is None else params
-    nominal = nominal_parameters(params) if nominal is None else nominal
+    params, nominal = resolve_models(params, nominal)
     # the planner is part of the controller: it knows the nominal model only
     plan = build_trajectory(TrajectorySpec.for_case(case, nominal))
     if isinstance(controller, Controller):
@@ -361,7 +357,7 @@ def closed_loop(controller, case=1, params=None, nominal=None, gains=None, centr
         ctrl = controller
     else:
         check_controller(controller)
-        ctrl = paper_controller(controller, gains, nominal, centres, traj=plan)
+        ctrl = paper_controller(controller, gains, nominal, centres=centres, traj=plan)
     theta0 = rest_state(params)[0]
     blocks = [trajectory(case, nominal, "traj", theta0=theta0), _controller_block(ctrl, "ctrl"),
               plant(params, "plant")]
@@ -387,7 +383,7 @@ def closed_loop_initial_state(sys, params=None, controller=None):
     controller : Controller, optional
         Its controller (for a non-zero ``x0``; default zeros).
     """
-    params = Parameters() if params is None else params
+    params = resolve_parameters(params)
     x0 = np.zeros(sys.nstates)
     x_plant = rest_state(params)
     for i, state in enumerate(STATE_NAMES):

@@ -22,6 +22,7 @@ from erectctl.analysis import linear as an_linear
 from erectctl.analysis import frequency as an_frequency
 from erectctl.model import kinematics
 from erectctl.simulation import fused
+from erectctl.simulation.laws import loop_functions
 from erectctl.controllers.gains import paper_controller_vector
 from erectctl.controllers.paper import paper_controller
 from erectctl.controllers import C_EPS_SIGN, Gains, PIDGains
@@ -173,9 +174,9 @@ def _held_loop_rhs(kind, op):
     ctrl = paper_controller(kind, PIDGains() if kind == "PID-CC" else Gains(), nominal)
     tr = build_trajectory(TrajectorySpec.for_case(1, params))
     # theta0 = theta_end makes the shifted reference constant at theta_end.
-    p = fused.pack_closed_loop(params._packed, ctrl, tr.knots, tr.coeffs, op.theta0,
-                               op.theta0, disturbance=False)
-    rhs = fused.loop_functions(ctrl).rhs
+    p = fused.pack_closed_loop(params.packed(), ctrl, knots=tr.knots, coeffs=tr.coeffs,
+                               theta0=op.theta0, theta_end=op.theta0, disturbance=False)
+    rhs = loop_functions(ctrl).rhs
     return lambda x: rhs(0.0, x, p)
 
 

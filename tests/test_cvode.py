@@ -470,9 +470,10 @@ def test_libraries_through_scikit_sundaes_extension():
     # the fallback when the wheel's library folder is not found
     import glob
     import os
-    pkg = C._sksundae_dir()
+    from erectctl.simulation import sundials
+    pkg = sundials._sksundae_dir()
     ext = glob.glob(os.path.join(pkg, "_cy_cvode*.so"))
-    lib = C._open(ext[:1], ext[0])
+    lib = sundials._open(ext[:1], ext[0])
     assert lib.version == C.sundials_version()
 
 
@@ -480,6 +481,7 @@ _LIBDIR_SCRIPT = textwrap.dedent("""
     import numpy as np
     from erectctl._jit import njit
     from erectctl.simulation import cvode as C
+    from erectctl.simulation import sundials
 
     @njit
     def decay(t, x, p):
@@ -487,7 +489,7 @@ _LIBDIR_SCRIPT = textwrap.dedent("""
 
     try:
         res = C.integrate(decay, [1.0], np.zeros(0), [0.0, 1.0])
-        print("ok", res.success, C._lib().origin)
+        print("ok", res.success, sundials.load().origin)
     except C.CvodeError as exc:
         print("error", exc)
 """)
@@ -657,8 +659,8 @@ _CACHE_MODULE = textwrap.dedent("""
     files = sum(len(f) for _r, _d, f in os.walk(cache))
     print(json.dumps({"segments": [sum(segments.stats.cache_hits.values()),
                                    sum(segments.stats.cache_misses.values())],
-                      "march": [sum(C._march.stats.cache_hits.values()),
-                                sum(C._march.stats.cache_misses.values())],
+                      "march": [sum(C.march.stats.cache_hits.values()),
+                                sum(C.march.stats.cache_misses.values())],
                       "files": files}))
 """)
 

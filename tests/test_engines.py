@@ -103,8 +103,8 @@ for modname, m in list(sys.modules.items()):
             hits[mod + "." + name] = sum(obj.stats.cache_hits.values())
             misses[mod + "." + name] = sum(obj.stats.cache_misses.values())
 # the cfunc CVODE calls (rhs_rise_tas is linked into it, never loaded alone)
-from erectctl.simulation import cvode, fused
-cf = cvode.rhs_cfunc(fused.rhs_rise_tas)
+from erectctl.simulation import cvode, laws
+cf = cvode.rhs_cfunc(laws.rhs_rise_tas)
 hits["simulation.cvode.rhs_cfunc(rhs_rise_tas)"] = cf.cache_hits
 misses["simulation.cvode.rhs_cfunc(rhs_rise_tas)"] = int(cf.cache_hits == 0)
 print(json.dumps({"hits": hits, "misses": misses}))
@@ -128,5 +128,5 @@ def test_second_process_compiles_nothing(tmp_path):
     assert sum(first["misses"].values()) > 0                 # the first one compiled
     assert {k: v for k, v in second["misses"].items() if v} == {}
     for name in ("simulation.cvode.rhs_cfunc(rhs_rise_tas)",
-                 "simulation.fused.series_rise_tas", "simulation.cvode._march"):
+                 "simulation.laws.series_rise_tas", "simulation.cvcall.march"):
         assert second["hits"][name] >= 1, name

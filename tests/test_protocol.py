@@ -20,6 +20,7 @@ from erectctl.controllers.paper import RISE_TAS_OUTPUTS, paper_controller
 from erectctl.controllers.rise import rise_law
 from erectctl.model.sensors import MEASUREMENT_NAMES
 from erectctl.simulation import fused
+from erectctl.simulation.laws import loop_functions
 from erectctl.simulation.closed_loop import closed_loop_problem
 from helpers import REPO
 
@@ -177,8 +178,8 @@ def test_paper_controller_by_object_and_by_name_give_the_same_run():
 def test_fused_loop_reads_the_declared_measurements_in_order(user):
     ctrl = user.pi_cross_coupling()
     prob = closed_loop_problem(ctrl, case=1)
-    fns = fused.loop_functions(ctrl)
-    assert fns is fused.loop_functions(ctrl)            # compiled once per process
+    fns = loop_functions(ctrl)
+    assert fns is loop_functions(ctrl)            # compiled once per process
     x = prob.x0.copy()
     series = fns.series(np.array([1.0]), np.ascontiguousarray(x[None, :]), prob.p)
     cols = list(erectctl.OUTPUT_NAMES) + list(fused.signal_names(ctrl))

@@ -23,6 +23,7 @@ import pytest
 import erectctl
 from erectctl import CONTROLLER_NAMES, Gains
 from erectctl.simulation import fused
+from erectctl.simulation.laws import loop_functions
 from erectctl.controllers import controller_vector
 from erectctl.controllers.paper import paper_controller
 from erectctl.model.dynamics import OUTPUT_NAMES
@@ -122,9 +123,10 @@ def test_allocation_holds_at_every_sample(full_runs, default_params, case, name)
                            robust=name != "RFC-TAS", traj=traj)
     ctrl = paper_controller(name, Gains(), nominal, traj=traj)
     np.testing.assert_array_equal(ctrl.parameters, cp)
-    p = fused.pack_closed_loop(default_params.packed(), ctrl, traj.knots, traj.coeffs,
-                               erectctl.rest_state(default_params)[0], traj.spec.theta_end)
-    series = fused.loop_functions(ctrl).series(res.t, np.ascontiguousarray(res.states), p)
+    p = fused.pack_closed_loop(default_params.packed(), ctrl, knots=traj.knots,
+                               coeffs=traj.coeffs, theta0=erectctl.rest_state(default_params)[0],
+                               theta_end=traj.spec.theta_end)
+    series = loop_functions(ctrl).series(res.t, np.ascontiguousarray(res.states), p)
     cols = list(OUTPUT_NAMES) + list(fused.signal_names(ctrl))
     a3, a4, Ft = (series[:, cols.index(k)] for k in ("alpha3", "alpha4", "F_t"))
     np.testing.assert_allclose(Ft, res.signals["F_t"], rtol=1e-12)   # same loop

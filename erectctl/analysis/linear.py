@@ -33,7 +33,7 @@ import numpy as np
 from .._lazy import control
 from .._validate import check_real
 from ..controllers.gains import check_controller
-from ..controllers.nominal import nominal_parameters
+from ..controllers.nominal import resolve_models
 from ..controllers.protocol import Controller
 from ..errors import OperatingPointError, ParameterError
 from ..model.dynamics import (OUTPUT_NAMES, cylinder_offset,
@@ -211,8 +211,8 @@ def _least_squares_hold(op, evaluate, n_states, scales):
 def _held_controller(controller, op, gains=None, nominal=None, weights=None):
     """The controller at the hold ``op`` (reference x1d = theta0, derivatives 0)."""
     params = op.params
-    nominal = nominal_parameters(params) if nominal is None else nominal
-    ctrl = resolve_controller(controller, params, nominal, gains)
+    params, nominal = resolve_models(params, nominal)
+    ctrl = resolve_controller(controller, params, nominal, gains=gains)
     pp = params.packed()
     ref = np.array([op.theta0, 0.0, 0.0, 0.0])
     index = ctrl.measurement_index

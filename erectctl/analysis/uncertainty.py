@@ -86,7 +86,7 @@ def run_states(result, params=None, nominal=None):
     if result.engine == "compiled":
         return X[:, :N_STATES], X[:, N_STATES:]
     nominal = nominal_parameters(params) if nominal is None else nominal
-    sys_ = closed_loop(result.controller, result.case, params, nominal)
+    sys_ = closed_loop(result.controller, result.case, params=params, nominal=nominal)
     idx = sys_.state_index
     plant = X[:, [idx[f"plant_{name}"] for name in STATE_NAMES]]
     ctrl = [label for label in sys_.state_labels if label.startswith("ctrl_")]
@@ -161,8 +161,8 @@ def _closed_loop_run(kind, case, gains, params, nominal, disturbance, dt):
     from scipy.integrate import solve_ivp
 
 
-    prob = closed_loop_problem(kind, case, params, nominal, coerce_gains(kind, gains), None,
-                               disturbance)
+    prob = closed_loop_problem(kind, case, params=params, nominal=nominal,
+                               gains=coerce_gains(kind, gains), disturbance=disturbance)
     traj, p, x0 = prob.traj, prob.p, prob.x0
     t_final = traj.duration + 1.0
     sol = solve_ivp(prob.rhs, (0.0, t_final), x0, method="LSODA", rtol=1e-7, atol=1e-9,

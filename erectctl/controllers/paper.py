@@ -29,7 +29,7 @@ from .gains import (C_AW_MODE, C_AW_WIDTH, C_BETA, C_COLL_LAMBDA, C_COLL_MODE, C
                     C_NN_N, C_NN_OFFSET, C_NN_SCALE, C_NN_WIDTH, C_NOMINAL, P_KC, P_KD, P_KI,
                     P_KP, P_NOMINAL, check_controller, paper_controller_vector, pid_vector)
 from .nn import N_INPUT
-from .nominal import nominal_areas, nominal_inertia, nominal_parameters, nominal_thrust
+from .nominal import nominal_areas, nominal_inertia, nominal_thrust, resolve_models
 from .pid import pid_cc_law
 from .protocol import Controller
 from .rise import (RISE_FIXED_STATES, anti_windup_factor, apply_anti_windup, rise_law,
@@ -212,7 +212,7 @@ def _rest_thrust(nominal):
     return ld.m * ld.g * ld.L8 * math.cos(ld.beta2) / tau
 
 
-def paper_controller(kind, gains=None, nominal=None, centres=None, allocation="fixed",
+def paper_controller(kind, gains=None, nominal=None, *, centres=None, allocation="fixed",
                      adaptation=None, traj=None):
     """The paper's controller ``kind`` as a :class:`~erectctl.controllers.protocol.Controller`.
 
@@ -259,7 +259,7 @@ def paper_controller(kind, gains=None, nominal=None, centres=None, allocation="f
                              f"{kind}")
     if adaptation is not None and allocation != "adaptive":
         raise ParameterError("adaptation gains need allocation='adaptive'")
-    nominal = nominal_parameters() if nominal is None else nominal
+    nominal = resolve_models(None, nominal)[1]
     gain_set = gains if isinstance(gains, GainSet) else None
     gains = coerce_gains(kind, gains)
     if kind == "PID-CC":

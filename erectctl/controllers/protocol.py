@@ -54,6 +54,7 @@ import math
 import re
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 from numba import types
 from numba.core.registry import CPUDispatcher
@@ -62,7 +63,8 @@ from ..errors import ParameterError
 from ..model.dynamics import STATE_NAMES
 from ..model.sensors import MEASUREMENT_NAMES
 
-__all__ = ["Controller", "LAW_TYPE", "REFERENCE_NAMES", "MEASUREMENT_NAMES", "law_signature"]
+__all__ = ["Controller", "LAW_TYPE", "REFERENCE_NAMES", "MEASUREMENT_NAMES", "law_signature",
+           "is_law"]
 
 #: The reference a law receives, in order.
 REFERENCE_NAMES = ("x1d", "dx1d", "ddx1d", "dddx1d")
@@ -87,6 +89,114 @@ def _names(what, values, owner):
     if dup:
         raise ParameterError(f"{owner}: {what} has duplicate names {dup}")
     return values
+
+
+def is_law(law):
+    """True if ``law`` can be a controller's law: a numba dispatcher, or any Python
+    function when numba's JIT is disabled (``NUMBA_DISABLE_JIT=1``: ``njit`` then
+    returns the function itself, which every engine runs as Python)."""
+    if isinstance(law, CPUDispatcher):
+        return True
+    return bool(numba.config.DISABLE_JIT) and callable(law)
+
+
+def _check_name(name):
+    """The owner label of the messages, after checking the controller's name."""
+    if not isinstance(name, str) or not name.strip():
+        raise ParameterError(f"controller name must be a non-empty string, got {name!r}")
+    return f"controller {name!r}"
+
+
+def _check_law(owner, law):
+    if not is_law(law):
+        raise ParameterError(f"{owner}: law must be a numba-compiled function (decorate "
+                             f"it with erectctl.njit), got {type(law).__name__}")
+
+
+def _check_parameters(owner, params, parameter_names):
+    """(read-only vector, names) of the parameters given as a dict or a vector."""
+    if isinstance(params, dict):
+        names = _names("parameter names", tuple(params), owner)
+        values = [params[k] for k in names]
+    else:
+        values = params
+        if parameter_names is None:
+            names = tuple(f"p{i}" for i in range(len(np.atleast_1d(params))))
+        else:
+            names = tuple(parameter_names)
+    try:
+        cp = np.array(values, dtype=float).ravel()
+    except (TypeError, ValueError):
+        raise ParameterError(f"{owner}: parameters must be real numbers, got "
+                             f"{values!r}") from None
+    if len(names) != cp.size:
+        raise ParameterError(f"{owner}: {cp.size} parameters but {len(names)} names")
+    bad = [n for n, v in zip(names, cp) if not math.isfinite(v)]
+    if bad:
+        raise ParameterError(f"{owner}: parameter(s) {bad} are not finite")
+    cp.setflags(write=False)
+    return cp, names
+
+
+def _check_measurements(owner, measurements):
+    meas = _names("measurements", measurements, owner)
+    unknown = [m for m in meas if m not in MEASUREMENT_NAMES]
+    if unknown:
+        raise ParameterError(f"{owner}: unknown measurement(s) {unknown}; a controller "
+                             f"may read {', '.join(MEASUREMENT_NAMES)}")
+    return meas
+
+
+def _check_states(owner, states):
+    states = _names("states", states, owner)
+    clash = sorted(set(states) & set(STATE_NAMES))
+    if clash:
+        raise ParameterError(f"{owner}: state names {clash} are plant states; choose "
+                             f"other names")
+    return states
+
+
+def _check_outputs(owner, outputs):
+    outputs = _names("outputs", outputs, owner)
+    if outputs[:2] != ("u1", "u2"):
+        raise ParameterError(f"{owner}: outputs must start with 'u1', 'u2' (the pump "
+                             f"commands [V]), got {outputs!r}")
+    clash = sorted(set(outputs) & set(REFERENCE_NAMES + MEASUREMENT_NAMES))
+    if clash:
+        raise ParameterError(f"{owner}: output names {clash} clash with input names")
+    return outputs
+
+
+def _check_x0(owner, x0_given, states):
+    x0 = np.zeros(len(states)) if x0_given is None else np.array(x0_given, dtype=float)
+    if x0.shape != (len(states),) or not np.all(np.isfinite(x0)):
+        raise ParameterError(f"{owner}: x0 must be {len(states)} finite numbers, got "
+                             f"{x0_given!r}")
+    x0.setflags(write=False)
+    return x0
+
+
+def _check_scales(owner, given, states):
+    scales = np.ones(len(states)) if given is None else np.array(given, dtype=float)
+    if scales.shape != (len(states),) or not np.all(scales > 0) \
+            or not np.all(np.isfinite(scales)):
+        raise ParameterError(f"{owner}: state_scales must be {len(states)} positive "
+                             f"numbers, got {given!r}")
+    scales.setflags(write=False)
+    return scales
+
+
+def _check_hold_state(owner, hold_state):
+    if hold_state is not None and not callable(hold_state):
+        raise ParameterError(f"{owner}: hold_state must be callable")
+
+
+def _check_linear_states(owner, given, states):
+    keep = states if given is None else _names("linear_states", given, owner)
+    extra = [s for s in keep if s not in states]
+    if extra:
+        raise ParameterError(f"{owner}: linear_states {extra} are not states")
+    return keep
 
 
 @dataclass(frozen=True, eq=False)
@@ -154,79 +264,22 @@ class Controller:
     info: dict = field(default_factory=dict, repr=False)
 
     def __post_init__(self):
-        if not isinstance(self.name, str) or not self.name.strip():
-            raise ParameterError(f"controller name must be a non-empty string, got "
-                                 f"{self.name!r}")
-        owner = f"controller {self.name!r}"
-        if not isinstance(self.law, CPUDispatcher):
-            raise ParameterError(f"{owner}: law must be a numba-compiled function (decorate "
-                                 f"it with erectctl.njit), got {type(self.law).__name__}")
-        params = self.parameters
-        if isinstance(params, dict):
-            names = _names("parameter names", tuple(params), owner)
-            values = [params[k] for k in names]
-        else:
-            if self.parameter_names is None:
-                values = params
-                names = tuple(f"p{i}" for i in range(len(np.atleast_1d(params))))
-            else:
-                names = tuple(self.parameter_names)
-                values = params
-        try:
-            cp = np.array(values, dtype=float).ravel()
-        except (TypeError, ValueError):
-            raise ParameterError(f"{owner}: parameters must be real numbers, got "
-                                 f"{values!r}") from None
-        if len(names) != cp.size:
-            raise ParameterError(f"{owner}: {cp.size} parameters but {len(names)} names")
-        bad = [n for n, v in zip(names, cp) if not math.isfinite(v)]
-        if bad:
-            raise ParameterError(f"{owner}: parameter(s) {bad} are not finite")
-        cp.setflags(write=False)
-        object.__setattr__(self, "parameters", cp)
-        object.__setattr__(self, "parameter_names", names)
-        meas = _names("measurements", self.measurements, owner)
-        unknown = [m for m in meas if m not in MEASUREMENT_NAMES]
-        if unknown:
-            raise ParameterError(f"{owner}: unknown measurement(s) {unknown}; a controller "
-                                 f"may read {', '.join(MEASUREMENT_NAMES)}")
-        object.__setattr__(self, "measurements", meas)
-        states = _names("states", self.states, owner)
-        clash = sorted(set(states) & set(STATE_NAMES))
-        if clash:
-            raise ParameterError(f"{owner}: state names {clash} are plant states; choose "
-                                 f"other names")
-        object.__setattr__(self, "states", states)
-        outputs = _names("outputs", self.outputs, owner)
-        if outputs[:2] != ("u1", "u2"):
-            raise ParameterError(f"{owner}: outputs must start with 'u1', 'u2' (the pump "
-                                 f"commands [V]), got {outputs!r}")
-        clash = sorted(set(outputs) & set(REFERENCE_NAMES + MEASUREMENT_NAMES))
-        if clash:
-            raise ParameterError(f"{owner}: output names {clash} clash with input names")
-        object.__setattr__(self, "outputs", outputs)
-        x0 = np.zeros(len(states)) if self.x0 is None else np.array(self.x0, dtype=float)
-        if x0.shape != (len(states),) or not np.all(np.isfinite(x0)):
-            raise ParameterError(f"{owner}: x0 must be {len(states)} finite numbers, got "
-                                 f"{self.x0!r}")
-        x0.setflags(write=False)
-        object.__setattr__(self, "x0", x0)
-        scales = (np.ones(len(states)) if self.state_scales is None
-                  else np.array(self.state_scales, dtype=float))
-        if scales.shape != (len(states),) or not np.all(scales > 0) \
-                or not np.all(np.isfinite(scales)):
-            raise ParameterError(f"{owner}: state_scales must be {len(states)} positive "
-                                 f"numbers, got {self.state_scales!r}")
-        scales.setflags(write=False)
-        object.__setattr__(self, "state_scales", scales)
-        keep = states if self.linear_states is None else _names("linear_states",
-                                                               self.linear_states, owner)
-        extra = [s for s in keep if s not in states]
-        if extra:
-            raise ParameterError(f"{owner}: linear_states {extra} are not states")
-        object.__setattr__(self, "linear_states", keep)
-        if self.hold_state is not None and not callable(self.hold_state):
-            raise ParameterError(f"{owner}: hold_state must be callable")
+        owner = _check_name(self.name)
+        _check_law(owner, self.law)
+        cp, names = _check_parameters(owner, self.parameters, self.parameter_names)
+        self._set(parameters=cp, parameter_names=names)
+        self._set(measurements=_check_measurements(owner, self.measurements))
+        self._set(states=_check_states(owner, self.states))
+        self._set(outputs=_check_outputs(owner, self.outputs))
+        self._set(x0=_check_x0(owner, self.x0, self.states))
+        self._set(state_scales=_check_scales(owner, self.state_scales, self.states))
+        self._set(linear_states=_check_linear_states(owner, self.linear_states, self.states))
+        _check_hold_state(owner, self.hold_state)
+
+    def _set(self, **values):
+        """Store checked values on the frozen instance."""
+        for name, value in values.items():
+            object.__setattr__(self, name, value)
 
     # -- numbers -----------------------------------------------------------
     @property

@@ -18,7 +18,7 @@ from ..blocks import closed_loop, closed_loop_initial_state
 from ..controllers.gains import check_controller
 from ..controllers.paper import paper_controller
 from ..controllers.protocol import Controller
-from ..controllers.nominal import nominal_parameters
+from ..controllers.nominal import resolve_models
 from ..controllers.trajectory import TrajectorySpec, build_trajectory
 from .._validate import check_bool, check_choice, check_duration, check_int, check_step, \
     check_str
@@ -27,6 +27,7 @@ from ..model.dynamics import OUTPUT_NAMES, STATE_NAMES
 from ..model.equilibrium import rest_state
 from ..model.parameters import Parameters
 from . import fused
+from .laws import loop_functions
 from .cvode import STATUS_MESSAGES, integrate, rhs_cfunc
 from .limits import (DT_MAX, DT_MIN, T_FINAL_MAX,
                      check_grid, check_parameters, check_rtol)
@@ -95,7 +96,7 @@ def _grid(traj, t_final, dt):
     return np.arange(0.0, t_final + 0.5 * dt, dt)
 
 
-def resolve_controller(controller, params=None, nominal=None, gains=None, centres=None,
+def resolve_controller(controller, params=None, nominal=None, *, gains=None, centres=None,
                        traj=None):
     """The :class:`~erectctl.controllers.protocol.Controller` a run uses.
 
@@ -119,20 +120,17 @@ def resolve_controller(controller, params=None, nominal=None, gains=None, centre
                                  f"by name")
         return controller
     check_controller(controller)
-    if nominal is None:
-        nominal = nominal_parameters(Parameters() if params is None else params)
-    return paper_controller(controller, gains, nominal, centres, traj=traj)
+    params, nominal = resolve_models(params, nominal)
+    return paper_controller(controller, gains, nominal, centres=centres, traj=traj)
 
 
 def _loop_setup(controller, case, params, nominal, gains, centres):
     case = _check_case(case)
-    check_parameters("params", params)
-    check_parameters("nominal", nominal)
-    params = Parameters() if params is None else params
-    nominal = nominal_parameters(params) if nominal is None else nominal
+    params, nominal = resolve_models(params, nominal)
     # the planner is part of the controller: it knows the nominal model only
     traj = build_trajectory(TrajectorySpec.for_case(case, nominal))
-    ctrl = resolve_controller(controller, params, nominal, gains, centres, traj)
+    ctrl = resolve_controller(controller, params, nominal, gains=gains, centres=centres,
+                              traj=traj)
     return params, nominal, traj, ctrl
 
 
@@ -150,8 +148,9 @@ class ClosedLoopProblem:
         State names (plant, then controller).
     traj : erectctl.controllers.trajectory.Trajectory
     controller : Controller
-    functions : erectctl.simulation.fused.LoopFunctions
-        The compiled right-hand side and series of the controller's law.
+    functions : erectctl.simulation.laws.LoopFunctions
+        The compiled right-hand side, series and sampled loop of the
+        controller's law (from the law registry).
     params, nominal : Parameters
     """
 
@@ -176,7 +175,7 @@ class ClosedLoopProblem:
         return lambda t, x: fn(t, x, p)
 
 
-def closed_loop_problem(controller, case=1, params=None, nominal=None, gains=None,
+def closed_loop_problem(controller, case=1, *, params=None, nominal=None, gains=None,
                         centres=None, disturbance=True):
     """Set up the fused closed loop of ``controller`` on ``case`` (see :func:`simulate`)."""
     params, nominal, traj, ctrl = _loop_setup(controller, case, params, nominal, gains,
@@ -184,10 +183,11 @@ def closed_loop_problem(controller, case=1, params=None, nominal=None, gains=Non
     x_plant = rest_state(params)
     names = list(STATE_NAMES) + list(ctrl.states)
     x0 = np.concatenate([x_plant, ctrl.x0])
-    p = fused.pack_closed_loop(params.packed(), ctrl, traj.knots, traj.coeffs, x_plant[0],
-                               traj.spec.theta_end, disturbance)
+    p = fused.pack_closed_loop(params.packed(), ctrl, knots=traj.knots, coeffs=traj.coeffs,
+                               theta0=x_plant[0], theta_end=traj.spec.theta_end,
+                               disturbance=disturbance)
     return ClosedLoopProblem(x0=x0, p=p, names=names, traj=traj, controller=ctrl,
-                             functions=fused.loop_functions(ctrl), params=params,
+                             functions=loop_functions(ctrl), params=params,
                              nominal=nominal)
 
 
@@ -204,7 +204,8 @@ def _signals(series, ctrl, t):
 
 def _simulate_compiled(controller, case, params, nominal, gains, centres, t_final, rtol, dt,
                        disturbance, solver):
-    prob = closed_loop_problem(controller, case, params, nominal, gains, centres, disturbance)
+    prob = closed_loop_problem(controller, case, params=params, nominal=nominal, gains=gains,
+                               centres=centres, disturbance=disturbance)
     x0, p, names, traj, ctrl = prob.x0, prob.p, prob.names, prob.traj, prob.controller
     t = _grid(traj, t_final, dt)
     rhs_cfunc(prob.functions.rhs)        # compile (or load) before the clock starts
@@ -219,18 +220,21 @@ def _simulate_compiled(controller, case, params, nominal, gains, centres, t_fina
         t, X = t[:n], X[:n]
         failure = (float(t[-1]), f"{res.message} ({solver}, {ctrl.name}, case {case})")
     series = prob.functions.series(t, X, p)
-    return make_result(ctrl.name, case, "compiled", t, _signals(series, ctrl, t), wall,
-                       res.n_rhs, traj.duration, X, names, prob.params,
-                       traj.spec.theta_end, failure)
+    return make_result(kind=ctrl.name, case=case, engine="compiled", t=t,
+                       signals=_signals(series, ctrl, t), wall=wall, n_rhs=res.n_rhs,
+                       t_end=traj.duration, states=X, state_names=names, params=prob.params,
+                       theta_end=traj.spec.theta_end, failure=failure)
 
 
 def _simulate_sampled(controller, case, params, nominal, gains, centres, t_final, rtol, dt,
                       disturbance, sample_time, delay, sensors):
-    prob = closed_loop_problem(controller, case, params, nominal, gains, centres, disturbance)
+    prob = closed_loop_problem(controller, case, params=params, nominal=nominal, gains=gains,
+                               centres=centres, disturbance=disturbance)
     ctrl, traj = prob.controller, prob.traj
     t = _grid(traj, t_final, dt)
     start = time.perf_counter()
-    run = run_sampled(prob, t, sample_time, delay, sensors, rtol, plant_atol())
+    run = run_sampled(prob, t, sample_time_s=sample_time, delay=delay, sensors=sensors,
+                      rtol=rtol, atol_plant=plant_atol())
     wall = time.perf_counter() - start
     t, failure = run.t, None
     if run.flag < 0:
@@ -247,18 +251,22 @@ def _simulate_sampled(controller, case, params, nominal, gains, centres, t_final
         if name != "tracking_error" and name not in signals:
             signals[name] = np.zeros_like(t)
     states = np.hstack([run.X, run.XC])
-    return make_result(ctrl.name, case, "compiled", t, signals, wall, run.stats["n_rhs"],
-                       traj.duration, states, prob.names, prob.params, traj.spec.theta_end,
-                       failure)
+    return make_result(kind=ctrl.name, case=case, engine="compiled", t=t, signals=signals,
+                       wall=wall, n_rhs=run.stats["n_rhs"], t_end=traj.duration,
+                       states=states, state_names=prob.names, params=prob.params,
+                       theta_end=traj.spec.theta_end, failure=failure)
 
 
-def _simulate_control(controller, case, params, nominal, gains, centres, t_final, rtol, dt,
-                      disturbance, solver):
-    params, nominal, traj, ctrl = _loop_setup(controller, case, params, nominal, gains,
-                                              centres)
-    sys = closed_loop(ctrl, case, params, nominal, disturbance_on=disturbance)
-    x0 = closed_loop_initial_state(sys, params, ctrl)
-    t = _grid(traj, t_final, dt)
+def _count_rhs_calls(sys):
+    """Count the right-hand-side evaluations of ``sys``: a one-element list, updated.
+
+    :func:`control.input_output_response` reports no evaluation count, and
+    python-control offers no hook for one.  This wraps the system's
+    ``_rhs``, python-control's (private) function of ``(t, x, u)`` that
+    scipy's solver calls, on this freshly built instance only (no other
+    system is touched).  It is the one use of a python-control internal in
+    the package; a python-control without ``_rhs`` raises AttributeError here.
+    """
     calls = [0]
     base_rhs = sys._rhs
 
@@ -266,9 +274,18 @@ def _simulate_control(controller, case, params, nominal, gains, centres, t_final
         calls[0] += 1
         return base_rhs(tt, x, u)
 
-    # input_output_response reports no evaluation count; count them on this
-    # (private, freshly built) system instance.
     sys._rhs = counted_rhs
+    return calls
+
+
+def _simulate_control(controller, case, params, nominal, gains, centres, t_final, rtol, dt,
+                      disturbance, solver):
+    params, nominal, traj, ctrl = _loop_setup(controller, case, params, nominal, gains,
+                                              centres)
+    sys = closed_loop(ctrl, case, params=params, nominal=nominal, disturbance_on=disturbance)
+    x0 = closed_loop_initial_state(sys, params, ctrl)
+    t = _grid(traj, t_final, dt)
+    calls = _count_rhs_calls(sys)
     start = time.perf_counter()
     resp = control.input_output_response(
         sys, t, 0, x0, solve_ivp_method=solver, ignore_errors=True,
@@ -284,12 +301,13 @@ def _simulate_control(controller, case, params, nominal, gains, centres, t_final
     for name in RESULT_SIGNALS:
         if name != "tracking_error" and name not in signals:
             signals[name] = np.zeros_like(t)
-    return make_result(ctrl.name, case, "control", t, signals, wall, calls[0], traj.duration,
-                       np.asarray(resp.states).T, resp.state_labels, params,
-                       traj.spec.theta_end, failure)
+    return make_result(kind=ctrl.name, case=case, engine="control", t=t, signals=signals,
+                       wall=wall, n_rhs=calls[0], t_end=traj.duration,
+                       states=np.asarray(resp.states).T, state_names=resp.state_labels,
+                       params=params, theta_end=traj.spec.theta_end, failure=failure)
 
 
-def simulate(controller, case=1, engine="compiled", params=None, nominal=None, gains=None,
+def simulate(controller, case=1, *, engine="compiled", params=None, nominal=None, gains=None,
              centres=None, t_final=None, rtol=1e-6, dt=DT_OUT, disturbance=True, solver=None,
              sample_time=None, delay=0.0, sensors=None):
     """Simulate one controller on one erection case of Section 4.

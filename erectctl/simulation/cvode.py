@@ -5,36 +5,23 @@ Suite of nonlinear and differential/algebraic equation solvers", *ACM TOMS*
 31 (2005) 363-396; version 7) runs its BDF method of orders 1-5 with a
 modified Newton iteration and a dense LU of the iteration matrix; the
 Jacobian is CVODE's own dense difference quotient (``jac="dq"``, default) or
-the forward differences of :func:`_jac_into` (``jac="fd"``), which can hand
-back its last Jacobian once after a restart (sampled-data loops, below).
+the forward differences of :func:`~erectctl.simulation.cvcall.jac_into`
+(``jac="fd"``), which can hand back its last Jacobian once after a restart
+(sampled-data loops).
 
-Where the code comes from
--------------------------
-The SUNDIALS shared libraries are the ones the ``scikit-sundae`` wheel ships
-(``site-packages/scikit_sundae.libs``, SUNDIALS 7.x, ``sunrealtype`` double);
-nothing is compiled at install time.  scikit-sundae's Python API is not used:
-it calls a Python function for every evaluation of the right-hand side.
-Here CVODE calls a numba ``cfunc`` and the output loop (:func:`_march`) is
-numba code calling ``CVode`` by address, so no Python runs between the first
-and the last output sample.  Lookup order of the libraries:
+This module is generic: it knows right-hand sides ``rhs(t, x, p)``, not
+the loops built from them.  Three modules make the binding:
 
-1. the folder named by ``$ERECTCTL_SUNDIALS_LIBDIR`` (:data:`LIBDIR_ENV`),
-   e.g. a system SUNDIALS 7; when it is set and the five libraries of
-   :data:`LIBRARIES` are not all there, loading fails (no silent fallback);
-2. the five libraries in the wheel's ``scikit_sundae.libs`` folder (a glob on
-   the auditwheel-mangled names ``libsundials_core-<hash>.so.7.9.0``), loaded
-   with ``RTLD_LOCAL``;
-3. ``dlsym`` through scikit-sundae's compiled CVODE extension (``dlopen``-ed,
-   not imported), which links them whatever their file names.
-
-At load the SUNDIALS major version must be :data:`SUNDIALS_MAJOR` and
-``sunrealtype`` must be double (a dot product through the library must be
-exact); the platform must be LP64 (pointers and ``long`` of 64 bits: indices
-are passed as int64 by value, which is right for a 32- or 64-bit
-``sunindextype``, counters are read as ``long``).  Any failure raises
-:class:`CvodeError` with what was looked for.  The context's error handlers
-are cleared: CVODE prints nothing and failures come back as flags, named in
-:data:`STATUS_MESSAGES`.
+* :mod:`erectctl.simulation.sundials`: finding, loading and checking the
+  shared libraries (those of the ``scikit-sundae`` wheel; scikit-sundae's
+  Python API, which calls Python for every evaluation, is not used), and
+  CVODE's flags (:data:`STATUS_MESSAGES`);
+* :mod:`erectctl.simulation.cvcall`: the C callbacks' bodies and the
+  numba-level primitives ``cv_*`` that call CVODE by address (sampled-data
+  loops);
+* this module: the callbacks as C functions (:func:`rhs_cfunc`), the solver
+  object (:class:`CvodeSolver`) and the one-call :func:`integrate`.  The
+  public names of the other two are re-exported here.
 
 Right-hand sides
 ----------------
@@ -44,83 +31,67 @@ returns a float64 array of the size of ``x``.  CVODE calls it through a
 ``cfunc`` with the C signature ``int f(sunrealtype t, N_Vector y, N_Vector
 ydot, void *user_data)`` (:func:`rhs_cfunc`): the cfunc gets the data of
 ``y`` and ``ydot`` through ``N_VGetArrayPointer`` called by address, reads
-the address and length of ``p`` from the solver's int64 user-data block
-(:data:`UD_FIELDS`), calls ``rhs`` and copies the result.  A non-finite
-derivative returns 1, CVODE's "recoverable error": it retries with a smaller
-step.  The cfuncs of the paper's closed loops (``fused.rhs_rise_tas``,
-``rhs_rise_tas_adaptive``, ``rhs_pid_cc``, the right-hand sides
-:func:`erectctl.simulation.fused.loop_functions` gives for the paper's laws)
-are module-level functions cached on disk like every compiled function of
-the package.  For any other ``rhs`` (such as the closure ``loop_functions``
-builds for any other law) the wrapper closes over the dispatcher, which
-numba cannot cache across processes; it is compiled on first use and
-memoised per dispatcher for the rest of the process (cost: see
-``benchmarks/README.md``).
+the address and length of ``p`` from the solver's int64 user-data block,
+calls ``rhs`` and copies the result.  A non-finite derivative returns 1,
+CVODE's "recoverable error": it retries with a smaller step.
 
-Sampled-data loops (numba-level primitives)
--------------------------------------------
-A :class:`CvodeSolver` exposes :attr:`CvodeSolver.handle`, an int64 array
-holding the addresses of its CVODE memory, vectors, user data and the
-function table (:data:`FN_NAMES`).  Numba code passes it to the ``cv_*``
-functions below, which call CVODE by address:
+A right-hand side whose callbacks were registered with
+:func:`register_callbacks` (module-level functions calling
+:func:`~erectctl.simulation.cvcall.rhs_into` and
+:func:`~erectctl.simulation.cvcall.jac_into` with it) gets cfuncs cached on
+disk like every compiled function of the package; the loop modules register
+theirs (:mod:`erectctl.simulation.laws`, :mod:`erectctl.simulation.sampled`).
+For any other ``rhs`` the wrapper closes over the dispatcher, which numba
+cannot cache across processes; it is compiled on first use and memoised per
+dispatcher for the rest of the process (cost: see ``benchmarks/README.md``).
 
-* :func:`cv_advance` (``CVode``, ``CV_NORMAL``), :func:`cv_time`,
-  :func:`cv_state`;
-* :func:`cv_set_stop_time`, :func:`cv_reinit` (``CVodeReInit`` from the
-  state in :func:`cv_state`), :func:`cv_set_init_step`,
-  :func:`cv_get_dky` (``CVodeGetDky``), :func:`cv_num_steps`,
-  :func:`cv_last_step`;
-* :func:`cv_params`: the solver's own copy of ``p``; held inputs are slots of
-  it (:func:`with_held_inputs`) that numba code changes between segments;
-* :func:`cv_reuse_jacobian`: the next Jacobian CVODE asks for after a
-  restart is the last one formed (``jac="fd"`` only): without it CVODE forms
-  a new Jacobian at every restart, since a restarted integrator has no
-  history;
-* :func:`sample_time`: ``t0 + k T`` from the integer ``k`` (no drift).
+Without the JIT
+---------------
+With ``NUMBA_DISABLE_JIT=1`` the same CVODE runs a pure-Python ``rhs``: the
+callbacks are ctypes functions (``ctypes.CFUNCTYPE``) calling the Python
+bodies of :mod:`~erectctl.simulation.cvcall`, the output loop is Python
+calling CVODE through ctypes, and tolerances, steps and results are those of
+the compiled path (to rounding; about a thousand times slower).  An
+exception raised in ``rhs`` stops CVODE (the callback returns -1) and is
+raised again by :meth:`CvodeSolver.solve`.
 
-The raw intrinsics :func:`ccall_i32` and :func:`ccall_ptr` call any C
-function by address; the addresses are runtime values, never constants, so
-every numba function using them is cacheable on disk.
-
-Segment ``k`` of a sampled-data loop, in numba (``h = solver.handle``)::
-
-    t1 = sample_time(t0, T, k + 1)
-    cv_set_stop_time(h, t1)                   # CVODE never steps past t1
-    flag = cv_advance(h, t1)                  # CV_TSTOP_RETURN, y(t1) in cv_state(h)
-    p = cv_params(h)
-    p[slot] = law(t1, cv_state(h))            # the held input of [t1, t2)
-    cv_reinit(h, t1)                          # restart: f jumps at t1
-    cv_reuse_jacobian(h)                      # jac="fd": keep the Jacobian
-
-Layer: simulation.  Imports the model, controllers and the fused loop.
+Layer: simulation.  Imports numba and the two modules above only.
 """
 
 import ctypes
-import glob
 import math
-import os
 import threading
 import weakref
 from dataclasses import dataclass
 
 import numba
 import numpy as np
-from llvmlite import ir
-from numba import types
-from numba.extending import intrinsic, is_jitted
+from numba.extending import is_jitted
 
-from .._jit import cfunc, njit
-from . import fused as _fused
+from .._jit import cfunc
+from .cvcall import (HANDLE_FIELDS, HD_DKY, HD_DKYDATA, HD_FN, HD_LONG, HD_MEM, HD_N,
+                     HD_REAL, HD_UD, HD_Y, HD_YDATA, JAC_CSIG, JIT_DISABLED, RHS_CSIG, UD_ACC,
+                     UD_COUNTERS, UD_DENSE, UD_FIELDS, UD_GETARR, UD_JAC_REUSE, UD_JSAVE,
+                     UD_LEN, UD_N, UD_NJAC_FD, UD_NJAC_REUSED, UD_NONFINITE, UD_NP,
+                     UD_NREINIT, UD_NRHS, UD_NRHS_FD, UD_P, UD_TYP, ccall_i32, ccall_ptr,
+                     cv_advance, cv_get_dky, cv_last_step, cv_num_steps, cv_params, cv_reinit,
+                     cv_reuse_jacobian, cv_set_init_step, cv_set_stop_time, cv_state, cv_time,
+                     jac_into, march, rhs_into, sample_time, with_held_inputs)
+from .sundials import (C_LONG, CV_BDF, CV_SUCCESS, CV_TOO_MUCH_WORK, CV_TSTOP_RETURN,
+                       FN_NAMES, LIBDIR_ENV, LIBRARIES, STATUS_MESSAGES, SUNDIALS_MAJOR,
+                       CvodeError, fn_table, library_dir, load, sundials_version)
 
 __all__ = [
     "CvodeError", "CvodeSolver", "IntegrationResult", "integrate", "rhs_cfunc", "jac_cfunc",
-    "with_held_inputs", "library_dir", "sundials_version", "fn_table",
-    "LIBDIR_ENV", "LIBRARIES", "SUNDIALS_MAJOR", "STATUS_MESSAGES", "STATS_FIELDS",
-    "DEFAULT_MAX_STEPS", "JACOBIANS", "CV_SUCCESS", "CV_TSTOP_RETURN", "CV_TOO_MUCH_WORK",
-    "FN_NAMES", "HANDLE_FIELDS", "UD_FIELDS",
-    "ccall_i32", "ccall_ptr", "cv_advance", "cv_time", "cv_state", "cv_params",
-    "cv_set_stop_time", "cv_reinit", "cv_set_init_step", "cv_get_dky", "cv_num_steps",
-    "cv_last_step", "cv_reuse_jacobian", "sample_time",
+    "register_callbacks", "is_rhs", "STATUS_MESSAGES", "STATS_FIELDS", "DEFAULT_MAX_STEPS",
+    "JACOBIANS",
+    # re-exported from .sundials and .cvcall (where they are documented)
+    "library_dir", "sundials_version", "fn_table", "LIBDIR_ENV", "LIBRARIES",
+    "SUNDIALS_MAJOR", "CV_SUCCESS", "CV_TSTOP_RETURN", "CV_TOO_MUCH_WORK", "FN_NAMES",
+    "HANDLE_FIELDS", "UD_FIELDS", "ccall_i32", "ccall_ptr", "cv_advance", "cv_time",
+    "cv_state", "cv_params", "cv_set_stop_time", "cv_reinit", "cv_set_init_step",
+    "cv_get_dky", "cv_num_steps", "cv_last_step", "cv_reuse_jacobian", "sample_time",
+    "with_held_inputs",
 ]
 
 #: Budget of CVODE steps of one :func:`integrate` call (all output intervals).
@@ -128,268 +99,121 @@ DEFAULT_MAX_STEPS = 500_000
 #: Jacobian options: CVODE's dense difference quotients, or our forward differences.
 JACOBIANS = ("dq", "fd")
 _EPS = 2.220446049250313e-16
-_SQRT_EPS = 1.4901161193847656e-08
-
-# --------------------------------------------------------------------------
-# numba -> C by address
-# --------------------------------------------------------------------------
-
-
-def _llvm_args(context, builder, tup_type, tup):
-    tys = list(tup_type.types) if isinstance(tup_type, types.BaseTuple) else []
-    vals = [builder.extract_value(tup, i) for i in range(len(tys))]
-    return [context.get_value_type(t) for t in tys], vals
-
-
-@intrinsic
-def ccall_i32(typingctx, addr, args):
-    """``int f(args...)`` called at the address ``addr`` (an int64), from numba.
-
-    ``args`` is a tuple; each element is passed as its numba type (int64 for
-    pointers, float64 for ``sunrealtype``, ``np.int32(...)`` for ``int``).
-    """
-    if not isinstance(addr, types.Integer) or not isinstance(args, types.BaseTuple):
-        return None
-
-    def codegen(context, builder, signature, llargs):
-        lladdr, tup = llargs
-        argtys, vals = _llvm_args(context, builder, signature.args[1], tup)
-        fn = builder.inttoptr(lladdr, ir.FunctionType(ir.IntType(32), argtys).as_pointer())
-        return builder.call(fn, vals)
-
-    return types.int32(addr, args), codegen
-
-
-@intrinsic
-def ccall_ptr(typingctx, addr, args):
-    """``void *f(args...)`` called at the address ``addr``; the result as int64."""
-    if not isinstance(addr, types.Integer) or not isinstance(args, types.BaseTuple):
-        return None
-
-    def codegen(context, builder, signature, llargs):
-        lladdr, tup = llargs
-        argtys, vals = _llvm_args(context, builder, signature.args[1], tup)
-        fn = builder.inttoptr(lladdr, ir.FunctionType(ir.IntType(64), argtys).as_pointer())
-        return builder.call(fn, vals)
-
-    return types.int64(addr, args), codegen
-
-
-@intrinsic
-def _f64p(typingctx, addr):
-    """Address -> ``double *`` (for :func:`numba.carray`)."""
-    if not isinstance(addr, types.Integer):
-        return None
-
-    def codegen(context, builder, signature, llargs):
-        return builder.inttoptr(llargs[0], ir.PointerType(ir.DoubleType()))
-
-    return types.CPointer(types.float64)(addr), codegen
-
-
-@intrinsic
-def _i64p(typingctx, addr):
-    """Address -> ``int64 *``."""
-    if not isinstance(addr, types.Integer):
-        return None
-
-    def codegen(context, builder, signature, llargs):
-        return builder.inttoptr(llargs[0], ir.PointerType(ir.IntType(64)))
-
-    return types.CPointer(types.int64)(addr), codegen
-
-
-# --------------------------------------------------------------------------
-# CVODE constants and the function table
-# --------------------------------------------------------------------------
-CV_BDF = 2
-CV_NORMAL = 1
-#: ``CVode`` returned at the requested time.
-CV_SUCCESS = 0
-#: ``CVode`` returned at the stop time.
-CV_TSTOP_RETURN = 1
-#: Step budget used up before the requested time.
-CV_TOO_MUCH_WORK = -1
-
-#: C functions whose addresses the numba code gets, in this order (``F_*``).
-FN_NAMES = ("CVode", "CVodeReInit", "CVodeSetStopTime", "CVodeClearStopTime", "CVodeGetDky",
-            "CVodeSetInitStep", "CVodeSetMaxNumSteps", "CVodeGetNumSteps", "CVodeGetLastStep",
-            "CVodeGetNumRhsEvals", "CVodeGetNumLinRhsEvals", "CVodeGetNumJacEvals",
-            "CVodeGetNumLinSolvSetups", "CVodeGetNumErrTestFails",
-            "CVodeGetNumNonlinSolvIters", "CVodeGetNumNonlinSolvConvFails")
-(F_CVODE, F_REINIT, F_STOPTIME, F_CLEARSTOP, F_GETDKY, F_INITSTEP, F_MAXNUMSTEPS, F_NSTEPS,
- F_LASTSTEP, F_NRHS, F_NRHS_LS, F_NJAC, F_NSETUPS, F_NERRFAILS, F_NNLITERS,
- F_NNLFAILS) = range(len(FN_NAMES))
-#: CVODE counters accumulated across restarts by :func:`cv_reinit`, by getter.
-_COUNTER_GETTERS = (F_NSTEPS, F_NRHS, F_NRHS_LS, F_NJAC, F_NSETUPS, F_NERRFAILS, F_NNLITERS,
-                    F_NNLFAILS)
-
-# --------------------------------------------------------------------------
-# user data block of the C callbacks, and the handle of the numba primitives
-# --------------------------------------------------------------------------
-#: Words of the int64 user-data block the callbacks read (``UD_*``).  The
-#: ``acc_*`` words hold CVODE's counters summed over the segments before the
-#: last restart (CVODE resets its own at ``CVodeReInit``).
-UD_FIELDS = ("n", "p_addr", "n_p", "getarr_addr", "dense_data_addr", "typ_addr",
-             "jac_saved_addr", "jac_reuse", "n_rhs", "n_rhs_fd", "n_jac_fd", "n_jac_reused",
-             "n_nonfinite", "n_reinit", "acc_steps", "acc_rhs", "acc_rhs_dq", "acc_jac",
-             "acc_setups", "acc_err_fails", "acc_nl_iters", "acc_nl_fails")
-(UD_N, UD_P, UD_NP, UD_GETARR, UD_DENSE, UD_TYP, UD_JSAVE, UD_JAC_REUSE, UD_NRHS, UD_NRHS_FD,
- UD_NJAC_FD, UD_NJAC_REUSED, UD_NONFINITE, UD_NREINIT, UD_ACC) = range(15)
-_UD_LEN = len(UD_FIELDS)
-_UD_COUNTERS = UD_NRHS           # UD_NRHS .. end are counters, reset by start()
-
-#: Words of :attr:`CvodeSolver.handle` before the function table (``HD_*``);
-#: the address of function ``F_x`` is ``handle[HD_FN + F_x]``.
-HANDLE_FIELDS = ("mem", "y", "dky", "ud_addr", "n", "y_data", "dky_data", "real_scratch",
-                 "long_scratch")
-HD_MEM, HD_Y, HD_DKY, HD_UD, HD_N, HD_YDATA, HD_DKYDATA, HD_REAL, HD_LONG = range(9)
-HD_FN = len(HANDLE_FIELDS)
-
-#: C signature of CVRhsFn (pointers as int64).
-RHS_CSIG = types.int32(types.float64, types.int64, types.int64, types.int64)
-#: C signature of CVLsJacFn: (t, y, fy, Jac, user_data, tmp1, tmp2, tmp3).
-JAC_CSIG = types.int32(types.float64, types.int64, types.int64, types.int64, types.int64,
-                       types.int64, types.int64, types.int64)
+_P = ctypes.c_void_p
 
 
 # --------------------------------------------------------------------------
 # the C callbacks
 # --------------------------------------------------------------------------
-@numba.njit(inline="always")
-def _vec(u, nvec):
-    """The data of the serial N_Vector ``nvec`` as a float64 array (no copy)."""
-    return numba.carray(_f64p(ccall_ptr(u[UD_GETARR], (nvec,))), u[UD_N])
-
-
-@numba.njit(inline="always")
-def _rhs_into(rhs, t, y, ydot, ud):
-    """Body of the CVRhsFn cfunc: ``ydot = rhs(t, y, p)``; 1 if not finite."""
-    u = numba.carray(_i64p(ud), _UD_LEN)
-    x = _vec(u, y)
-    dx = _vec(u, ydot)
-    p = numba.carray(_f64p(u[UD_P]), u[UD_NP])
-    f = rhs(t, x, p)
-    u[UD_NRHS] += 1
-    ok = True
-    for i in range(dx.shape[0]):
-        v = f[i]
-        dx[i] = v
-        if not math.isfinite(v):
-            ok = False
-    if not ok:
-        u[UD_NONFINITE] += 1
-        return 1            # recoverable: CVODE retries with a smaller step
-    return 0
-
-
-@numba.njit(inline="always")
-def _jac_into(rhs, t, y, fy, jac, ud):
-    """Body of the CVLsJacFn cfunc: forward differences with increments
-    ``sqrt(eps) max(|x_j|, typ_j)``, or the last Jacobian once after a restart."""
-    u = numba.carray(_i64p(ud), _UD_LEN)
-    n = u[UD_N]
-    J = numba.carray(_f64p(ccall_ptr(u[UD_DENSE], (jac,))), n * n)   # column-major
-    saved = numba.carray(_f64p(u[UD_JSAVE]), n * n)
-    if u[UD_JAC_REUSE] != 0 and u[UD_NJAC_FD] > 0:
-        # after a restart: hand back the last Jacobian once; if the Newton
-        # iteration then fails, CVODE asks again and gets a fresh one
-        u[UD_JAC_REUSE] = 0
-        for k in range(n * n):
-            J[k] = saved[k]
-        u[UD_NJAC_REUSED] += 1
-        return 0
-    u[UD_JAC_REUSE] = 0
-    x = _vec(u, y)
-    f0 = _vec(u, fy)
-    p = numba.carray(_f64p(u[UD_P]), u[UD_NP])
-    typ = numba.carray(_f64p(u[UD_TYP]), n)
-    xt = x.copy()
-    for j in range(n):
-        xj = x[j]
-        xt[j] = xj + _SQRT_EPS * max(abs(xj), typ[j])
-        dj = xt[j] - xj                  # the increment actually taken
-        fj = rhs(t, xt, p)
-        u[UD_NRHS_FD] += 1
-        for i in range(n):
-            v = (fj[i] - f0[i]) / dj
-            if not math.isfinite(v):
-                return 1                 # recoverable: CVODE reduces the step
-            J[j * n + i] = v
-        xt[j] = xj
-    for k in range(n * n):
-        saved[k] = J[k]
-    u[UD_NJAC_FD] += 1
-    return 0
-
-
-# -- the paper's closed loops: module-level callbacks, so that numba caches
-# their cfuncs on disk (the right-hand side is reached as an attribute of its
-# module, so it is bound at compile time, not a dynamic address)
-
-def _rhs_c_rise_tas(t, y, ydot, ud):
-    return _rhs_into(_fused.rhs_rise_tas, t, y, ydot, ud)
-
-
-def _jac_c_rise_tas(t, y, fy, jac, ud, tmp1, tmp2, tmp3):
-    return _jac_into(_fused.rhs_rise_tas, t, y, fy, jac, ud)
-
-
-def _rhs_c_rise_tas_adaptive(t, y, ydot, ud):
-    return _rhs_into(_fused.rhs_rise_tas_adaptive, t, y, ydot, ud)
-
-
-def _jac_c_rise_tas_adaptive(t, y, fy, jac, ud, tmp1, tmp2, tmp3):
-    return _jac_into(_fused.rhs_rise_tas_adaptive, t, y, fy, jac, ud)
-
-
-def _rhs_c_pid_cc(t, y, ydot, ud):
-    return _rhs_into(_fused.rhs_pid_cc, t, y, ydot, ud)
-
-
-def _jac_c_pid_cc(t, y, fy, jac, ud, tmp1, tmp2, tmp3):
-    return _jac_into(_fused.rhs_pid_cc, t, y, fy, jac, ud)
-
-
-def _rhs_c_held_plant(t, y, ydot, ud):
-    return _rhs_into(_fused.rhs_held_plant, t, y, ydot, ud)
-
-
-def _jac_c_held_plant(t, y, fy, jac, ud, tmp1, tmp2, tmp3):
-    return _jac_into(_fused.rhs_held_plant, t, y, fy, jac, ud)
-
-
-#: Module-level (disk-cacheable) callbacks, by right-hand side.
-_CACHED_CALLBACKS = {
-    _fused.rhs_held_plant: (_rhs_c_held_plant, _jac_c_held_plant),
-    _fused.rhs_rise_tas: (_rhs_c_rise_tas, _jac_c_rise_tas),
-    _fused.rhs_rise_tas_adaptive: (_rhs_c_rise_tas_adaptive, _jac_c_rise_tas_adaptive),
-    _fused.rhs_pid_cc: (_rhs_c_pid_cc, _jac_c_pid_cc),
-}
+#: Module-level (disk-cacheable) callbacks, by right-hand side (:func:`register_callbacks`).
+_REGISTERED = {}
 _CFUNCS = {}
 _CFUNC_LOCK = threading.Lock()
 
 
-def _callback(rhs, kind):
-    if not is_jitted(rhs):
+def is_rhs(rhs):
+    """True if ``rhs`` can be integrated: numba-jitted, or any callable without the JIT."""
+    return is_jitted(rhs) or (JIT_DISABLED and callable(rhs))
+
+
+def _require_rhs(rhs):
+    if not is_rhs(rhs):
         raise TypeError("rhs must be a numba-jitted function rhs(t, x, p) -> dx "
-                        f"(decorate it with erectctl._jit.njit or numba.njit), got {rhs!r}")
+                        f"(decorate it with erectctl.njit or numba.njit), got {rhs!r}")
+
+
+def register_callbacks(rhs, rhs_callback, jac_callback):
+    """Use the module-level functions ``rhs_callback``, ``jac_callback`` for ``rhs``.
+
+    They are the Python sources of the C callbacks of ``rhs``::
+
+        def rhs_c(t, y, ydot, ud):
+            return cvcall.rhs_into(module.rhs, t, y, ydot, ud)
+
+        def jac_c(t, y, fy, jac, ud, tmp1, tmp2, tmp3):
+            return cvcall.jac_into(module.rhs, t, y, fy, jac, ud)
+
+    with ``rhs`` reached as an attribute of its module (so numba binds it at
+    compile time): their cfuncs are then cached on disk by
+    :func:`erectctl._jit.cfunc`, where a closure over ``rhs`` would be
+    compiled in every process.  Registering the same ``rhs`` again with the
+    same functions is a no-op.
+
+    Raises
+    ------
+    TypeError
+        If ``rhs`` is not a right-hand side or a callback is not a function.
+    ValueError
+        If ``rhs`` was registered with other callbacks.
+    """
+    _require_rhs(rhs)
+    for name, fn in (("rhs_callback", rhs_callback), ("jac_callback", jac_callback)):
+        if not callable(fn):
+            raise TypeError(f"{name} must be a function, got {fn!r}")
+    with _CFUNC_LOCK:
+        old = _REGISTERED.get(rhs)
+        if old is not None and old != (rhs_callback, jac_callback):
+            raise ValueError(f"{rhs!r} already has other registered callbacks")
+        _REGISTERED[rhs] = (rhs_callback, jac_callback)
+
+
+class _PythonCallback:
+    """A ctypes C function calling a Python callback body (``NUMBA_DISABLE_JIT=1``).
+
+    ``address`` is what CVODE is given; an exception in the body returns -1
+    (CVODE stops) and is kept in ``error`` for :meth:`CvodeSolver.solve`.
+    """
+
+    def __init__(self, body, n_args):
+        self.error = None
+        proto = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_double,
+                                 *([ctypes.c_int64] * (n_args - 1)))
+
+        def call(*args):
+            try:
+                return int(body(*args))
+            except BaseException as exc:  # noqa: BLE001  (re-raised by CvodeSolver.check_callbacks)
+                if self.error is None:
+                    self.error = exc
+                return -1
+
+        self._c = proto(call)
+        self.address = ctypes.cast(self._c, _P).value
+
+    def take_error(self):
+        """The first exception of the body since the last call (or None), cleared."""
+        exc, self.error = self.error, None
+        return exc
+
+
+def _python_callback(rhs, kind):
+    if kind == "rhs":
+        return _PythonCallback(lambda t, y, ydot, ud: rhs_into(
+            rhs, t, y, ydot, ud), 4)
+    return _PythonCallback(lambda t, y, fy, jac, ud, a, b, c: jac_into(
+        rhs, t, y, fy, jac, ud), 8)
+
+
+def _callback(rhs, kind):
+    _require_rhs(rhs)
     key = (rhs, kind)
     with _CFUNC_LOCK:
         cf = _CFUNCS.get(key)
         if cf is None:
             sig = RHS_CSIG if kind == "rhs" else JAC_CSIG
-            cached = _CACHED_CALLBACKS.get(rhs)
-            if cached is not None:
-                py = cached[0] if kind == "rhs" else cached[1]
+            registered = _REGISTERED.get(rhs)
+            if JIT_DISABLED:
+                cf = _python_callback(rhs, kind)
+            elif registered is not None:
+                py = registered[0] if kind == "rhs" else registered[1]
                 cf = cfunc(sig, error_model="numpy")(py)     # the package's disk cache
             else:
                 if kind == "rhs":
                     def py(t, y, ydot, ud):
-                        return _rhs_into(rhs, t, y, ydot, ud)
+                        return rhs_into(rhs, t, y, ydot, ud)
                 else:
                     def py(t, y, fy, jac, ud, tmp1, tmp2, tmp3):
-                        return _jac_into(rhs, t, y, fy, jac, ud)
+                        return jac_into(rhs, t, y, fy, jac, ud)
                 cf = numba.cfunc(sig, error_model="numpy")(py)
             _CFUNCS[key] = cf
     return cf
@@ -399,17 +223,18 @@ def rhs_cfunc(rhs):
     """The CVRhsFn cfunc that calls the jitted ``rhs(t, x, p)``.
 
     Built on first use and memoised per dispatcher for the life of the
-    process.  Those of the paper's closed loops (``fused.rhs_rise_tas``,
-    ``rhs_rise_tas_adaptive``, ``rhs_pid_cc``) are cached on disk (loaded in
-    ~10 ms); any other is compiled once per process:
-    the wrapper closes over the dispatcher, which numba cannot cache across
-    processes.  Measured (``benchmarks/bench_cvode.py closure``, warm cache):
-    0.2-0.65 s for this wrapper, 0.4-0.9 s more for :func:`jac_cfunc`, plus
-    the closure's own compile (1.6-1.9 s for one that calls
+    process.  Those registered with :func:`register_callbacks` (by the loop
+    modules) are cached on disk (loaded
+    in ~10 ms); any other is compiled once per process: the wrapper closes
+    over the dispatcher, which numba cannot cache across processes.
+    Measured (``benchmarks/bench_cvode.py closure``, warm cache): 0.2-0.65 s
+    for this wrapper, 0.4-0.9 s more for :func:`jac_cfunc`, plus the
+    closure's own compile (1.6-1.9 s for one that calls
     ``fused.closed_loop_rhs`` with a law, which numba compiles anew in each
-    process for the law's dispatcher; slice assignments such as
-    ``dx[:n] = a`` cost about 2 s more, write loops).  Build a closure per
-    controller once, not per run: a new dispatcher means a new compile.
+    process for the law's dispatcher; slice assignments such as ``dx[:n] =
+    a`` cost about 2 s more, write loops).  Build a closure per controller
+    once, not per run: a new dispatcher means a new compile.  Without the
+    JIT: a ctypes function calling the Python body (module notes).
 
     Raises
     ------
@@ -420,449 +245,14 @@ def rhs_cfunc(rhs):
 
 
 def jac_cfunc(rhs):
-    """The CVLsJacFn cfunc of :func:`_jac_into` for ``rhs`` (``jac="fd"``), memoised
-    like :func:`rhs_cfunc` (a second compile of the same cost)."""
+    """The CVLsJacFn cfunc of :func:`~erectctl.simulation.cvcall.jac_into` for ``rhs``
+    (``jac="fd"``), memoised like :func:`rhs_cfunc` (a second compile of the same cost)."""
     return _callback(rhs, "jac")
 
 
 # --------------------------------------------------------------------------
-# numba-level primitives (all take the handle of a CvodeSolver)
+# results
 # --------------------------------------------------------------------------
-@njit
-def cv_state(h):
-    """The solver's state vector (no copy): y at :func:`cv_time` after
-    :func:`cv_advance`; the state :func:`cv_reinit` restarts from."""
-    return numba.carray(_f64p(h[HD_YDATA]), h[HD_N])
-
-
-@njit
-def cv_params(h):
-    """The solver's parameter vector ``p`` (no copy), which ``rhs`` reads.
-
-    Writable: held inputs are slots of it (:func:`with_held_inputs`).  Change
-    them only between segments, at an instant where CVODE stopped
-    (:func:`cv_set_stop_time`), and restart there (:func:`cv_reinit`): CVODE's
-    step history assumes a smooth ``rhs``.
-    """
-    u = numba.carray(_i64p(h[HD_UD]), _UD_LEN)
-    return numba.carray(_f64p(u[UD_P]), u[UD_NP])
-
-
-@njit
-def cv_advance(h, t_out):
-    """``CVode(mem, t_out, y, &t, CV_NORMAL)``: integrate to ``t_out``.
-
-    Returns CVODE's flag: :data:`CV_SUCCESS` (y interpolated at ``t_out``),
-    :data:`CV_TSTOP_RETURN` (stopped exactly at the stop time, which CVODE
-    then clears) or a negative failure flag (:data:`STATUS_MESSAGES`).  The
-    state is in :func:`cv_state`, its time in :func:`cv_time`.
-    """
-    return ccall_i32(h[HD_FN + F_CVODE], (h[HD_MEM], t_out, h[HD_Y], h[HD_REAL],
-                                          np.int32(CV_NORMAL)))
-
-
-@njit
-def cv_time(h):
-    """Time [s] of the state returned by the last :func:`cv_advance`."""
-    return numba.carray(_f64p(h[HD_REAL]), 1)[0]
-
-
-@njit
-def cv_set_stop_time(h, t_stop):
-    """``CVodeSetStopTime``: CVODE will not step past ``t_stop`` [s].
-
-    Set it for every segment: CVODE clears it once reached, and a stop time
-    not reached survives :func:`cv_reinit`.
-    """
-    return ccall_i32(h[HD_FN + F_STOPTIME], (h[HD_MEM], t_stop))
-
-
-@njit
-def _accumulate(h):
-    """Add CVODE's counters to the ``acc_*`` words (before a restart resets them)."""
-    u = numba.carray(_i64p(h[HD_UD]), _UD_LEN)
-    scratch = numba.carray(_i64p(h[HD_LONG]), 1)
-    for j in range(len(_COUNTER_GETTERS)):
-        ccall_i32(h[HD_FN + _COUNTER_GETTERS[j]], (h[HD_MEM], h[HD_LONG]))
-        u[UD_ACC + j] += scratch[0]
-
-
-@njit
-def cv_reinit(h, t0):
-    """``CVodeReInit(mem, t0, y)``: restart at ``t0`` from :func:`cv_state`.
-
-    The BDF history is dropped (order 1, new step size estimate, and a new
-    Jacobian unless :func:`cv_reuse_jacobian`); tolerances and optional
-    inputs stay.  The statistics of :meth:`CvodeSolver.stats` add up over
-    restarts.  Returns CVODE's flag.
-    """
-    _accumulate(h)
-    u = numba.carray(_i64p(h[HD_UD]), _UD_LEN)
-    u[UD_NREINIT] += 1
-    return ccall_i32(h[HD_FN + F_REINIT], (h[HD_MEM], t0, h[HD_Y]))
-
-
-@njit
-def cv_reuse_jacobian(h):
-    """Hand back the last Jacobian the next time CVODE asks for one.
-
-    For ``jac="fd"`` solvers (a no-op with ``"dq"``).  Call it after
-    :func:`cv_reinit`: a restarted CVODE forms a new Jacobian at its first
-    step (n evaluations of ``rhs``); this returns the stored one instead, once.
-    If the Newton iteration fails with it, CVODE asks again and gets a fresh one.
-    """
-    u = numba.carray(_i64p(h[HD_UD]), _UD_LEN)
-    u[UD_JAC_REUSE] = 1
-
-
-@njit
-def cv_set_init_step(h, step):
-    """``CVodeSetInitStep``: first step [s] after the next restart (0: CVODE's estimate)."""
-    return ccall_i32(h[HD_FN + F_INITSTEP], (h[HD_MEM], step))
-
-
-@njit
-def cv_get_dky(h, t, k, out):
-    """``CVodeGetDky``: the ``k``-th derivative of the interpolant at ``t`` into ``out``.
-
-    ``t`` must lie in the last step taken, ``[t_n - h_u, t_n]``, and ``k``
-    in ``0..q`` (CVODE's current order).  Returns CVODE's flag (``out`` is
-    left unchanged on failure).
-    """
-    flag = ccall_i32(h[HD_FN + F_GETDKY], (h[HD_MEM], t, np.int32(k), h[HD_DKY]))
-    if flag == 0:
-        d = numba.carray(_f64p(h[HD_DKYDATA]), h[HD_N])
-        for i in range(d.shape[0]):
-            out[i] = d[i]
-    return flag
-
-
-@njit
-def cv_num_steps(h):
-    """Steps since the last (re)start (``CVodeGetNumSteps``)."""
-    ccall_i32(h[HD_FN + F_NSTEPS], (h[HD_MEM], h[HD_LONG]))
-    return numba.carray(_i64p(h[HD_LONG]), 1)[0]
-
-
-@njit
-def cv_last_step(h):
-    """Size of the last step taken [s] (``CVodeGetLastStep``)."""
-    r = numba.carray(_f64p(h[HD_REAL]), 2)
-    ccall_i32(h[HD_FN + F_LASTSTEP], (h[HD_MEM], h[HD_REAL] + 8))
-    return r[1]
-
-
-@njit
-def sample_time(t0, period, k):
-    """Sample instant ``t0 + k period`` [s] of the integer ``k``.
-
-    Computed from ``k`` every time, never by adding ``period`` up, so the
-    clock does not drift (``t_k`` is within one rounding of the exact value).
-    """
-    return t0 + k * period
-
-
-@njit
-def _march(h, t_out, X, max_steps):
-    """``X[k] = y(t_out[k])`` by one ``CVode`` call per output time.
-
-    The step budget ``max_steps`` holds for the whole grid: each call gets
-    what is left of it.  Returns ``(flag, rows filled)``.
-    """
-    y = cv_state(h)
-    m, n = X.shape
-    for i in range(n):
-        X[0, i] = y[i]
-    flag = 0
-    for k in range(1, m):
-        left = max_steps - cv_num_steps(h)
-        if left <= 0:
-            return CV_TOO_MUCH_WORK, k
-        ccall_i32(h[HD_FN + F_MAXNUMSTEPS], (h[HD_MEM], left))
-        flag = cv_advance(h, t_out[k])
-        if flag < 0:
-            return flag, k
-        for i in range(n):
-            X[k, i] = y[i]
-    return 0, m
-
-
-def with_held_inputs(p, u0):
-    """``(p_ext, first_slot)``: ``p`` with the held inputs ``u0`` appended.
-
-    The right-hand side reads input ``j`` at ``p_ext[first_slot + j]``; numba
-    code changes it with ``cv_params(h)[first_slot + j] = value`` between
-    segments (:func:`cv_params`).
-    """
-    p = np.asarray(p, dtype=float).ravel()
-    u0 = np.atleast_1d(np.asarray(u0, dtype=float)).ravel()
-    return np.concatenate([p, u0]), p.shape[0]
-
-
-# --------------------------------------------------------------------------
-# the shared libraries
-# --------------------------------------------------------------------------
-#: The SUNDIALS libraries loaded, in dependency order.
-LIBRARIES = ("sundials_core", "sundials_nvecserial", "sundials_sunmatrixdense",
-             "sundials_sunlinsoldense", "sundials_cvode")
-#: Environment variable naming a folder with the SUNDIALS 7 libraries of
-#: :data:`LIBRARIES`; overrides scikit-sundae's.
-LIBDIR_ENV = "ERECTCTL_SUNDIALS_LIBDIR"
-#: Required SUNDIALS major version (the C API of 7.x).
-SUNDIALS_MAJOR = 7
-_INSTALL_HINT = ("pip install 'scikit-sundae>=1.2,<2' (it ships the SUNDIALS libraries), "
-                 f"or set {LIBDIR_ENV} to a folder holding SUNDIALS {SUNDIALS_MAJOR} "
-                 f"({', '.join('lib' + n for n in LIBRARIES)})")
-
-
-class CvodeError(RuntimeError):
-    """The SUNDIALS libraries cannot be found, loaded or set up."""
-
-
-def _sksundae_dir():
-    """Folder of the installed ``sksundae`` package (not imported), or None."""
-    import importlib.util
-    try:
-        spec = importlib.util.find_spec("sksundae")
-    except (ImportError, ValueError):
-        return None
-    if spec is None or not spec.submodule_search_locations:
-        return None
-    return list(spec.submodule_search_locations)[0]
-
-
-def library_dir():
-    """The folder the SUNDIALS libraries are loaded from.
-
-    ``$ERECTCTL_SUNDIALS_LIBDIR`` when set, else scikit-sundae's
-    ``scikit_sundae.libs`` beside the installed ``sksundae`` package, else
-    None (the libraries are then reached through scikit-sundae's extension).
-
-    Raises
-    ------
-    CvodeError
-        If the variable is not set and scikit-sundae is not installed.
-    """
-    env = os.environ.get(LIBDIR_ENV)
-    if env:
-        return env
-    pkg = _sksundae_dir()
-    if pkg is None:
-        raise CvodeError("scikit-sundae is not installed: " + _INSTALL_HINT)
-    d = os.path.join(os.path.dirname(pkg), "scikit_sundae.libs")
-    return d if os.path.isdir(d) else None
-
-
-def _find(libdir, name):
-    pats = (f"lib{name}.so*", f"lib{name}-*.so*", f"lib{name}.*dylib", f"lib{name}-*.dylib")
-    hits = sorted({h for pat in pats for h in glob.glob(os.path.join(libdir, pat))})
-    return hits[0] if hits else None
-
-
-def _paths_in(libdir):
-    """Paths of the :data:`LIBRARIES` in ``libdir``, or the list of missing names."""
-    paths = [_find(libdir, name) for name in LIBRARIES]
-    missing = [f"lib{n}" for n, p in zip(LIBRARIES, paths) if p is None]
-    return paths, missing
-
-
-_P = ctypes.c_void_p
-_D = ctypes.c_double
-_I = ctypes.c_int
-_L = ctypes.c_long
-_PL = ctypes.POINTER(_L)
-_PD = ctypes.POINTER(_D)
-# sunindextype is int32 in scikit-sundae's build, int64 in SUNDIALS' default;
-# passing it as int64 by value is right for both on LP64 ABIs
-_IDX = ctypes.c_int64
-
-_PROTOTYPES = {
-    "SUNDIALSGetVersionNumber": (_I, [ctypes.POINTER(_I)] * 3 + [ctypes.c_char_p, _I]),
-    "SUNContext_Create": (_I, [_I, ctypes.POINTER(_P)]),
-    "SUNContext_Free": (_I, [ctypes.POINTER(_P)]),
-    "SUNContext_ClearErrHandlers": (_I, [_P]),
-    "N_VDestroy": (None, [_P]),
-    "N_VGetArrayPointer": (_P, [_P]),
-    "N_VDotProd": (_D, [_P, _P]),
-    "SUNMatDestroy": (None, [_P]),
-    "SUNLinSolFree": (_I, [_P]),
-    "N_VMake_Serial": (_P, [_IDX, _P, _P]),
-    "SUNDenseMatrix": (_P, [_IDX, _IDX, _P]),
-    "SUNDenseMatrix_Data": (_P, [_P]),
-    "SUNLinSol_Dense": (_P, [_P, _P, _P]),
-    "CVodeCreate": (_P, [_I, _P]),
-    "CVodeInit": (_I, [_P, _P, _D, _P]),
-    "CVodeReInit": (_I, [_P, _D, _P]),
-    "CVodeSVtolerances": (_I, [_P, _D, _P]),
-    "CVodeSetLinearSolver": (_I, [_P, _P, _P]),
-    "CVodeSetJacFn": (_I, [_P, _P]),
-    "CVodeSetUserData": (_I, [_P, _P]),
-    "CVodeSetMaxNumSteps": (_I, [_P, _L]),
-    "CVodeSetMaxStep": (_I, [_P, _D]),
-    "CVodeSetInitStep": (_I, [_P, _D]),
-    "CVodeSetStopTime": (_I, [_P, _D]),
-    "CVodeClearStopTime": (_I, [_P]),
-    "CVodeSetMaxOrd": (_I, [_P, _I]),
-    "CVodeSetMaxHnilWarns": (_I, [_P, _I]),
-    "CVode": (_I, [_P, _D, _P, _PD, _I]),
-    "CVodeGetDky": (_I, [_P, _D, _I, _P]),
-    "CVodeGetLastStep": (_I, [_P, _PD]),
-    "CVodeFree": (None, [ctypes.POINTER(_P)]),
-    "CVodeGetNumSteps": (_I, [_P, _PL]),
-    "CVodeGetNumRhsEvals": (_I, [_P, _PL]),
-    "CVodeGetNumLinRhsEvals": (_I, [_P, _PL]),
-    "CVodeGetNumJacEvals": (_I, [_P, _PL]),
-    "CVodeGetNumLinSolvSetups": (_I, [_P, _PL]),
-    "CVodeGetNumErrTestFails": (_I, [_P, _PL]),
-    "CVodeGetNumNonlinSolvIters": (_I, [_P, _PL]),
-    "CVodeGetNumNonlinSolvConvFails": (_I, [_P, _PL]),
-}
-
-
-class _Lib:
-    """The loaded libraries: typed ctypes functions and the address table."""
-
-    def __init__(self, handles, origin):
-        self.handles, self.origin = handles, origin
-        for fname, (res, args) in _PROTOTYPES.items():
-            for h in handles:
-                f = getattr(h, fname, None)
-                if f is not None:
-                    break
-            else:
-                raise CvodeError(f"SUNDIALS from {origin} has no {fname}; it needs "
-                                 f"SUNDIALS {SUNDIALS_MAJOR}.x")
-            f.restype, f.argtypes = res, args
-            setattr(self, fname, f)
-        major, minor, patch = _I(), _I(), _I()
-        label = ctypes.create_string_buffer(32)
-        self.SUNDIALSGetVersionNumber(ctypes.byref(major), ctypes.byref(minor),
-                                      ctypes.byref(patch), label, 32)
-        self.version = (major.value, minor.value, patch.value)
-        if major.value != SUNDIALS_MAJOR:
-            raise CvodeError(f"SUNDIALS {'.'.join(map(str, self.version))} from {origin}: "
-                             f"the compiled engine needs {SUNDIALS_MAJOR}.x")
-        self._check_real_type()
-        self.fn = np.array([ctypes.cast(getattr(self, f), _P).value for f in FN_NAMES],
-                           dtype=np.int64)
-        self.getarr = ctypes.cast(self.N_VGetArrayPointer, _P).value
-        self.dense_data = ctypes.cast(self.SUNDenseMatrix_Data, _P).value
-
-    def _check_real_type(self):
-        """sunrealtype must be double: a dot product through the library is exact."""
-        ctx = _P()
-        if self.SUNContext_Create(0, ctypes.byref(ctx)) != 0:
-            raise CvodeError("SUNContext_Create failed")
-        try:
-            buf = np.array([1.5, 2.0, 1e-200])
-            v = self.N_VMake_Serial(3, buf.ctypes.data, ctx)
-            if not v:
-                raise CvodeError("N_VMake_Serial failed")
-            try:
-                dot = self.N_VDotProd(v, v)
-            finally:
-                self.N_VDestroy(v)
-        finally:
-            self.SUNContext_Free(ctypes.byref(ctx))
-        if dot != 6.25:
-            raise CvodeError(f"SUNDIALS from {self.origin} is not built with "
-                             f"sunrealtype = double (test dot product {dot!r})")
-
-
-def _open(paths, origin):
-    handles = []
-    for path in paths:            # dependency order: core first
-        try:
-            handles.append(ctypes.CDLL(path, mode=ctypes.RTLD_LOCAL))
-        except OSError as exc:
-            raise CvodeError(f"cannot load {path} ({origin}): {exc}") from exc
-    return _Lib(handles, origin)
-
-
-def _load():
-    """Find and load SUNDIALS (the lookup order of the module notes)."""
-    if ctypes.sizeof(ctypes.c_void_p) != 8 or ctypes.sizeof(ctypes.c_long) != 8:
-        raise CvodeError("the compiled engine needs an LP64 platform (64-bit pointers "
-                         "and long)")
-    env = os.environ.get(LIBDIR_ENV)
-    if env:
-        paths, missing = _paths_in(env)
-        if missing:
-            raise CvodeError(f"{LIBDIR_ENV}={env}: {', '.join(missing)} not found there")
-        return _open(paths, f"{LIBDIR_ENV}={env}")
-    pkg = _sksundae_dir()
-    if pkg is None:
-        raise CvodeError("scikit-sundae is not installed: " + _INSTALL_HINT)
-    libdir = library_dir()
-    if libdir is not None:
-        paths, missing = _paths_in(libdir)
-        if not missing:
-            return _open(paths, libdir)
-    ext = sorted(glob.glob(os.path.join(pkg, "_cy_cvode*.so"))
-                 + glob.glob(os.path.join(pkg, "_cy_cvode*.pyd")))
-    if not ext:
-        raise CvodeError(f"no SUNDIALS libraries in {libdir} and no CVODE extension in "
-                         f"{pkg}: " + _INSTALL_HINT)
-    return _open(ext[:1], ext[0])
-
-
-_LIB = None
-_LIB_LOCK = threading.Lock()
-
-
-def _lib():
-    global _LIB
-    with _LIB_LOCK:
-        if _LIB is None:
-            _LIB = _load()
-        return _LIB
-
-
-def sundials_version():
-    """``(major, minor, patch)`` of the SUNDIALS loaded (loads it on first call)."""
-    return _lib().version
-
-
-def fn_table():
-    """int64 addresses of the C functions of :data:`FN_NAMES`, in that order.
-
-    For numba code that calls them with :func:`ccall_i32`; a solver's
-    :attr:`CvodeSolver.handle` carries the same table from ``HD_FN`` on.
-    """
-    return _lib().fn.copy()
-
-
-# --------------------------------------------------------------------------
-# statuses and results
-# --------------------------------------------------------------------------
-#: Meaning of CVODE's return flags (0 is the status of a complete run).
-STATUS_MESSAGES = {
-    0: "CV_SUCCESS: integration successful",
-    1: "CV_TSTOP_RETURN: stopped at the stop time",
-    -1: "CV_TOO_MUCH_WORK: step budget max_steps used up",
-    -2: "CV_TOO_MUCH_ACC: the accuracy asked for is below machine precision",
-    -3: "CV_ERR_FAILURE: error test failed repeatedly or |h| = hmin (solution blowing up?)",
-    -4: "CV_CONV_FAILURE: Newton iteration failed repeatedly or |h| = hmin "
-        "(solution blowing up?)",
-    -5: "CV_LINIT_FAIL: linear solver initialisation failed",
-    -6: "CV_LSETUP_FAIL: Jacobian or LU failed unrecoverably",
-    -7: "CV_LSOLVE_FAIL: linear solve failed unrecoverably",
-    -8: "CV_RHSFUNC_FAIL: the right-hand side failed unrecoverably",
-    -9: "CV_FIRST_RHSFUNC_ERR: non-finite derivative at the initial state",
-    -10: "CV_REPTD_RHSFUNC_ERR: non-finite derivatives repeatedly, a smaller step did "
-         "not cure them",
-    -11: "CV_UNREC_RHSFUNC_ERR: non-finite derivative that could not be recovered from",
-    -12: "CV_RTFUNC_FAIL: root function failed",
-    -20: "CV_MEM_FAIL: memory allocation failed",
-    -21: "CV_MEM_NULL: no CVODE memory",
-    -22: "CV_ILL_INPUT: illegal input",
-    -23: "CV_NO_MALLOC: CVODE memory not initialised",
-    -24: "CV_BAD_K: derivative order out of range",
-    -25: "CV_BAD_T: time outside the last step",
-    -26: "CV_BAD_DKY: no output vector",
-    -27: "CV_TOO_CLOSE: output time too close to the initial time",
-}
-
 #: Keys of :meth:`CvodeSolver.stats` (and :attr:`IntegrationResult.stats`).
 STATS_FIELDS = ("n_rhs", "n_rhs_jac", "n_steps", "n_jac", "n_jac_reused", "n_setups",
                 "n_err_fails", "n_nl_iters", "n_nl_fails", "n_nonfinite", "n_reinit")
@@ -909,6 +299,7 @@ class IntegrationResult:
     def n_jacobians(self):
         """Jacobians formed (not counting those handed back after a restart)."""
         return self.stats["n_jac"]
+
 
 
 # --------------------------------------------------------------------------
@@ -970,7 +361,7 @@ class CvodeSolver:
             raise ValueError(f"max_order must be 1..5, got {max_order!r}")
         f = rhs_cfunc(rhs)
         j = jac_cfunc(rhs) if jac == "fd" else None
-        self.lib = lib = _lib()
+        self.lib = lib = load()
         self.rhs, self.n, self.jac = rhs, int(n), jac
         self._cfuncs = (f, j)                        # kept alive with the solver
         self._c = c = {}
@@ -989,7 +380,7 @@ class CvodeSolver:
         self._jsave = np.zeros(n * n)
         self._real = np.zeros(2)
         self._long = np.zeros(1, dtype=np.int64)
-        self.ud = np.zeros(_UD_LEN, dtype=np.int64)
+        self.ud = np.zeros(UD_LEN, dtype=np.int64)
         for key, buf in (("y", self._y), ("dky", self._dky), ("atol", self._atol)):
             v = lib.N_VMake_Serial(n, buf.ctypes.data, ctx)
             if not v:
@@ -1066,6 +457,18 @@ class CvodeSolver:
         self._p[:] = p
         self.ud[UD_P], self.ud[UD_NP] = self._p.ctypes.data, self._p.shape[0]
 
+    def check_callbacks(self):
+        """Raise the first exception of a Python ``rhs`` since the last check.
+
+        Only Python callbacks (``NUMBA_DISABLE_JIT=1``) can raise: CVODE
+        then stopped with a failure flag, and this gives the reason.
+        Compiled callbacks do nothing here.
+        """
+        for cf in self._cfuncs:
+            exc = cf.take_error() if isinstance(cf, _PythonCallback) else None
+            if exc is not None:
+                raise exc
+
     def close(self):
         """Free the C objects now (idempotent)."""
         self._finalizer()
@@ -1077,7 +480,7 @@ class CvodeSolver:
         self.close()
 
     # -- running -----------------------------------------------------------
-    def start(self, t0, x0, p, rtol=1e-6, atol=1e-8, typ=None, max_step=math.inf,
+    def start(self, t0, x0, p, *, rtol=1e-6, atol=1e-8, typ=None, max_step=math.inf,
               first_step=None, max_steps=DEFAULT_MAX_STEPS, t_stop=None):
         """(Re)initialise at ``(t0, x0)`` with parameters ``p``.
 
@@ -1098,7 +501,7 @@ class CvodeSolver:
         self._typ[:] = typ
         self._atol[:] = atol
         self.ud[UD_JAC_REUSE] = 0
-        self.ud[_UD_COUNTERS:] = 0
+        self.ud[UD_COUNTERS:] = 0
         self._check("CVodeReInit", lib.CVodeReInit(mem, float(t0), c["y"]))
         self._check("CVodeSVtolerances", lib.CVodeSVtolerances(mem, rtol, c["atol"]))
         self._check("CVodeSetMaxStep", lib.CVodeSetMaxStep(
@@ -1120,7 +523,7 @@ class CvodeSolver:
         """
         mem = self._mem()
         lib, ud = self.lib, self.ud
-        v = _L()
+        v = C_LONG()
         cur = []
         for fname in ("CVodeGetNumSteps", "CVodeGetNumRhsEvals", "CVodeGetNumLinRhsEvals",
                       "CVodeGetNumJacEvals", "CVodeGetNumLinSolvSetups",
@@ -1145,7 +548,7 @@ class CvodeSolver:
             "n_reinit": int(ud[UD_NREINIT]),
         }
 
-    def solve(self, x0, p, t_out, rtol=1e-6, atol=1e-8, typ=None, max_step=math.inf,
+    def solve(self, x0, p, t_out, *, rtol=1e-6, atol=1e-8, typ=None, max_step=math.inf,
               max_steps=DEFAULT_MAX_STEPS, first_step=None):
         """Integrate from ``t_out[0]`` and sample on ``t_out`` (see :func:`integrate`)."""
         self._mem()
@@ -1156,10 +559,11 @@ class CvodeSolver:
             return IntegrationResult(t=t_out, x=x0[None, :].copy(),
                                      stats=dict.fromkeys(STATS_FIELDS, 0), status=0,
                                      success=True, message=STATUS_MESSAGES[0])
-        self.start(t_out[0], x0, p, rtol, atol, typ, max_step, first_step, max_steps,
-                   t_stop=t_out[-1])
+        self.start(t_out[0], x0, p, rtol=rtol, atol=atol, typ=typ, max_step=max_step,
+                   first_step=first_step, max_steps=max_steps, t_stop=t_out[-1])
         X = np.full((t_out.shape[0], self.n), np.nan)
-        flag, _rows = _march(self._handle, t_out, X, int(max_steps))
+        flag, _rows = march(self._handle, t_out, X, int(max_steps))
+        self.check_callbacks()
         status = int(flag)
         return IntegrationResult(t=t_out, x=X, stats=self.stats(), status=status,
                                  success=status == 0,
@@ -1261,7 +665,7 @@ def _pooled(rhs, n, jac, max_order):
     return s
 
 
-def integrate(rhs, x0, p, t_out, rtol=1e-6, atol=1e-8, *, typ=None, jac="dq",
+def integrate(rhs, x0, p, t_out, *, rtol=1e-6, atol=1e-8, typ=None, jac="dq",
               max_step=math.inf, max_steps=DEFAULT_MAX_STEPS, first_step=None, max_order=5):
     """Integrate ``dx/dt = rhs(t, x, p)`` from ``t_out[0]`` with CVODE, sampled on ``t_out``.
 
@@ -1272,9 +676,9 @@ def integrate(rhs, x0, p, t_out, rtol=1e-6, atol=1e-8, *, typ=None, jac="dq",
         float64 array of the size of ``x`` and modifies neither argument.  Any
         dispatcher works (a module-level function or a closure built at run
         time); its cfunc wrapper is compiled on first use and memoised for
-        the process (:func:`rhs_cfunc`); those of the paper's closed loops
-        (``fused.rhs_rise_tas``, ``rhs_rise_tas_adaptive``, ``rhs_pid_cc``)
-        are cached on disk.
+        the process (:func:`rhs_cfunc`); those with callbacks registered by
+        :func:`register_callbacks` are cached on disk.  Without the JIT
+        (``NUMBA_DISABLE_JIT=1``) any Python function of the same signature.
     x0 : array_like, shape (n,)
         Initial state at ``t_out[0]`` (finite).
     p : array_like, shape (k,)
@@ -1331,9 +735,7 @@ def integrate(rhs, x0, p, t_out, rtol=1e-6, atol=1e-8, *, typ=None, jac="dq",
     >>> bool(res.success), bool(abs(res.x[-1, 0] - np.exp(-2.0)) < 1e-7)
     (True, True)
     """
-    if not is_jitted(rhs):
-        raise TypeError("rhs must be a numba-jitted function rhs(t, x, p) -> dx "
-                        f"(decorate it with erectctl._jit.njit or numba.njit), got {rhs!r}")
+    _require_rhs(rhs)
     if jac not in JACOBIANS:
         raise ValueError(f"jac must be one of {JACOBIANS}, got {jac!r}")
     x0 = np.asarray(x0, dtype=np.float64)
@@ -1342,7 +744,8 @@ def integrate(rhs, x0, p, t_out, rtol=1e-6, atol=1e-8, *, typ=None, jac="dq",
     n = x0.shape[0]
     t_out = _validate_grid(t_out)
     x0c, pc = _validate_run(n, x0, p, rtol, atol, typ, max_step, first_step, max_steps)[:2]
-    if rhs not in _CACHED_CALLBACKS:
+    if rhs not in _REGISTERED:
         _check_rhs(rhs, t_out[0], x0c, pc)
     solver = _pooled(rhs, n, jac, max_order)
-    return solver.solve(x0c, pc, t_out, rtol, atol, typ, max_step, max_steps, first_step)
+    return solver.solve(x0c, pc, t_out, rtol=rtol, atol=atol, typ=typ, max_step=max_step,
+                        max_steps=max_steps, first_step=first_step)

@@ -12,20 +12,20 @@ does in :func:`erectctl.closed_loop`.
 
 Everything the right-hand side needs travels in one float64 vector built by
 :func:`pack_closed_loop`; its header (``H_*``) gives the offsets.  An
-integrator needs a function of ``(t, x, p)`` only: :func:`loop_functions`
-gives it for a controller (disk-cached module-level functions for the
-paper's laws, closures compiled once per process for any other law).
+integrator needs a function of ``(t, x, p)`` only:
+:func:`erectctl.simulation.laws.loop_functions` gives it for a controller
+(the law registry: disk-cached module-level functions for the registered
+laws, closures compiled once per process for any other law).  This module
+knows no particular law.
 
 Layer: simulation.
 """
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
 from .._jit import njit
-from ..controllers import paper as _paper
 from ..controllers.trajectory import reference_from
 from ..model import packing as L
 from ..model.dynamics import (N_STATES, cylinder_kinematics, plant_outputs,
@@ -33,11 +33,9 @@ from ..model.dynamics import (N_STATES, cylinder_kinematics, plant_outputs,
 from ..model.sensors import N_MEASUREMENTS, true_measurements_at
 
 __all__ = ["N_REFERENCE", "pack_closed_loop", "closed_loop_rhs", "closed_loop_signals",
-           "closed_loop_series", "loop_functions", "LoopFunctions", "signal_names",
-           "rhs_rise_tas", "series_rise_tas", "rhs_held_plant", "held_series",
+           "closed_loop_series", "signal_names", "rhs_held_plant", "held_series",
            "disturbance_at", "reference_at", "controller_vector_of", "measurement_index_of",
-           "rhs_rise_tas_adaptive",
-           "series_rise_tas_adaptive", "rhs_pid_cc", "series_pid_cc"]
+           "plant_vector_of"]
 
 # Header of the packed closed-loop vector.
 (H_THETA0, H_THETA_END, H_N_KNOTS, H_PLANT, H_CTRL, H_N_CTRL, H_KNOTS, H_COEFFS, H_DIST_ON,
@@ -54,7 +52,7 @@ def signal_names(controller):
     return ("x1d", "dx1d", "ddx1d", "dddx1d") + tuple(controller.outputs) + ("d",)
 
 
-def pack_closed_loop(plant_vector, controller, knots, coeffs, theta0, theta_end,
+def pack_closed_loop(plant_vector, controller, *, knots, coeffs, theta0, theta_end,
                      disturbance=True):
     """Pack everything :func:`closed_loop_rhs` needs into one float64 vector.
 
@@ -96,7 +94,8 @@ def pack_closed_loop(plant_vector, controller, knots, coeffs, theta0, theta_end,
 
 
 @njit
-def _plant_vector(p):
+def plant_vector_of(p):
+    """The plant's packed parameters inside the packed loop ``p`` (a view)."""
     op = int(p[H_PLANT])
     return p[op:op + L.N_PARAMS]
 
@@ -106,7 +105,7 @@ def disturbance_at(t, p):
     """The moment d(t) of the packed loop ``p`` [N m] (0 when it is switched off)."""
     if p[H_DIST_ON] == 0.0:
         return 0.0
-    pp = _plant_vector(p)
+    pp = plant_vector_of(p)
     return pp[L.DIST_amplitude] * math.sin(pp[L.DIST_omega] * t)
 
 
@@ -141,7 +140,8 @@ def measurement_index_of(p):
 # dispatcher argument by the object's identity, so a disk cache would gain an
 # entry per process (and per law) that no later process can use; they are
 # compiled in memory (cache=False) and reach the disk cache through the
-# module-level specialisations further down, which embed them.
+# module-level specialisations of the law registry (simulation/laws.py), which
+# embed them.
 
 @njit(cache=False)
 def _loop(t, x, p, law, kin, sig, dxc, work):
@@ -201,7 +201,7 @@ def closed_loop_rhs(t, x, p, law):
     work = np.empty(n_sig + _work_size(p))
     sig = work[:n_sig]
     dx = np.empty(x.shape[0])
-    xs, pp = x[:N_STATES], _plant_vector(p)
+    xs, pp = x[:N_STATES], plant_vector_of(p)
     kin = cylinder_kinematics(xs, pp)
     _loop(t, x, p, law, kin, sig, dx[N_STATES:], work[n_sig:])
     dxs = plant_rhs_at(t, xs, sig[N_REFERENCE], sig[N_REFERENCE + 1], sig[N_REFERENCE + n_out],
@@ -217,7 +217,7 @@ def closed_loop_signals(t, x, p, law):
     n_out = int(p[H_N_OUT])
     sig = np.empty(N_REFERENCE + n_out + 1)
     dxc = np.empty(x.shape[0] - N_STATES)
-    kin = cylinder_kinematics(x[:N_STATES], _plant_vector(p))
+    kin = cylinder_kinematics(x[:N_STATES], plant_vector_of(p))
     _loop(t, x, p, law, kin, sig, dxc, np.empty(_work_size(p)))
     return sig
 
@@ -235,7 +235,7 @@ def closed_loop_series(ts, X, p, law):
         In Fortran order: each signal (column) is contiguous, so that the
         named series of a result are views of it, not copies.
     """
-    pp = _plant_vector(p)
+    pp = plant_vector_of(p)
     n_out = int(p[H_N_OUT])
     n_sig = N_REFERENCE + n_out + 1
     n_plant = plant_outputs(X[0, :N_STATES], pp).shape[0]
@@ -252,46 +252,6 @@ def closed_loop_series(ts, X, p, law):
     return out
 
 
-# -- the paper's laws, specialised at module level so that numba caches them on disk.
-# (The law is reached as an attribute of its module: a dispatcher named directly
-# as a global would be lowered as a dynamic address, which numba cannot cache.)
-
-@njit
-def rhs_rise_tas(t, x, p):
-    """:func:`closed_loop_rhs` of RISE-NN-TAS, RISE-TAS and RFC-TAS."""
-    return closed_loop_rhs(t, x, p, _paper.rise_tas_law)
-
-
-@njit
-def series_rise_tas(ts, X, p):
-    """:func:`closed_loop_series` of RISE-NN-TAS, RISE-TAS and RFC-TAS."""
-    return closed_loop_series(ts, X, p, _paper.rise_tas_law)
-
-
-@njit
-def rhs_rise_tas_adaptive(t, x, p):
-    """:func:`closed_loop_rhs` of RISE-NN-TAS and RISE-TAS with the adaptive allocation."""
-    return closed_loop_rhs(t, x, p, _paper.rise_tas_adaptive_law)
-
-
-@njit
-def series_rise_tas_adaptive(ts, X, p):
-    """:func:`closed_loop_series` of the adaptive-allocation laws."""
-    return closed_loop_series(ts, X, p, _paper.rise_tas_adaptive_law)
-
-
-@njit
-def rhs_pid_cc(t, x, p):
-    """:func:`closed_loop_rhs` of PID-CC."""
-    return closed_loop_rhs(t, x, p, _paper.pid_cc)
-
-
-@njit
-def series_pid_cc(ts, X, p):
-    """:func:`closed_loop_series` of PID-CC."""
-    return closed_loop_series(ts, X, p, _paper.pid_cc)
-
-
 @njit
 def rhs_held_plant(t, x, p):
     """The plant alone with its pump commands held in the last two entries of ``p``.
@@ -301,7 +261,7 @@ def rhs_held_plant(t, x, p):
     the plant between the samples of a sampled-data controller.
     """
     n = p.shape[0]
-    return plant_rhs(t, x, p[n - 2], p[n - 1], disturbance_at(t, p), _plant_vector(p))
+    return plant_rhs(t, x, p[n - 2], p[n - 1], disturbance_at(t, p), plant_vector_of(p))
 
 
 @njit
@@ -312,7 +272,7 @@ def held_series(ts, X, p):
     -------
     ndarray, shape (len(ts), N_OUTPUTS + 5): plant outputs, x1d .. dddx1d, d.
     """
-    pp = _plant_vector(p)
+    pp = plant_vector_of(p)
     n_plant = plant_outputs(X[0, :N_STATES], pp).shape[0]
     out = np.empty((ts.shape[0], n_plant + N_REFERENCE + 1))
     for i in range(ts.shape[0]):
@@ -324,53 +284,3 @@ def held_series(ts, X, p):
             out[i, n_plant + j] = ref[j]
         out[i, n_plant + N_REFERENCE] = disturbance_at(ts[i], p)
     return out
-
-
-@dataclass(frozen=True)
-class LoopFunctions:
-    """The compiled functions of one law's closed loop.
-
-    Attributes
-    ----------
-    rhs : dispatcher
-        ``rhs(t, x, p) -> dx``, for an integrator.
-    series : dispatcher
-        ``series(ts, X, p)``: plant outputs and loop signals at the samples.
-    """
-
-    rhs: object
-    series: object
-
-
-_CACHED = {_paper.rise_tas_law: LoopFunctions(rhs_rise_tas, series_rise_tas),
-           _paper.rise_tas_adaptive_law: LoopFunctions(rhs_rise_tas_adaptive,
-                                                      series_rise_tas_adaptive),
-           _paper.pid_cc: LoopFunctions(rhs_pid_cc, series_pid_cc)}
-_CLOSURES = {}
-
-
-def loop_functions(controller):
-    """The compiled closed-loop functions of ``controller``'s law (:class:`LoopFunctions`).
-
-    The paper's laws have module-level functions in numba's disk cache; any
-    other law gets closures over :func:`closed_loop_rhs` and
-    :func:`closed_loop_series`, compiled the first time they are called in a
-    process and kept for the process (the law itself and everything it calls
-    still come from the disk cache where they were compiled with
-    ``cache=True``).
-    """
-    law = controller.law
-    if law in _CACHED:
-        return _CACHED[law]
-    fns = _CLOSURES.get(law)
-    if fns is None:
-        @njit(cache=False)
-        def rhs(t, x, p):
-            return closed_loop_rhs(t, x, p, law)
-
-        @njit(cache=False)
-        def series(ts, X, p):
-            return closed_loop_series(ts, X, p, law)
-
-        fns = _CLOSURES[law] = LoopFunctions(rhs, series)
-    return fns

@@ -161,8 +161,8 @@ class SimulationResult:
                 "warnings": [r.as_dict() for r in self.warnings]}
 
 
-def make_result(kind, case, engine, t, signals, wall, n_rhs, t_end, states, state_names=None,
-                params=None, theta_end=None, failure=None):
+def make_result(*, kind, case, engine, t, signals, wall, n_rhs, t_end, states,
+                state_names=None, params=None, theta_end=None, failure=None):
     """The :class:`SimulationResult` of a run; adds ``tracking_error``, the metrics and,
     given the true plant ``params``, the diagnostics.
 

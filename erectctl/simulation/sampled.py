@@ -23,7 +23,9 @@ slots of its parameter vector, stopping exactly at every switch
 right-hand side jumps), with the last Jacobian handed back after each
 restart.  An output time within :data:`TIME_TOLERANCE` (relative) of a
 switch, where ``t_k + tau`` and the output grid round to neighbouring floats,
-is recorded at the switch (CVODE cannot step across 1e-16 s).  The whole loop runs in numba (:func:`_sampled_loop`), no Python
+is recorded at the switch (CVODE cannot step across 1e-16 s).  The whole
+loop runs in numba (:func:`sampled_loop`, specialised per law by the law
+registry :mod:`erectctl.simulation.laws`), no Python
 per sample.
 
 Layer: simulation.
@@ -34,17 +36,18 @@ import math
 import numpy as np
 
 from .._jit import njit
-from ..controllers import paper as _paper
 from ..errors import ParameterError
 from ..model.dynamics import N_STATES
 from ..model.sensors import N_MEASUREMENTS, Sensors, sensor_reading, true_measurements
 from . import fused
-from .cvode import (CV_TOO_MUCH_WORK, CvodeSolver, cv_advance, cv_num_steps, cv_params,
-                    cv_reinit, cv_reuse_jacobian, cv_set_stop_time, cv_state, sample_time,
-                    with_held_inputs)
+from .cvcall import (cv_advance, cv_num_steps, cv_params, cv_reinit, cv_reuse_jacobian,
+                     cv_set_stop_time, cv_state, jac_into, rhs_into, sample_time,
+                     with_held_inputs)
+from .cvode import CvodeSolver, register_callbacks
+from .sundials import CV_TOO_MUCH_WORK
 
-__all__ = ["SampledRun", "run_sampled", "check_sampling", "SAMPLE_TIME_MIN", "SAMPLE_TIME_MAX",
-           "TIME_TOLERANCE"]
+__all__ = ["SampledRun", "run_sampled", "check_sampling", "sampled_loop", "SAMPLE_TIME_MIN",
+           "SAMPLE_TIME_MAX", "TIME_TOLERANCE"]
 
 #: Bounds of the sample time [s].
 SAMPLE_TIME_MIN = 1e-5
@@ -168,17 +171,21 @@ def _segment(h, a_t, b_t, u, restart, t_out, j, xc_k, yk, X, XC, Y, U, max_steps
 
 
 @njit(cache=False)  # takes the law as an argument: see the note in fused.py
-def _sampled_loop(h, law, p, xc0, T, tau, n_samples, t_out, X, XC, Y, U, sens, rate_sensor,
-                  a, seed, max_steps):
+def sampled_loop(h, law, p, xc0, T, tau, n_samples, t_out, X, XC, Y, U, sens, rate_sensor,
+                 a, seed, max_steps):
     """The sampled-data loop (module docstring); fills the rows of the output grid.
 
-    ``p`` is the packed loop without the held slots (for the law's inputs);
+    ``h`` is the handle of a solver of :func:`erectctl.simulation.fused.rhs_held_plant`;
+    ``p`` the packed loop without the held slots (for the law's inputs);
     the solver's own ``cv_params(h)`` ends with the two held commands.
-    Returns (flag, rows filled, samples done).
+    Returns (flag, rows filled, samples done).  The law registry
+    (:mod:`erectctl.simulation.laws`) specialises it for each law, as
+    ``loop(h, p, xc0, T, tau, n_samples, t_out, X, XC, Y, U, sens,
+    rate_sensor, a, seed, max_steps)``.
     """
     np.random.seed(seed)
     y = cv_state(h)
-    pp = fused._plant_vector(p)
+    pp = fused.plant_vector_of(p)
     cp = fused.controller_vector_of(p)
     idx = fused.measurement_index_of(p)
     xc = xc0.copy()
@@ -232,45 +239,17 @@ def _sampled_loop(h, law, p, xc0, T, tau, n_samples, t_out, X, XC, Y, U, sens, r
     return 0, j, n_samples
 
 
-# the paper's laws, specialised at module level so that numba caches them on disk
+# the plant between samples: its CVODE callbacks at module level, cached on disk
 
-@njit
-def _loop_rise_tas(h, p, xc0, T, tau, n, t_out, X, XC, Y, U, sens, rate, a, seed, steps):
-    return _sampled_loop(h, _paper.rise_tas_law, p, xc0, T, tau, n, t_out, X, XC, Y, U, sens,
-                         rate, a, seed, steps)
+def _rhs_c_held_plant(t, y, ydot, ud):
+    return rhs_into(fused.rhs_held_plant, t, y, ydot, ud)
 
 
-@njit
-def _loop_rise_tas_adaptive(h, p, xc0, T, tau, n, t_out, X, XC, Y, U, sens, rate, a, seed,
-                            steps):
-    return _sampled_loop(h, _paper.rise_tas_adaptive_law, p, xc0, T, tau, n, t_out, X, XC, Y,
-                         U, sens, rate, a, seed, steps)
+def _jac_c_held_plant(t, y, fy, jac, ud, tmp1, tmp2, tmp3):
+    return jac_into(fused.rhs_held_plant, t, y, fy, jac, ud)
 
 
-@njit
-def _loop_pid_cc(h, p, xc0, T, tau, n, t_out, X, XC, Y, U, sens, rate, a, seed, steps):
-    return _sampled_loop(h, _paper.pid_cc, p, xc0, T, tau, n, t_out, X, XC, Y, U, sens, rate,
-                         a, seed, steps)
-
-
-_CACHED = {_paper.rise_tas_law: _loop_rise_tas,
-           _paper.rise_tas_adaptive_law: _loop_rise_tas_adaptive,
-           _paper.pid_cc: _loop_pid_cc}
-_CLOSURES = {}
-
-
-def _loop_for(law):
-    """The sampled loop of ``law``: disk-cached for the paper's laws, a closure otherwise."""
-    if law in _CACHED:
-        return _CACHED[law]
-    fn = _CLOSURES.get(law)
-    if fn is None:
-        @njit(cache=False)
-        def fn(h, p, xc0, T, tau, n, t_out, X, XC, Y, U, sens, rate, a, seed, steps):
-            return _sampled_loop(h, law, p, xc0, T, tau, n, t_out, X, XC, Y, U, sens, rate,
-                                 a, seed, steps)
-        _CLOSURES[law] = fn
-    return fn
+register_callbacks(fused.rhs_held_plant, _rhs_c_held_plant, _jac_c_held_plant)
 
 
 class SampledRun:
@@ -287,7 +266,7 @@ class SampledRun:
         self.flag, self.samples, self.stats = flag, samples, stats
 
 
-def run_sampled(prob, t_out, sample_time_s, delay, sensors, rtol, atol_plant,
+def run_sampled(prob, t_out, *, sample_time_s, delay, sensors, rtol, atol_plant,
                 max_steps=5_000_000):
     """Run the loop of ``prob`` (:func:`erectctl.simulation.closed_loop.closed_loop_problem`)
     sampled every ``sample_time_s`` [s] with computation delay ``delay`` [s].
@@ -295,6 +274,7 @@ def run_sampled(prob, t_out, sample_time_s, delay, sensors, rtol, atol_plant,
     Parameters
     ----------
     prob : ClosedLoopProblem
+        Its ``functions.sampled`` is the law's specialisation of :func:`sampled_loop`.
     t_out : ndarray
         Output grid [s], from 0.
     sample_time_s, delay : float
@@ -323,13 +303,14 @@ def run_sampled(prob, t_out, sample_time_s, delay, sensors, rtol, atol_plant,
     U = np.full((m, 2), np.nan)
     sens = sensors.packed()
     a = math.exp(-T / sensors.rate_filter) if sensors.rate_filter > 0.0 else 0.0
-    loop = _loop_for(ctrl.law)
+    loop = prob.functions.sampled
     with CvodeSolver(fused.rhs_held_plant, N_STATES, jac="fd") as solver:
         solver.start(0.0, x0, ph, rtol=rtol, atol=atol_plant, max_steps=max_steps)
         flag, rows, samples = loop(solver.handle, np.ascontiguousarray(prob.p),
                                    np.array(ctrl.x0), T, tau, n_samples,
                                    np.ascontiguousarray(t_out), X, XC, Y, U, sens,
                                    sensors.rate_sensor, a, int(sensors.seed), int(max_steps))
+        solver.check_callbacks()
         stats = solver.stats()
     return SampledRun(t_out[:rows], X[:rows], XC[:rows], Y[:rows], U[:rows], int(flag),
                       int(samples), stats)
