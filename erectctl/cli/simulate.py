@@ -129,7 +129,8 @@ def _sampling(args):
     sensors = (realistic_sensors(args.seed) if args.sensors == "realistic"
                else Sensors(seed=args.seed))
     try:
-        T, tau, sensors = check_sampling(args.sample_time, args.delay, sensors, args.engine,
+        T, tau, sensors = check_sampling(args.sample_time, args.delay, sensors,
+                                         engine=args.engine,
                                          names={"sample_time": "--sample-time",
                                                 "delay": "--delay"})
     except ParameterError as exc:

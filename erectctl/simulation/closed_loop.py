@@ -386,7 +386,7 @@ def simulate(controller, case=1, *, engine="compiled", params=None, nominal=None
     case, engine, t_final, rtol, dt, disturbance, solver = _check_arguments(
         controller, case, engine, params, nominal, gains, t_final, rtol, dt, disturbance,
         solver)
-    sample_time, delay, sensors = check_sampling(sample_time, delay, sensors, engine)
+    sample_time, delay, sensors = check_sampling(sample_time, delay, sensors, engine=engine)
     if sample_time is not None:
         return _simulate_sampled(controller, case, params, nominal, gains, centres, t_final,
                                  rtol, dt, disturbance, sample_time, delay, sensors)

@@ -273,7 +273,7 @@ def _tracking(t, w, theta, reference, out):
             fatal=True))
 
 
-def diagnose(t, signals, params, commands, reference=None, t_end=None, theta_end=None,
+def diagnose(t, signals, params, commands, *, reference=None, t_end=None, theta_end=None,
              failure=None):
     """The events and warnings of a run, in time order.
 

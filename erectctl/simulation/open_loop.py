@@ -214,7 +214,7 @@ class OpenLoopResult:
 
 
 
-def simulate_open_loop(u1=4.0, u2=4.0, t_final=40.0, params=None, disturbance=True,
+def simulate_open_loop(u1=4.0, u2=4.0, t_final=40.0, *, params=None, disturbance=True,
                        n_points=2001):
     """Simulate the plant from rest under constant pump commands.
 

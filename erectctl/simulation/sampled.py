@@ -57,7 +57,7 @@ TIME_TOLERANCE = 1e-12
 _THETA, _THETA_DOT = 0, 1
 
 
-def check_sampling(sample_time_s, delay, sensors, engine, names=None):
+def check_sampling(sample_time_s, delay=0.0, sensors=None, *, engine="compiled", names=None):
     """Validate the sampling arguments of :func:`erectctl.simulate`.
 
     Returns (sample_time, delay, sensors) with the defaults filled in
