@@ -39,9 +39,9 @@ from ..blocks import disturbance as _disturbance_block
 from ..blocks import plant as _plant_block
 from ..model.dynamics import OUTPUT_NAMES, STATE_NAMES
 from ..model.equilibrium import rest_state
-from ..model.parameters import Parameters
+from ..model.parameters import Parameters, resolve_parameters
 from .._validate import check_bool, check_duration, check_real
-from .limits import T_FINAL_MAX, U_LIMIT, check_parameters, check_samples
+from .limits import T_FINAL_MAX, U_LIMIT, check_samples
 from .diagnostics import RunWarning, diagnose
 from .diagnostics import ok as _ok
 from .tolerances import OPEN_LOOP_RTOL, plant_atol
@@ -269,9 +269,8 @@ def simulate_open_loop(u1=4.0, u2=4.0, t_final=40.0, *, params=None, disturbance
     u2 = check_real("u2", u2, -U_LIMIT, U_LIMIT, unit="V")
     t_final = check_duration("t_final", t_final, T_FINAL_MAX)
     n_points = check_samples("n_points", n_points)
-    check_parameters("params", params)
+    params = resolve_parameters(params)
     disturbance = check_bool("disturbance", disturbance)
-    params = Parameters() if params is None else params
     plant = _plant_block(params)
     x0 = rest_state(params)
     T = np.linspace(0.0, float(t_final), int(n_points))
