@@ -2,8 +2,8 @@
 
 With numba's JIT disabled every law and equation is plain Python, so a law
 can be stepped through in a debugger or measured for coverage.  A short
-run of PID-CC and of a user's controller in such a process must match the
-compiled runs of this one (same CVODE, same tolerances; the right-hand side
+run of each paper controller and of a user's controller in such a process
+must match the compiled runs of this one (same CVODE, same tolerances; the right-hand side
 differs only in its rounding).
 """
 
@@ -17,7 +17,7 @@ import numpy as np
 import erectctl
 from helpers import repo_env
 
-T_FINAL = 0.3          # [s]: a few hundred right-hand-side evaluations
+T_FINAL = 0.2          # [s]: a few hundred right-hand-side evaluations per run
 
 _USER_LAW = """
 @erectctl.njit
@@ -37,7 +37,7 @@ _SCRIPT = textwrap.dedent("""
     assert numba.config.DISABLE_JIT
     """) + _USER_LAW + textwrap.dedent(f"""
     out = {{}}
-    for name, ctrl in (("PID-CC", "PID-CC"), ("user", user)):
+    for name, ctrl in [(n, n) for n in erectctl.CONTROLLER_NAMES] + [("user", user)]:
         res = erectctl.simulate(ctrl, 1, t_final={T_FINAL})
         out[name] = {{"theta": res.signals["theta"].tolist(), "u1": res.signals["u1"].tolist(),
                      "n_rhs": res.n_rhs, "is_python": not hasattr(pi_law, "py_func")}}
@@ -54,7 +54,7 @@ def test_a_run_without_the_jit_matches_the_compiled_run(tmp_path):
     python = json.loads(out.stdout.strip().splitlines()[-1])
     scope = {"erectctl": erectctl}
     exec(_USER_LAW, scope)
-    for name, ctrl in (("PID-CC", "PID-CC"), ("user", scope["user"])):
+    for name, ctrl in [(n, n) for n in erectctl.CONTROLLER_NAMES] + [("user", scope["user"])]:
         assert python[name]["is_python"]
         res = erectctl.simulate(ctrl, 1, t_final=T_FINAL)
         np.testing.assert_allclose(python[name]["theta"], res.signals["theta"], rtol=1e-9,
