@@ -51,7 +51,7 @@ _CHILD = textwrap.dedent("""
     t_import = time.perf_counter()
     from erectctl.controllers import paper as _paper
     from erectctl.model.dynamics import N_STATES, plant_rhs
-    from erectctl.simulation import closed_loop_problem, fused
+    from erectctl.simulation import closed_loop_problem, fused, laws
     from erectctl.simulation.cvode import integrate, jac_cfunc, rhs_cfunc
     from erectctl.simulation.tolerances import loop_atol
     t_import = time.perf_counter() - t_import
@@ -62,7 +62,7 @@ _CHILD = textwrap.dedent("""
     law = _paper.rise_tas_law
 
     def closure_calling_the_loop():
-        # what fused.loop_functions builds for a law that is not the paper's
+        # what laws.loop_functions builds for a law that is not registered
         @numba.njit
         def rhs(t, x, p):
             return fused.closed_loop_rhs(t, x, p, law)
@@ -78,7 +78,7 @@ _CHILD = textwrap.dedent("""
             sig = np.empty(R + n_out + 1)
             dxc = fused._loop(t, x, p, law, sig)
             dxs = plant_rhs(t, x[:N_STATES], pe[m0], pe[m0 + 1], sig[R + n_out],
-                            fused._plant_vector(p))
+                            fused.plant_vector_of(p))
             dx = np.empty(x.shape[0])
             for i in range(N_STATES):
                 dx[i] = dxs[i]
@@ -93,7 +93,7 @@ _CHILD = textwrap.dedent("""
             return -x
         x, p = np.ones(3), np.zeros(0)
     elif mode == "fused":
-        rhs = fused.rhs_rise_tas
+        rhs = laws.rhs_rise_tas
     elif mode == "calling":
         rhs = closure_calling_the_loop()
     else:
@@ -101,7 +101,7 @@ _CHILD = textwrap.dedent("""
         p = np.concatenate([prob.p, [0.0, 0.0]])
     out = {"import": t_import}
     start = time.perf_counter()
-    if rhs is not fused.rhs_rise_tas:
+    if rhs is not laws.rhs_rise_tas:
         rhs(0.0, x, p)
     out["rhs_first_call"] = time.perf_counter() - start
     start = time.perf_counter()
@@ -134,7 +134,7 @@ def closure(repeats=3):
           f"(best of {repeats}) [s]:")
     print(f"  {'rhs':<44} {'rhs 1st call':>12} {'rhs_cfunc':>10} {'jac_cfunc':>10} "
           f"{'1st integrate':>13} {'2nd':>7}")
-    names = {"fused": "fused.rhs_rise_tas (disk-cached cfunc)",
+    names = {"fused": "laws.rhs_rise_tas (disk-cached cfunc)",
              "small": "small rhs (-x), no file, not cached",
              "calling": "closure: closed_loop_rhs with a law",
              "routing": "closure routing the loop, u held in p"}
@@ -164,7 +164,7 @@ def held_rhs(t, x, pe):
     sig = np.empty(R + n_out + 1)
     dxc = fused._loop(t, x, p, _paper.rise_tas_law, sig)
     dxs = plant_rhs(t, x[:N_STATES], pe[m - 2], pe[m - 1], sig[R + n_out],
-                    fused._plant_vector(p))
+                    fused.plant_vector_of(p))
     dx = np.empty(x.shape[0])
     for i in range(N_STATES):
         dx[i] = dxs[i]

@@ -3,10 +3,19 @@
 Modules
 -------
 fused
-    The closed loop fused into one compiled right-hand side.
+    The closed loop fused into one compiled right-hand side (law-generic).
+sampled
+    The sampled-data loop: a digital controller, the plant held in between.
+laws
+    The law registry: each law's compiled functions for every engine
+    (``register_law``, ``loop_functions``).
 cvode
-    SUNDIALS CVODE driving numba right-hand sides, and the numba-level
+    SUNDIALS CVODE driving numba right-hand sides (generic: knows no loop).
+cvcall
+    CVODE called by address from numba: callbacks and the ``cv_*``
     primitives of sampled-data loops.
+sundials
+    Finding, loading and checking the SUNDIALS libraries; CVODE's flags.
 tolerances
     Absolute tolerances and Jacobian scales of every state.
 results
