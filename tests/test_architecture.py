@@ -258,27 +258,6 @@ PRIVATE_IMPORTS = {}
 #: state of branch ``seams``; delete an entry when its import becomes public, and the
 #: stale-entry test below says which ones have.
 PENDING_PRIVATE_IMPORTS = {
-    # analysis/linear.py keeps these private; the analyses built on its Jacobians need them
-    ("erectctl.analysis.discrete", "erectctl.analysis.linear._checked_hold"):
-        "linear.py (loop helper): the checked hold of linearize, shared by the sampled loop",
-    ("erectctl.analysis.discrete", "erectctl.analysis.linear._check_left_out"):
-        "linear.py (loop helper): the inert-state check of linearize",
-    ("erectctl.analysis.discrete", "erectctl.analysis.linear._held_controller"):
-        "linear.py (loop helper): the controller at a hold",
-    ("erectctl.analysis.discrete", "erectctl.analysis.linear._jacobian"):
-        "linear.py (loop helper): the scaled central differences",
-    ("erectctl.analysis.discrete", "erectctl.analysis.linear._Linear"):
-        "linear.py (loop helper): the linear model with its signal scales",
-    ("erectctl.analysis.discrete", "erectctl.analysis.linear._plant_linear"):
-        "linear.py (loop helper): the plant's Jacobians at a hold",
-    ("erectctl.analysis.discrete", "erectctl.analysis.linear._system_name"):
-        "linear.py (loop helper): python-control's system-name rule",
-    ("erectctl.analysis.describing", "erectctl.analysis.linear._linear_model"):
-        "linear.py (loop helper): the linear model behind linearize",
-    ("erectctl.analysis.frequency", "erectctl.analysis.linear._linear_model"):
-        "linear.py (loop helper): the linear model behind linearize",
-    ("erectctl.analysis.uncertainty", "erectctl.analysis.linear._MEAS_INDEX"):
-        "linear.py (loop helper): plant-state indices of the measured signals",
 }
 
 #: The issue's target: at most this many cross-module underscore imports, each with a
@@ -323,23 +302,9 @@ POSITIONAL_OK = {}
 #: helper "reports"; campaign/ -- helper "campaign").  Delete an entry when its function
 #: gets its keyword-only marker; the stale-entry test below says which ones have.
 PENDING_POSITIONAL = {
-    "erectctl.blocks.controller": "loop helper",
-    "erectctl.blocks.backstepping": "loop helper",
-    "erectctl.blocks.closed_loop": "loop helper",
-    "erectctl.controllers.paper.paper_controller": "loop helper",
-    "erectctl.simulation.closed_loop.resolve_controller": "loop helper",
-    "erectctl.simulation.closed_loop.closed_loop_problem": "loop helper",
-    "erectctl.simulation.closed_loop.simulate": "loop helper",
-    "erectctl.simulation.cvode.CvodeSolver.start": "loop helper",
-    "erectctl.simulation.cvode.CvodeSolver.solve": "loop helper",
     "erectctl.simulation.cvode.integrate": "loop helper",
     "erectctl.simulation.diagnostics.diagnose": "loop helper",
-    "erectctl.simulation.fused.pack_closed_loop": "loop helper",
-    "erectctl.simulation.open_loop.simulate_open_loop": "loop helper",
-    "erectctl.simulation.results.make_result": "loop helper",
-    "erectctl.simulation.sampled.check_sampling": "loop helper",
     "erectctl.simulation.sampled.SampledRun.__init__": "loop helper",
-    "erectctl.simulation.sampled.run_sampled": "loop helper",
     "erectctl.campaign.run.run": "campaign helper",
 }
 

@@ -22,7 +22,7 @@ from scipy.integrate import solve_ivp
 from erectctl import analysis as an
 from erectctl.analysis import discrete as dc
 from erectctl.analysis import discretize as dz
-from erectctl.analysis.linear import _linear_model
+from erectctl.analysis.linear import linear_model
 from erectctl.errors import ParameterError
 from erectctl.model.sensors import Sensor, Sensors, encoder, realistic_sensors
 
@@ -51,7 +51,7 @@ def _random_system(seed=0, n=3, m=2, p=2):
 @pytest.mark.parametrize("name", ["RISE-TAS", "RISE-NN-TAS", "PID-CC"])
 def test_parts_wired_back_are_the_loop_of_linearize(name):
     P, K = dc._parts(THETA, name, None, None, None, None)
-    loop = _linear_model(THETA, name)
+    loop = linear_model(THETA, name)
     assert P.outputs == K.inputs
     n, m = P.A.shape[0], K.A.shape[0]
     A = np.block([[P.A, np.zeros((n, m))], [K.B @ P.C, K.A]])

@@ -47,7 +47,7 @@ from ..errors import OperatingPointError, ParameterError
 from ..model.kinematics import lever_arm
 from ..model.parameters import resolve_parameters
 from .frequency import MODE_T, MODE_TINV, close_channels, scaled_realisation
-from .linear import _linear_model
+from .linear import linear_model
 from .operating import REDUCED_STATE_NAMES
 
 __all__ = ["friction_loop", "friction_nonlinearity", "LimitCycle", "limit_cycles",
@@ -128,8 +128,8 @@ def friction_loop(theta0, controller, params=None, *, gains=None, nominal=None):
     """
     params, nominal = resolve_models(params, nominal)
     bare = _without_coulomb(params)
-    loop = _linear_model(theta0, controller, bare, gains, nominal)
-    plant = _linear_model(theta0, None, bare)
+    loop = linear_model(theta0, controller, bare, gains=gains, nominal=nominal)
+    plant = linear_model(theta0, None, bare)
     A, B, C, D = scaled_realisation((loop.A, loop.B, loop.C, loop.D), loop.x_scale)
     Ac, _Bc, _Cc, _Dc = close_channels((A, B, C, D), [0, 1])
     n_plant = len(REDUCED_STATE_NAMES)
@@ -247,7 +247,7 @@ def _coulomb_parts(theta0, controller, params, gains, nominal, speed):
 
 def _saturation_parts(theta0, controller, params, gains, nominal, speed):
     """H (negative feedback), the saturation, its amplitude grid and the margin [V]."""
-    lin = _linear_model(theta0, controller, params, gains, nominal)
+    lin = linear_model(theta0, controller, params, gains=gains, nominal=nominal)
     A, B, C, D = scaled_realisation((lin.A, lin.B, lin.C, lin.D), lin.x_scale)
     # common mode, loop broken at u_c: G = break-point system, L = -G
     Bm, Cm, Dm = B @ MODE_T, MODE_TINV @ C, MODE_TINV @ D @ MODE_T

@@ -58,8 +58,8 @@ from .discretize import assemble_loop, check_sample_time, filter_pole
 from .frequency import (DEFAULT_OMEGA, LOOPS, close_channels, controller_name,
                         effective_integrators, margin_row, mimo_disk_margin, siso_loops,
                         siso_margins)
-from .linear import (_checked_hold, _check_left_out, _held_controller, _jacobian, _Linear,
-                     _plant_linear, _system_name)
+from .linear import (checked_hold, check_left_out, held_controller, scaled_jacobian, LinearModel,
+                     plant_linear, system_name)
 from .operating import DEFAULT_ANGLES_DEG, OUTPUT_SCALE, REDUCED_INDEX, REL_STEP, typical_scales
 
 __all__ = ["LoopParts", "linearize_parts", "sampled_loop", "loop_margins", "discrete_margins",
@@ -119,7 +119,7 @@ class LoopParts:
 
 def _measurement_linear(op, measurements):
     """Plant from (u1, u2) to ``measurements`` at the hold (no feedthrough)."""
-    plant = _plant_linear(op)
+    plant = plant_linear(op)
     p = op.params.packed()
     base = np.array(op.x)
     xs = plant.x_scale
@@ -132,8 +132,8 @@ def _measurement_linear(op, measurements):
         true_measurements(x, p, full)
         return full[index].copy()
 
-    C = _jacobian(out, base[REDUCED_INDEX], REL_STEP * xs)
-    return _Linear(A=plant.A, B=plant.B[:, :2], C=C, D=np.zeros((index.size, 2)),
+    C = scaled_jacobian(out, base[REDUCED_INDEX], REL_STEP * xs)
+    return LinearModel(A=plant.A, B=plant.B[:, :2], C=C, D=np.zeros((index.size, 2)),
                    states=plant.states, inputs=("u1", "u2"), outputs=tuple(measurements),
                    x_scale=xs, u_scale=plant.u_scale[:2],
                    y_scale=typical_scales(measurements, OUTPUT_SCALE), op=op)
@@ -144,7 +144,7 @@ def _controller_linear(op, ctrl):
     m = ctrl.keep.size
     q = len(ctrl.measurements)
     ms = typical_scales(ctrl.measurements, OUTPUT_SCALE)
-    _check_left_out(op, ctrl, np.array(op.x), ctrl.xc0)
+    check_left_out(op, ctrl, np.array(op.x), ctrl.xc0)
     z0 = np.concatenate([ctrl.xc0[ctrl.keep], ctrl.meas0])
 
     def split(z):
@@ -159,9 +159,9 @@ def _controller_linear(op, ctrl):
         return ctrl.law(*split(z))[0]
 
     steps = REL_STEP * np.concatenate([ctrl.scales, ms])
-    jf = _jacobian(rhs, z0, steps)
-    jg = _jacobian(out, z0, steps)
-    return _Linear(A=jf[:, :m].reshape(m, m), B=jf[:, m:].reshape(m, q),
+    jf = scaled_jacobian(rhs, z0, steps)
+    jg = scaled_jacobian(out, z0, steps)
+    return LinearModel(A=jf[:, :m].reshape(m, m), B=jf[:, m:].reshape(m, q),
                    C=jg[:, :m].reshape(2, m), D=jg[:, m:].reshape(2, q), states=ctrl.names,
                    inputs=tuple(ctrl.measurements), outputs=("u1_ctrl", "u2_ctrl"),
                    x_scale=ctrl.scales, u_scale=ms,
@@ -172,8 +172,8 @@ def _controller_linear(op, ctrl):
 def _parts(theta0, controller, params, gains, nominal, weights):
     if controller is None:
         raise ParameterError("a loop needs a controller: the plant alone has no loop")
-    op = _checked_hold(theta0, controller, params, nominal)
-    ctrl = _held_controller(controller, op, gains, nominal, weights)
+    op = checked_hold(theta0, controller, params, nominal)
+    ctrl = held_controller(controller, op, gains, nominal=nominal, weights=weights)
     outputs = tuple(ctrl.measurements)
     if "theta_dot" in outputs and "theta" not in outputs:
         outputs += ("theta",)                 # what a rate estimate differentiates
@@ -213,9 +213,9 @@ def linearize_parts(theta0, controller, params=None, *, gains=None, nominal=None
     """
     P, K = _parts(theta0, controller, params, gains, nominal, weights)
     deg = math.degrees(P.op.theta0)
-    return LoopParts(plant=P.statespace(name=_system_name(f"plant to measurements at "
+    return LoopParts(plant=P.statespace(name=system_name(f"plant to measurements at "
                                                           f"{deg:.6g} deg")),
-                     controller=K.statespace(name=_system_name(f"{controller_name(controller)} at "
+                     controller=K.statespace(name=system_name(f"{controller_name(controller)} at "
                                                                f"{deg:.6g} deg")),
                      angle_deg=deg, u_hold=tuple(float(v) for v in P.op.u),
                      u_ctrl_at_hold=tuple(float(v) for v in K.u_ctrl))
@@ -230,7 +230,7 @@ def _rate_filter_of(sensors):
 
 
 def _sampled_from(P, K, T, tau, sensors, reduce):
-    """The scaled discrete loop of the linear parts P, K (_Linear)."""
+    """The scaled discrete loop of the linear parts P, K (LinearModel)."""
     if reduce:
         Ak, Bk, Ck, Dk, xsk, sk = effective_integrators(K)
     else:
@@ -288,7 +288,7 @@ def sampled_loop(theta0, controller, sample_time, *, delay=0.0, sensors=None, pa
     sensors = _check_sensors(sensors)
     P, K = _parts(theta0, controller, params, gains, nominal, weights)
     loop = _sampled_from(P, K, T, tau, sensors, reduce=False)
-    return loop.statespace(name=_system_name(f"{controller_name(controller)} sampled loop at "
+    return loop.statespace(name=system_name(f"{controller_name(controller)} sampled loop at "
                                              f"{math.degrees(P.op.theta0):.6g} deg, "
                                              f"T = {T * 1e3:.6g} ms"))
 

@@ -28,7 +28,7 @@ from .._lazy import control
 from ..errors import ParameterError
 from ..figures import bode_figure
 from ..model.dynamics import OUTPUT_NAMES
-from .linear import _linear_model
+from .linear import linear_model
 from .operating import DEFAULT_ANGLES_DEG
 
 __all__ = ["margins", "margins_table", "bode_data", "BodeData", "bode_by_angle", "LOOPS",
@@ -311,7 +311,8 @@ def controller_name(controller):
 
 
 def _loop_matrices(theta0, controller, params, gains, nominal, weights):
-    lin = _linear_model(theta0, controller, params, gains, nominal, weights)
+    lin = linear_model(theta0, controller, params, gains=gains, nominal=nominal,
+                       weights=weights)
     A, B, C, D, xs, names = effective_integrators(lin)
     return lin, scaled_realisation((A, B, C, D), xs), names
 
@@ -468,7 +469,7 @@ def hold_summary(angle_deg, controller=None, params=None, *, gains=None):
         else ``margins`` is empty.
     """
     theta0 = math.radians(angle_deg)
-    lin = _linear_model(theta0, controller, params, gains)
+    lin = linear_model(theta0, controller, params, gains=gains)
     op = lin.op
     report = {
         "angle_deg": float(angle_deg),
@@ -624,7 +625,7 @@ def bode_data(controller, angles=DEFAULT_ANGLES_DEG, params=None, *,
     for deg in angles:
         theta0 = math.radians(float(deg))
         if controller is None:
-            lin = _linear_model(theta0, None, params)
+            lin = linear_model(theta0, None, params)
             A, B, C, D = scaled_realisation((lin.A, lin.B, lin.C, lin.D), lin.x_scale)
             iy = [OUTPUT_NAMES.index("theta"), OUTPUT_NAMES.index("sync_error")]
             Bm = B[:, :2] @ MODE_T

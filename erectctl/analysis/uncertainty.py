@@ -28,12 +28,12 @@ from ..model.kinematics import cylinder_extension
 from ..model.parameters import resolve_parameters
 from ..simulation.closed_loop import closed_loop_problem
 from ..simulation.fused import signal_names
-from .linear import _MEAS_INDEX
+from .linear import MEAS_INDEX
 
 __all__ = ["acceleration_residual", "residual_series", "run_states", "bound_estimates",
            "RiseBoundCheck", "rise_bound_check"]
 
-_PZ1, _PF1, _PZ2, _PF2 = (int(i) for i in _MEAS_INDEX[2:])
+_PZ1, _PF1, _PZ2, _PF2 = (int(i) for i in MEAS_INDEX[2:])
 
 
 @njit
@@ -85,7 +85,7 @@ def run_states(result, params=None, nominal=None):
     X = np.asarray(result.states, dtype=float)
     if result.engine == "compiled":
         return X[:, :N_STATES], X[:, N_STATES:]
-    sys_ = closed_loop(result.controller, result.case, params, nominal)
+    sys_ = closed_loop(result.controller, result.case, params=params, nominal=nominal)
     idx = sys_.state_index
     plant = X[:, [idx[f"plant_{name}"] for name in STATE_NAMES]]
     ctrl = [label for label in sys_.state_labels if label.startswith("ctrl_")]
@@ -158,8 +158,8 @@ def _closed_loop_run(kind, case, gains, params, nominal, disturbance, dt):
     from scipy.integrate import solve_ivp
 
 
-    prob = closed_loop_problem(kind, case, params, nominal, coerce_gains(kind, gains), None,
-                               disturbance)
+    prob = closed_loop_problem(kind, case, params=params, nominal=nominal,
+                               gains=coerce_gains(kind, gains), disturbance=disturbance)
     traj, p, x0 = prob.traj, prob.p, prob.x0
     t_final = traj.duration + 1.0
     sol = solve_ivp(prob.rhs, (0.0, t_final), x0, method="LSODA", rtol=1e-7, atol=1e-9,
