@@ -19,6 +19,11 @@ Every file the package writes goes through this module:
   directory can be created or written and that none of the target names is
   taken by a directory, so that a run does not compute for minutes and
   then fail to write.
+* :class:`FolderLock` makes one process the only writer of a folder while it
+  runs (a lock file ``.erectctl-lock`` holding its pid, host, command and
+  start time, locked with ``flock``): a second writer is refused with a
+  :class:`FolderLockedError` naming the holder; the lock of a process that
+  died is taken over (``flock`` locks end with their process).
 
 Old set or new set, never a mix
 -------------------------------
@@ -62,25 +67,30 @@ Examples
 """
 
 import contextlib
+import datetime
 import errno
 import json
 import os
 import pathlib
 import secrets
 import signal
+import socket
+import sys
 import threading
 
 from .errors import OutputError
 
 __all__ = ["OutputSet", "atomic_write_bytes", "atomic_write_text", "save_figure",
            "check_output_dir", "recover", "remove_stale", "deferred_signals", "TEMP_SUFFIX",
-           "JOURNAL_PREFIX"]
+           "JOURNAL_PREFIX", "FolderLock", "FolderLockedError", "LOCK_NAME"]
 
 #: Suffix of every temporary file this module creates.
 TEMP_SUFFIX = ".erectctl-tmp"
 #: Prefix of the journal of a commit in progress.
 JOURNAL_PREFIX = ".erectctl-commit-"
 _BACKUP_SUFFIX = ".erectctl-bak"
+#: Name of the lock file of :class:`FolderLock`.
+LOCK_NAME = ".erectctl-lock"
 
 
 # ---------------------------------------------------------------------------
@@ -586,4 +596,164 @@ class OutputSet:
             self.commit()
         else:
             self.abort()
+        return False
+
+
+# ---------------------------------------------------------------------------
+# One writer per folder
+# ---------------------------------------------------------------------------
+
+class FolderLockedError(OutputError):
+    """The folder is being written by another process (named in the message).
+
+    Attributes
+    ----------
+    holder : dict
+        What the lock file says of its holder: ``pid``, ``host``, ``command``,
+        ``started`` (any may be missing).
+    """
+
+    def __init__(self, message, holder):
+        super().__init__(message)
+        self.holder = holder
+
+
+def _describe_holder(holder):
+    return (f"pid {holder.get('pid', '?')} on host {holder.get('host', '?')}, started "
+            f"{holder.get('started', '?')}, command {holder.get('command', '?')!r}")
+
+
+def _read_holder(fd):
+    try:
+        data = os.pread(fd, 65536, 0)
+        holder = json.loads(data.decode("utf-8")) if data.strip() else None
+    except (OSError, ValueError):
+        return None
+    return holder if isinstance(holder, dict) else None
+
+
+class FolderLock:
+    """The one writer of a folder: ``with FolderLock(folder): ...``.
+
+    :meth:`acquire` creates ``folder`` (and its missing parents) if needed,
+    opens ``folder/.erectctl-lock`` and takes an exclusive, non-blocking
+    ``flock`` on it, then writes its holder's pid, host, command and start
+    time into it.  The lock ends with the process that holds it (also on
+    SIGKILL): a lock file left by a process that died is taken over, and
+    :attr:`note` says whose it was.  :meth:`release` removes the lock file
+    and the folders :meth:`acquire` created if they are empty again.  Where
+    ``flock`` is not available (or refused, e.g. on some network file
+    systems), the lock file's pid is checked instead: a holder on this host
+    whose pid no longer runs is stale; a holder on another host is never.
+
+    Parameters
+    ----------
+    folder : path-like
+    command : str, optional
+        The holder's command line, for the message of a refused writer
+        (default ``sys.argv``).
+
+    Attributes
+    ----------
+    note : str or None
+        After :meth:`acquire`: one line naming a stale holder taken over.
+    """
+
+    def __init__(self, folder, command=None):
+        self.folder = pathlib.Path(folder)
+        self.path = self.folder / LOCK_NAME
+        self.command = command if command is not None else " ".join(sys.argv)
+        self.note = None
+        self._fd = None
+        self._created = []
+
+    def _open_locked(self):
+        """(fd, True if flock holds it) of the lock file; FolderLockedError if held."""
+        try:
+            import fcntl
+        except ImportError:                 # pragma: no cover - not POSIX
+            fcntl = None
+        while True:
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o666)
+            if fcntl is None:
+                return fd, False
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                holder = _read_holder(fd) or {}
+                os.close(fd)
+                raise FolderLockedError(f"{self.folder} is being written by another process: "
+                                        f"{_describe_holder(holder)}", holder) from None
+            except OSError:                 # no flock here: the pid decides
+                return fd, False
+            # its holder may have removed the file between our open and our flock
+            try:
+                same = os.path.samestat(os.fstat(fd), os.stat(self.path))
+            except FileNotFoundError:
+                same = False
+            if same:
+                return fd, True
+            os.close(fd)
+
+    def acquire(self):
+        """Take the lock (see the class docstring); returns self.
+
+        Raises
+        ------
+        FolderLockedError
+            Another live process holds it (the message names its pid, host,
+            command and start time).
+        OSError
+            The folder or the lock file cannot be created.
+        """
+        if self._fd is not None:
+            raise RuntimeError(f"{self.path} is already held by this FolderLock")
+        self._created = _make_dirs(self.folder)
+        try:
+            fd, flocked = self._open_locked()
+        except BaseException:
+            _remove_dirs(self._created)
+            raise
+        previous = _read_holder(fd)
+        host = socket.gethostname()
+        if previous and not flocked and previous.get("pid") != os.getpid():
+            pid = previous.get("pid")
+            alive = (previous.get("host") != host or not isinstance(pid, int)
+                     or _pid_alive(pid))
+            if alive:
+                os.close(fd)
+                _remove_dirs(self._created)
+                raise FolderLockedError(f"{self.folder} is being written by another process: "
+                                        f"{_describe_holder(previous)}", previous)
+        if previous:
+            self.note = (f"took over the lock of {self.folder} left by a process that "
+                         f"ended without releasing it ({_describe_holder(previous)})")
+        me = {"pid": os.getpid(), "host": host, "command": self.command,
+              "started": datetime.datetime.now(datetime.UTC)
+              .isoformat(timespec="seconds")}
+        try:
+            os.ftruncate(fd, 0)
+            os.pwrite(fd, json.dumps(me).encode("utf-8"), 0)
+            os.fsync(fd)
+        except BaseException:
+            os.close(fd)
+            raise
+        self._fd = fd
+        return self
+
+    def release(self):
+        """Remove the lock file and end the lock (nothing happens if it is not held)."""
+        fd, self._fd = self._fd, None
+        if fd is None:
+            return
+        _unlink(self.path)
+        os.close(fd)
+        _remove_dirs(self._created)
+        self._created = []
+
+    def __enter__(self):
+        return self.acquire()
+
+    def __exit__(self, exc_type, exc, tb):
+        self.release()
         return False

@@ -115,7 +115,7 @@ BAD = [
     (("campaign/samples", None), "campaign.samples", "required"),
     (("campaign/speed", 3), "campaign.speed", "unknown key"),
     (("bogus", {}), "bogus", "unknown key"),
-    (("campaign/samples", 0), "campaign.samples", ">= 1"),
+    (("campaign/samples", 0), "campaign.samples", "outside [1, 100000]"),
     (("campaign/samples", 2.5), "campaign.samples", "integer"),
     (("campaign/samples", True), "campaign.samples", "integer"),
     (("campaign/seed", -1), "campaign.seed", ">= 0"),
@@ -126,7 +126,7 @@ BAD = [
     (("campaign/cases", "1"), "campaign.cases", "array"),
     (("campaign/nominal", "exact"), "campaign.nominal", "not one of"),
     (("campaign/t_final", -1.0), "campaign.t_final", "outside"),
-    (("campaign/t_final", "10"), "campaign.t_final", "expected a number"),
+    (("campaign/t_final", "10"), "campaign.t_final", "has type str"),
     (("campaign/chunk", 0), "campaign.chunk", ">= 1"),
     (("campaign/params", "/nonexistent/plant.toml"), "campaign.params", "cannot read"),
     (("uncertain", {"load.mass": {"distribution": "uniform", "low": 1, "high": 2}}),
@@ -163,7 +163,7 @@ BAD = [
                            "relative": True}),
      'uncertain."load.m"', "holds no probability"),
     (("uncertain/load.m", {"distribution": "lognormal", "sigma": 0.0, "relative": True}),
-     'uncertain."load.m".sigma', "positive"),
+     'uncertain."load.m".sigma', "outside (0, 2]"),
     (("uncertain/fluid.replenish", {"distribution": "uniform", "low": 0.5, "high": 1.5}),
      'uncertain."fluid.replenish"', "outside the allowed range"),
     (("correlation", {"parameters": ["load.m", "load.J"], "rho": 0.5}), "correlation",
@@ -212,7 +212,8 @@ def test_bad_specs_name_the_key_and_the_reason(change, key, reason):
     with pytest.raises(ParameterError) as exc:
         load_spec(_with(*change))
     msg = str(exc.value)
-    assert f"{key}:" in msg, msg
+    # the spec's own checks say "key: why", the package's validators "key = value ..."
+    assert f"{key}:" in msg or f"{key} =" in msg, msg
     assert reason in msg, msg
 
 
@@ -268,8 +269,8 @@ def test_files_that_are_not_utf8_or_not_toml(tmp_path):
 def test_a_file_error_names_the_file(tmp_path):
     path = tmp_path / "c.toml"
     path.write_text(ISSUE_EXAMPLE.replace("samples = 200", "samples = -3"), encoding="utf-8")
-    with pytest.raises(ParameterError, match=r"c\.toml: campaign spec: campaign\.samples: -3 "
-                                             r"must be >= 1"):
+    with pytest.raises(ParameterError, match=r"c\.toml: campaign spec: campaign\.samples = -3 "
+                                             r"is outside \[1, 100000\]"):
         load_spec(path)
 
 

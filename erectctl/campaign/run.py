@@ -9,6 +9,14 @@
 (:mod:`erectctl.campaign.summary`) and ``out/report.html`` with its Markdown
 twin ``out/report.md`` and ``out/figures/`` (:mod:`erectctl.reports.robustness`).
 
+The order is that of an operator who must not lose data: the spec is
+checked (every bound of :func:`erectctl.simulate`), the executor's
+arguments too, the folder is locked (:class:`erectctl._io.FolderLock`: one
+writer), checked against the spec (another spec's campaign is refused
+without ``force``) and its usable chunks read back, the Dask scheduler is
+reached, and only then is anything written; nothing of an earlier campaign
+is removed before what replaces it is on disk.
+
 Layer: campaign, above reports and below the command line.
 """
 
@@ -56,6 +64,12 @@ class CampaignResult:
         Wall time of the call [s].
     executor : str
         Where the runs ran.
+    recomputed : tuple of (int, str)
+        (chunk id, why) of the chunks of an earlier call that could not be
+        read back (e.g. truncated) and were computed again.
+    notes : tuple of str
+        What the call noted on the way (a stale lock taken over, workers
+        capped, chunks recomputed), one line each.
     """
 
     table: object
@@ -64,6 +78,8 @@ class CampaignResult:
     computed: int
     wall_s: float
     executor: str
+    recomputed: tuple = ()
+    notes: tuple = ()
 
     @property
     def paths(self):
@@ -135,7 +151,7 @@ def write_report(table, summary, spec_dict, out):
 
 
 def run(spec, out, workers=None, scheduler=None, resume=False, progress=True, report=True,
-        on_chunk=None):
+        on_chunk=None, *, force=False, on_note=None, command=None):
     """Run a robustness campaign and write its table, summary and report.
 
     Parameters
@@ -143,15 +159,18 @@ def run(spec, out, workers=None, scheduler=None, resume=False, progress=True, re
     spec : str, path-like, dict or CampaignSpec
         The campaign spec (:func:`erectctl.campaign.load_spec`).
     out : path-like
-        The campaign folder (created; an earlier campaign there is replaced
-        unless ``resume``).
+        The campaign folder (created).  A campaign of the same spec there is
+        computed again (its files replaced one by one as the new ones are
+        written) unless ``resume``; one of another spec is refused unless
+        ``force``.
     workers : int, optional
-        Local worker processes (default: every core).
+        Local worker processes (default: every core; more than the cores
+        this process may use are capped, with a note).
     scheduler : str or distributed.Client, optional
         Run on this Dask cluster instead (``"tcp://host:port"``).
     resume : bool
         Complete the campaign already in ``out`` (same spec): only the runs
-        of missing chunks are computed.
+        of missing (or unreadable) chunks are computed.
     progress : bool
         A progress bar on stderr (runs done, failures, rate).
     report : bool
@@ -160,6 +179,13 @@ def run(spec, out, workers=None, scheduler=None, resume=False, progress=True, re
         ``on_chunk(chunk_id, rows)`` after each chunk is written (a hook for
         tests and monitors; an exception it raises stops the campaign, the
         chunks written so far are kept for ``resume``).
+    force : bool
+        Replace a campaign of another spec in ``out``.
+    on_note : callable, optional
+        ``on_note(line)`` for each note as it arises (also in
+        :attr:`CampaignResult.notes`).
+    command : str, optional
+        The command line named by the folder's lock (default ``sys.argv``).
 
     Returns
     -------
@@ -168,68 +194,100 @@ def run(spec, out, workers=None, scheduler=None, resume=False, progress=True, re
     Raises
     ------
     ParameterError
-        A bad spec, or ``resume`` on a folder of another campaign.
+        A bad spec, workers or scheduler address, or a folder of another
+        campaign (without ``force``); nothing is written then.
+    erectctl._io.FolderLockedError
+        Another process is writing ``out`` (the message names it).
     RuntimeError
         The executor failed (a worker died, the scheduler is unreachable);
         the chunks done are kept.
     """
     start = time.perf_counter()
     spec = load_spec(spec)
-    store = CampaignStore(out)
-    cols = columns(spec)
-    done = store.start(spec, cols, resume)
-    spec_dict = dict(spec.as_dict(), fingerprint=spec.fingerprint())
     executor = make_executor(workers, scheduler)
+    notes = []
+
+    def note(line):
+        notes.append(line)
+        if on_note is not None:
+            on_note(line)
+
+    for line in executor.notes:
+        note(line)
+    store = CampaignStore(out)
+    with store.lock(command) as lock:
+        if lock.note:
+            note(lock.note)
+        res = _run_locked(spec, store, executor, resume=resume, force=force,
+                          progress=progress, report=report, on_chunk=on_chunk, note=note)
+    table, summary, computed, where, recomputed = res
+    return CampaignResult(table=table, summary=summary, out=store.out, computed=computed,
+                          wall_s=time.perf_counter() - start, executor=where,
+                          recomputed=recomputed, notes=tuple(notes))
+
+
+def _run_locked(spec, store, executor, *, resume, force, progress, report, on_chunk, note):
+    """The campaign in its locked folder: (table, summary, computed, where, recomputed)."""
+    cols = columns(spec)
+    chunks = _chunks(spec, sample_values(spec))
+    plan = store.plan(spec, cols, chunks, resume, force)
+    for cid, why in plan.bad:
+        note(f"chunk {cid} ({store.chunk_path(cid).relative_to(store.out)}) {why}: "
+             f"recomputed")
+    spec_dict = dict(spec.as_dict(), fingerprint=spec.fingerprint())
     computed = 0
-    if done is None:                       # the whole table is already there
+    if plan.complete:                    # the whole table is already there
+        where = "earlier run"          # its manifest stays as it is
         table = store.read_results()
-        where = "earlier run"
     else:
-        values = sample_values(spec)
-        chunks = _chunks(spec, values)
-        done &= set(chunks)
-        todo = {cid: items for cid, items in chunks.items() if cid not in done}
-        initial = sum(len(chunks[c]) for c in done)
-        bar = _progress_bar(progress, spec.n_runs, initial)
-        failures, prev = 0, None
-        if done:
-            prev = store.read_chunks(done)
-            failures = int(np.count_nonzero(~prev["passed"].to_numpy(bool)))
-        where = executor.describe() if todo else "earlier run"
-        results = executor.run(spec, todo)
-        new_rows = []           # this call's rows (those of earlier chunks are in prev)
-        try:
-            for cid, rows in results:
-                store.write_chunk(cid, build_table(spec, rows))
-                new_rows += rows
-                computed += len(rows)
-                failures += sum(1 for r in rows if not r["passed"])
-                if bar is not None:
-                    bar.update(len(rows))
-                    bar.set_postfix(failures=failures, refresh=False)
-                if on_chunk is not None:
-                    on_chunk(cid, rows)
-        except (ParameterError, KeyboardInterrupt):
-            raise
-        except Exception as exc:
-            if isinstance(exc, RuntimeError) and str(exc).startswith("cannot reach"):
-                raise
-            raise RuntimeError(f"the campaign stopped after {computed} runs: "
-                               f"{type(exc).__name__}: {exc}; the chunks done are kept in "
-                               f"{store.chunk_dir} (run again with --resume)") from exc
-        finally:
-            results.close()            # stops the workers now, also on an interruption
-            if bar is not None:
-                bar.close()
-        if prev is not None:
-            new_rows += prev.to_dict("records")
-        table = build_table(spec, new_rows)
-        store.write_results(table)
+        todo = {cid: items for cid, items in chunks.items() if cid not in plan.done}
+        where = executor.describe() if todo else "earlier run"   # reaches the scheduler
+        store.start(spec, cols)
+        table, computed = _compute(spec, store, executor, todo, plan.done, progress,
+                                   on_chunk)
     # summary.json depends on the spec and the results only (no timing), so
     # that it is identical whatever the executor and the workers
     summary = summarize(table, spec_dict)
     atomic_write(store.out / SUMMARY, json.dumps(summary, indent=1, allow_nan=False) + "\n")
     if report:
         write_report(table, summary, spec_dict, store.out)
-    return CampaignResult(table=table, summary=summary, out=store.out, computed=computed,
-                          wall_s=time.perf_counter() - start, executor=where)
+    return table, summary, computed, where, plan.bad
+
+
+def _compute(spec, store, executor, todo, done, progress, on_chunk):
+    """Run the chunks ``todo``, store each, write the final table: (table, runs computed)."""
+    initial = sum(len(frame) for frame in done.values())
+    bar = _progress_bar(progress, spec.n_runs, initial)
+    failures = sum(int(np.count_nonzero(~f["passed"].to_numpy(bool))) for f in done.values())
+    computed = 0
+    results = executor.run(spec, todo)
+    new_rows = []           # this call's rows (those of earlier chunks are in done)
+    try:
+        for cid, rows in results:
+            store.write_chunk(cid, build_table(spec, rows))
+            new_rows += rows
+            computed += len(rows)
+            failures += sum(1 for r in rows if not r["passed"])
+            if bar is not None:
+                bar.set_postfix(failures=failures, refresh=False)
+                bar.update(len(rows))        # draws the bar with the failures up to date
+            if on_chunk is not None:
+                on_chunk(cid, rows)
+    except (ParameterError, KeyboardInterrupt):
+        raise
+    except Exception as exc:
+        if isinstance(exc, RuntimeError) and str(exc).startswith("cannot reach"):
+            raise
+        raise RuntimeError(f"the campaign stopped after {computed} runs: "
+                           f"{type(exc).__name__}: {' '.join(str(exc).split())}; the chunks "
+                           f"done are kept in {store.chunk_dir} (run again with --resume)"
+                           ) from exc
+    finally:
+        results.close()            # stops the workers now, also on an interruption
+        if bar is not None:
+            bar.close()
+    for frame in done.values():
+        new_rows += frame.to_dict("records")
+    table = build_table(spec, new_rows)
+    store.write_results(table)
+    return table, computed

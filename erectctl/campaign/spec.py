@@ -59,20 +59,39 @@ import math
 import os
 import pathlib
 import re
+import stat
 from dataclasses import dataclass, field, fields
 
 import numpy as np
 
+from .._validate import check_bool, check_duration, check_int, check_real, check_str
 from ..controllers.gainfile import GainSet
 from ..controllers.gains import CONTROLLER_NAMES
 from ..errors import ParameterError
-from ..model.parameters import _GROUPS, Parameters, parse_toml, read_text_file
+from ..model.parameters import (
+    _GROUPS,
+    MAX_TOML_BYTES,
+    Parameters,
+    parse_toml,
+    read_text_file,
+)
+from ..simulation.closed_loop import COMPILED_SOLVERS, DT_OUT, SETTLE
+from ..simulation.limits import (
+    DT_MAX,
+    DT_MIN,
+    RTOL_MAX,
+    RTOL_MIN,
+    T_FINAL_MAX,
+    check_grid,
+)
+from ..simulation.sampled import check_sampling
 from . import faults as _faults
 
 __all__ = ["CampaignSpec", "Distribution", "Uncertain", "Scenario", "Variant", "Thresholds",
            "Task", "load_spec", "DISTRIBUTIONS", "NOMINAL_MODES", "THRESHOLD_KEYS",
            "DEFAULT_SCENARIO", "DEFAULT_VARIANT", "DEFAULT_SAMPLE_TIME", "MAX_CHUNK",
-           "default_chunk", "CONTROLLER_OPTIONS"]
+           "MAX_SAMPLES", "MAX_RUNS", "LOGNORMAL_SIGMA_MAX", "default_chunk",
+           "CONTROLLER_OPTIONS"]
 
 #: Distributions of an uncertain parameter and the keys each takes
 #: (required, optional).
@@ -103,6 +122,16 @@ DEFAULT_VARIANT = "paper"
 DEFAULT_SAMPLE_TIME = 1e-3
 #: Most runs in one task.
 MAX_CHUNK = 16
+#: Most samples of a campaign, and most runs (samples x scenarios x variants'
+#: controllers x cases): checked before anything is allocated (each run's
+#: task and row take about 1 kB of the client's memory; 1e6 runs of 0.3-1 s
+#: are days of a cluster).
+MAX_SAMPLES = 100_000
+MAX_RUNS = 1_000_000
+#: Largest ``sigma`` of a lognormal distribution (of ln value): at the 1e-9
+#: quantiles (6 sigma) the values span a factor exp(12 sigma), 2.6e10 at
+#: sigma = 2; beyond, a "sample" is no longer a plant of the same kind.
+LOGNORMAL_SIGMA_MAX = 2.0
 #: Probability cut of the quantiles that bound an unbounded distribution
 #: when its range is checked against the parameter's (about 6 sigma).
 _TAIL = 1e-9
@@ -152,6 +181,15 @@ def _number(key, value, lo=-math.inf, hi=math.inf, lo_open=False, hi_open=False)
         left, right = "(" if lo_open else "[", ")" if hi_open else "]"
         _fail(key, f"{value!r} is outside {left}{lo:g}, {hi:g}{right}")
     return value
+
+
+def _checked(check, key, *args, **kwargs):
+    """``check(key, *args, **kwargs)`` of :mod:`erectctl._validate` or
+    :mod:`erectctl.simulation.limits`, its error prefixed as the spec's."""
+    try:
+        return check(key, *args, **kwargs)
+    except ParameterError as exc:
+        raise ParameterError(f"campaign spec: {exc}") from None
 
 
 def _integer(key, value, lo=None):
@@ -347,8 +385,8 @@ def _distribution(key, table):
             _fail(key, "the truncation interval [low, high] holds no probability: it lies "
                        "more than 6 sd from the mean")
     if kind == "lognormal":
-        if not values["sigma"] > 0:
-            _fail(f"{key}.sigma", f"{values['sigma']!r} must be positive")
+        _checked(check_real, f"{key}.sigma", values["sigma"], 0.0, LOGNORMAL_SIGMA_MAX,
+                 lo_open=True)
         if "median" not in values:
             if not relative:
                 _fail(f"{key}.median", "required when relative = false")
@@ -602,6 +640,7 @@ def _gain_file(key, value, folder):
     if not path.is_absolute():
         path = folder / path
     try:
+        _regular_file("gain file", path)
         return GainSet.from_toml(path)
     except ParameterError as exc:
         _fail(key, f"{path}: {exc}")
@@ -624,6 +663,39 @@ def _variant_controllers(key, value, controllers):
         _fail(key, "a controller is listed twice")
     subset = tuple(c for c in controllers if c in value)
     return None if subset == tuple(controllers) else subset
+
+
+def _check_solver(key, value):
+    value = check_str(key, value)
+    if value not in COMPILED_SOLVERS:
+        raise ParameterError(f"{key} = {value!r} is not a method of the compiled engine "
+                             f"({', '.join(COMPILED_SOLVERS)}), which every campaign run uses")
+    return value
+
+
+#: Checks of a variant's keyword arguments of erectctl.simulate: the bounds
+#: simulate enforces (erectctl.simulation.limits, erectctl._validate).
+_VARIANT_CHECKS = {
+    "rtol": lambda key, v: check_real(key, v, RTOL_MIN, RTOL_MAX),
+    "dt": lambda key, v: check_real(key, v, DT_MIN, DT_MAX, unit="s"),
+    "disturbance": check_bool,
+    "solver": _check_solver,
+}
+
+
+def _check_variant_grid(key, variant, t_final, cases, base):
+    """The output grid of a variant's runs (t_final / dt samples) within simulate's bound;
+    without ``t_final``, the horizon of each case (its reference of the base plant's
+    nominal model, plus the settling time simulate adds)."""
+    dt = dict(variant.kwargs).get("dt")
+    if dt is None:
+        return
+    if t_final is None:
+        from ..controllers.nominal import nominal_parameters
+        from ..controllers.trajectory import trajectory_duration
+        nominal = nominal_parameters(base)
+        t_final = max(trajectory_duration(c, nominal) for c in cases) + SETTLE
+    _checked(lambda _key: check_grid(t_final, dt), f"{key}.dt")
 
 
 def _variants(data, controllers, folder):
@@ -657,6 +729,8 @@ def _variants(data, controllers, folder):
                                     f"{', '.join(sorted(accepted))})")
             if isinstance(v, (dict, list)):
                 _fail(f"{key}.{k}", "a variant's values are numbers, strings or booleans")
+            if k in _VARIANT_CHECKS:
+                kwargs[k] = _checked(_VARIANT_CHECKS[k], f"{key}.{k}", v)
         variant = Variant(name, tuple(sorted(kwargs.items())), gains, subset)
         if variant.controller_options():
             for c in variant.runs(controllers):
@@ -841,13 +915,34 @@ def _read(source):
         text_like = isinstance(source, str) and any(c in source for c in "\n=[")
         if not text_like:
             path = pathlib.Path(source)
+            _regular_file("campaign spec", path)
             text = read_text_file(path, what="campaign spec")
             where, folder = str(path), path.parent
         else:
             text, where, folder = source, None, pathlib.Path.cwd()
+        text = text.removeprefix("\ufeff")    # a UTF-8 byte order mark
         return parse_toml(text, source=f"campaign spec {where or '(text)'}"), where, folder
     raise ParameterError(f"a campaign spec is a path, TOML text or a dict, got "
                          f"{type(source).__name__}")
+
+
+def _regular_file(what, path):
+    """Refuse, without opening it, a path that is not a regular file of at most
+    :data:`MAX_TOML_BYTES` (a FIFO or a device would block or never end)."""
+    try:
+        info = os.stat(path)
+    except OSError as exc:
+        raise ParameterError(f"cannot read {what} {str(path)!r}: "
+                             f"{exc.strerror or exc}") from None
+    except ValueError as exc:                       # e.g. a NUL byte in the name
+        raise ParameterError(f"cannot read {what} {str(path)!r}: {exc}") from None
+    if not stat.S_ISREG(info.st_mode):
+        kind = ("a directory" if stat.S_ISDIR(info.st_mode) else "a FIFO"
+                if stat.S_ISFIFO(info.st_mode) else "not a regular file")
+        raise ParameterError(f"{what} {str(path)!r} is {kind}; expected a TOML file")
+    if info.st_size > MAX_TOML_BYTES:
+        raise ParameterError(f"{what} {str(path)!r} is larger than {MAX_TOML_BYTES} bytes; "
+                             f"a {what} is a short TOML text")
 
 
 def _base_parameters(value, folder):
@@ -857,6 +952,7 @@ def _base_parameters(value, folder):
     if not path.is_absolute():
         path = folder / path
     try:
+        _regular_file("parameter file", path)
         return Parameters.from_toml(path)
     except ParameterError as exc:
         _fail("campaign.params", f"{path}: {exc}")
@@ -894,18 +990,20 @@ def _campaign(data, folder, where):
     out = dict(
         name=_name("campaign.name", _string("campaign.name", name)),
         controllers=tuple(ctl), cases=tuple(cases),
-        samples=_integer("campaign.samples", table["samples"], lo=1),
+        samples=_checked(check_int, "campaign.samples", table["samples"], 1, MAX_SAMPLES),
         seed=_integer("campaign.seed", table["seed"], lo=0),
         nominal=_string("campaign.nominal", table.get("nominal", "fixed"), NOMINAL_MODES),
         base=_base_parameters(table.get("params"), folder),
     )
     if "gains" in table:
         out["gains"] = _gain_file("campaign.gains", table["gains"], folder)
-    for key in ("t_final", "sample_time"):
+    if "t_final" in table:
+        out["t_final"] = _checked(check_duration, "campaign.t_final", table["t_final"],
+                                  T_FINAL_MAX)
+        _checked(lambda _key, t: check_grid(t, DT_OUT), "campaign.t_final", out["t_final"])
+    for key in ("sample_time", "delay"):
         if key in table:
-            out[key] = _number(f"campaign.{key}", table[key], 0.0, lo_open=True)
-    if "delay" in table:
-        out["delay"] = _number("campaign.delay", table["delay"], 0.0)
+            out[key] = _checked(check_real, f"campaign.{key}", table[key])
     if "chunk" in table:
         out["chunk"] = _integer("campaign.chunk", table["chunk"], lo=1)
     return out
@@ -972,13 +1070,22 @@ def _build(data, where, folder):
                                   if k in camp]
     if sampled_keys and "sample_time" not in camp:
         camp["sample_time"] = DEFAULT_SAMPLE_TIME
-    if camp.get("delay") is not None and camp["delay"] > camp["sample_time"]:
-        _fail("campaign.delay", f"{camp['delay']!r} s exceeds the sample time "
-                                f"{camp['sample_time']!r} s (a computation delay is at most "
-                                "one sample)")
+    if camp.get("sample_time") is not None:
+        # the bounds erectctl.simulate enforces, before any run
+        _checked(lambda _key, st, dl: check_sampling(
+            st, dl, None, "compiled", names={"sample_time": "campaign.sample_time",
+                                             "delay": "campaign.delay"}),
+            "campaign.sample_time", camp["sample_time"], camp.get("delay"))
+    for variant in variants:
+        _check_variant_grid(f"variants.{variant.name}", variant, camp.get("t_final"),
+                            camp["cases"], base)
     spec = CampaignSpec(uncertain=uncertain, correlation=correlation, scenarios=scenarios,
                         variants=variants, thresholds=_thresholds(data), beta_check=beta,
                         source=where, **camp)
+    if spec.n_runs > MAX_RUNS:
+        _fail("campaign.samples", f"{spec.samples} samples give {spec.n_runs} runs (samples x "
+                                  f"scenarios x the variants' controllers x cases); at most "
+                                  f"{MAX_RUNS} runs in one campaign")
     if spec.chunk is None:
         spec = _replace(spec, chunk=default_chunk(spec.n_runs))
     return spec

@@ -5,8 +5,14 @@
 :mod:`erectctl.cli` appends to its registry.  The work is done by
 :func:`erectctl.campaign.run` and :func:`erectctl.reports.overview.write_overview`;
 this module parses, prints and sets the exit status (0 done, 2 a bad spec,
-arguments or campaign folder, 1 the campaign could not complete: its
-finished chunks are kept for ``--resume``).
+arguments or campaign folder, or a folder another campaign is writing, all
+found before any run and with nothing written; 1 the campaign could not
+complete: its finished chunks are kept for ``--resume``; 130 on SIGINT
+(Ctrl-C) and 143 on SIGTERM, each with one line ``erectctl: interrupted`` /
+``erectctl: terminated`` within a second or two: the local workers are
+stopped, not waited for, and a second signal prints nothing more).  Notes
+(a stale lock taken over, workers capped at the cores, a chunk that could not
+be read back and was recomputed) are lines ``erectctl: note: ...`` on stderr.
 
 Examples
 --------
@@ -22,13 +28,22 @@ Shell::
 """
 
 import argparse
+import contextlib
 import json
+import logging
 import pathlib
+import signal
 import sys
 
-from .common import Command, UsageError, add_gains_option, check_out, load_gains
+from .common import (EXIT_INTERRUPTED, PROG, Command, UsageError, add_gains_option, check_out,
+                     load_gains)
 
-__all__ = ["commands", "DEFAULT_OUT", "DEFAULT_OVERVIEW"]
+__all__ = ["commands", "DEFAULT_OUT", "DEFAULT_OVERVIEW", "EXIT_TERMINATED"]
+
+#: Exit status on SIGTERM (128 + 15).
+EXIT_TERMINATED = 143
+#: Loggers of Dask that would print tracebacks of a lost scheduler or worker.
+_DASK_LOGGERS = ("distributed", "tornado", "asyncio", "bokeh")
 
 #: Where a campaign goes without ``--out``: reports/campaigns/<spec name>.
 DEFAULT_OUT = pathlib.Path("reports") / "campaigns"
@@ -60,7 +75,9 @@ def _arguments(parser):
     add_gains_option(parser)
     parser.add_argument("--resume", action="store_true",
                         help="complete the interrupted campaign in DIR without recomputing "
-                             "its finished runs")
+                             "its finished runs (a chunk that cannot be read is recomputed)")
+    parser.add_argument("--force", action="store_true",
+                        help="replace a campaign of another spec in DIR (refused without it)")
     parser.add_argument("--json", action="store_true",
                         help="print the summary as one JSON object (summary.json plus out, "
                              "wall_s, computed, executor)")
@@ -98,29 +115,83 @@ def _print_summary(res, stream):
             print(f"wrote {path}", file=stream)
 
 
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, raised as KeyboardInterrupt is for SIGINT (the campaign stops alike)."""
+
+
+def _stop(signum, _frame):
+    # the first signal stops the campaign; any further one is ignored, so that
+    # the workers are stopped and one line printed whatever the operator does
+    for other in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(other, signal.SIG_IGN)
+    raise _Terminated if signum == signal.SIGTERM else KeyboardInterrupt
+
+
+@contextlib.contextmanager
+def _signals_stop_the_campaign():
+    """SIGINT and SIGTERM raise in the main thread while the block runs."""
+    try:
+        old = {s: signal.signal(s, _stop) for s in (signal.SIGINT, signal.SIGTERM)}
+    except ValueError:                  # not the main thread: leave the handlers alone
+        yield
+        return
+    try:
+        yield
+    finally:
+        if all(signal.getsignal(s) is _stop for s in old):   # no signal came
+            for s, handler in old.items():
+                signal.signal(s, handler)
+
+
+def _quiet_dask():
+    """No log output of distributed (a lost scheduler is one line of ours, not 37 of its)."""
+    for name in list(logging.root.manager.loggerDict) + list(_DASK_LOGGERS):
+        if name.split(".")[0] in _DASK_LOGGERS:
+            logging.getLogger(name).setLevel(logging.CRITICAL + 1)
+
+
+def _note(line):
+    print(f"{PROG}: note: {line}", file=sys.stderr, flush=True)
+
+
 def _run(args):
     from ..campaign import load_spec, run
+    from ..campaign.executors import check_scheduler_address
     if not args.spec.is_file():
         raise UsageError(f"campaign spec {args.spec}: no such file")
+    if args.scheduler is not None:
+        check_scheduler_address(args.scheduler, "--scheduler")
     spec = load_spec(args.spec)
     if args.gains is not None:
         spec = spec.with_gains(load_gains(args.gains))
     out = args.out if args.out is not None else DEFAULT_OUT / spec.name
     check_out(out, ["results.parquet", "summary.json", "report.html", "report.md",
                     "campaign.json"])
+    if args.scheduler is not None:
+        import distributed  # noqa: F401  (its loggers exist once it is imported)
+        _quiet_dask()
     try:
-        res = run(spec, out, workers=args.workers, scheduler=args.scheduler,
-                  resume=args.resume, progress=not args.no_progress,
-                  report=not args.no_report)
+        with _signals_stop_the_campaign():
+            res = run(spec, out, workers=args.workers, scheduler=args.scheduler,
+                      resume=args.resume, progress=not args.no_progress,
+                      report=not args.no_report, force=args.force, on_note=_note,
+                      command=" ".join([PROG] + sys.argv[1:]))
+    except _Terminated:
+        print(f"{PROG}: terminated; the finished chunks are kept in {out} (complete the "
+              f"campaign with --resume)", file=sys.stderr)
+        return EXIT_TERMINATED
     except KeyboardInterrupt:
-        print(f"erectctl campaign: interrupted; the finished chunks are in {out}; "
-              f"complete it with --resume", file=sys.stderr)
-        return 130
+        print(f"{PROG}: interrupted; the finished chunks are kept in {out} (complete the "
+              f"campaign with --resume)", file=sys.stderr)
+        return EXIT_INTERRUPTED
     except OSError as exc:
         raise RuntimeError(f"cannot write to {out}: {exc.strerror or exc}") from None
     if args.json:
         print(json.dumps(dict(res.summary, out=str(res.out), wall_s=res.wall_s,
-                              computed=res.computed, executor=res.executor)))
+                              computed=res.computed, executor=res.executor,
+                              recomputed_chunks=[{"chunk": c, "why": why}
+                                                 for c, why in res.recomputed],
+                              notes=list(res.notes))))
     else:
         _print_summary(res, sys.stdout)
     return 0
