@@ -237,10 +237,13 @@ class DaskExecutor:
 
     def _connect(self):
         if self._client is None:
+            import dask
             from distributed import Client
             if isinstance(self.scheduler, str):
+                # dask's own setting (distributed.comm.timeouts.connect, 30 s by default)
+                timeout = dask.config.get("distributed.comm.timeouts.connect")
                 try:
-                    self._client = Client(self.scheduler, timeout="20s")
+                    self._client = Client(self.scheduler, timeout=timeout)
                 except (OSError, TimeoutError) as exc:
                     raise RuntimeError(f"cannot reach the Dask scheduler at "
                                        f"{self.scheduler}: {' '.join(str(exc).split())}"

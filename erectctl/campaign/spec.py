@@ -695,7 +695,15 @@ def _check_variant_grid(key, variant, t_final, cases, base):
         from ..controllers.trajectory import trajectory_duration
         nominal = nominal_parameters(base)
         t_final = max(trajectory_duration(c, nominal) for c in cases) + SETTLE
-    _checked(lambda _key: check_grid(t_final, dt), f"{key}.dt")
+    _check_grid(f"{key}.dt", t_final, dt)
+
+
+def _check_grid(key, t_final, dt):
+    """simulate's bound on the samples of a run's output grid, the message naming ``key``."""
+    try:
+        check_grid(t_final, dt)
+    except ParameterError as exc:
+        _fail(key, str(exc))
 
 
 def _variants(data, controllers, folder):
@@ -1000,7 +1008,7 @@ def _campaign(data, folder, where):
     if "t_final" in table:
         out["t_final"] = _checked(check_duration, "campaign.t_final", table["t_final"],
                                   T_FINAL_MAX)
-        _checked(lambda _key, t: check_grid(t, DT_OUT), "campaign.t_final", out["t_final"])
+        _check_grid("campaign.t_final", out["t_final"], DT_OUT)
     for key in ("sample_time", "delay"):
         if key in table:
             out[key] = _checked(check_real, f"campaign.{key}", table[key])
