@@ -296,12 +296,17 @@ def _memory_transitions(client):
     return client.run_on_scheduler(count)
 
 
-def _kill_a_worker_after_the_first_chunk(client, killed):
+def _kill_a_worker(client, killed, after=1):
+    """on_chunk that kills a worker (SIGKILL) once ``after`` chunks are written;
+    ``killed`` collects (pid, the chunk ids written by then)."""
+    stored = []
+
     def on_chunk(chunk_id, rows):
-        if not killed:
+        stored.append(chunk_id)
+        if not killed and len(stored) >= after:
             pid = sorted(client.run(os.getpid).values())[0]
             os.kill(pid, signal.SIGKILL)
-            killed.append(pid)
+            killed.append((pid, list(stored)))
     return on_chunk
 
 
@@ -320,11 +325,16 @@ def test_dask_survives_the_loss_of_a_worker_without_recomputing_stored_chunks(
     _cl, client = cluster
     killed = []
     res = run(specs["slow"], tmp_path / "D", scheduler=client, progress=False, report=False,
-              on_chunk=_kill_a_worker_after_the_first_chunk(client, killed))
+              on_chunk=_kill_a_worker(client, killed, after=5))
     assert killed and res.computed == N_SLOW
     _same_table(res.table, reference["slow"])
+    # the chunks written before the loss were computed once: none was run again
     counts = _memory_transitions(client)
-    assert len(counts) == N_SLOW and set(counts.values()) == {1}, counts
+    stored = killed[0][1]
+    assert len(stored) >= 5
+    again = {key: n for key, n in counts.items() if int(key.rsplit("-", 1)[1]) in stored
+             and n != 1}
+    assert not again, again
 
 
 @pytest.mark.slow
@@ -335,8 +345,7 @@ def test_dask_survives_the_restart_of_its_only_worker(specs, reference, tmp_path
         with distributed.Client(cl) as client:
             killed = []
             res = run(specs["small"], tmp_path / "D", scheduler=client, progress=False,
-                      report=False, on_chunk=_kill_a_worker_after_the_first_chunk(client,
-                                                                                  killed))
+                      report=False, on_chunk=_kill_a_worker(client, killed))
             assert killed
             assert res.executor.endswith("(1 worker)")
     _same_table(res.table, reference["small"])
@@ -409,10 +418,13 @@ def test_sigterm_and_sigint_stop_the_campaign_with_one_line(specs, reference, tm
     runs["int"][1].send_signal(signal.SIGINT)
     time.sleep(0.2)
     runs["int"][1].send_signal(signal.SIGINT)      # the operator presses Ctrl-C again
-    for name, status, word in (("term", 143, "terminated"), ("int", 130, "interrupted")):
+    # a second Ctrl-C that comes after the campaign stopped (the command line has put
+    # Python's handler back) ends the process by SIGINT: status 130 in a shell too
+    for name, status, word in (("term", {143}, "terminated"),
+                               ("int", {130, -signal.SIGINT}, "interrupted")):
         out, proc = runs[name]
         _stdout, err = proc.communicate(timeout=GUARD)
-        assert proc.returncode == status, err
+        assert proc.returncode in status, err
         lines = _stderr_lines(err)
         assert len(lines) == 1 and lines[0].startswith(f"erectctl: {word}"), err
         assert "--resume" in lines[0]

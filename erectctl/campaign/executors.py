@@ -31,9 +31,10 @@ Faults:
   campaign terminates them at once instead of waiting for their chunks.
 * Dask: the spec travels inside each task (a few kB, pickled), never as
   scattered data, so the scheduler can run a task again on any worker, also
-  on one that replaced the only worker of the cluster; the future of a
-  chunk is released once its rows are stored, so a worker lost later costs
-  no recomputation of chunks already written.
+  on one that replaced the only worker of the cluster; the rows of a chunk
+  come to the client as soon as it completes and its future is released
+  then, so a worker lost later costs no recomputation of chunks already
+  received (nor, a fortiori, of those written).
 
 Layer: campaign.  Imports nothing of the package at module level (the
 worker functions on first use); dask is imported by :class:`DaskExecutor` only.
@@ -267,12 +268,13 @@ class DaskExecutor:
                 self._futures[cid] = client.submit(
                     _run_dask_chunk, spec, cid, items,
                     key=f"erectctl-campaign-{token}-{cid:05d}", pure=False, retries=0)
-            for fut in as_completed(list(self._futures.values())):
-                result = fut.result()
-                yield result
-                # stored by the caller: no worker needs to keep (or recompute) it
+            # results come to the client as they complete; a chunk in hand is released
+            # at once, so that no worker keeps it, or computes it again when its
+            # worker is lost
+            for fut, result in as_completed(list(self._futures.values()), with_results=True):
                 self._futures.pop(result[0], None)
                 fut.release()
+                yield result
         finally:
             self.close()
 
