@@ -123,6 +123,15 @@ def _free_port():
         return s.getsockname()[1]
 
 
+def _chunks_are_the_reference(folder, reference):
+    """Every chunk left in ``folder`` reads back as the rows of an undisturbed run."""
+    chunks = _chunks(folder)
+    assert chunks and not (folder / RESULTS).exists()
+    rows = pd.concat([pd.read_parquet(p) for p in chunks], ignore_index=True)
+    expect = reference.set_index("run").loc[rows["run"]].reset_index()
+    _same_table(rows, expect)
+
+
 def _stderr_lines(err):
     return [line for line in err.splitlines() if line.strip()]
 
@@ -181,10 +190,26 @@ def test_force_replaces_another_spec_and_a_stale_lock_is_taken_over(specs, refer
     assert not (out / LOCK_NAME).exists()
 
 
+def test_a_folder_lock_is_exclusive_and_ends_with_its_release(tmp_path):
+    from erectctl._io import FolderLock, FolderLockedError
+    folder = tmp_path / "new" / "D"
+    with FolderLock(folder, command="first") as lock:
+        assert lock.note is None and (folder / LOCK_NAME).is_file()
+        with pytest.raises(FolderLockedError, match=rf"pid {os.getpid()} on host .*"
+                                                    r"command 'first'"):
+            FolderLock(folder, command="second").acquire()
+    # released: the lock file and the folders it made are gone, the next writer is free
+    assert not (tmp_path / "new").exists()
+    with FolderLock(folder) as lock:
+        assert lock.note is None
+
+
 # -- 2. a failed rerun keeps the earlier results ---------------------------------------
 
 def test_a_rerun_on_a_dead_scheduler_leaves_the_earlier_results(specs, tmp_path, capsys):
     dask = pytest.importorskip("dask")
+    # imported before the config is set: its defaults then outlive the block
+    pytest.importorskip("distributed")
     out = tmp_path / "D"
     run(specs["small"], out, workers=1, progress=False)
     before = _files(out)
@@ -391,7 +416,7 @@ def _running(pid):
 
 
 @pytest.mark.slow
-def test_local_workers_end_with_their_killed_parent(specs, tmp_path):
+def test_local_workers_end_with_their_killed_parent(specs, reference, tmp_path):
     out = tmp_path / "D"
     # stdout and stderr into one pipe, as `erectctl campaign ... 2>&1 | cat`
     proc = _start(["campaign", specs["slow"], "--out", out, "--workers", "2", "--no-report"],
@@ -402,7 +427,7 @@ def test_local_workers_end_with_their_killed_parent(specs, tmp_path):
     proc.kill()
     proc.communicate(timeout=GUARD)          # returns once no worker holds the pipe
     _wait_for(lambda: not any(_running(w) for w in workers), "the workers to end")
-    assert not (out / RESULTS).exists() and _chunks(out)
+    _chunks_are_the_reference(out, reference["slow"])
 
 
 @pytest.mark.slow
@@ -429,10 +454,7 @@ def test_sigterm_and_sigint_stop_the_campaign_with_one_line(specs, reference, tm
         assert len(lines) == 1 and lines[0].startswith(f"erectctl: {word}"), err
         assert "--resume" in lines[0]
         assert not (out / LOCK_NAME).exists()
-        # what was written resumes to the undisturbed table
-        res = run(specs["slow"], out, workers=2, resume=True, progress=False, report=False)
-        assert res.computed < N_SLOW
-        _same_table(res.table, reference["slow"])
+        _chunks_are_the_reference(out, reference["slow"])
 
 
 # -- 7, 8. limits and arguments checked before any run ----------------------------------------

@@ -168,7 +168,11 @@ def _run(args):
     check_out(out, ["results.parquet", "summary.json", "report.html", "report.md",
                     "campaign.json"])
     if args.scheduler is not None:
-        import distributed  # noqa: F401  (its loggers exist once it is imported)
+        try:
+            import distributed  # noqa: F401  (its loggers exist once it is imported)
+        except ImportError:
+            raise UsageError("--scheduler needs dask's distributed package "
+                             "(pip install distributed)") from None
         _quiet_dask()
     try:
         with _signals_stop_the_campaign():
