@@ -102,7 +102,8 @@ def test_a_spec_with_sensor_faults_samples_at_1_ms():
     spec = load_spec({"campaign": {"controllers": ["RISE-TAS"], "cases": [1], "samples": 2,
                                    "seed": 1, "delay": 0.0005}})
     assert spec.sample_time == 1e-3 and spec.delay == 0.0005
-    with pytest.raises(ParameterError, match=r"campaign\.delay: 0\.002 s exceeds the sample"):
+    with pytest.raises(ParameterError, match=r"campaign\.delay = 0\.002 s is outside "
+                                             r"\[0, campaign\.sample_time = 0\.001\] s"):
         load_spec({"campaign": {"controllers": ["RISE-TAS"], "cases": [1], "samples": 2,
                                 "seed": 1, "delay": 0.002}})
 

@@ -395,6 +395,37 @@ def test_kill_9_of_the_dask_client_then_resume(specs, reference, cluster, tmp_pa
     _same_table(res.table, reference["slow"])
 
 
+@pytest.mark.slow
+def test_a_scheduler_lost_mid_run_is_one_line_and_the_chunks_stay(specs, reference, tmp_path):
+    pytest.importorskip("distributed")
+    dask_cli = os.path.join(os.path.dirname(sys.executable), "dask")
+    if not os.path.exists(dask_cli):
+        pytest.skip("no dask command line next to this Python")
+    address = f"tcp://127.0.0.1:{_free_port()}"
+    quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL, "env": repo_env(),
+             "cwd": REPO}
+    scheduler = subprocess.Popen([dask_cli, "scheduler", "--port", address.rsplit(":", 1)[1],
+                                  "--no-dashboard"], **quiet)
+    worker = subprocess.Popen([dask_cli, "worker", address, "--nthreads", "1", "--nworkers",
+                               "1", "--no-dashboard"], **quiet)
+    try:
+        out = tmp_path / "D"
+        proc = _start(["campaign", specs["slow"], "--out", out, "--scheduler", address,
+                       "--no-progress", "--no-report"])
+        _started(proc, out)
+        scheduler.kill()
+        _stdout, err = proc.communicate(timeout=GUARD)
+    finally:
+        for p in (scheduler, worker):
+            p.kill()
+            p.wait()
+    assert proc.returncode == 1
+    lines = _stderr_lines(err)
+    assert len(lines) == 1 and "lost the Dask scheduler" in lines[0], err
+    assert "Traceback" not in err and "--resume" in lines[0]
+    _chunks_are_the_reference(out, reference["slow"])
+
+
 # -- 5, 6. orphans and signals --------------------------------------------------------------
 
 def _children(pid):

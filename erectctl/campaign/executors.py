@@ -272,6 +272,11 @@ class DaskExecutor:
             # at once, so that no worker keeps it, or computes it again when its
             # worker is lost
             for fut, result in as_completed(list(self._futures.values()), with_results=True):
+                if fut.status != "finished":    # cancelled: e.g. the scheduler was lost
+                    if client.status != "running":
+                        raise RuntimeError(f"lost the Dask scheduler (client {client.status})")
+                    raise (result if isinstance(result, BaseException)
+                           else RuntimeError(f"task {fut.key} is {fut.status}"))
                 self._futures.pop(result[0], None)
                 fut.release()
                 yield result
