@@ -264,13 +264,13 @@ def test_a_truncated_chunk_is_recomputed_on_resume(specs, reference, tmp_path, c
 def _tmpfs(path, size):
     path.mkdir()
     done = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(path)],
-                          capture_output=True, text=True)
+                          capture_output=True, text=True, check=False)
     if done.returncode != 0:
         pytest.skip(f"cannot mount a tmpfs here: {done.stderr.strip()}")
     try:
         yield path
     finally:
-        subprocess.run(["umount", "-l", str(path)], capture_output=True)
+        subprocess.run(["umount", "-l", str(path)], capture_output=True, check=False)
 
 
 def _fill(folder):
@@ -329,7 +329,7 @@ def _kill_a_worker(client, killed, after=1):
     def on_chunk(chunk_id, rows):
         stored.append(chunk_id)
         if not killed and len(stored) >= after:
-            pid = sorted(client.run(os.getpid).values())[0]
+            pid = min(client.run(os.getpid).values())
             os.kill(pid, signal.SIGKILL)
             killed.append((pid, list(stored)))
     return on_chunk

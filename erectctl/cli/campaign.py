@@ -35,8 +35,15 @@ import pathlib
 import signal
 import sys
 
-from .common import (EXIT_INTERRUPTED, PROG, Command, UsageError, add_gains_option, check_out,
-                     load_gains)
+from .common import (
+    EXIT_INTERRUPTED,
+    PROG,
+    Command,
+    UsageError,
+    add_gains_option,
+    check_out,
+    load_gains,
+)
 
 __all__ = ["commands", "DEFAULT_OUT", "DEFAULT_OVERVIEW", "EXIT_TERMINATED"]
 
