@@ -271,7 +271,13 @@ class DaskExecutor:
             # results come to the client as they complete; a chunk in hand is released
             # at once, so that no worker keeps it, or computes it again when its
             # worker is lost
-            for fut, result in as_completed(list(self._futures.values()), with_results=True):
+            done = as_completed(list(self._futures.values()), with_results=True)
+            for fut, result in done:
+                if fut.status in ("lost", "pending"):
+                    # its result went with a lost worker: the scheduler computes it
+                    # again, and it comes back through the iterator
+                    done.add(fut)
+                    continue
                 if fut.status != "finished":    # cancelled: e.g. the scheduler was lost
                     if client.status != "running":
                         raise RuntimeError(f"lost the Dask scheduler (client {client.status})")
