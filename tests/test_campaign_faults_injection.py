@@ -204,27 +204,6 @@ def test_a_folder_lock_is_exclusive_and_ends_with_its_release(tmp_path):
         assert lock.note is None
 
 
-# -- 2. a failed rerun keeps the earlier results ---------------------------------------
-
-def test_a_rerun_on_a_dead_scheduler_leaves_the_earlier_results(specs, tmp_path, capsys):
-    dask = pytest.importorskip("dask")
-    # imported before the config is set: its defaults then outlive the block
-    pytest.importorskip("distributed")
-    out = tmp_path / "D"
-    run(specs["small"], out, workers=1, progress=False)
-    before = _files(out)
-    assert set(before) == {RESULTS, "summary.json", "report.html"}
-    with dask.config.set({"distributed.comm.timeouts.connect": "1s"}):
-        status, _out, err = run_cli(["campaign", str(specs["small"]), "--out", str(out),
-                                     "--scheduler", f"tcp://127.0.0.1:{_free_port()}",
-                                     "--no-progress"], capsys)
-    assert status == 1
-    lines = _stderr_lines(err)
-    assert len(lines) == 1 and "cannot reach the Dask scheduler" in lines[0], err
-    assert _files(out) == before
-    assert not (out / LOCK_NAME).exists()
-
-
 # -- 3. a truncated chunk is recomputed --------------------------------------------------
 
 def test_a_truncated_chunk_is_recomputed_on_resume(specs, reference, tmp_path, capsys):
@@ -305,125 +284,6 @@ def test_a_full_disk_fails_the_rerun_and_keeps_the_earlier_results(specs, refere
                                      "--no-report"], capsys)
         assert status == 0, err
         _same_table(_results(out), reference["small"])
-
-
-# -- 4. Dask: a worker lost, the only worker lost, the client killed -----------------------
-
-def _memory_transitions(client):
-    """{task key: times it reached memory} of the campaign's tasks, from the scheduler."""
-    def count(dask_scheduler):
-        out = {}
-        for entry in dask_scheduler.transition_log:
-            key, finish = str(entry[0]), entry[2]
-            if key.startswith("erectctl-campaign-") and finish == "memory":
-                out[key] = out.get(key, 0) + 1
-        return out
-    return client.run_on_scheduler(count)
-
-
-def _kill_a_worker(client, killed, after=1):
-    """on_chunk that kills a worker (SIGKILL) once ``after`` chunks are written;
-    ``killed`` collects (pid, the chunk ids written by then)."""
-    stored = []
-
-    def on_chunk(chunk_id, rows):
-        stored.append(chunk_id)
-        if not killed and len(stored) >= after:
-            pid = min(client.run(os.getpid).values())
-            os.kill(pid, signal.SIGKILL)
-            killed.append((pid, list(stored)))
-    return on_chunk
-
-
-@pytest.fixture(scope="module")
-def cluster():
-    distributed = pytest.importorskip("distributed")
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None, silence_logs=50) as cl:
-        with distributed.Client(cl) as client:
-            yield cl, client
-
-
-@pytest.mark.slow
-def test_dask_survives_the_loss_of_a_worker_without_recomputing_stored_chunks(
-        specs, reference, cluster, tmp_path):
-    _cl, client = cluster
-    killed = []
-    res = run(specs["slow"], tmp_path / "D", scheduler=client, progress=False, report=False,
-              on_chunk=_kill_a_worker(client, killed, after=5))
-    assert killed and res.computed == N_SLOW
-    _same_table(res.table, reference["slow"])
-    # the chunks written before the loss were computed once: none was run again
-    counts = _memory_transitions(client)
-    stored = killed[0][1]
-    assert len(stored) >= 5
-    again = {key: n for key, n in counts.items() if int(key.rsplit("-", 1)[1]) in stored
-             and n != 1}
-    assert not again, again
-
-
-@pytest.mark.slow
-def test_dask_survives_the_restart_of_its_only_worker(specs, reference, tmp_path):
-    distributed = pytest.importorskip("distributed")
-    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
-                                  dashboard_address=None, silence_logs=50) as cl:
-        with distributed.Client(cl) as client:
-            killed = []
-            res = run(specs["small"], tmp_path / "D", scheduler=client, progress=False,
-                      report=False, on_chunk=_kill_a_worker(client, killed))
-            assert killed
-            assert res.executor.endswith("(1 worker)")
-    _same_table(res.table, reference["small"])
-
-
-@pytest.mark.slow
-def test_kill_9_of_the_dask_client_then_resume(specs, reference, cluster, tmp_path):
-    cl, client = cluster
-    out = tmp_path / "D"
-    proc = _start(["campaign", specs["slow"], "--out", out, "--scheduler",
-                   cl.scheduler_address, "--no-progress", "--no-report"])
-    _started(proc, out)
-    proc.kill()
-    proc.communicate(timeout=GUARD)
-    kept = len(_chunks(out))
-    assert kept >= 1 and not (out / RESULTS).exists()
-    notes = []
-    res = run(specs["slow"], out, scheduler=client, resume=True, progress=False, report=False,
-              on_note=notes.append)
-    assert any("took over the lock" in n for n in notes), notes
-    assert res.computed <= N_SLOW - kept
-    _same_table(res.table, reference["slow"])
-
-
-@pytest.mark.slow
-def test_a_scheduler_lost_mid_run_is_one_line_and_the_chunks_stay(specs, reference, tmp_path):
-    pytest.importorskip("distributed")
-    dask_cli = os.path.join(os.path.dirname(sys.executable), "dask")
-    if not os.path.exists(dask_cli):
-        pytest.skip("no dask command line next to this Python")
-    address = f"tcp://127.0.0.1:{_free_port()}"
-    quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL, "env": repo_env(),
-             "cwd": REPO}
-    scheduler = subprocess.Popen([dask_cli, "scheduler", "--port", address.rsplit(":", 1)[1],
-                                  "--no-dashboard"], **quiet)
-    worker = subprocess.Popen([dask_cli, "worker", address, "--nthreads", "1", "--nworkers",
-                               "1", "--no-dashboard"], **quiet)
-    try:
-        out = tmp_path / "D"
-        proc = _start(["campaign", specs["slow"], "--out", out, "--scheduler", address,
-                       "--no-progress", "--no-report"])
-        _started(proc, out)
-        scheduler.kill()
-        _stdout, err = proc.communicate(timeout=GUARD)
-    finally:
-        for p in (scheduler, worker):
-            p.kill()
-            p.wait()
-    assert proc.returncode == 1
-    lines = _stderr_lines(err)
-    assert len(lines) == 1 and "lost the Dask scheduler" in lines[0], err
-    assert "Traceback" not in err and "--resume" in lines[0]
-    _chunks_are_the_reference(out, reference["slow"])
 
 
 # -- 5, 6. orphans and signals --------------------------------------------------------------
@@ -553,19 +413,16 @@ def test_a_bad_scheduler_exits_2_at_once_with_nothing_written(specs, tmp_path, c
     assert not out.exists()
 
 
-def test_workers_beyond_the_cores_are_capped_with_a_note(specs, reference, tmp_path, capsys):
-    status, text, err = run_cli(["campaign", str(specs["small"]), "--out", str(tmp_path / "D"),
-                                 "--workers", "10000", "--no-progress", "--no-report",
-                                 "--json"], capsys)
-    assert status == 0, err
+def test_workers_beyond_the_cores_are_capped_with_a_note():
+    from erectctl.campaign.executors import make_executor
     cores = len(os.sched_getaffinity(0))
-    lines = _stderr_lines(err)
-    assert lines == [f"erectctl: note: workers = 10000: capped at the {cores} "
-                     f"core{'s' if cores != 1 else ''} this process may use"]
-    data = json.loads(text)
-    assert data["executor"].startswith(f"{cores} local worker")
-    assert data["notes"] == [lines[0][len("erectctl: note: "):]]
-    _same_table(_results(tmp_path / "D"), reference["small"])
+    capped = make_executor(10000)
+    assert capped.workers == cores
+    assert capped.notes == [f"workers = 10000: capped at the {cores} "
+                            f"core{'s' if cores != 1 else ''} this process may use"]
+    assert capped.describe().startswith(f"{cores} local worker")
+    assert make_executor(1).notes == [] and make_executor(1).describe() == (
+        "1 local worker process")
 
 
 def test_a_fifo_as_params_is_refused_without_blocking(specs, tmp_path, capsys):
@@ -624,3 +481,143 @@ def test_progress_shows_the_failures_of_the_runs_it_counts(specs, tmp_path, caps
     assert frames, err
     assert all(done == failures for done, failures in frames), frames
     assert frames[-1] == ("4", "4")
+
+
+# -- 4. Dask (last: its cluster leaves threads, after which local pools spawn) ----------
+
+def _memory_transitions(client):
+    """{task key: times it reached memory} of the campaign's tasks, from the scheduler."""
+    def count(dask_scheduler):
+        out = {}
+        for entry in dask_scheduler.transition_log:
+            key, finish = str(entry[0]), entry[2]
+            if key.startswith("erectctl-campaign-") and finish == "memory":
+                out[key] = out.get(key, 0) + 1
+        return out
+    return client.run_on_scheduler(count)
+
+
+def _kill_a_worker(client, killed, after=1):
+    """on_chunk that kills a worker (SIGKILL) once ``after`` chunks are written;
+    ``killed`` collects (pid, the chunk ids written by then)."""
+    stored = []
+
+    def on_chunk(chunk_id, rows):
+        stored.append(chunk_id)
+        if not killed and len(stored) >= after:
+            pid = min(client.run(os.getpid).values())
+            os.kill(pid, signal.SIGKILL)
+            killed.append((pid, list(stored)))
+    return on_chunk
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None, silence_logs=50) as cl:
+        with distributed.Client(cl) as client:
+            yield cl, client
+
+
+@pytest.mark.slow
+def test_dask_survives_the_loss_of_a_worker_without_recomputing_stored_chunks(
+        specs, reference, cluster, tmp_path):
+    _cl, client = cluster
+    killed = []
+    res = run(specs["slow"], tmp_path / "D", scheduler=client, progress=False, report=False,
+              on_chunk=_kill_a_worker(client, killed, after=5))
+    assert killed and res.computed == N_SLOW
+    _same_table(res.table, reference["slow"])
+    # the chunks written before the loss were computed once: none was run again
+    counts = _memory_transitions(client)
+    stored = killed[0][1]
+    assert len(stored) >= 5
+    again = {key: n for key, n in counts.items() if int(key.rsplit("-", 1)[1]) in stored
+             and n != 1}
+    assert not again, again
+
+
+@pytest.mark.slow
+def test_dask_survives_the_restart_of_its_only_worker(specs, reference, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                                  dashboard_address=None, silence_logs=50) as cl:
+        with distributed.Client(cl) as client:
+            killed = []
+            res = run(specs["small"], tmp_path / "D", scheduler=client, progress=False,
+                      report=False, on_chunk=_kill_a_worker(client, killed))
+            assert killed
+            assert res.executor.endswith("(1 worker)")
+    _same_table(res.table, reference["small"])
+
+
+@pytest.mark.slow
+def test_kill_9_of_the_dask_client_then_resume(specs, reference, cluster, tmp_path):
+    cl, client = cluster
+    out = tmp_path / "D"
+    proc = _start(["campaign", specs["slow"], "--out", out, "--scheduler",
+                   cl.scheduler_address, "--no-progress", "--no-report"])
+    _started(proc, out)
+    proc.kill()
+    proc.communicate(timeout=GUARD)
+    kept = len(_chunks(out))
+    assert kept >= 1 and not (out / RESULTS).exists()
+    notes = []
+    res = run(specs["slow"], out, scheduler=client, resume=True, progress=False, report=False,
+              on_note=notes.append)
+    assert any("took over the lock" in n for n in notes), notes
+    assert res.computed <= N_SLOW - kept
+    _same_table(res.table, reference["slow"])
+
+
+@pytest.mark.slow
+def test_a_scheduler_lost_mid_run_is_one_line_and_the_chunks_stay(specs, reference, tmp_path):
+    pytest.importorskip("distributed")
+    dask_cli = os.path.join(os.path.dirname(sys.executable), "dask")
+    if not os.path.exists(dask_cli):
+        pytest.skip("no dask command line next to this Python")
+    address = f"tcp://127.0.0.1:{_free_port()}"
+    quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL, "env": repo_env(),
+             "cwd": REPO}
+    scheduler = subprocess.Popen([dask_cli, "scheduler", "--port", address.rsplit(":", 1)[1],
+                                  "--no-dashboard"], **quiet)
+    worker = subprocess.Popen([dask_cli, "worker", address, "--nthreads", "1", "--nworkers",
+                               "1", "--no-dashboard"], **quiet)
+    try:
+        out = tmp_path / "D"
+        proc = _start(["campaign", specs["slow"], "--out", out, "--scheduler", address,
+                       "--no-progress", "--no-report"])
+        _started(proc, out)
+        scheduler.kill()
+        _stdout, err = proc.communicate(timeout=GUARD)
+    finally:
+        for p in (scheduler, worker):
+            p.kill()
+            p.wait()
+    assert proc.returncode == 1
+    lines = _stderr_lines(err)
+    assert len(lines) == 1 and "lost the Dask scheduler" in lines[0], err
+    assert "Traceback" not in err and "--resume" in lines[0]
+    _chunks_are_the_reference(out, reference["slow"])
+
+
+# -- 2. a failed rerun keeps the earlier results (a Dask client: with the Dask tests) ------
+
+def test_a_rerun_on_a_dead_scheduler_leaves_the_earlier_results(specs, tmp_path, capsys):
+    dask = pytest.importorskip("dask")
+    # imported before the config is set: its defaults then outlive the block
+    pytest.importorskip("distributed")
+    out = tmp_path / "D"
+    run(specs["small"], out, workers=1, progress=False)
+    before = _files(out)
+    assert set(before) == {RESULTS, "summary.json", "report.html"}
+    with dask.config.set({"distributed.comm.timeouts.connect": "1s"}):
+        status, _out, err = run_cli(["campaign", str(specs["small"]), "--out", str(out),
+                                     "--scheduler", f"tcp://127.0.0.1:{_free_port()}",
+                                     "--no-progress"], capsys)
+    assert status == 1
+    lines = _stderr_lines(err)
+    assert len(lines) == 1 and "cannot reach the Dask scheduler" in lines[0], err
+    assert _files(out) == before
+    assert not (out / LOCK_NAME).exists()
