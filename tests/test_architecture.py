@@ -305,7 +305,6 @@ PENDING_POSITIONAL = {
     "erectctl.simulation.cvode.integrate": "loop helper",
     "erectctl.simulation.diagnostics.diagnose": "loop helper",
     "erectctl.simulation.sampled.SampledRun.__init__": "loop helper",
-    "erectctl.campaign.run.run": "campaign helper",
 }
 
 
