@@ -39,6 +39,9 @@ network
 energy
     The power audit of a run (:func:`power_balance`, :class:`PowerBalance`):
     the power of every element, passivity and the energy balance.
+frest
+    The loop transfer function measured on the nonlinear closed loop
+    (:func:`estimate_frequency_response`, :class:`FrequencyResponseEstimate`).
 uncertainty
     The lumped uncertainty (:func:`acceleration_residual`) and the RISE gain
     condition of Eq. 53 estimated from a closed-loop simulation
@@ -84,6 +87,7 @@ _WHERE = {
                    "margins_table"),
     ".operating": ("DEFAULT_ANGLES_DEG", "REDUCED_STATE_NAMES", "OperatingPoint",
                    "operating_point"),
+    ".frest": ("FrequencyResponseEstimate", "estimate_frequency_response"),
     ".energy": ("PowerBalance", "plot_power_balance", "power_balance"),
     ".network": ("designed_network", "diagnose", "gain_matched_gains"),
     ".uncertainty": ("RiseBoundCheck", "acceleration_residual", "bound_estimates",
@@ -103,6 +107,7 @@ __all__ = [
     "diagnose", "gain_matched_gains", "designed_network", "LoopParts", "linearize_parts",
     "sample_with_delay", "rate_estimate", "discretize_loop", "sampled_loop", "loop_margins",
     "discrete_margins", "discrete_margins_table", "stability_limit", "measurement_noise",
+    "FrequencyResponseEstimate", "estimate_frequency_response",
 ]
 
 
