@@ -39,8 +39,14 @@ from ..model.equilibrium import rest_state
 from ..simulation.closed_loop import resolve_controller, simulate
 from .frequency import LOOPS, bode_data, margins
 
-__all__ = ["estimate_frequency_response", "FrequencyResponseEstimate", "default_frequencies",
-           "injection_controller", "LINEAR_MODEL", "FREST_OUTPUTS"]
+__all__ = [
+    "FREST_OUTPUTS",
+    "LINEAR_MODEL",
+    "FrequencyResponseEstimate",
+    "default_frequencies",
+    "estimate_frequency_response",
+    "injection_controller",
+]
 
 #: Which linear model the estimate is compared with (what :func:`margins` and
 #: :func:`bode_data` give today).
@@ -107,7 +113,7 @@ def _septic(tau):
 
 
 @njit(cache=True)
-def injection_reference(t, ref, head, out):
+def _injection_reference(t, ref, head, out):
     """The reference the wrapped law passes on: the run's own, or a ramp to a hold.
 
     ``head`` = [hold, theta_start, theta_hold, t_ramp, ...]: with hold = 1 the
@@ -129,7 +135,7 @@ def injection_reference(t, ref, head, out):
 
 
 @njit(cache=True)
-def multisine(t, head, lines):
+def _multisine(t, head, lines):
     """The injection r(t) [V]: sum_k a_k sin(w_k (t - t_on) + phi_k) from t_on = head[4].
 
     ``lines`` = [w_1..w_K, a_1..a_K, phi_1..phi_K]; zero before t_on.
@@ -161,9 +167,9 @@ def _wrapped_law(inner):
     def wrapped(t, xc, ref, meas, cp, y, dxc):
         head = cp[n_in:n_in + _HEAD]
         held = np.empty(4)
-        injection_reference(t, ref, head, held)
+        _injection_reference(t, ref, head, held)
         law_in(t, xc, held, meas, cp[:n_in].copy(), y, dxc)
-        r = multisine(t, head, cp[n_in + _HEAD:])
+        r = _multisine(t, head, cp[n_in + _HEAD:])
         y[n_out] = y[0]
         y[n_out + 1] = y[1]
         y[n_out + 2] = r
@@ -583,7 +589,7 @@ def estimate_frequency_response(controller, *, angle, loop="common", motion=Fals
     if failed:
         raise RuntimeError("the probed run failed: " + "; ".join(failed))
     n = _SAMPLES_PER_PERIOD
-    i0 = int(round(t_on / dt)) + n
+    i0 = round(t_on / dt) + n
     sl = slice(i0, i0 + periods * n)
     s = run.signals
     a = _COORDINATE[loop]

@@ -43,6 +43,7 @@ from .._version import __version__
 from ..errors import OutputError, ParameterError
 from . import analysis as _analysis
 from . import campaign as _campaign
+from . import frest as _frest
 from . import gains as _gains
 from . import plant as _plant
 from . import precompile as _precompile
@@ -55,7 +56,7 @@ from .common import (_INTERRUPT, EXIT_BROKEN_PIPE, EXIT_FAILED, EXIT_INTERRUPTED
 __all__ = ["main", "build_parser", "Command", "COMMANDS"]
 
 #: Every command, in the order of ``erectctl --help``.
-COMMANDS = (_plant.commands() + _analysis.commands() + _gains.commands()
+COMMANDS = (_plant.commands() + _analysis.commands() + _frest.commands() + _gains.commands()
             + _simulate.commands() + _report.commands() + _precompile.commands()
             + _campaign.commands())
 
