@@ -46,6 +46,7 @@ __all__ = [
     "default_frequencies",
     "estimate_frequency_response",
     "injection_controller",
+    "loop_estimate",
 ]
 
 #: Which linear model the estimate is compared with (what :func:`margins` and
@@ -398,6 +399,58 @@ def _trend(x, n, periods, dt):
     return intercept + slope * dt * np.arange(x.size)
 
 
+def loop_estimate(r, u, c, *, dt, period_samples, lines):
+    """L(jw) = -S_rc / S_ru and the coherence from whole periods of a periodic injection.
+
+    Parameters
+    ----------
+    r, u, c : array_like
+        The injection, the broken channel's plant input and controller
+        output [V], sampled every ``dt`` over a whole number of periods.
+    dt : float
+        Sampling interval [s].
+    period_samples : int
+        Samples per period of the injection.
+    lines : array_like of int
+        The excited harmonics (DFT bins of one period).
+
+    Returns
+    -------
+    response : ndarray of complex
+        L at the lines [-].
+    coherence : ndarray
+        The smaller of the coherences r -> u and r -> c at the lines [-].
+    u : ndarray
+        ``u`` with its drift removed (the line through its period means) [V].
+
+    Notes
+    -----
+    The straight line through the period means of u and of c (a drift,
+    which is not periodic) is removed first; the spectra are Welch's with a
+    rectangular window of one period, no overlap and no further detrending
+    (:func:`scipy.signal.csd`, :func:`scipy.signal.coherence`).
+    """
+    from scipy import signal
+
+    n = int(period_samples)
+    periods = len(r) // n
+    if periods < 2 or len(r) != periods * n or len(u) != len(r) or len(c) != len(r):
+        raise ParameterError(f"r, u and c must be the same whole number (at least 2) of "
+                             f"periods of {n} samples; got {len(r)}, {len(u)}, {len(c)}")
+    r, u, c = (np.asarray(x, dtype=float) for x in (r, u, c))
+    u = u - _trend(u, n, periods, dt)
+    c = c - _trend(c, n, periods, dt)
+    opts = {"fs": 1.0 / dt, "window": "boxcar", "nperseg": n, "noverlap": 0, "detrend": False}
+    _f, s_ru = signal.csd(r, u, **opts)
+    _f, s_rc = signal.csd(r, c, **opts)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        # bins the injection does not excite divide 0 by 0; only the lines are read
+        _f, coh_u = signal.coherence(r, u, **opts)
+        _f, coh_c = signal.coherence(r, c, **opts)
+    k = np.asarray(lines, dtype=int)
+    return -s_rc[k] / s_ru[k], np.minimum(coh_u[k], coh_c[k]), u
+
+
 def _frd_margins(H, w, mask):
     """Margins of the FRD of the lines ``mask`` of the response H at w [rad/s]."""
     n = int(np.count_nonzero(mask))
@@ -564,8 +617,6 @@ def estimate_frequency_response(controller, *, angle, loop="common", motion=Fals
     (``angle_range_deg``), and the linear model it is compared with is still
     the at-rest one.
     """
-    from scipy import signal
-
     start = time.perf_counter()
     (angle, loop, motion, amplitude, resolution, periods, settle, coherence_min, rtol,
      seed) = _check_arguments(angle, loop, motion, amplitude, resolution, periods, settle,
@@ -596,17 +647,8 @@ def estimate_frequency_response(controller, *, angle, loop="common", motion=Fals
     r = np.asarray(s["frest_r"][sl])
     u = a[0] * s["u1"][sl] + a[1] * s["u2"][sl]
     c = a[0] * s["frest_c1"][sl] + a[1] * s["frest_c2"][sl]
-    u_trend, c_trend = _trend(u, n, periods, dt), _trend(c, n, periods, dt)
-    u, c = u - u_trend, c - c_trend
-    fs = 1.0 / dt
-    opts = {"fs": fs, "window": "boxcar", "nperseg": n, "noverlap": 0, "detrend": False}
-    _f, s_ru = signal.csd(r, u, **opts)
-    _f, s_rc = signal.csd(r, c, **opts)
-    _f, coh_u = signal.coherence(r, u, **opts)
-    _f, coh_c = signal.coherence(r, c, **opts)
-    k = np.round(w / resolution).astype(int)
-    H = -s_rc[k] / s_ru[k]
-    coherence = np.minimum(coh_u[k], coh_c[k])
+    H, coherence, u = loop_estimate(r, u, c, dt=dt, period_samples=n,
+                                    lines=np.round(w / resolution).astype(int))
     deg = math.degrees(angle)
     lin = bode_data(inner, [deg], params, loops=(loop,), omega=w, nominal=nominal).curves[0][0]
     lin_margins = margins(angle, inner, params, nominal=nominal)["loops"][loop]
