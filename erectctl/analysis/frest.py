@@ -69,6 +69,20 @@ _SAMPLES_PER_PERIOD = 8192
 _NYQUIST_FRACTION = 0.25
 #: Largest injection peak [V] (a small-signal probe; the pumps saturate at 10 V).
 AMPLITUDE_MAX = 2.0
+#: Longest settling time between the ramp and the injection, and longest
+#: default transient of the injection [s].
+SETTLE_MAX = 120.0
+#: Closed-loop time constants of the default transient [-] (e^-9 ~ 1e-4).
+_SETTLE_TAUS = 9.0
+
+
+def _settling_time(max_real):
+    """Nine time constants of the linear closed loop's slowest pole [s], in [3, 120]."""
+    if not max_real < 0.0:
+        return 3.0
+    return min(max(_SETTLE_TAUS / -max_real, 3.0), SETTLE_MAX)
+
+
 #: Number of entries of the injection block of the wrapped law before the lines.
 _HEAD = 8
 
@@ -269,6 +283,8 @@ class FrequencyResponseEstimate:
         Coherence a line needs to enter the estimate's margins [-].
     window : tuple of float
         Start and end of the measured record [s].
+    transient : int
+        Periods of injection discarded before the record.
     angle_range_deg : tuple of float
         Least and largest erection angle over the record [deg].
     rod_speed_peak : float
@@ -283,6 +299,9 @@ class FrequencyResponseEstimate:
     drift : float
         Change of the erection angle over the record, trend of its period
         means [rad] (the hold drift; in motion, the motion itself).
+    settle : float
+        Time between the end of the ramp to the hold and the injection [s]
+        (0 in motion).
     wall_time : float
         Time the estimate took, simulation included [s].
     """
@@ -307,6 +326,8 @@ class FrequencyResponseEstimate:
     smoothing_widths: dict
     u_peak: float
     drift: float
+    settle: float
+    transient: int
     wall_time: float
     gain_db: np.ndarray = field(init=False)
     phase_deg: np.ndarray = field(init=False)
@@ -345,6 +366,8 @@ class FrequencyResponseEstimate:
         out["smoothing_widths"] = dict(self.smoothing_widths)
         out["u_peak"] = self.u_peak
         out["drift"] = self.drift
+        out["settle"] = self.settle
+        out["transient"] = self.transient
         out["wall_time"] = self.wall_time
         return out
 
@@ -482,7 +505,7 @@ def _check_arguments(angle, loop, motion, amplitude, resolution, periods, settle
     resolution = check_real("resolution", (2.0 if motion else 1.0) if resolution is None
                             else resolution, 0.05, 50.0, unit="rad/s")
     periods = check_int("periods", (2 if motion else 3) if periods is None else periods, 2, 20)
-    settle = check_real("settle", settle, 0.0, 60.0, unit="s")
+    settle = check_real("settle", settle, 0.0, SETTLE_MAX, unit="s")
     coherence_min = check_real("coherence_min", coherence_min, 0.0, 1.0, lo_open=True,
                                hi_open=True)
     rtol = check_real("rtol", rtol, 1e-12, 1e-4)
@@ -490,24 +513,24 @@ def _check_arguments(angle, loop, motion, amplitude, resolution, periods, settle
     return angle, loop, motion, amplitude, resolution, periods, settle, coherence_min, rtol, seed
 
 
-def _timeline(traj, angle, params, *, motion, period, periods, settle, dt):
+def _timeline(traj, angle, params, *, motion, period, periods, transient, settle, dt):
     """(hold, t_on, t_final): the wrapper's hold ramp (or None) and the injection window [s]."""
     if not motion:
         th_start = float(rest_state(params)[0])
         t_ramp = 35.0 / 16.0 * (angle - th_start) / traj.spec.omega_max
         t_on = math.ceil((t_ramp + settle) / dt) * dt
-        return (th_start, angle, t_ramp), t_on, t_on + (periods + 1) * period
+        return (th_start, angle, t_ramp), t_on, t_on + (periods + transient) * period
     from scipy.optimize import brentq
     t_end = traj.duration
     if not float(traj(t_end)[0]) > angle:
         raise ParameterError(f"angle = {angle:g} rad is not passed by the case-1 reference")
     t_pass = brentq(lambda t: float(traj(t)[0]) - angle, 0.0, t_end, xtol=1e-9)
-    t_on = math.floor((t_pass - (0.5 * periods + 1.0) * period) / dt) * dt
-    t_final = t_on + (periods + 1) * period
+    t_on = math.floor((t_pass - (0.5 * periods + transient) * period) / dt) * dt
+    t_final = t_on + (periods + transient) * period
     if t_on < 0.0 or t_final > t_end:
         raise ParameterError(
-            f"periods = {periods} of 2 pi / resolution = {period:g} s (one more for the "
-            f"transient) centred on t = {t_pass:.3f} s, where the case-1 reference passes "
+            f"periods = {periods} of 2 pi / resolution = {period:g} s ({transient} more for "
+            f"the transient) centred on t = {t_pass:.3f} s, where the case-1 reference passes "
             f"{math.degrees(angle):g} deg, do not fit in the reference's [0, {t_end:.3f}] s; "
             f"lower periods or raise resolution")
     return None, t_on, t_final
@@ -515,8 +538,8 @@ def _timeline(traj, angle, params, *, motion, period, periods, settle, dt):
 
 def estimate_frequency_response(controller, *, angle, loop="common", motion=False,
                                 amplitude=1e-3, frequencies=None, resolution=None,
-                                periods=None, settle=3.0, coherence_min=0.9, params=None,
-                                nominal=None, gains=None, rtol=1e-8, seed=0):
+                                periods=None, transient=None, settle=3.0, baseline=True,
+                                coherence_min=0.9, params=None, nominal=None, gains=None, rtol=1e-8, seed=0):
     """The loop transfer function L(jw) measured on the compiled nonlinear closed loop.
 
     A periodic multisine r(t) is added at the plant input, at the break
@@ -552,10 +575,23 @@ def estimate_frequency_response(controller, *, angle, loop="common", motion=Fals
         2 pi / w0 (default 1 at a hold, 2 in motion, so that the record of a
         motion spans about 30 deg of erection rather than 60).
     periods : int, optional
-        Measured periods, in [2, 20], after one period for the transient
-        (default 3 at a hold, 2 in motion).
+        Measured periods, in [2, 20] (default 3 at a hold, 2 in motion).
+    transient : int, optional
+        Periods of injection discarded before the record, in [1, 100]: the
+        loop's response to the start of the injection must have died out
+        (default: at a hold, the periods that cover nine time constants of
+        the slowest pole of the linear closed loop -- 8 of 6.3 s for PID-CC
+        at 30 deg, whose -0.19 +- 0.94j decays in 5.3 s, 2 for RISE-TAS;
+        in motion 1, the record must stay near the angle).
     settle : float
-        Time between the end of the ramp and the injection at a hold [s].
+        Time between the end of the ramp and the start of the injection at a
+        hold [s], in [0, 120]; the ``transient`` periods follow, so the
+        record starts settle + transient periods after the ramp.
+    baseline : bool
+        True (default): run the same loop a second time without the
+        injection and subtract its u and c from the probed run's before the
+        spectra, so that what the probe did not cause (the transient of the
+        ramp, the motion's own commands) is removed, not only its trend.
     coherence_min : float
         Coherence a line needs to enter the estimate's margins, in (0, 1).
     params, nominal, gains
@@ -593,9 +629,12 @@ def estimate_frequency_response(controller, *, angle, loop="common", motion=Fals
 
     **Estimator.** L = -S_rc / S_ru, the cross spectra averaged over the
     measured periods; r is known exactly, so noise or distortion
-    uncorrelated with r does not bias it.  Before the spectra, the straight
-    line through the period means of u and c (the hold drift, or in motion
-    the slow change of the commands) is removed.
+    uncorrelated with r does not bias it.  Before the spectra, the run
+    without injection is subtracted (``baseline``): the simulation is
+    deterministic, so this removes the ramp's transient and, in motion,
+    the commands that follow the reference, to the extent that the loop
+    superposes; then the straight line through the period means of u and c
+    (a drift left over) is removed.
 
     **Coherence.** The smaller of the coherences r -> u and r -> c
     (:func:`scipy.signal.coherence`, rectangular window, one period per
@@ -621,37 +660,54 @@ def estimate_frequency_response(controller, *, angle, loop="common", motion=Fals
     (angle, loop, motion, amplitude, resolution, periods, settle, coherence_min, rtol,
      seed) = _check_arguments(angle, loop, motion, amplitude, resolution, periods, settle,
                               coherence_min, rtol, seed)
+    baseline = check_bool("baseline", baseline)
+    if transient is not None:
+        transient = check_int("transient", transient, 1, 100)
     period = 2.0 * math.pi / resolution
     dt = period / _SAMPLES_PER_PERIOD
     w = _check_frequencies(frequencies, resolution, dt)
     params, nominal = resolve_models(params, nominal)
     traj = build_trajectory(TrajectorySpec.for_case(1, nominal))
     inner = resolve_controller(controller, params, nominal, gains, traj=traj)
+    deg = math.degrees(angle)
+    lin_all = margins(angle, inner, params, nominal=nominal)
+    if transient is None:
+        transient = 1 if motion else math.ceil(
+            _settling_time(lin_all["closed_loop_max_real"]) / period)
     hold, t_on, t_final = _timeline(traj, angle, params, motion=motion, period=period,
-                                    periods=periods, settle=settle, dt=dt)
+                                    periods=periods, transient=transient, settle=settle,
+                                    dt=dt)
     amps, phases = _lines(w, resolution, amplitude, seed)
-    probe = injection_controller(inner, loop=loop, frequencies=w, amplitudes=amps,
-                                 phases=phases, t_on=t_on, hold=hold)
-    run = simulate(probe, case=1, params=params, nominal=nominal, t_final=t_final, dt=dt,
-                   rtol=rtol, disturbance=False)
-    # The run is judged against the case-1 reference, which a hold leaves and
-    # a motion record does not finish: only the integrator's failure counts.
-    failed = [wn.message for wn in run.warnings if wn.kind == "integration_failed"]
-    if failed:
-        raise RuntimeError("the probed run failed: " + "; ".join(failed))
     n = _SAMPLES_PER_PERIOD
-    i0 = round(t_on / dt) + n
+    i0 = round(t_on / dt) + transient * n
     sl = slice(i0, i0 + periods * n)
+    coord = _COORDINATE[loop]
+
+    def record(line_amplitudes):
+        probe = injection_controller(inner, loop=loop, frequencies=w,
+                                     amplitudes=line_amplitudes, phases=phases, t_on=t_on,
+                                     hold=hold)
+        run = simulate(probe, case=1, params=params, nominal=nominal, t_final=t_final,
+                       dt=dt, rtol=rtol, disturbance=False)
+        # The run is judged against the case-1 reference, which a hold leaves and
+        # a motion record does not finish: only the integrator's failure counts.
+        failed = [wn.message for wn in run.warnings if wn.kind == "integration_failed"]
+        if failed:
+            raise RuntimeError("the probed run failed: " + "; ".join(failed))
+        sig = run.signals
+        return (run, np.asarray(sig["frest_r"][sl]),
+                coord[0] * sig["u1"][sl] + coord[1] * sig["u2"][sl],
+                coord[0] * sig["frest_c1"][sl] + coord[1] * sig["frest_c2"][sl])
+
+    run, r, u, c = record(amps)
+    if baseline:
+        _run0, _r0, u0, c0 = record(np.zeros_like(amps))
+        u, c = u - u0, c - c0
     s = run.signals
-    a = _COORDINATE[loop]
-    r = np.asarray(s["frest_r"][sl])
-    u = a[0] * s["u1"][sl] + a[1] * s["u2"][sl]
-    c = a[0] * s["frest_c1"][sl] + a[1] * s["frest_c2"][sl]
     H, coherence, u = loop_estimate(r, u, c, dt=dt, period_samples=n,
                                     lines=np.round(w / resolution).astype(int))
-    deg = math.degrees(angle)
     lin = bode_data(inner, [deg], params, loops=(loop,), omega=w, nominal=nominal).curves[0][0]
-    lin_margins = margins(angle, inner, params, nominal=nominal)["loops"][loop]
+    lin_margins = lin_all["loops"][loop]
     mask = coherence >= coherence_min
     theta = np.asarray(s["theta"][sl])
     speed = max(float(np.max(np.abs(s["xp1_dot"][sl]))), float(np.max(np.abs(s["xp2_dot"][sl]))))
@@ -670,4 +726,5 @@ def estimate_frequency_response(controller, *, angle, loop="common", motion=Fals
         smoothing_widths={"eps_v": float(params.cylinder.eps_v),
                           "eps_f": float(params.load.eps_f)},
         u_peak=float(np.max(np.abs(u))), drift=float(drift[-1] - drift[0]),
+        settle=0.0 if motion else float(settle), transient=int(transient),
         wall_time=time.perf_counter() - start)
