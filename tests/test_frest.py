@@ -85,7 +85,7 @@ def test_pid_cc_estimate_matches_the_at_rest_model_at_a_small_amplitude(pid_esti
     est = pid_estimate
     dg, dp, coh = _agreement(est)
     good = coh > 0.9
-    assert good.sum() >= 0.8 * good.size           # most lines coherent
+    assert good.all()                              # every line 1..100 rad/s coherent
     assert np.max(np.abs(dg[good])) < 1.0
     assert np.max(np.abs(dp[good])) < 5.0
     # why it may: the rods stay far inside the seal friction's smoothing
@@ -93,6 +93,17 @@ def test_pid_cc_estimate_matches_the_at_rest_model_at_a_small_amplitude(pid_esti
     assert est.rod_speed_peak < 0.1 * est.smoothing_widths["eps_v"]
     assert abs(est.drift) < 1e-6                   # the hold does not drift [rad]
     assert est.angle_range_deg[1] - est.angle_range_deg[0] < 1e-3
+    # the injection's start rings in PID-CC's slowest closed-loop pole
+    # (-0.19 +- 0.94j at 30 deg, 5.3 s): nine time constants are discarded
+    assert est.transient * 2 * np.pi / 1.0 >= 9.0 / 0.19
+
+
+def test_pid_cc_gain_margin_of_the_estimate_is_the_linear_one(pid_estimate):
+    """The phase crosses -180 deg near 29 rad/s, inside the lines: both read ~43.9 dB."""
+    m, lin = pid_estimate.margins, pid_estimate.linear_margins
+    assert m["lines"] == pid_estimate.frequencies.size
+    assert abs(m["gain_margin_db"] - lin["gain_margin_db"]) < 0.5
+    assert abs(m["phase_crossover"] - lin["phase_crossover"]) < 1.0
 
 
 def test_rise_tas_via_the_command_line_json(capsys):
@@ -112,15 +123,35 @@ def test_rise_tas_via_the_command_line_json(capsys):
     dp = (np.array(rep["phase_deg"]) - np.array(rep["linear_phase_deg"]))[band]
     dp = (dp + 180.0) % 360.0 - 180.0
     good = coh > 0.9
-    assert good.sum() >= 0.8 * good.size
+    assert good.sum() >= good.size - 1
     assert np.max(np.abs(dg[good])) < 1.0
     assert np.max(np.abs(dp[good])) < 5.0
-    # below 0.9 only at 1 rad/s, where |L| ~ 68 dB leaves |U| = |R|/|1 + L| ~ 4e-4 |R|
-    # and the residue of the ramp's transient is of that size
+    # below 0.9 only where |L| > 60 dB (1 rad/s: 68 dB): there the plant input
+    # at the line is |R| / |1 + L| ~ 4e-4 of the line's 1e-4 V, about 4e-8 V,
+    # at the noise floor of the integrator (rtol 1e-8), not a nonlinearity
     assert np.all(np.array(rep["linear_gain_db"])[band][~good] > 60.0)
     # the crossover (~221 rad/s) is within the default lines: both phase margins
     pm, pm_lin = rep["margins"]["phase_margin_deg"], rep["linear_margins"]["phase_margin_deg"]
     assert abs(pm - pm_lin) < 1.0
+
+
+def test_pid_cc_departs_from_the_at_rest_model_once_the_rods_reach_the_friction_width(
+        pid_estimate):
+    """Amplitude dependence of the smoothed Coulomb friction (a relay of width eps_v).
+
+    At 0.1 V the rods reach about eps_v = 2 mm/s, where tanh(v / eps_v) is no
+    longer its slope at v = 0: the seal friction damps less than the at-rest
+    model's F_c / eps_v and the estimate departs from it (about 1.3 dB and
+    6 deg between 30 and 60 rad/s), while at 1 mV it agrees within 0.1 dB.
+    """
+    big = estimate_frequency_response("PID-CC", angle=ANGLE, loop="common", amplitude=0.1,
+                                      frequencies=BAND)
+    eps_v = big.smoothing_widths["eps_v"]
+    assert big.rod_speed_peak > 0.5 * eps_v > 10 * pid_estimate.rod_speed_peak
+    dg_small = _agreement(pid_estimate)[0]
+    dg_big, _dp, coh = _agreement(big)
+    assert np.all(coh > 0.9)                      # periodic: a distortion, not noise
+    assert np.max(np.abs(dg_big)) > 0.5 > 5 * np.max(np.abs(dg_small))
 
 
 @pytest.mark.parametrize("kwargs, field", [

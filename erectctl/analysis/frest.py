@@ -338,6 +338,11 @@ class FrequencyResponseEstimate:
         for name, H in (("", self.response), ("linear_", self.linear_response)):
             object.__setattr__(self, f"{name}gain_db", 20.0 * np.log10(np.abs(H)))
             object.__setattr__(self, f"{name}phase_deg", np.degrees(np.angle(H)))
+        for name in ("frequencies", "response", "coherence", "linear_response", "gain_db",
+                     "phase_deg", "linear_gain_db", "linear_phase_deg"):
+            value = np.array(getattr(self, name))
+            value.setflags(write=False)
+            object.__setattr__(self, name, value)
 
     @property
     def gain_error_db(self):
