@@ -123,13 +123,11 @@ def test_rise_tas_via_the_command_line_json(capsys):
     dp = (np.array(rep["phase_deg"]) - np.array(rep["linear_phase_deg"]))[band]
     dp = (dp + 180.0) % 360.0 - 180.0
     good = coh > 0.9
-    assert good.sum() >= good.size - 1
-    assert np.max(np.abs(dg[good])) < 1.0
-    assert np.max(np.abs(dp[good])) < 5.0
-    # below 0.9 only where |L| > 60 dB (1 rad/s: 68 dB): there the plant input
-    # at the line is |R| / |1 + L| ~ 4e-4 of the line's 1e-4 V, about 4e-8 V,
-    # at the noise floor of the integrator (rtol 1e-8), not a nonlinearity
-    assert np.all(np.array(rep["linear_gain_db"])[band][~good] > 60.0)
+    assert good.all()
+    assert np.max(np.abs(dg)) < 1.0
+    assert np.max(np.abs(dp)) < 5.0
+    assert rep["amplitude"] == 1e-2
+    assert rep["rod_speed_peak"] < 0.1 * rep["smoothing_widths"]["eps_v"]
     # the crossover (~221 rad/s) is within the default lines: both phase margins
     pm, pm_lin = rep["margins"]["phase_margin_deg"], rep["linear_margins"]["phase_margin_deg"]
     assert abs(pm - pm_lin) < 1.0

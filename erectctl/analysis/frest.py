@@ -542,7 +542,7 @@ def _timeline(traj, angle, params, *, motion, period, periods, transient, settle
 
 
 def estimate_frequency_response(controller, *, angle, loop="common", motion=False,
-                                amplitude=1e-3, frequencies=None, resolution=None,
+                                amplitude=1e-2, frequencies=None, resolution=None,
                                 periods=None, transient=None, settle=3.0, baseline=True,
                                 coherence_min=0.9, params=None, nominal=None, gains=None, rtol=1e-8, seed=0):
     """The loop transfer function L(jw) measured on the compiled nonlinear closed loop.
@@ -570,7 +570,12 @@ def estimate_frequency_response(controller, *, angle, loop="common", motion=Fals
         ``settle`` s after the ramp.  True: along the case-1 reference, the
         record centred on the time it passes ``angle``.
     amplitude : float
-        Peak of the injection r [V], in (0, :data:`AMPLITUDE_MAX`].
+        Peak of the injection r [V], in (0, :data:`AMPLITUDE_MAX`].  The
+        default 0.01 V is above the integrator's noise floor on every line
+        (at 1 mV RISE-TAS's 1 rad/s line, where |1 + L| ~ 2500 leaves about
+        4e-8 V at the plant input, has coherence 0.64 and errs by 4 dB) and
+        keeps the rods below 0.1 eps_v at the 30 deg hold (RISE-TAS 8e-6 m/s,
+        PID-CC 2e-4 m/s).
     frequencies : array_like, optional
         The lines [rad/s], integer multiples of ``resolution``, at most a
         quarter of the record's Nyquist frequency (default

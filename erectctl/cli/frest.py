@@ -30,7 +30,7 @@ __all__ = ["commands", "frest_report"]
 LOOP_CHOICES = ("u1", "u2", "common", "differential")
 
 
-def frest_report(controller, angle, loop, *, motion=False, amplitude=1e-3, params=None,
+def frest_report(controller, angle, loop, *, motion=False, amplitude=1e-2, params=None,
                  gains=None):
     """:func:`erectctl.analysis.estimate_frequency_response` as a JSON-able dict.
 
@@ -84,8 +84,8 @@ def _arguments(parser):
                         help="break point at the plant input (default common)")
     parser.add_argument("--motion", action="store_true",
                         help="in motion along the case-1 reference instead of at a hold")
-    parser.add_argument("--amplitude", type=positive_float, default=1e-3, metavar="V",
-                        help="peak of the injected multisine [V] (default 0.001)")
+    parser.add_argument("--amplitude", type=positive_float, default=1e-2, metavar="V",
+                        help="peak of the injected multisine [V] (default 0.01)")
     parser.add_argument("--json", action="store_true",
                         help="print one JSON object instead of text")
     add_params_option(parser)
