@@ -3,7 +3,7 @@
 Run from the repository root::
 
     python benchmarks/frest_table.py                     # RISE-TAS and PID-CC, 30 deg
-    python benchmarks/frest_table.py --quick             # 1 mV at the hold only
+    python benchmarks/frest_table.py --quick             # 10 mV at the hold only
 
 For each controller, injection peak and setting (at the hold, in motion) it
 prints, on the common loop at 30 deg, one line per excited frequency: the
@@ -61,10 +61,10 @@ def table(controller, amplitude, motion):
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true",
-                        help="only the 1 mV estimates at the hold")
+                        help="only the 10 mV (default) estimates at the hold")
     args = parser.parse_args()
-    settings = [(1e-3, False)] if args.quick else [(1e-3, False), (0.1, False), (1e-3, True),
-                                                   (0.1, True)]
+    settings = [(1e-2, False)] if args.quick else [(1e-3, False), (1e-2, False), (0.1, False),
+                                                   (1e-2, True), (0.1, True)]
     for controller in ("RISE-TAS", "PID-CC"):
         for amplitude, motion in settings:
             table(controller, amplitude, motion)

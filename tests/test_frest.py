@@ -106,6 +106,20 @@ def test_pid_cc_gain_margin_of_the_estimate_is_the_linear_one(pid_estimate):
     assert abs(m["phase_crossover"] - lin["phase_crossover"]) < 1.0
 
 
+@pytest.mark.parametrize("loop", ["u1", "u2", "differential"])
+def test_every_break_point_matches_the_margins_loop(loop):
+    """Injection direction and measured coordinate of each loop are those of LOOPS.
+
+    A wrong sign or a missing 1/2 in (u1 - u2)/2 would show as 180 deg or
+    6 dB on every line.
+    """
+    est = estimate_frequency_response("PID-CC", angle=ANGLE, loop=loop, frequencies=BAND)
+    dg, dp, coh = _agreement(est)
+    assert np.all(coh > 0.9)
+    assert np.max(np.abs(dg)) < 1.0
+    assert np.max(np.abs(dp)) < 5.0
+
+
 def test_rise_tas_via_the_command_line_json(capsys):
     from erectctl.cli import main
     status = main(["frest", "--controller", "RISE-TAS", "--angle", "30", "--loop", "common",

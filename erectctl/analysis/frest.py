@@ -355,7 +355,11 @@ class FrequencyResponseEstimate:
         return np.degrees(np.angle(self.response / self.linear_response))
 
     def as_dict(self):
-        """A JSON-able dict (arrays as lists; non-finite floats are kept as floats)."""
+        """A JSON-able dict: arrays as lists, non-finite floats as None.
+
+        None stands for an infinite margin or a crossover outside the lines,
+        as in the ``--json`` of ``erectctl linearize``.
+        """
         out = {"controller": self.controller, "loop": self.loop, "angle_deg": self.angle_deg,
                "motion": self.motion, "amplitude": self.amplitude,
                "linear_model": self.linear_model, "coherence_min": self.coherence_min}
@@ -374,7 +378,22 @@ class FrequencyResponseEstimate:
         out["settle"] = self.settle
         out["transient"] = self.transient
         out["wall_time"] = self.wall_time
-        return out
+        return _json_safe(out)
+
+
+def _json_safe(obj):
+    """``obj`` with every non-finite float replaced by None (dicts and lists walked)."""
+    if isinstance(obj, dict):
+        return {k: _json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_json_safe(v) for v in obj]
+    if isinstance(obj, (bool, np.bool_)):
+        return bool(obj)
+    if isinstance(obj, (int, np.integer)):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        return float(obj) if math.isfinite(obj) else None
+    return obj
 
 
 def _check_frequencies(frequencies, resolution, dt):

@@ -14,7 +14,7 @@ Shell::
 import json
 import math
 
-from .analysis import _clean, _fmt_margin, angle_deg
+from .analysis import angle_deg
 from .common import (
     CONTROLLER_CHOICES,
     Command,
@@ -48,13 +48,19 @@ def frest_report(controller, angle, loop, *, motion=False, amplitude=1e-2, param
     Returns
     -------
     dict
-        :meth:`~erectctl.analysis.FrequencyResponseEstimate.as_dict`.
+        :meth:`~erectctl.analysis.FrequencyResponseEstimate.as_dict` (JSON-safe:
+        None for an infinite margin or a crossover outside the lines).
     """
     from ..analysis import estimate_frequency_response
     est = estimate_frequency_response(controller, angle=math.radians(angle), loop=loop,
                                       motion=motion, amplitude=amplitude, params=params,
                                       gains=gains)
     return est.as_dict()
+
+
+def _fmt(value, unit):
+    """A margin or a crossover for the text output; None (infinite or absent) as '-'."""
+    return "-" if value is None else f"{value:.4g}{unit}"
 
 
 def _print(rep):
@@ -69,9 +75,9 @@ def _print(rep):
         w, g, gl, p, pl, c = row
         print(f"  {w:>10.4g}{g:>10.2f}{gl:>10.2f}{p:>11.1f}{pl:>11.1f}{c:>11.4f}")
     for label, m in (("estimate", rep["margins"]), ("linear", rep["linear_margins"])):
-        print(f"{label:>9}: GM {_fmt_margin(m['gain_margin_db'], ' dB')}, "
-              f"PM {_fmt_margin(m['phase_margin_deg'], ' deg')} at "
-              f"{_fmt_margin(m['gain_crossover'], ' rad/s')}")
+        print(f"{label:>9}: GM {_fmt(m['gain_margin_db'], ' dB')}, "
+              f"PM {_fmt(m['phase_margin_deg'], ' deg')} at "
+              f"{_fmt(m['gain_crossover'], ' rad/s')}")
     print(f"rod speed peak {rep['rod_speed_peak']:.3g} m/s (seal friction width eps_v = "
           f"{rep['smoothing_widths']['eps_v']:g} m/s); {rep['wall_time']:.1f} s")
 
@@ -98,7 +104,7 @@ def _run(args):
     rep = frest_report(args.controller, args.angle, args.loop, motion=args.motion,
                        amplitude=args.amplitude, params=params, gains=gains)
     if args.json:
-        print(json.dumps(_clean(rep), allow_nan=False))
+        print(json.dumps(rep, allow_nan=False))
     else:
         _print(rep)
     return 0
