@@ -521,18 +521,18 @@ def _frd_margins(H, w, mask):
 
 def _check_arguments(angle, loop, motion, amplitude, resolution, periods, settle,
                      coherence_min, rtol, seed):
-    angle = check_real("angle", angle, 0.0, math.pi / 2, lo_open=True, hi_open=True,
+    angle = check_real("angle", angle, lo=0.0, hi=math.pi / 2, lo_open=True, hi_open=True,
                        unit="rad")
     loop = check_choice("loop", loop, tuple(LOOPS))
     motion = check_bool("motion", motion)
-    amplitude = check_real("amplitude", amplitude, 0.0, AMPLITUDE_MAX, lo_open=True, unit="V")
+    amplitude = check_real("amplitude", amplitude, lo=0.0, hi=AMPLITUDE_MAX, lo_open=True, unit="V")
     resolution = check_real("resolution", (2.0 if motion else 1.0) if resolution is None
-                            else resolution, 0.05, 50.0, unit="rad/s")
+                            else resolution, lo=0.05, hi=50.0, unit="rad/s")
     periods = check_int("periods", (2 if motion else 3) if periods is None else periods, 2, 20)
-    settle = check_real("settle", settle, 0.0, SETTLE_MAX, unit="s")
-    coherence_min = check_real("coherence_min", coherence_min, 0.0, 1.0, lo_open=True,
+    settle = check_real("settle", settle, lo=0.0, hi=SETTLE_MAX, unit="s")
+    coherence_min = check_real("coherence_min", coherence_min, lo=0.0, hi=1.0, lo_open=True,
                                hi_open=True)
-    rtol = check_real("rtol", rtol, 1e-12, 1e-4)
+    rtol = check_real("rtol", rtol, lo=1e-12, hi=1e-4)
     seed = check_int("seed", seed, 0, 2**32 - 1)
     return angle, loop, motion, amplitude, resolution, periods, settle, coherence_min, rtol, seed
 
@@ -697,7 +697,7 @@ def estimate_frequency_response(controller, *, angle, loop="common", motion=Fals
     w = _check_frequencies(frequencies, resolution, dt)
     params, nominal = resolve_models(params, nominal)
     traj = build_trajectory(TrajectorySpec.for_case(1, nominal))
-    inner = resolve_controller(controller, params, nominal, gains, traj=traj)
+    inner = resolve_controller(controller, params, nominal, gains=gains, traj=traj)
     deg = math.degrees(angle)
     lin_all = margins(angle, inner, params, nominal=nominal)
     if transient is None:
