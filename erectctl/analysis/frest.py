@@ -110,7 +110,7 @@ def default_frequencies(resolution=1.0, top=1000.0, count=25):
     return np.unique(odd) * resolution
 
 
-@njit(cache=True)
+@njit
 def _septic(tau):
     """Septic smooth step s(tau) on [0, 1] and its first three derivatives (zero at both ends)."""
     if tau <= 0.0:
@@ -127,7 +127,7 @@ def _septic(tau):
     return s, ds, dds, ddds
 
 
-@njit(cache=True)
+@njit
 def _injection_reference(t, ref, head, out):
     """The reference the wrapped law passes on: the run's own, or a ramp to a hold.
 
@@ -149,7 +149,7 @@ def _injection_reference(t, ref, head, out):
     out[3] = d * ddds / (tr * tr * tr)
 
 
-@njit(cache=True)
+@njit
 def _multisine(t, head, lines):
     """The injection r(t) [V]: sum_k a_k sin(w_k (t - t_on) + phi_k) from t_on = head[4].
 
