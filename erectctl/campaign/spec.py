@@ -58,18 +58,14 @@ import json
 import math
 import os
 import pathlib
-import re
 import stat
 from dataclasses import dataclass, field, fields
-
-import numpy as np
 
 from .._validate import check_bool, check_duration, check_int, check_real, check_str
 from ..controllers.gainfile import GainSet
 from ..controllers.gains import CONTROLLER_NAMES
 from ..errors import ParameterError
 from ..model.parameters import (
-    GROUPS as _GROUPS,
     MAX_TOML_BYTES,
     Parameters,
     parse_toml,
@@ -86,6 +82,10 @@ from ..simulation.limits import (
 )
 from ..simulation.sampled import check_sampling
 from . import faults as _faults
+from .keys import (key_boolean, key_checked, key_fail, key_integer, key_known, key_name,
+                   key_number, key_string, key_table)
+from .uncertain import (DISTRIBUTIONS, LOGNORMAL_SIGMA_MAX, Distribution, Uncertain,
+                        parse_correlation, parse_uncertain)
 
 __all__ = ["CampaignSpec", "Distribution", "Uncertain", "Scenario", "Variant", "Thresholds",
            "Task", "load_spec", "DISTRIBUTIONS", "NOMINAL_MODES", "THRESHOLD_KEYS",
@@ -93,14 +93,6 @@ __all__ = ["CampaignSpec", "Distribution", "Uncertain", "Scenario", "Variant", "
            "MAX_SAMPLES", "MAX_RUNS", "LOGNORMAL_SIGMA_MAX", "default_chunk",
            "CONTROLLER_OPTIONS"]
 
-#: Distributions of an uncertain parameter and the keys each takes
-#: (required, optional).
-DISTRIBUTIONS = {
-    "uniform": (("low", "high"), ()),
-    "normal": (("sd",), ("mean",)),
-    "truncnormal": (("sd",), ("mean", "low", "high")),
-    "lognormal": (("sigma",), ("median",)),
-}
 #: The controllers' nominal model: the nominal model of the base plant, or
 #: that of each sample's true plant.
 NOMINAL_MODES = ("fixed", "truth")
@@ -128,17 +120,6 @@ MAX_CHUNK = 16
 #: are days of a cluster).
 MAX_SAMPLES = 100_000
 MAX_RUNS = 1_000_000
-#: Largest ``sigma`` of a lognormal distribution (of ln value): at the 1e-9
-#: quantiles (6 sigma) the values span a factor exp(12 sigma), 2.6e10 at
-#: sigma = 2; beyond, a "sample" is no longer a plant of the same kind.
-LOGNORMAL_SIGMA_MAX = 2.0
-#: Probability cut of the quantiles that bound an unbounded distribution
-#: when its range is checked against the parameter's (about 6 sigma).
-_TAIL = 1e-9
-#: Parameters that cannot be sampled: derived from others.
-_DERIVED = {"mechanism.L6": "derived so that x_p(0) = 0",
-            "cylinder.stroke2": "derived so that the full stroke ends at 90 deg",
-            "twist.l": "derived as twist.l1 + twist.l2 (sample those)"}
 #: Options of the paper's controllers a variant may set (:func:`erectctl.paper_controller`):
 #: ``allocation = "adaptive"`` for the online allocation factor.
 CONTROLLER_OPTIONS = ("allocation",)
@@ -149,333 +130,12 @@ _RESERVED_KWARGS = {"controller", "case", "params", "nominal", "t_final", "sampl
 _GAIN_KEY = "gains"
 #: Variant key of the subset of the campaign's controllers that the variant runs.
 _CONTROLLERS_KEY = "controllers"
-_NAME = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.+-]*$")
 
 _TOP_KEYS = ("campaign", "uncertain", "correlation", "faults", "scenarios", "variants",
              "thresholds", "checks")
 _CAMPAIGN_KEYS = ("name", "controllers", "cases", "samples", "seed", "nominal", "params",
                   "gains", "t_final", "sample_time", "delay", "chunk")
 _CHECK_KEYS = ("beta",)
-
-
-# ---------------------------------------------------------------------------
-# Value checks: each names its key
-# ---------------------------------------------------------------------------
-
-def _fail(key, why):
-    raise ParameterError(f"campaign spec: {key}: {why}")
-
-
-def _type_name(value):
-    return {bool: "a boolean", int: "an integer", float: "a number", str: "a string",
-            list: "an array", dict: "a table"}.get(type(value), type(value).__name__)
-
-
-def _number(key, value, lo=-math.inf, hi=math.inf, lo_open=False, hi_open=False):
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        _fail(key, f"expected a number, got {_type_name(value)} ({value!r})")
-    value = float(value)
-    if not math.isfinite(value):
-        _fail(key, f"{value!r} is not finite")
-    if (value <= lo if lo_open else value < lo) or (value >= hi if hi_open else value > hi):
-        left, right = "(" if lo_open else "[", ")" if hi_open else "]"
-        _fail(key, f"{value!r} is outside {left}{lo:g}, {hi:g}{right}")
-    return value
-
-
-def _checked(check, key, *args, **kwargs):
-    """``check(key, *args, **kwargs)`` of :mod:`erectctl._validate` or
-    :mod:`erectctl.simulation.limits`, its error prefixed as the spec's."""
-    try:
-        return check(key, *args, **kwargs)
-    except ParameterError as exc:
-        raise ParameterError(f"campaign spec: {exc}") from None
-
-
-def _integer(key, value, lo=None):
-    if isinstance(value, bool) or not isinstance(value, int):
-        _fail(key, f"expected an integer, got {_type_name(value)} ({value!r})")
-    if lo is not None and value < lo:
-        _fail(key, f"{value!r} must be >= {lo}")
-    return value
-
-
-def _boolean(key, value):
-    if not isinstance(value, bool):
-        _fail(key, f"expected true or false, got {_type_name(value)} ({value!r})")
-    return value
-
-
-def _string(key, value, choices=None):
-    if not isinstance(value, str):
-        _fail(key, f"expected a string, got {_type_name(value)} ({value!r})")
-    if choices is not None and value not in choices:
-        _fail(key, f"{value!r} is not one of {', '.join(map(repr, choices))}")
-    return value
-
-
-def _table(key, value):
-    if not isinstance(value, dict):
-        _fail(key, f"expected a table, got {_type_name(value)}")
-    return value
-
-
-def _known(key, table, known):
-    unknown = sorted(set(table) - set(known))
-    if unknown:
-        where = f"{key}." if key else ""
-        _fail(where + unknown[0], f"unknown key; known here: {', '.join(known)}")
-
-
-def _name(key, value):
-    if not _NAME.match(value):
-        _fail(key, f"{value!r} is not a name (letters, digits, _ . + -)")
-    return value
-
-
-def _quoted(name):
-    return f'"{name}"' if "." in name else name
-
-
-# ---------------------------------------------------------------------------
-# Distributions and uncertain parameters
-# ---------------------------------------------------------------------------
-
-@dataclass(frozen=True)
-class Distribution:
-    """The distribution of one uncertain parameter.
-
-    Attributes
-    ----------
-    kind : {"uniform", "normal", "truncnormal", "lognormal"}
-    relative : bool
-        True: ``low``, ``high``, ``mean``, ``sd`` and ``median`` are fractions
-        of the nominal value v0, and the parameter is v0 (1 + X); ``sigma``
-        (lognormal) is always the standard deviation of ln(value).
-    low, high : float or None
-        Bounds (uniform; truncnormal, optional: -inf, +inf).
-    mean, sd : float or None
-        Mean and standard deviation (normal, truncnormal); mean defaults to 0
-        with ``relative``.
-    sigma, median : float or None
-        lognormal: ln(value) ~ N(ln(median), sigma^2); median defaults to 0
-        with ``relative`` (a median equal to the nominal value).
-    """
-
-    kind: str
-    relative: bool = False
-    low: float = None
-    high: float = None
-    mean: float = None
-    sd: float = None
-    sigma: float = None
-    median: float = None
-
-    def frozen(self, nominal):
-        """The scipy.stats frozen distribution of the parameter's value.
-
-        Parameters
-        ----------
-        nominal : float
-            The nominal value v0 (used with ``relative``).
-        """
-        from scipy import stats
-
-        def absolute(x):
-            return nominal * (1.0 + x) if self.relative else x
-
-        if self.kind == "uniform":
-            lo, hi = sorted((absolute(self.low), absolute(self.high)))
-            return stats.uniform(loc=lo, scale=hi - lo)
-        if self.kind == "lognormal":
-            median = absolute(self.median)
-            return stats.lognorm(s=self.sigma, scale=median)
-        scale = abs(nominal) * self.sd if self.relative else self.sd
-        mean = absolute(self.mean)
-        if self.kind == "normal":
-            return stats.norm(loc=mean, scale=scale)
-        lo = -math.inf if self.low is None else absolute(self.low)
-        hi = math.inf if self.high is None else absolute(self.high)
-        if self.relative and nominal < 0:
-            lo, hi = hi, lo
-        return stats.truncnorm(a=(lo - mean) / scale, b=(hi - mean) / scale, loc=mean,
-                               scale=scale)
-
-    def as_dict(self):
-        return {f.name: getattr(self, f.name) for f in fields(self)
-                if getattr(self, f.name) is not None}
-
-
-@dataclass(frozen=True)
-class Uncertain:
-    """One uncertain parameter: ``group.field`` of :class:`erectctl.Parameters`.
-
-    Attributes
-    ----------
-    name : str
-        Dotted name, e.g. ``"load.m"``.
-    group, field : str
-    nominal : float
-        Its value in the base plant [SI].
-    unit : str
-    distribution : Distribution
-    """
-
-    name: str
-    group: str
-    field: str
-    nominal: float
-    unit: str
-    distribution: Distribution
-
-    def frozen(self):
-        """The scipy.stats frozen distribution of the value."""
-        return self.distribution.frozen(self.nominal)
-
-
-def _parameter_field(key, name, base):
-    group, _, fname = name.partition(".")
-    if group not in _GROUPS or not fname:
-        _fail(key, f"{name!r} is not a parameter: expected group.field with group one of "
-                   f"{', '.join(_GROUPS)}")
-    known = {f.name: f for f in fields(_GROUPS[group])}
-    if fname not in known:
-        _fail(key, f"{name!r} is not a parameter: {group} has "
-                   f"{', '.join(sorted(known))}")
-    if name in _DERIVED:
-        _fail(key, f"{name} cannot be sampled: it is {_DERIVED[name]}")
-    meta = known[fname].metadata
-    if "choices" in meta:
-        _fail(key, f"{name} is not numeric (one of {', '.join(meta['choices'])})")
-    return group, fname, meta, float(getattr(getattr(base, group), fname))
-
-
-def _distribution(key, table):
-    table = _table(key, table)
-    if "distribution" not in table:
-        _fail(f"{key}.distribution", f"required: one of {', '.join(DISTRIBUTIONS)}")
-    kind = _string(f"{key}.distribution", table["distribution"], tuple(DISTRIBUTIONS))
-    required, optional = DISTRIBUTIONS[kind]
-    _known(key, table, ("distribution", "relative") + required + optional)
-    relative = _boolean(f"{key}.relative", table.get("relative", False))
-    values = {}
-    for name in required:
-        if name not in table:
-            _fail(f"{key}.{name}", f"required by distribution = {kind!r}")
-        values[name] = _number(f"{key}.{name}", table[name])
-    for name in optional:
-        if name in table:
-            values[name] = _number(f"{key}.{name}", table[name])
-    if kind == "uniform" and not values["low"] < values["high"]:
-        _fail(f"{key}.high", f"must exceed low = {values['low']!r}")
-    if kind in ("normal", "truncnormal"):
-        if not values["sd"] > 0:
-            _fail(f"{key}.sd", f"{values['sd']!r} must be positive")
-        if "mean" not in values:
-            if not relative:
-                _fail(f"{key}.mean", "required when relative = false")
-            values["mean"] = 0.0
-    if kind == "truncnormal":
-        if "low" not in values and "high" not in values:
-            _fail(key, "truncnormal needs low, high or both (else use normal)")
-        lo, hi = values.get("low", -math.inf), values.get("high", math.inf)
-        if not lo < hi:
-            _fail(f"{key}.high", f"must exceed low = {lo!r}")
-        if not lo < values["mean"] + 6 * values["sd"] or not values["mean"] - 6 * values["sd"] < hi:
-            _fail(key, "the truncation interval [low, high] holds no probability: it lies "
-                       "more than 6 sd from the mean")
-    if kind == "lognormal":
-        _checked(check_real, f"{key}.sigma", values["sigma"], lo=0.0,
-                 hi=LOGNORMAL_SIGMA_MAX, lo_open=True)
-        if "median" not in values:
-            if not relative:
-                _fail(f"{key}.median", "required when relative = false")
-            values["median"] = 0.0
-    return Distribution(kind=kind, relative=relative, **values)
-
-
-def _check_support(key, unc, meta):
-    """Refuse a distribution whose values leave the parameter's allowed range."""
-    dist = unc.frozen()
-    lo, hi = (float(v) for v in dist.support())
-    # an end that is not a bound of the spec (normal, log-normal: 0 is never reached)
-    if unc.distribution.kind in ("normal", "lognormal") or not math.isfinite(lo):
-        lo = float(dist.ppf(_TAIL))
-    if unc.distribution.kind in ("normal", "lognormal") or not math.isfinite(hi):
-        hi = float(dist.isf(_TAIL))
-    f_lo, f_hi = meta["lo"], meta["hi"]
-    bad_lo = lo <= f_lo if meta["lo_open"] else lo < f_lo
-    bad_hi = hi >= f_hi if meta["hi_open"] else hi > f_hi
-    if bad_lo or bad_hi:
-        left, right = "(" if meta["lo_open"] else "[", ")" if meta["hi_open"] else "]"
-        _fail(key, f"the distribution reaches {lo:.6g} .. {hi:.6g} {unit_text(meta)}, outside "
-                   f"the allowed range {left}{f_lo:g}, {f_hi:g}{right} of {unc.name} "
-                   f"(bounded distributions are checked at their bounds, unbounded ones at "
-                   f"the {_TAIL:g} quantiles; use truncnormal or narrower bounds)")
-
-
-def unit_text(meta):
-    return f"[{meta['unit']}]" if meta.get("unit") else ""
-
-
-def _uncertain(data, base):
-    table = _table("uncertain", data.get("uncertain", {}))
-    out = []
-    for name, spec in table.items():
-        key = f"uncertain.{_quoted(name)}"
-        group, fname, meta, nominal = _parameter_field(key, name, base)
-        if isinstance(spec, dict) and spec.get("relative") is True and nominal == 0.0:
-            _fail(f"{key}.relative", f"the nominal value of {name} is 0: give absolute values")
-        unc = Uncertain(name=name, group=group, field=fname, nominal=nominal,
-                        unit=meta.get("unit", "-"), distribution=_distribution(key, spec))
-        _check_support(key, unc, meta)
-        out.append(unc)
-    return tuple(out)
-
-
-def _correlation(data, names):
-    entries = data.get("correlation", [])
-    if isinstance(entries, dict):
-        _fail("correlation", "expected an array of tables [[correlation]], got one table")
-    if not isinstance(entries, list):
-        _fail("correlation", f"expected an array of tables, got {_type_name(entries)}")
-    n = len(names)
-    R = np.eye(n)
-    seen = {}
-    for i, entry in enumerate(entries):
-        key = f"correlation[{i}]"
-        entry = _table(key, entry)
-        _known(key, entry, ("parameters", "rho"))
-        pair = entry.get("parameters")
-        if (not isinstance(pair, list) or len(pair) != 2
-                or not all(isinstance(p, str) for p in pair)):
-            _fail(f"{key}.parameters", "expected two parameter names, e.g. "
-                                       "[\"load.m\", \"load.J\"]")
-        for p in pair:
-            if p not in names:
-                _fail(f"{key}.parameters", f"{p!r} is not an uncertain parameter of this "
-                                           f"spec ({', '.join(names) or 'none'})")
-        if pair[0] == pair[1]:
-            _fail(f"{key}.parameters", f"{pair[0]!r} twice: a parameter is fully correlated "
-                                       "with itself")
-        if "rho" not in entry:
-            _fail(f"{key}.rho", "required")
-        rho = _number(f"{key}.rho", entry["rho"], -1.0, 1.0, lo_open=True, hi_open=True)
-        a, b = names.index(pair[0]), names.index(pair[1])
-        if frozenset((a, b)) in seen:
-            _fail(f"{key}.parameters", f"{pair[0]} and {pair[1]} already correlated in "
-                                       f"correlation[{seen[frozenset((a, b))]}]")
-        seen[frozenset((a, b))] = i
-        R[a, b] = R[b, a] = rho
-    if n:
-        try:
-            np.linalg.cholesky(R)
-        except np.linalg.LinAlgError:
-            eig = float(np.linalg.eigvalsh(R)[0])
-            _fail("correlation", f"the correlation matrix of {', '.join(names)} is not "
-                                 f"positive definite (smallest eigenvalue {eig:.3g}); these "
-                                 "correlations cannot hold together")
-    return tuple(tuple(float(v) for v in row) for row in R)
 
 
 # ---------------------------------------------------------------------------
@@ -620,14 +280,14 @@ def _scenarios(data, common, sampled):
     if table is None:
         return (Scenario(DEFAULT_SCENARIO, _faults.check_combination("faults", common,
                                                                      sampled)),)
-    table = _table("scenarios", table)
+    table = key_table("scenarios", table)
     if not table:
-        _fail("scenarios", "empty: give at least one [scenarios.<name>] or leave it out")
+        key_fail("scenarios", "empty: give at least one [scenarios.<name>] or leave it out")
     out = []
     for name, faults in table.items():
         key = f"scenarios.{name}"
-        _name(key, name)
-        own = _faults.parse_faults(key, _table(key, faults))
+        key_name(key, name)
+        own = _faults.parse_faults(key, key_table(key, faults))
         kinds = {f.kind for f in own}
         merged = tuple(f for f in common if f.kind not in kinds) + own
         out.append(Scenario(name, _faults.check_combination(key, merged, sampled)))
@@ -636,14 +296,14 @@ def _scenarios(data, common, sampled):
 
 def _gain_file(key, value, folder):
     """The GainSet of the gain file ``value`` (relative to ``folder``)."""
-    path = pathlib.Path(_string(key, value))
+    path = pathlib.Path(key_string(key, value))
     if not path.is_absolute():
         path = folder / path
     try:
         _regular_file("gain file", path)
         return GainSet.from_toml(path)
     except ParameterError as exc:
-        _fail(key, f"{path}: {exc}")
+        key_fail(key, f"{path}: {exc}")
 
 
 def _variant_controllers(key, value, controllers):
@@ -652,15 +312,15 @@ def _variant_controllers(key, value, controllers):
     if value == "all":
         return None
     if not isinstance(value, list) or not value:
-        _fail(key, f"expected a non-empty array of the campaign's controllers or \"all\", got "
+        key_fail(key, f"expected a non-empty array of the campaign's controllers or \"all\", got "
                    f"{value!r}")
     for c in value:
-        _string(key, c)
+        key_string(key, c)
         if c not in controllers:
-            _fail(key, f"{c!r} is not a controller of the campaign (campaign.controllers: "
+            key_fail(key, f"{c!r} is not a controller of the campaign (campaign.controllers: "
                        f"{', '.join(controllers)})")
     if len(set(value)) != len(value):
-        _fail(key, "a controller is listed twice")
+        key_fail(key, "a controller is listed twice")
     subset = tuple(c for c in controllers if c in value)
     return None if subset == tuple(controllers) else subset
 
@@ -703,24 +363,24 @@ def _check_grid(key, t_final, dt):
     try:
         check_grid(t_final, dt)
     except ParameterError as exc:
-        _fail(key, str(exc))
+        key_fail(key, str(exc))
 
 
 def _variants(data, controllers, folder):
     table = data.get("variants")
     if table is None:
         return (Variant(DEFAULT_VARIANT),)
-    table = _table("variants", table)
+    table = key_table("variants", table)
     if not table:
-        _fail("variants", "empty: give at least one [variants.<name>] or leave it out")
+        key_fail("variants", "empty: give at least one [variants.<name>] or leave it out")
     from ..simulation.closed_loop import simulate
     accepted = (set(inspect.signature(simulate).parameters) | set(CONTROLLER_OPTIONS)) \
         - _RESERVED_KWARGS
     out = []
     for name, kwargs in table.items():
         key = f"variants.{name}"
-        _name(key, name)
-        kwargs = dict(_table(key, kwargs))
+        key_name(key, name)
+        kwargs = dict(key_table(key, kwargs))
         gains = None
         if _GAIN_KEY in kwargs:
             gains = _gain_file(f"{key}.{_GAIN_KEY}", kwargs.pop(_GAIN_KEY), folder)
@@ -730,37 +390,37 @@ def _variants(data, controllers, folder):
                                           kwargs.pop(_CONTROLLERS_KEY), controllers)
         for k, v in kwargs.items():
             if k in _RESERVED_KWARGS:
-                _fail(f"{key}.{k}", "set by the campaign itself, not by a variant")
+                key_fail(f"{key}.{k}", "set by the campaign itself, not by a variant")
             if k not in accepted:
-                _fail(f"{key}.{k}", f"not a keyword argument of erectctl.simulate or an "
+                key_fail(f"{key}.{k}", f"not a keyword argument of erectctl.simulate or an "
                                     f"option of the paper's controllers (accepted: "
                                     f"{', '.join(sorted(accepted))})")
             if isinstance(v, (dict, list)):
-                _fail(f"{key}.{k}", "a variant's values are numbers, strings or booleans")
+                key_fail(f"{key}.{k}", "a variant's values are numbers, strings or booleans")
             if k in _VARIANT_CHECKS:
-                kwargs[k] = _checked(_VARIANT_CHECKS[k], f"{key}.{k}", v)
+                kwargs[k] = key_checked(_VARIANT_CHECKS[k], f"{key}.{k}", v)
         variant = Variant(name, tuple(sorted(kwargs.items())), gains, subset)
         if variant.controller_options():
             for c in variant.runs(controllers):
                 try:
                     variant.controller(c, None, gains)
                 except ParameterError as exc:
-                    _fail(key, f"not for {c}: {exc} (a variant's controllers = [...] may "
+                    key_fail(key, f"not for {c}: {exc} (a variant's controllers = [...] may "
                                f"leave it out)")
         out.append(variant)
     return tuple(out)
 
 
 def _thresholds(data):
-    table = _table("thresholds", data.get("thresholds", {}))
-    _known("thresholds", table, tuple(THRESHOLD_KEYS))
+    table = key_table("thresholds", data.get("thresholds", {}))
+    key_known("thresholds", table, tuple(THRESHOLD_KEYS))
     values = {}
     for key, value in table.items():
         kind = THRESHOLD_KEYS[key][0]
         if kind == "bool":
-            values[key] = _boolean(f"thresholds.{key}", value)
+            values[key] = key_boolean(f"thresholds.{key}", value)
         else:
-            values[key] = _number(f"thresholds.{key}", value, 0.0, lo_open=True)
+            values[key] = key_number(f"thresholds.{key}", value, lo=0.0, lo_open=True)
     return Thresholds(**values)
 
 
@@ -956,64 +616,64 @@ def _regular_file(what, path):
 def _base_parameters(value, folder):
     if value is None:
         return Parameters()
-    path = pathlib.Path(_string("campaign.params", value))
+    path = pathlib.Path(key_string("campaign.params", value))
     if not path.is_absolute():
         path = folder / path
     try:
         _regular_file("parameter file", path)
         return Parameters.from_toml(path)
     except ParameterError as exc:
-        _fail("campaign.params", f"{path}: {exc}")
+        key_fail("campaign.params", f"{path}: {exc}")
 
 
 def _campaign(data, folder, where):
     if "campaign" not in data:
-        _fail("campaign", "required: the [campaign] table (controllers, cases, samples, seed)")
-    table = _table("campaign", data["campaign"])
-    _known("campaign", table, _CAMPAIGN_KEYS)
+        key_fail("campaign", "required: the [campaign] table (controllers, cases, samples, seed)")
+    table = key_table("campaign", data["campaign"])
+    key_known("campaign", table, _CAMPAIGN_KEYS)
     for key in ("controllers", "cases", "samples", "seed"):
         if key not in table:
-            _fail(f"campaign.{key}", "required")
+            key_fail(f"campaign.{key}", "required")
     ctl = table["controllers"]
     if ctl == "all":
         ctl = list(CONTROLLER_NAMES)
     if not isinstance(ctl, list) or not ctl:
-        _fail("campaign.controllers", f"expected a non-empty array of controller names or "
+        key_fail("campaign.controllers", f"expected a non-empty array of controller names or "
                                       f"\"all\", got {ctl!r}")
     for c in ctl:
-        _string("campaign.controllers", c, CONTROLLER_NAMES)
+        key_string("campaign.controllers", c, CONTROLLER_NAMES)
     if len(set(ctl)) != len(ctl):
-        _fail("campaign.controllers", "a controller is listed twice")
+        key_fail("campaign.controllers", "a controller is listed twice")
     cases = table["cases"]
     if not isinstance(cases, list) or not cases:
-        _fail("campaign.cases", f"expected a non-empty array of cases (1, 2), got {cases!r}")
+        key_fail("campaign.cases", f"expected a non-empty array of cases (1, 2), got {cases!r}")
     for c in cases:
         if isinstance(c, bool) or c not in (1, 2):
-            _fail("campaign.cases", f"{c!r} is not a case (1 or 2)")
+            key_fail("campaign.cases", f"{c!r} is not a case (1 or 2)")
     if len(set(cases)) != len(cases):
-        _fail("campaign.cases", "a case is listed twice")
+        key_fail("campaign.cases", "a case is listed twice")
     name = table.get("name")
     if name is None:
         name = pathlib.Path(where).stem if where else "campaign"
     out = dict(
-        name=_name("campaign.name", _string("campaign.name", name)),
+        name=key_name("campaign.name", key_string("campaign.name", name)),
         controllers=tuple(ctl), cases=tuple(cases),
-        samples=_checked(check_int, "campaign.samples", table["samples"], 1, MAX_SAMPLES),
-        seed=_integer("campaign.seed", table["seed"], lo=0),
-        nominal=_string("campaign.nominal", table.get("nominal", "fixed"), NOMINAL_MODES),
+        samples=key_checked(check_int, "campaign.samples", table["samples"], 1, MAX_SAMPLES),
+        seed=key_integer("campaign.seed", table["seed"], lo=0),
+        nominal=key_string("campaign.nominal", table.get("nominal", "fixed"), NOMINAL_MODES),
         base=_base_parameters(table.get("params"), folder),
     )
     if "gains" in table:
         out["gains"] = _gain_file("campaign.gains", table["gains"], folder)
     if "t_final" in table:
-        out["t_final"] = _checked(check_duration, "campaign.t_final", table["t_final"],
+        out["t_final"] = key_checked(check_duration, "campaign.t_final", table["t_final"],
                                   T_FINAL_MAX)
         _check_grid("campaign.t_final", out["t_final"], DT_OUT)
     for key in ("sample_time", "delay"):
         if key in table:
-            out[key] = _checked(check_real, f"campaign.{key}", table[key])
+            out[key] = key_checked(check_real, f"campaign.{key}", table[key])
     if "chunk" in table:
-        out["chunk"] = _integer("campaign.chunk", table["chunk"], lo=1)
+        out["chunk"] = key_integer("campaign.chunk", table["chunk"], lo=1)
     return out
 
 
@@ -1054,24 +714,24 @@ def load_spec(source):
 
 def _build(data, where, folder):
     if not isinstance(data, dict):
-        _fail("(top)", "expected a table")
-    _known("", data, _TOP_KEYS)
+        key_fail("(top)", "expected a table")
+    key_known("", data, _TOP_KEYS)
     camp = _campaign(data, folder, where)
     base = camp["base"]
-    uncertain = _uncertain(data, base)
+    uncertain = parse_uncertain(data, base)
     names = tuple(u.name for u in uncertain)
-    correlation = _correlation(data, names)
-    common = _faults.parse_faults("faults", _table("faults", data.get("faults", {})))
+    correlation = parse_correlation(data, names)
+    common = _faults.parse_faults("faults", key_table("faults", data.get("faults", {})))
     scenarios = _scenarios(data, common, set(names))
     if len({s.name for s in scenarios}) != len(scenarios):
-        _fail("scenarios", "a scenario name is used twice")
+        key_fail("scenarios", "a scenario name is used twice")
     for s in scenarios:
         _faults.check_against(f"scenarios.{s.name}" if data.get("scenarios") else "faults",
                               s.faults, base)
     variants = _variants(data, camp["controllers"], folder)
-    checks = _table("checks", data.get("checks", {}))
-    _known("checks", checks, _CHECK_KEYS)
-    beta = _boolean("checks.beta", checks.get("beta", False))
+    checks = key_table("checks", data.get("checks", {}))
+    key_known("checks", checks, _CHECK_KEYS)
+    beta = key_boolean("checks.beta", checks.get("beta", False))
     sensor_keys = [f"{'scenarios.' + s.name if 'scenarios' in data else 'faults'}.{f.kind}"
                    for s in scenarios for f in s.faults if f.target == "sensor"]
     sampled_keys = sensor_keys + [f"campaign.{k}" for k in ("sample_time", "delay")
@@ -1080,7 +740,7 @@ def _build(data, where, folder):
         camp["sample_time"] = DEFAULT_SAMPLE_TIME
     if camp.get("sample_time") is not None:
         # the bounds erectctl.simulate enforces, before any run
-        _checked(lambda _key, st, dl: check_sampling(
+        key_checked(lambda _key, st, dl: check_sampling(
             st, dl, None, engine="compiled", names={"sample_time": "campaign.sample_time",
                                              "delay": "campaign.delay"}),
             "campaign.sample_time", camp["sample_time"], camp.get("delay"))
@@ -1091,7 +751,7 @@ def _build(data, where, folder):
                         variants=variants, thresholds=_thresholds(data), beta_check=beta,
                         source=where, **camp)
     if spec.n_runs > MAX_RUNS:
-        _fail("campaign.samples", f"{spec.samples} samples give {spec.n_runs} runs (samples x "
+        key_fail("campaign.samples", f"{spec.samples} samples give {spec.n_runs} runs (samples x "
                                   f"scenarios x the variants' controllers x cases); at most "
                                   f"{MAX_RUNS} runs in one campaign")
     if spec.chunk is None:
