@@ -2,6 +2,9 @@
 summary and spec, no simulation.  Edge cases: several scenarios and variants, runs that
 all failed, no uncertain parameter; the Spearman ranking."""
 
+import json
+import shutil
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -185,27 +188,38 @@ def test_summary_and_ranks_of_a_variant_with_fewer_controllers():
     assert rs["order"] == ["RISE-TAS", "RFC-TAS"]
 
 
-def _campaign_folder(path, spec, table, fingerprint=None):
-    import json
-
+def _campaign_folder(path, spec, table):
     from erectctl.campaign.run import write_report
     d = dict(spec.as_dict(), fingerprint=spec.fingerprint())
     summary = summarize(table, d)
     path.mkdir(parents=True)
-    manifest = {"format": 1, "name": spec.name, "fingerprint": fingerprint or d["fingerprint"],
-                "spec": spec.as_dict()}
-    (path / "campaign.json").write_text(json.dumps(manifest), encoding="utf-8")
+    _write_manifest(path, spec, d["fingerprint"])
     (path / "summary.json").write_text(json.dumps(summary), encoding="utf-8")
     table.to_parquet(path / "results.parquet")
     write_report(table, summary, d, path)
     return summary
 
 
-def test_the_overview_is_computed_from_the_campaign_folders(tmp_path, capsys):
+def _write_manifest(path, spec, fingerprint):
+    """campaign.json of the campaign folder ``path``, naming ``fingerprint``."""
+    manifest = {"format": 1, "name": spec.name, "fingerprint": fingerprint,
+                "spec": spec.as_dict()}
+    (path / "campaign.json").write_text(json.dumps(manifest), encoding="utf-8")
+
+
+@pytest.fixture(scope="module")
+def sweep_folder(tmp_path_factory):
+    """The campaign folder of SWEEP with its report, written once; tests use copies."""
+    path = tmp_path_factory.mktemp("sweep") / "sweep"
+    spec = load_spec(SWEEP)
+    _campaign_folder(path, spec, _sweep_table(spec))
+    return path
+
+
+def test_the_overview_is_computed_from_the_campaign_folders(sweep_folder, tmp_path, capsys):
     from erectctl import cli
     from erectctl.reports.overview import write_overview
-    spec = load_spec(SWEEP)
-    _campaign_folder(tmp_path / "campaigns" / "sweep", spec, _sweep_table(spec))
+    shutil.copytree(sweep_folder, tmp_path / "campaigns" / "sweep")
     other = load_spec(SPEC)
     _campaign_folder(tmp_path / "campaigns" / "made_up", other, _table(other))
     out = tmp_path / "robustness.md"
@@ -239,11 +253,11 @@ def test_the_overview_is_computed_from_the_campaign_folders(tmp_path, capsys):
     assert "no campaign.json" in capsys.readouterr().err
 
 
-def test_the_overview_refuses_a_stale_summary(tmp_path):
+def test_the_overview_refuses_a_stale_summary(sweep_folder, tmp_path):
     from erectctl import ParameterError
     from erectctl.reports.overview import write_overview
-    spec = load_spec(SWEEP)
-    _campaign_folder(tmp_path / "c", spec, _sweep_table(spec), fingerprint="0" * 64)
+    shutil.copytree(sweep_folder, tmp_path / "c")
+    _write_manifest(tmp_path / "c", load_spec(SWEEP), "0" * 64)   # not the summary's
     with pytest.raises(ParameterError, match="another fingerprint"):
         write_overview([tmp_path / "c"], tmp_path / "o.md")
     assert not (tmp_path / "o.md").exists()
