@@ -30,6 +30,9 @@ content), so ``precompile`` only loads what the suite already compiled and
 compiles the rest; the copy missing one function is made from the prepared
 one, so nothing is compiled twice.
 
+The runs as ``nobody`` are made once, two at a time, by the fixture ``runs``;
+each test reads its own and checks it.
+
 The tests that switch users are skipped where this process is not root, where
 ``setpriv`` is missing, or where ``nobody`` cannot start this interpreter with
 numba.
@@ -43,6 +46,7 @@ import stat
 import subprocess
 import sys
 import tempfile
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
@@ -180,6 +184,47 @@ def _user_dir(install, name):
     return path
 
 
+#: ``--help`` of the commands and an argument error, with the exit status each gives.
+HELP_RUNS = ((["--help"], 0), (["simulate", "--help"], 0), (["precompile", "--help"], 0),
+             (["simulate", "--case", "3"], 2))
+
+
+#: Runs of the same user at the same time: each is a process of its own and this one
+#: only waits for it, so two keep both cores of a 2-core machine busy.
+PARALLEL = 2
+
+
+@pytest.fixture(scope="module")
+def runs(install, nobody):
+    """The runs as nobody that the tests below read, each once, ``PARALLEL`` at a time.
+
+    They are independent (own folders, read-only copies) except the two runs of
+    ``private``, which go one after the other; each value is a list of the
+    :func:`_run` results in order, with the folders the test reads after them.
+    """
+    base, nohome = install["base"], install["nohome"]
+    folders = {"first": _user_dir(install, "tmp"), "home": _user_dir(install, "home"),
+               "home_tmp": _user_dir(install, "tmp"), "private": _user_dir(install, "tmp")}
+    jobs = {   # name: (argv and environment of each run, in order); the longest first
+        "first": [(FIRST_COMMAND + ["--out", str(folders["first"] / "figures")],
+                   install["warm"], nohome, folders["first"], base)],
+        "private": [(SHORT_RUN, install["partial"], nohome, folders["private"], base)] * 2,
+        "in_memory": [(SHORT_RUN, install["partial"], nohome, install["rotmp"], base)],
+        "home": [(SHORT_RUN, install["warm"], folders["home"], folders["home_tmp"],
+                  folders["home"])],
+        "help": [(argv, install["partial"], nohome, install["rotmp"], base)
+                 for argv, _expected in HELP_RUNS],
+    }
+
+    def run_in_order(name):
+        return [_run(*args, user=nobody) for args in jobs[name]]
+
+    with ThreadPoolExecutor(max_workers=PARALLEL) as pool:
+        futures = {name: pool.submit(run_in_order, name) for name in jobs}
+        done = {name: future.result() for name, future in futures.items()}
+    return {"folders": folders, **done}
+
+
 def _clean(err):
     assert not any("Traceback" in line for line in err), "\n".join(err)
     assert not any("Matplotlib" in line or "MPLCONFIGDIR" in line for line in err), err
@@ -193,11 +238,10 @@ def _unchanged(install):
     assert {c: _tree(install[c]) for c in ("warm", "partial")} == install["trees"]
 
 
-def test_first_command_from_a_prepared_read_only_install_without_home(install, nobody):
-    tmp = _user_dir(install, "tmp")
+def test_first_command_from_a_prepared_read_only_install_without_home(install, runs):
+    tmp = runs["folders"]["first"]
     figures = tmp / "figures"
-    status, out, err, stats = _run(FIRST_COMMAND + ["--out", str(figures)], install["warm"],
-                                   install["nohome"], tmp, install["base"], user=nobody)
+    [(status, out, err, stats)] = runs["first"]
     assert status == 0, err
     _clean(err)
     assert _notes(err) == []
@@ -213,9 +257,9 @@ def test_first_command_from_a_prepared_read_only_install_without_home(install, n
     _unchanged(install)
 
 
-def test_prepared_read_only_install_is_used_with_a_writable_home(install, nobody):
-    home, tmp = _user_dir(install, "home"), _user_dir(install, "tmp")
-    status, out, err, stats = _run(SHORT_RUN, install["warm"], home, tmp, home, user=nobody)
+def test_prepared_read_only_install_is_used_with_a_writable_home(install, runs):
+    home, tmp = runs["folders"]["home"], runs["folders"]["home_tmp"]
+    [(status, out, err, stats)] = runs["home"]
     assert status == 0, err
     _clean(err)
     assert [r["controller"] for r in json.loads(out)["results"]] == ["PID-CC"]
@@ -225,11 +269,9 @@ def test_prepared_read_only_install_is_used_with_a_writable_home(install, nobody
     _unchanged(install)
 
 
-def test_help_and_argument_errors_compile_nothing(install, nobody):
-    for argv, expected in ((["--help"], 0), (["simulate", "--help"], 0),
-                           (["precompile", "--help"], 0), (["simulate", "--case", "3"], 2)):
-        status, out, err, stats = _run(argv, install["partial"], install["nohome"],
-                                       install["rotmp"], install["base"], user=nobody)
+def test_help_and_argument_errors_compile_nothing(runs):
+    for (argv, expected), (status, out, err, stats) in zip(HELP_RUNS, runs["help"],
+                                                           strict=True):
         assert status == expected, (argv, err)
         _clean(err)
         assert _notes(err) == []
@@ -240,9 +282,8 @@ def test_help_and_argument_errors_compile_nothing(install, nobody):
             assert out.startswith("usage: erectctl")
 
 
-def test_nothing_writable_compiles_in_memory_with_one_note(install, nobody):
-    status, out, err, stats = _run(SHORT_RUN, install["partial"], install["nohome"],
-                                   install["rotmp"], install["base"], user=nobody)
+def test_nothing_writable_compiles_in_memory_with_one_note(install, runs):
+    [(status, out, err, stats)] = runs["in_memory"]
     assert status == 0, err
     _clean(err)
     notes = _notes(err)
@@ -253,15 +294,13 @@ def test_nothing_writable_compiles_in_memory_with_one_note(install, nobody):
     _unchanged(install)
 
 
-def test_missing_code_goes_to_a_private_temporary_folder(install, nobody):
-    tmp = _user_dir(install, "tmp")
-    runs = [_run(SHORT_RUN, install["partial"], install["nohome"], tmp, install["base"],
-                 user=nobody) for _ in range(2)]
-    for status, _out, err, _stats in runs:
+def test_missing_code_goes_to_a_private_temporary_folder(install, runs):
+    tmp = runs["folders"]["private"]
+    for status, _out, err, _stats in runs["private"]:
         assert status == 0, err
         _clean(err)
         assert _notes(err) == []
-    first, second = runs[0][3], runs[1][3]
+    first, second = runs["private"][0][3], runs["private"][1][3]
     assert first["compiled"] > 0, first
     assert second["compiled"] == 0 and second["loaded"] > first["loaded"], (first, second)
     private = tmp / f"erectctl-{NOBODY}"
