@@ -7,13 +7,18 @@ the check cannot be dodged by forgetting the tag.
 
 The kernels import this checkout's erectctl (``PYTHONPATH``, as the other
 child processes of the suite do), not whichever copy is installed.  Each
-notebook runs in a fresh kernel of its own, once per session, ``PARALLEL`` of
-them at a time: a kernel is a separate process and this one only waits for
-it, so two kernels keep both cores of a 2-core machine busy.
+notebook runs once per session in a fresh kernel of its own.  A kernel is a
+separate process that this one only waits for, so the selected notebooks
+start as soon as the suite is collected (:func:`start_in_background`, called
+by conftest.py), ``PARALLEL`` kernels at a time beside the rest of the suite,
+which keeps both cores of a 2-core machine busy.  Each notebook's test waits
+for its result and checks it.
 """
 
 import asyncio
 import re
+import tempfile
+import threading
 from pathlib import Path
 
 import nbformat
@@ -22,6 +27,7 @@ from helpers import repo_env
 from nbclient import NotebookClient
 
 NOTEBOOKS = sorted((Path(__file__).resolve().parents[1] / "notebooks").glob("*.ipynb"))
+_RUN_TEST = "test_notebook_runs_and_shows_its_figures"
 #: Kernels run at the same time.
 PARALLEL = 2
 _PLOTS = re.compile(r"\.plot\(|subplots|bode_by_angle|plot_margins|plot_feasibility|"
@@ -40,30 +46,82 @@ def test_every_plotting_cell_is_tagged(path):
     assert untagged == []
 
 
-@pytest.fixture(scope="module")
-def executed(request, tmp_path_factory):
-    """{path: the executed notebook, or the exception its execution raised}, for the
-    notebooks whose test below is selected."""
-    selected = {item.callspec.params["path"] for item in request.session.items
-                if item.originalname == "test_notebook_runs_and_shows_its_figures"}
-    folders = {path: tmp_path_factory.mktemp(path.stem) for path in NOTEBOOKS
-               if path in selected}
+async def _execute(paths, folder):
+    """[executed notebook, or the exception its execution raised] of each of ``paths``."""
+    gate = asyncio.Semaphore(PARALLEL)
 
-    async def run_one(path, gate):
+    async def one(path):
         nb = nbformat.read(path, as_version=4)
+        cwd = folder / path.stem
+        cwd.mkdir()
         client = NotebookClient(nb, timeout=600, kernel_name="python3",
-                                resources={"metadata": {"path": str(folders[path])}})
+                                resources={"metadata": {"path": str(cwd)}})
         async with gate:
             await client.async_execute(env=repo_env())
         return nb
 
-    async def run_all():
-        gate = asyncio.Semaphore(PARALLEL)
-        # a failure is returned, not raised, and raised again by that notebook's test
-        return await asyncio.gather(*(run_one(path, gate) for path in folders),
-                                    return_exceptions=True)
+    # a failure is returned, not raised, and raised again by that notebook's test
+    return await asyncio.gather(*(one(path) for path in paths), return_exceptions=True)
 
-    return dict(zip(folders, asyncio.run(run_all())))
+
+class _Execution:
+    """The notebooks ``paths`` executed in a thread of their own, PARALLEL at a time."""
+
+    def __init__(self, paths):
+        self.paths = tuple(paths)
+        self._folder = tempfile.TemporaryDirectory(prefix="erectctl-notebooks-")
+        self._loop = asyncio.new_event_loop()
+        self._task = self._loop.create_task(_execute(self.paths, Path(self._folder.name)))
+        self._thread = threading.Thread(target=self._main, name="notebooks", daemon=True)
+        self._thread.start()
+
+    def _main(self):
+        try:
+            self._loop.run_until_complete(self._task)
+        except asyncio.CancelledError:         # stop() before the end: nothing to report
+            pass
+        finally:
+            self._loop.close()
+
+    def result(self):
+        """{path: executed notebook or exception}, once every notebook has finished."""
+        self._thread.join()
+        return dict(zip(self.paths, self._task.result()))
+
+    def stop(self):
+        """Cancel what still runs (its kernels are shut down) and remove the folders."""
+        if self._thread.is_alive():
+            self._loop.call_soon_threadsafe(self._task.cancel)
+            self._thread.join(timeout=60)
+        self._folder.cleanup()
+
+
+def _selected(items):
+    return [path for path in NOTEBOOKS
+            if any(getattr(item, "module", None) is not None
+                   and item.module.__name__ == __name__ and item.originalname == _RUN_TEST
+                   and item.callspec.params["path"] == path for item in items)]
+
+
+def start_in_background(session):
+    """Start executing the notebooks whose test is selected; conftest.py calls this once
+    the suite is collected and calls ``stop()`` of what it returns at the end."""
+    execution = _Execution(_selected(session.items))
+    session.config.stash[_EXECUTION] = execution
+    return execution
+
+
+_EXECUTION = pytest.StashKey[_Execution]()
+
+
+@pytest.fixture(scope="module")
+def executed(request):
+    """{path: the executed notebook, or the exception its execution raised}."""
+    execution = request.config.stash.get(_EXECUTION, None)
+    if execution is None:                      # not started by conftest.py: start it now
+        execution = _Execution(_selected(request.session.items))
+        request.addfinalizer(execution.stop)
+    return execution.result()
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
