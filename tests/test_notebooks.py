@@ -10,9 +10,10 @@ child processes of the suite do), not whichever copy is installed.  Each
 notebook runs once per session in a fresh kernel of its own.  A kernel is a
 separate process that this one only waits for, so the selected notebooks
 start as soon as the suite is collected (:func:`start_in_background`, called
-by conftest.py), ``PARALLEL`` kernels at a time beside the rest of the suite,
-which keeps both cores of a 2-core machine busy.  Each notebook's test waits
-for its result and checks it.
+by conftest.py): one kernel at a time beside the rest of the suite (this
+process keeps one core of a 2-core machine, the kernel the other), two at a
+time when nothing else is selected (this process only waits).  Each
+notebook's test waits for its result and checks it.
 """
 
 import asyncio
@@ -28,8 +29,8 @@ from nbclient import NotebookClient
 
 NOTEBOOKS = sorted((Path(__file__).resolve().parents[1] / "notebooks").glob("*.ipynb"))
 _RUN_TEST = "test_notebook_runs_and_shows_its_figures"
-#: Kernels run at the same time.
-PARALLEL = 2
+#: Kernels run at the same time: beside other tests, and when only notebooks are selected.
+PARALLEL_BESIDE, PARALLEL_ALONE = 1, 2
 _PLOTS = re.compile(r"\.plot\(|subplots|bode_by_angle|plot_margins|plot_feasibility|"
                     r"agg_figure|\bfig\s*$", re.MULTILINE)
 
@@ -46,9 +47,10 @@ def test_every_plotting_cell_is_tagged(path):
     assert untagged == []
 
 
-async def _execute(paths, folder):
-    """[executed notebook, or the exception its execution raised] of each of ``paths``."""
-    gate = asyncio.Semaphore(PARALLEL)
+async def _execute(paths, folder, parallel):
+    """[executed notebook, or the exception its execution raised] of each of ``paths``,
+    ``parallel`` kernels at a time."""
+    gate = asyncio.Semaphore(parallel)
 
     async def one(path):
         nb = nbformat.read(path, as_version=4)
@@ -65,13 +67,14 @@ async def _execute(paths, folder):
 
 
 class _Execution:
-    """The notebooks ``paths`` executed in a thread of their own, PARALLEL at a time."""
+    """The notebooks ``paths`` executed in a thread of their own, ``parallel`` at a time."""
 
-    def __init__(self, paths):
+    def __init__(self, paths, parallel):
         self.paths = tuple(paths)
         self._folder = tempfile.TemporaryDirectory(prefix="erectctl-notebooks-")
         self._loop = asyncio.new_event_loop()
-        self._task = self._loop.create_task(_execute(self.paths, Path(self._folder.name)))
+        self._task = self._loop.create_task(_execute(self.paths, Path(self._folder.name),
+                                                     parallel))
         self._thread = threading.Thread(target=self._main, name="notebooks", daemon=True)
         self._thread.start()
 
@@ -106,7 +109,10 @@ def _selected(items):
 def start_in_background(session):
     """Start executing the notebooks whose test is selected; conftest.py calls this once
     the suite is collected and calls ``stop()`` of what it returns at the end."""
-    execution = _Execution(_selected(session.items))
+    others = any(getattr(item, "module", None) is None or item.module.__name__ != __name__
+                 for item in session.items)
+    execution = _Execution(_selected(session.items),
+                           PARALLEL_BESIDE if others else PARALLEL_ALONE)
     session.config.stash[_EXECUTION] = execution
     return execution
 
@@ -119,7 +125,7 @@ def executed(request):
     """{path: the executed notebook, or the exception its execution raised}."""
     execution = request.config.stash.get(_EXECUTION, None)
     if execution is None:                      # not started by conftest.py: start it now
-        execution = _Execution(_selected(request.session.items))
+        execution = _Execution(_selected(request.session.items), PARALLEL_ALONE)
         request.addfinalizer(execution.stop)
     return execution.result()
 
