@@ -34,6 +34,8 @@ from hypothesis import strategies as st
 
 import erectctl
 import erectctl.reports
+import erectctl.reports.runs
+import erectctl.reports.studies
 import erectctl.simulation
 from erectctl import cli
 from erectctl.model.parameters import MAX_TOML_BYTES
@@ -48,13 +50,20 @@ SETTINGS = settings(max_examples=EXAMPLES, deadline=None, database=None, derando
 
 @pytest.fixture(autouse=True)
 def tripwire(monkeypatch):
-    """Fail any example that gets as far as running a simulation."""
+    """Fail any example that gets as far as running a simulation.
+
+    The modules that bind ``simulate`` by name at import (reports.runs, reports.studies)
+    are imported above, before any tripwire, and are patched too: imported first inside
+    an example, they would keep the tripwire for the rest of the session.
+    """
     def tripped(*args, **kwargs):
         raise AssertionError("a hostile input got past the checks and started a run")
 
     for module, name in ((erectctl.reports, "run_case"),
                          (erectctl.simulation, "simulate_open_loop"),
-                         (erectctl.simulation, "simulate")):
+                         (erectctl.simulation, "simulate"),
+                         (erectctl.reports.runs, "simulate"),
+                         (erectctl.reports.studies, "simulate")):
         monkeypatch.setattr(module, name, tripped)
 
 
