@@ -29,6 +29,7 @@ from ..errors import ParameterError
 from ..figures import bode_figure
 from ..model.dynamics import OUTPUT_NAMES
 from .linear import linear_model
+from .nonsmooth import DEFAULT_TREATMENT, check_treatment
 from .operating import DEFAULT_ANGLES_DEG
 
 __all__ = ["margins", "margins_table", "bode_data", "BodeData", "bode_by_angle", "LOOPS",
@@ -310,9 +311,9 @@ def controller_name(controller):
     return getattr(controller, "name", controller)
 
 
-def _loop_matrices(theta0, controller, params, gains, nominal, weights):
+def _loop_matrices(theta0, controller, params, gains, nominal, weights, treatment):
     lin = linear_model(theta0, controller, params, gains=gains, nominal=nominal,
-                       weights=weights)
+                       weights=weights, treatment=treatment)
     A, B, C, D, xs, names = effective_integrators(lin)
     return lin, scaled_realisation((A, B, C, D), xs), names
 
@@ -336,7 +337,7 @@ def siso_loops(G):
 
 
 def margins(theta0, controller, params=None, *, omega=None, gains=None, nominal=None,
-            weights=None):
+            weights=None, treatment=DEFAULT_TREATMENT):
     """Stability margins of a controller's loop at the hold of angle ``theta0``.
 
     The loop is broken at the plant input (see :func:`linearize`), and the
@@ -360,11 +361,17 @@ def margins(theta0, controller, params=None, *, omega=None, gains=None, nominal=
         around every lightly damped open- and closed-loop pole.
     gains, nominal, weights
         As in :func:`linearize`.
+    treatment : {"in_motion", "at_rest", "excluded"}
+        The linear model's treatment of the Coulomb and sign terms
+        (:mod:`erectctl.analysis.nonsmooth`); default in motion, the loop
+        passing ``theta0`` along the case-1 reference.
 
     Returns
     -------
     dict
-        ``angle_deg``, ``controller``; ``closed_loop_stable`` and
+        ``angle_deg``, ``controller``; ``treatment`` (its name) and
+        ``model`` (:meth:`NonSmooth.as_dict`: label, operating speeds, slope
+        factors); ``closed_loop_stable`` and
         ``closed_loop_max_real`` [1/s] (largest real part of the closed-loop
         poles); ``loops``: for each of ``u1``, ``u2``, ``common``,
         ``differential`` a dict with ``gain_margin`` [-] and
@@ -395,10 +402,12 @@ def margins(theta0, controller, params=None, *, omega=None, gains=None, nominal=
     only through I + h^T W_hat at a held reference; the combinations nothing
     sees (unobservable integrators) are removed first.
     """
+    check_treatment(treatment)
     omega = DEFAULT_OMEGA if omega is None else np.asarray(omega, dtype=float)
     if controller is None:
         raise ParameterError("margins need a controller: the plant alone has no loop")
-    lin, G, _names = _loop_matrices(theta0, controller, params, gains, nominal, weights)
+    lin, G, _names = _loop_matrices(theta0, controller, params, gains, nominal, weights,
+                                    treatment)
     A, B, C, D = G
     Acl = close_channels(G, [0, 1])[0]
     cl = np.linalg.eigvals(Acl)
@@ -408,6 +417,8 @@ def margins(theta0, controller, params=None, *, omega=None, gains=None, nominal=
     return {
         "angle_deg": math.degrees(lin.op.theta0),
         "controller": controller_name(controller),
+        "treatment": lin.nonsmooth.treatment,
+        "model": lin.nonsmooth.as_dict(),
         "closed_loop_stable": stable,
         "closed_loop_max_real": float(cl.real.max()),
         "loops": loops,
@@ -443,7 +454,8 @@ def transmission_zeros(G):
     return z[np.isfinite(z) & (np.abs(z) < 1e2 * scale)]
 
 
-def hold_summary(angle_deg, controller=None, params=None, *, gains=None):
+def hold_summary(angle_deg, controller=None, params=None, *, gains=None,
+                 treatment=DEFAULT_TREATMENT):
     """Poles, zeros and margins of the linear model at a hold, as a JSON-able dict.
 
     Parameters
@@ -454,11 +466,14 @@ def hold_summary(angle_deg, controller=None, params=None, *, gains=None):
         None for the plant alone, else a controller name (loop opened at u).
     params : Parameters, optional
     gains : Gains or PIDGains, optional
+    treatment : {"in_motion", "at_rest", "excluded"}
+        As in :func:`margins` (default in motion).
 
     Returns
     -------
     dict
-        ``angle_deg``; ``controller``; ``hold`` (u1, u2 [V], pressures [Pa],
+        ``angle_deg``; ``controller``; ``treatment`` and ``model`` (as in
+        :func:`margins`); ``hold`` (u1, u2 [V], pressures [Pa],
         stage); ``poles`` ([re, im] pairs [1/s], the eigenvalues of
         :func:`erectctl.analysis.linearize`'s model); ``zeros`` ([re, im]
         pairs) and ``zeros_of`` (which map: the plant's (u1, u2) -> (theta,
@@ -469,11 +484,13 @@ def hold_summary(angle_deg, controller=None, params=None, *, gains=None):
         else ``margins`` is empty.
     """
     theta0 = math.radians(angle_deg)
-    lin = linear_model(theta0, controller, params, gains=gains)
+    lin = linear_model(theta0, controller, params, gains=gains, treatment=treatment)
     op = lin.op
     report = {
         "angle_deg": float(angle_deg),
         "controller": controller,
+        "treatment": lin.nonsmooth.treatment,
+        "model": lin.nonsmooth.as_dict(),
         "hold": {"stage": op.stage, "u1": float(op.u[0]), "u2": float(op.u[1]),
                  **{k: op.outputs[k] for k in ("P_Z1", "P_F1", "P_Z2", "P_F2", "F1", "F2")}},
         "poles": _pairs(np.linalg.eigvals(lin.A)),
@@ -493,18 +510,18 @@ def hold_summary(angle_deg, controller=None, params=None, *, gains=None):
     report["zeros_of"] = ("transmission zeros of the 2x2 loop broken at the plant input, "
                           "(u1, u2) -> (u1_ctrl, u2_ctrl), controller integrators merged")
     report["closed_loop_poles"] = _pairs(np.linalg.eigvals(A + B @ C))
-    report["margins"] = margins(theta0, controller, params, gains=gains)
+    report["margins"] = margins(theta0, controller, params, gains=gains, treatment=treatment)
     return report
 
 
-def _table_rows(angles, controller, params, gains, nominal, weights, omega):
+def _table_rows(angles, controller, params, gains, nominal, weights, omega, treatment):
     rows = []
     for deg in angles:
         m = margins(math.radians(float(deg)), controller, params, omega=omega, gains=gains,
-                    nominal=nominal, weights=weights)
+                    nominal=nominal, weights=weights, treatment=treatment)
         for loop, v in m["loops"].items():
             rows.append({"angle_deg": float(deg), "controller": controller_name(controller),
-                         "loop": loop, **margin_row(v),
+                         "treatment": m["treatment"], "loop": loop, **margin_row(v),
                          "closed_loop_stable": m["closed_loop_stable"]})
     return rows
 
@@ -526,7 +543,8 @@ def margin_row(v):
 
 
 def margins_table(angles=DEFAULT_ANGLES_DEG, controller="RISE-NN-TAS", params=None, *,
-                  as_frame=True, omega=None, gains=None, nominal=None, weights=None):
+                  as_frame=True, omega=None, gains=None, nominal=None, weights=None,
+                  treatment=DEFAULT_TREATMENT):
     """The :func:`margins` of one controller over a list of erection angles.
 
     Parameters
@@ -541,21 +559,22 @@ def margins_table(angles=DEFAULT_ANGLES_DEG, controller="RISE-NN-TAS", params=No
     as_frame : bool
         True (default) returns a :class:`pandas.DataFrame`, False a list of
         dicts.
-    omega, gains, nominal, weights
-        As in :func:`margins`.
+    omega, gains, nominal, weights, treatment
+        As in :func:`margins` (default in motion).
 
     Returns
     -------
     pandas.DataFrame or list of dict
         One row per angle and loop (``u1``, ``u2``, ``common``,
-        ``differential``): ``angle_deg`` [deg], ``controller``, ``loop``,
+        ``differential``): ``angle_deg`` [deg], ``controller``,
+        ``treatment`` (the linear model, :mod:`erectctl.analysis.nonsmooth`), ``loop``,
         ``gain_margin_db`` [dB], ``phase_margin_deg`` [deg],
         ``gain_crossover`` and ``phase_crossover`` [rad/s],
         ``stability_margin`` [-], ``disk_margin`` (alpha) [-], ``disk_gmin``,
         ``disk_gmax`` [-], ``disk_phase_margin_deg`` [deg],
         ``open_loop_unstable_poles``, ``closed_loop_stable``.
     """
-    rows = _table_rows(angles, controller, params, gains, nominal, weights, omega)
+    rows = _table_rows(angles, controller, params, gains, nominal, weights, omega, treatment)
     if not as_frame:
         return rows
     import pandas as pd
@@ -570,6 +589,9 @@ class BodeData:
     ----------
     controller : str or None
         The controller whose loops these are, or None for the plant alone.
+    treatment : str
+        The linear model's treatment of the Coulomb and sign terms
+        (:mod:`erectctl.analysis.nonsmooth`).
     omega : ndarray
         Frequencies [rad/s].
     angles : tuple of float
@@ -581,6 +603,7 @@ class BodeData:
     """
 
     controller: object
+    treatment: str
     omega: np.ndarray
     angles: tuple
     panels: tuple
@@ -589,7 +612,7 @@ class BodeData:
 
 def bode_data(controller, angles=DEFAULT_ANGLES_DEG, params=None, *,
               loops=("common", "differential"), omega=None, gains=None, nominal=None,
-              weights=None):
+              weights=None, treatment=DEFAULT_TREATMENT):
     """Frequency responses of the loops of ``controller`` at several holds.
 
     Parameters
@@ -608,11 +631,14 @@ def bode_data(controller, angles=DEFAULT_ANGLES_DEG, params=None, *,
         Frequencies [rad/s] (default 1e-3 .. 1e4 rad/s).
     gains, nominal, weights
         As in :func:`linearize`.
+    treatment : {"in_motion", "at_rest", "excluded"}
+        As in :func:`margins` (default in motion).
 
     Returns
     -------
     BodeData
     """
+    check_treatment(treatment)
     omega = np.logspace(-3.0, 4.0, 1401) if omega is None else np.asarray(omega, float)
     if controller is None:
         panels = ("u_c -> theta [rad/V]", "u_d -> sync_error [m/V]")
@@ -625,24 +651,25 @@ def bode_data(controller, angles=DEFAULT_ANGLES_DEG, params=None, *,
     for deg in angles:
         theta0 = math.radians(float(deg))
         if controller is None:
-            lin = linear_model(theta0, None, params)
+            lin = linear_model(theta0, None, params, nominal=nominal, treatment=treatment)
             A, B, C, D = scaled_realisation((lin.A, lin.B, lin.C, lin.D), lin.x_scale)
             iy = [OUTPUT_NAMES.index("theta"), OUTPUT_NAMES.index("sync_error")]
             Bm = B[:, :2] @ MODE_T
             H = _response(A, Bm, C[iy, :], D[np.ix_(iy, [0, 1])] @ MODE_T, omega)
             curves.append((H[0, 0], H[1, 1]))
         else:
-            _lin, G, _n = _loop_matrices(theta0, controller, params, gains, nominal, weights)
+            _lin, G, _n = _loop_matrices(theta0, controller, params, gains, nominal, weights,
+                                         treatment)
             sis = siso_loops(G)
             curves.append(tuple(_response(*sis[lp], omega)[0, 0] for lp in loops))
     return BodeData(controller=None if controller is None else controller_name(controller),
-                    omega=omega, angles=tuple(float(a) for a in angles), panels=panels,
+                    treatment=treatment, omega=omega, angles=tuple(float(a) for a in angles), panels=panels,
                     curves=tuple(curves))
 
 
 def bode_by_angle(controller, angles=DEFAULT_ANGLES_DEG, path=None, *, params=None,
                   loops=("common", "differential"), omega=None, gains=None, nominal=None,
-                  weights=None):
+                  weights=None, treatment=DEFAULT_TREATMENT):
     """Bode diagrams of the loops of ``controller`` at several holds.
 
     :func:`bode_data` drawn by :func:`erectctl.figures.bode_figure`; the
@@ -654,5 +681,5 @@ def bode_by_angle(controller, angles=DEFAULT_ANGLES_DEG, path=None, *, params=No
     matplotlib.figure.Figure
     """
     data = bode_data(controller, angles, params, loops=loops, omega=omega, gains=gains,
-                     nominal=nominal, weights=weights)
+                     nominal=nominal, weights=weights, treatment=treatment)
     return bode_figure(data, path)

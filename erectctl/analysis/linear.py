@@ -26,7 +26,7 @@ Layer: analysis.  Imports the model, controllers and blocks layers.
 """
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -46,9 +46,14 @@ from .operating import OUTPUT_SCALE as _OUTPUT_SCALE, REDUCED_INDEX as _REDUCED
 from .operating import REL_STEP as _REL_STEP, STATE_SCALE as _STATE_SCALE
 from .operating import REDUCED_STATE_NAMES, OperatingPoint, operating_point
 from .operating import typical_scales as _scales
+from .nonsmooth import NonSmooth, check_treatment, nonsmooth_treatment
+
+#: The treatment of :func:`linear_model` before the treatments were named.
+AT_REST = NonSmooth("at_rest", 0.0, 0.0, math.nan, 1.0, 1.0, 1.0)
 
 __all__ = ["linearize", "linear_model", "LinearModel", "plant_linear", "held_controller",
-           "checked_hold", "check_left_out", "scaled_jacobian", "system_name", "MEAS_INDEX"]
+           "checked_hold", "check_left_out", "scaled_jacobian", "system_name", "MEAS_INDEX",
+           "AT_REST"]
 
 # ---------------------------------------------------------------------------
 # Jacobians
@@ -83,6 +88,7 @@ class LinearModel:
     op: OperatingPoint
     u_ctrl: np.ndarray = None
     xc: np.ndarray = None
+    nonsmooth: NonSmooth = AT_REST
 
     def statespace(self, scaled=False, name=None):
         A, B, C, D = self.A, self.B, self.C, self.D
@@ -329,23 +335,42 @@ def checked_hold(theta0, controller=None, params=None, nominal=None):
 
 
 def linear_model(theta0, controller=None, params=None, *, gains=None, nominal=None,
-                 weights=None):
+                 weights=None, treatment="at_rest"):
     """The :class:`LinearModel` behind :func:`linearize` (same arguments), unnamed.
 
     The plant's (``controller`` None) or the loop broken at the plant input
     u, in physical units with the scales of its signals; the analyses built
     on the Jacobians (margins, describing functions, the sampled loop) read
-    it instead of a named :class:`control.StateSpace`.
+    it instead of a named :class:`control.StateSpace`.  ``treatment`` (one
+    of :data:`erectctl.analysis.nonsmooth.TREATMENTS`) says how the
+    Coulomb frictions and the sign term enter; the model's ``nonsmooth``
+    names it.
     """
+    check_treatment(treatment)
     op = checked_hold(theta0, controller, params, nominal)
+    if treatment == "at_rest":
+        if controller is None:
+            return plant_linear(op)
+        ctrl = held_controller(controller, op, gains, nominal=nominal, weights=weights)
+        return _loop_linear(op, ctrl)
+    params, nominal = resolve_models(op.params, nominal)
+    ns = nonsmooth_treatment(treatment, op.theta0, params, nominal,
+                             gains if controller is not None else None)
+    # The hold with the Coulomb amplitudes scaled: the same state, commands
+    # and outputs (no amplitude acts at zero velocity), other slopes.
+    scaled = OperatingPoint(theta0=op.theta0, x=op.x, u=op.u, d=op.d, y=op.y, stage=op.stage,
+                            residual=op.residual, params=ns.scaled_parameters(params))
     if controller is None:
-        return plant_linear(op)
-    ctrl = held_controller(controller, op, gains, nominal=nominal, weights=weights)
-    return _loop_linear(op, ctrl)
+        lin = plant_linear(scaled)
+    else:
+        ctrl = held_controller(controller, scaled, ns.scaled_gains(controller, gains),
+                               nominal=ns.scaled_parameters(nominal), weights=weights)
+        lin = _loop_linear(scaled, ctrl)
+    return replace(lin, op=op, nonsmooth=ns)
 
 
 def linearize(theta0, controller=None, params=None, *, gains=None, nominal=None,
-              weights=None):
+              weights=None, treatment="at_rest"):
     """Linear model at the hold of angle ``theta0``: the plant, or a loop opened at u.
 
     Parameters
@@ -369,6 +394,12 @@ def linearize(theta0, controller=None, params=None, *, gains=None, nominal=None,
     weights : array_like, optional
         Value at which the network weights W_hat of RISE-NN-TAS are frozen
         (default 0, the paper's initial value W_hat(0) = 0).
+    treatment : {"at_rest", "in_motion", "excluded"}
+        How the smoothed Coulomb frictions and the RISE sign term enter
+        (:mod:`erectctl.analysis.nonsmooth`): their slopes at the hold
+        (default, the model of a creeping load), at the speed the case-1
+        reference has at theta0 (the loop during the erection), or removed.
+        The system's name ends with the treatment.
 
     Returns
     -------
@@ -415,22 +446,33 @@ def linearize(theta0, controller=None, params=None, *, gains=None, nominal=None,
     instead, so nothing depends on them (checked); they would only add
     unobservable modes.
 
-    **Smoothed terms at zero velocity.** Every velocity is zero at a hold,
-    where the smoothed Coulomb shapes tanh(v / eps) are steepest: the model
-    sees the load's Coulomb friction as a viscous damping A_f / eps_f and
-    each seal's as F_c / eps_v (both about 20 times the true viscous
-    coefficients), and the three-way valve of Eq. 15 half open either way.
-    The linear model holds for velocities well below eps_f, eps_v and
-    eps_sm = 1e-3 m/s: a step of 0.01 V on both pumps (x_p_dot ~ 4e-4 m/s)
-    already departs from it by 15-30 %, one of 2e-4 V (~1e-5 m/s) by about
-    1 % (tests/test_analysis.py).
+    **Smoothed terms: the treatment.** Every velocity is zero at a hold,
+    where the smoothed Coulomb shapes tanh(v / eps) are steepest.  At rest
+    (``treatment="at_rest"``) the model sees the load's Coulomb friction as
+    a viscous damping A_f / eps_f = 1.75e6 N m s (22 times B) and each
+    seal's as F_c / eps_v (1.25e6 N s/m for cylinder 1, 156 times b_v1),
+    the hydraulic mode is then overdamped (real poles); this linear model
+    holds for velocities well below eps_f, eps_v: a step of 0.01 V on both
+    pumps (x_p_dot ~ 4e-4 m/s) already departs from it by 15-30 %, one of
+    2e-4 V (~1e-5 m/s) by about 1 % (tests/test_analysis.py).  During the
+    erection the rods move at 80-260 mm/s, 40-130 eps_v: the frictions are
+    constant in sign and their slope is that of the smoothed shape at the
+    operating speed, which ``treatment="in_motion"`` takes (about 0; the
+    hydraulic mode is then a lightly damped pair near 29 rad/s at 30 deg).
+    The hold stays the equilibrium in every treatment; only the slopes of
+    the velocity-driven Coulomb and sign terms change (the factors of
+    :class:`~erectctl.analysis.nonsmooth.NonSmooth`).  The valves are
+    pressure-driven: every treatment takes their slopes at the hold's
+    pressures (reliefs closed, charge check and shuttle conducting at the
+    charge pressure).
 
     **Controller terms.**
 
     * RISE sign term beta sgn(z2): the laws use tanh(z2 / eps_sign), and the
-      linear model takes its slope at z2 = 0, beta / eps_sign (5000 1/s^3 for
-      the paper's beta = 5 and eps_sign = 1e-3): the slope of the *smoothed*
-      sign.  The true sign function has no linearisation (its slope at 0 is
+      linear model takes its slope at z2 = 0, beta / eps_sign (5e4 1/s^3 for
+      the paper's beta = 5 and the default eps_sign = 1e-4): the slope of the
+      *smoothed* sign, at rest and in motion alike (z2, the tracking error,
+      is zero on the reference); ``treatment="excluded"`` removes it.  The true sign function has no linearisation (its slope at 0 is
       infinite); the figure only describes the implemented law.
     * Network (RISE-NN-TAS): W_hat frozen at ``weights`` (default 0); the
       adaptation W_hat_dot = Gamma h z2 stays in the model as states,
@@ -460,9 +502,10 @@ def linearize(theta0, controller=None, params=None, *, gains=None, nominal=None,
     ['u1_ctrl', 'u2_ctrl']
     """
     lin = linear_model(theta0, controller, params, gains=gains, nominal=nominal,
-                       weights=weights)
+                       weights=weights, treatment=treatment)
     what = "plant" if controller is None else f"{getattr(controller, 'name', controller)} loop at u"
-    return lin.statespace(name=system_name(f"{what} at {math.degrees(lin.op.theta0):.6g} deg"))
+    return lin.statespace(name=system_name(
+        f"{what} at {math.degrees(lin.op.theta0):.6g} deg, {lin.nonsmooth.treatment}"))
 
 
 def system_name(text):
