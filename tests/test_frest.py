@@ -129,7 +129,7 @@ def test_rise_tas_via_the_command_line_json(capsys):
     for key in ("frequencies", "gain_db", "phase_deg", "coherence", "linear_gain_db",
                 "linear_phase_deg", "margins", "linear_margins", "linear_model"):
         assert key in rep
-    assert "at rest" in rep["linear_model"]
+    assert rep["linear_model"].startswith("at rest")
     w = np.array(rep["frequencies"])
     band = (w >= 1.0) & (w <= 100.0)
     coh = np.array(rep["coherence"])[band]

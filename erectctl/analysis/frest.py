@@ -41,7 +41,6 @@ from .frequency import LOOPS, bode_data, margins
 
 __all__ = [
     "FREST_OUTPUTS",
-    "LINEAR_MODEL",
     "FrequencyResponseEstimate",
     "default_frequencies",
     "estimate_frequency_response",
@@ -49,12 +48,6 @@ __all__ = [
     "loop_estimate",
 ]
 
-#: Which linear model the estimate is compared with (what :func:`margins` and
-#: :func:`bode_data` give today).
-LINEAR_MODEL = ("at rest: erectctl.analysis.linearize at the hold, the smoothed Coulomb "
-                "frictions, valve shapes and sign term differentiated at zero velocity "
-                "(seal friction F_c/eps_v, load friction A_f/eps_f, sign slope "
-                "beta/eps_sign), reference held")
 #: The extra outputs of the wrapped controller: the controller's own commands
 #: c1, c2 [V] and the injection r [V].
 FREST_OUTPUTS = ("frest_c1", "frest_c2", "frest_r")
@@ -265,7 +258,9 @@ class FrequencyResponseEstimate:
     linear_response, linear_gain_db, linear_phase_deg : ndarray
         The linear model's L(jw) at the same frequencies.
     linear_model : str
-        Which linear model (:data:`LINEAR_MODEL`).
+        Which linear model: the label of its treatment of the Coulomb and
+        sign terms (:attr:`erectctl.analysis.nonsmooth.NonSmooth.label`),
+        at rest at a hold, in motion along the reference.
     margins : dict
         Of the estimate, from :func:`control.stability_margins` on a
         :func:`control.frd` of the lines whose coherence reaches
@@ -572,7 +567,8 @@ def estimate_frequency_response(controller, *, angle, loop="common", motion=Fals
     estimated from the cross spectra of r with the broken channel's
     coordinate u of the plant input and c of the controller output
     (:func:`scipy.signal.csd`), and compared with the linear model's L at
-    the same frequencies (:data:`LINEAR_MODEL`).
+    the same frequencies: at a hold the at-rest model, in motion the
+    in-motion one (:mod:`erectctl.analysis.nonsmooth`).
 
     Parameters
     ----------
@@ -682,8 +678,9 @@ def estimate_frequency_response(controller, *, angle, loop="common", motion=Fals
     stay well inside the smoothing widths of the Coulomb terms
     (``rod_speed_peak`` against ``smoothing_widths``).  In motion the loop
     is time-varying; the estimate averages it over the record
-    (``angle_range_deg``), and the linear model it is compared with is still
-    the at-rest one.
+    (``angle_range_deg``), and the linear model it is compared with is the
+    in-motion one at the centre of the record (the Coulomb slopes at the
+    reference's speed there, :mod:`erectctl.analysis.nonsmooth`).
     """
     start = time.perf_counter()
     (angle, loop, motion, amplitude, resolution, periods, settle, coherence_min, rtol,
@@ -699,7 +696,12 @@ def estimate_frequency_response(controller, *, angle, loop="common", motion=Fals
     traj = build_trajectory(TrajectorySpec.for_case(1, nominal))
     inner = resolve_controller(controller, params, nominal, gains=gains, traj=traj)
     deg = math.degrees(angle)
-    lin_all = margins(angle, inner, params, nominal=nominal)
+    # The paper's laws by name, so that the treatment reaches their gains and
+    # nominal model (a Controller object keeps its own).
+    treatment = "in_motion" if motion else "at_rest"
+    by_name = controller if isinstance(controller, str) else inner
+    lin_all = margins(angle, by_name, params, nominal=nominal, gains=gains,
+                      treatment=treatment)
     if transient is None:
         transient = 1 if motion else math.ceil(
             _settling_time(lin_all["closed_loop_max_real"]) / period)
@@ -735,7 +737,8 @@ def estimate_frequency_response(controller, *, angle, loop="common", motion=Fals
     s = run.signals
     H, coherence, u = loop_estimate(r, u, c, dt=dt, period_samples=n,
                                     lines=np.round(w / resolution).astype(int))
-    lin = bode_data(inner, [deg], params, loops=(loop,), omega=w, nominal=nominal).curves[0][0]
+    lin = bode_data(by_name, [deg], params, loops=(loop,), omega=w, nominal=nominal,
+                    gains=gains, treatment=treatment).curves[0][0]
     lin_margins = lin_all["loops"][loop]
     mask = coherence >= coherence_min
     theta = np.asarray(s["theta"][sl])
@@ -744,7 +747,7 @@ def estimate_frequency_response(controller, *, angle, loop="common", motion=Fals
     return FrequencyResponseEstimate(
         controller=inner.name, loop=loop, angle_deg=deg, motion=motion, amplitude=amplitude,
         frequencies=w, response=H, coherence=coherence, linear_response=np.asarray(lin),
-        linear_model=LINEAR_MODEL, margins=_frd_margins(H, w, mask),
+        linear_model=lin_all["model"]["label"], margins=_frd_margins(H, w, mask),
         linear_margins={key: lin_margins[key] for key in (
             "gain_margin_db", "phase_margin_deg", "gain_crossover", "phase_crossover",
             "stability_margin", "disk_margin", "open_loop_unstable_poles")},

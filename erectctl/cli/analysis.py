@@ -21,7 +21,12 @@ from .common import (CONTROLLER_CHOICES, PAPER_LAMBDA_GAINS, Command, UsageError
                      add_gains_option, add_params_option, finite_float, load_gains,
                      load_params, positive_float)
 
-__all__ = ["commands", "linearize_report", "check_gains_report"]
+__all__ = ["commands", "linearize_report", "check_gains_report", "TREATMENT_CHOICES"]
+
+#: The choices of --treatment: :data:`erectctl.analysis.nonsmooth.TREATMENTS`,
+#: spelled here so that the command line starts without the analysis layer
+#: (tests/test_motion.py checks that they agree).
+TREATMENT_CHOICES = ("in_motion", "at_rest", "excluded")
 
 
 # -- argument types ----------------------------------------------------------------
@@ -60,10 +65,16 @@ def _clean(obj):
 
 # -- erectctl linearize ------------------------------------------------------------
 
-def linearize_report(angle_deg, controller=None, params=None, gains=None):
-    """Poles, zeros and margins at a hold: :func:`erectctl.analysis.frequency.hold_summary`."""
+def linearize_report(angle_deg, controller=None, params=None, gains=None, *,
+                     treatment="in_motion"):
+    """Poles, zeros and margins at a hold: :func:`erectctl.analysis.frequency.hold_summary`.
+
+    ``treatment`` names the linear model's treatment of the Coulomb and sign
+    terms (:mod:`erectctl.analysis.nonsmooth`; default in motion); the
+    report's ``treatment`` and ``model`` entries say which it used.
+    """
     from ..analysis.frequency import hold_summary
-    return hold_summary(angle_deg, controller, params, gains=gains)
+    return hold_summary(angle_deg, controller, params, gains=gains, treatment=treatment)
 
 
 def _fmt_complex(pair):
@@ -84,6 +95,7 @@ def _print_linearize(rep):
     what = "plant alone" if rep["controller"] is None else \
         f"{rep['controller']}, loop broken at the plant input"
     print(f"hold at theta0 = {rep['angle_deg']:g} deg ({what}); stage {hold['stage']}")
+    print(f"  linear model: {rep['model']['label']}")
     print(f"  u1 = {hold['u1']:.5g} V, u2 = {hold['u2']:.5g} V; "
           f"P_Z1 = {hold['P_Z1'] * 1e-6:.4f} MPa, P_Z2 = {hold['P_Z2'] * 1e-6:.4f} MPa, "
           f"P_F = {hold['P_F1'] * 1e-6:.4f} MPa")
@@ -119,6 +131,10 @@ def _linearize_arguments(parser):
     parser.add_argument("--controller", choices=CONTROLLER_CHOICES, default=None,
                         help="open this controller's loop at the plant input "
                              "(default: the plant alone)")
+    parser.add_argument("--treatment", choices=TREATMENT_CHOICES, default="in_motion",
+                        help="the Coulomb frictions and the RISE sign term: their slopes at "
+                             "the speed the case-1 reference has at the angle (in_motion, "
+                             "default), at zero velocity (at_rest), or removed (excluded)")
     parser.add_argument("--json", action="store_true",
                         help="print one JSON object instead of text")
     add_params_option(parser)
@@ -130,7 +146,8 @@ def _run_linearize(args):
     gains = load_gains(args.gains)
     if gains is not None and args.controller is None:
         raise UsageError("--gains needs --controller (the plant alone has no gains)")
-    rep = linearize_report(args.angle, args.controller, params, gains)
+    rep = linearize_report(args.angle, args.controller, params, gains,
+                           treatment=args.treatment)
     if args.json:
         print(json.dumps(_clean(rep), allow_nan=False))
     else:
@@ -202,7 +219,9 @@ def commands():
             description="Find the hold of the plant at --angle (degrees), linearise the "
                         "plant (or, with --controller, the loop broken at the plant input, "
                         "reference held) and print its poles, its transmission zeros and "
-                        "the loop-at-a-time, common/differential-mode and disk margins.",
+                        "the loop-at-a-time, common/differential-mode and disk margins. "
+                        "--treatment says how the Coulomb frictions and the sign term "
+                        "enter (default: in motion along the case-1 reference).",
             add_arguments=_linearize_arguments,
             run=_run_linearize),
         Command(

@@ -1,0 +1,168 @@
+"""The treatment of the non-smooth terms in the linear models (issue 19, part 1).
+
+At a hold the smoothed Coulomb frictions are at their steepest and act as
+large viscous dampers; in motion along the reference they are constant in
+sign and their slope is about zero.  These tests check that the in-motion
+model is the Jacobian of the plant equations at a moving state, that its
+hydraulic mode is the textbook one, that the at-rest model is exactly the
+model of before, and what the margins of RISE-TAS become.
+"""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from erectctl import ParameterError, Parameters
+from erectctl.analysis import linear as an_linear
+from erectctl.analysis import margins, margins_table
+from erectctl.analysis.linear import linear_model, linearize, scaled_jacobian
+from erectctl.analysis.nonsmooth import (TREATMENTS, NonSmooth, nonsmooth_treatment,
+                                         reference_speed, smoothed_slope)
+from erectctl.analysis.operating import (REDUCED_INDEX, REDUCED_STATE_NAMES, REL_STEP,
+                                         STATE_SCALE, typical_scales)
+from erectctl.model.dynamics import STATE_NAMES, plant_rhs
+from erectctl.model.kinematics import lever_arm
+
+THETA = math.radians(30.0)
+VELOCITIES = [REDUCED_STATE_NAMES.index(n) for n in
+              ("theta_dot", "omega1_dot", "omega2_dot", "s_dot1", "s_dot2")]
+
+
+@pytest.fixture(scope="module")
+def plant_models():
+    return {t: linear_model(THETA, None, treatment=t) for t in TREATMENTS}
+
+
+def _scaled(A):
+    xs = typical_scales(REDUCED_STATE_NAMES, STATE_SCALE)
+    return A * xs[None, :] / xs[:, None]
+
+
+def test_in_motion_slopes_come_from_the_reference_speed():
+    params = Parameters()
+    ns = nonsmooth_treatment("in_motion", THETA, params, params)
+    t, w = reference_speed(THETA, params)
+    tau = float(lever_arm(THETA, params.mechanism.geometry)[0])
+    assert 0.0 < t and ns.theta_dot == w > 0.0
+    assert ns.rod_speed == pytest.approx(tau * w)
+    # the rods pass 30 deg at 80-260 mm/s, far beyond eps_v = 2 mm/s
+    assert 0.08 < ns.rod_speed < 0.26
+    assert ns.seal_factor == smoothed_slope(ns.rod_speed, params.cylinder.eps_v) \
+        / smoothed_slope(0.0, params.cylinder.eps_v) < 1e-12
+    assert ns.load_factor < 1e-12
+    # z2 is zero on the reference: the sign term keeps its slope
+    assert ns.sign_factor == pytest.approx(1.0, abs=1e-8)
+    assert smoothed_slope(0.0, 2e-3) == pytest.approx(500.0, rel=1e-8)
+
+
+def test_in_motion_jacobian_is_that_of_the_plant_at_a_moving_state(plant_models):
+    """The velocity columns of A are the plant's Jacobian at the reference's speed."""
+    lin, rest = plant_models["in_motion"], plant_models["at_rest"]
+    op = lin.op
+    p = op.params.packed()
+    w = lin.nonsmooth.theta_dot
+    x = np.array(op.x)
+    x[STATE_NAMES.index("theta_dot")] = w
+    assert op.stage == 1  # second stages seated: each sleeve moves with its rod
+    for k in (1, 2):
+        x[STATE_NAMES.index(f"s_dot{k}")] = lin.nonsmooth.rod_speed
+
+    def rhs(z):
+        xx = x.copy()
+        xx[REDUCED_INDEX] = z
+        return plant_rhs(0.0, xx, op.u[0], op.u[1], 0.0, p)[REDUCED_INDEX]
+
+    jac = _scaled(scaled_jacobian(rhs, x[REDUCED_INDEX], REL_STEP * typical_scales(
+        REDUCED_STATE_NAMES, STATE_SCALE)))[:, VELOCITIES]
+    moving = _scaled(lin.A)[:, VELOCITIES]
+    at_rest = _scaled(rest.A)[:, VELOCITIES]
+    scale = np.max(np.abs(jac), axis=1)
+    assert np.max(np.abs(jac - moving) / scale[:, None]) < 1e-6
+    # the at-rest model's friction slopes are not those of a moving load
+    assert np.max(np.abs(jac - at_rest) / scale[:, None]) > 0.05
+
+
+def test_in_motion_hydraulic_mode_is_the_textbook_one(plant_models):
+    """A lightly damped pair at w_h = sqrt(K_h / M_eq), piston sides only.
+
+    The charge check and the shuttle (G = 1e-8 m^3/(s Pa)) hold each rod side
+    at the charge pressure, so only the piston sides are springs:
+    K_h = sum_k beta_e A_1Z^2 / V_Zk on the rods, M_eq = J / tau^2 + 2 m_stage.
+    """
+    params = Parameters()
+    cyl, fl = params.cylinder, params.fluid
+    op = plant_models["in_motion"].op
+    tau = float(lever_arm(THETA, params.mechanism.geometry)[0])
+    K = 0.0
+    for k in (1, 2):
+        s, xp = op.x[f"s{k}"], op.y[f"xp{k}"]
+        VZ = cyl.V0Z + cyl.V_line + cyl.A1Z * s + cyl.A2Z * (xp - s)
+        K += fl.beta_e * cyl.A1Z ** 2 / VZ
+    w_h = math.sqrt(K / (params.load.J / tau ** 2 + 2.0 * cyl.m_stage))
+    assert w_h == pytest.approx(29.6, abs=0.05)
+
+    def near(A):
+        ev = np.linalg.eigvals(A)
+        return ev[(np.abs(np.abs(ev) - w_h) < 0.05 * w_h)]
+
+    pair = near(plant_models["in_motion"].A)
+    assert pair.size == 2 and np.all(pair.imag != 0.0)
+    assert abs(pair[0]) == pytest.approx(w_h, rel=0.01)       # 29.42 rad/s
+    assert -pair[0].real / abs(pair[0]) < 0.05                 # zeta 0.027
+    # at rest the seal friction (156 b_v) makes the hydraulic mode real
+    assert np.all(near(plant_models["at_rest"].A).imag == 0.0)
+
+
+@pytest.mark.parametrize("controller", [None, "RISE-TAS"])
+def test_at_rest_is_the_model_of_before(controller, monkeypatch):
+    """at_rest is the default; the scaled path with unit factors changes nothing."""
+    before = linear_model(THETA, controller)
+    rest = linear_model(THETA, controller, treatment="at_rest")
+    assert rest.nonsmooth.treatment == "at_rest"
+    monkeypatch.setattr(an_linear, "nonsmooth_treatment",
+                        lambda *a: NonSmooth("in_motion", 0.1, 0.1, 1.0, 1.0, 1.0, 1.0))
+    unit = linear_model(THETA, controller, treatment="in_motion")
+    for m in (rest, unit):
+        for name in "ABCD":
+            assert np.array_equal(getattr(m, name), getattr(before, name))
+
+
+def test_rise_tas_margins_in_motion_and_at_rest():
+    """Measured (not tuned): PM 13.99 deg in motion against 33.03 deg at rest."""
+    motion = margins(THETA, "RISE-TAS")
+    assert motion["treatment"] == "in_motion"
+    assert motion["model"]["label"].startswith("in motion")
+    c = motion["loops"]["common"]
+    assert c["phase_margin_deg"] == pytest.approx(14.0, abs=0.5)
+    assert c["disk_margin"] == pytest.approx(0.236, abs=0.005)
+    assert c["gain_margin"] == pytest.approx(0.41, abs=0.02)   # gain may only drop
+    assert c["open_loop_unstable_poles"] == 2
+    assert motion["closed_loop_stable"]
+    rest = margins(THETA, "RISE-TAS", treatment="at_rest")["loops"]["common"]
+    assert rest["phase_margin_deg"] == pytest.approx(33.03, abs=0.05)
+    assert rest["disk_margin"] == pytest.approx(0.589, abs=0.002)
+
+
+def test_tables_and_systems_name_their_model():
+    rows = margins_table([30.0], "PID-CC", as_frame=False, treatment="excluded")
+    assert {r["treatment"] for r in rows} == {"excluded"}
+    assert linearize(THETA, treatment="in_motion").name.endswith("in_motion")
+    with pytest.raises(ParameterError, match="treatment"):
+        margins(THETA, "RISE-TAS", treatment="moving")
+    with pytest.raises(ParameterError, match="ideal"):
+        linear_model(THETA, None, Parameters().replace(fluid={"circuit": "ideal"}),
+                     treatment="in_motion")
+
+
+def test_command_line_names_its_treatment(capsys):
+    from erectctl.cli import main
+    from erectctl.cli.analysis import TREATMENT_CHOICES
+    assert set(TREATMENT_CHOICES) == set(TREATMENTS)
+    assert main(["linearize", "--angle", "30", "--controller", "RISE-TAS", "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["treatment"] == "in_motion" and rep["model"]["treatment"] == "in_motion"
+    assert rep["margins"]["loops"]["common"]["phase_margin_deg"] == pytest.approx(14.0, abs=0.5)
+    assert main(["linearize", "--angle", "30", "--treatment", "at_rest", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["treatment"] == "at_rest"
