@@ -310,8 +310,10 @@ def test_loop_at_a_time_of_the_spinning_satellite():
         assert m["gain_margin"] == math.inf
 
 
-def test_margins_of_a_loop_are_consistent(holds):
-    m = an.margins(holds[30.0].theta0, "RISE-TAS")
+@pytest.mark.parametrize("treatment", ["at_rest", "in_motion"])
+def test_margins_of_a_loop_are_consistent(holds, treatment):
+    m = an.margins(holds[30.0].theta0, "RISE-TAS", treatment=treatment)
+    assert m["treatment"] == treatment
     assert m["closed_loop_stable"] and m["closed_loop_max_real"] < 0.0
     assert set(m["loops"]) == {"u1", "u2", "common", "differential"}
     for v in m["loops"].values():
@@ -319,7 +321,13 @@ def test_margins_of_a_loop_are_consistent(holds):
         # The disk covers simultaneous gain and phase changes: it is inside the
         # classical margins.
         assert v["disk_phase_margin_deg"] <= v["phase_margin_deg"] + 1e-6
-        assert v["disk_gain_margin"][1] <= v["gain_margin"] * (1 + 1e-6)
+        # the disk's gain range lies inside the classical one: below the gain
+        # margin when the gain may rise, above it when it may only drop (GM < 1)
+        gmin, gmax = v["disk_gain_margin"]
+        if v["gain_margin"] >= 1.0:
+            assert gmax <= v["gain_margin"] * (1 + 1e-6)
+        else:
+            assert gmin >= v["gain_margin"] * (1 - 1e-6)
         assert 0.0 < v["stability_margin"] <= 1.0 + 1e-6
     if "skipped" in m["mimo"]:
         assert "slycot" in m["mimo"]["skipped"]
@@ -428,7 +436,8 @@ def test_cli_linearize_plant_json(capsys):
     assert rep["angle_deg"] == 30.0 and rep["controller"] is None
     poles = np.array(rep["poles"])
     assert poles.shape == (14, 2)
-    sys = an.linearize(math.radians(30.0))
+    assert rep["treatment"] == "in_motion"        # the command line's default
+    sys = an.linearize(math.radians(30.0), treatment="in_motion")
     np.testing.assert_allclose(np.sort_complex(poles[:, 0] + 1j * poles[:, 1]),
                                np.sort_complex(np.linalg.eigvals(sys.A)), rtol=1e-9)
     assert all(len(z) == 2 for z in rep["zeros"]) and rep["margins"] == {}

@@ -36,7 +36,8 @@ def rise_parts():
 
 @pytest.fixture(scope="module")
 def continuous_rise():
-    return an.margins(THETA, "RISE-TAS")
+    # the sampled loop is linearised at rest (analysis/discrete.py)
+    return an.margins(THETA, "RISE-TAS", treatment="at_rest")
 
 
 def _random_system(seed=0, n=3, m=2, p=2):

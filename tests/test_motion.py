@@ -42,7 +42,7 @@ def _scaled(A):
 
 def test_in_motion_slopes_come_from_the_reference_speed():
     params = Parameters()
-    ns = nonsmooth_treatment("in_motion", THETA, params, params)
+    ns = nonsmooth_treatment("in_motion", THETA, params, nominal=params)
     t, w = reference_speed(THETA, params)
     tau = float(lever_arm(THETA, params.mechanism.geometry)[0])
     assert 0.0 < t and ns.theta_dot == w > 0.0
@@ -122,7 +122,7 @@ def test_at_rest_is_the_model_of_before(controller, monkeypatch):
     rest = linear_model(THETA, controller, treatment="at_rest")
     assert rest.nonsmooth.treatment == "at_rest"
     monkeypatch.setattr(an_linear, "nonsmooth_treatment",
-                        lambda *a: NonSmooth("in_motion", 0.1, 0.1, 1.0, 1.0, 1.0, 1.0))
+                        lambda *a, **k: NonSmooth("in_motion", 0.1, 0.1, 1.0, 1.0, 1.0, 1.0))
     unit = linear_model(THETA, controller, treatment="in_motion")
     for m in (rest, unit):
         for name in "ABCD":

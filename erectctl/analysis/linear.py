@@ -354,8 +354,8 @@ def linear_model(theta0, controller=None, params=None, *, gains=None, nominal=No
         ctrl = held_controller(controller, op, gains, nominal=nominal, weights=weights)
         return _loop_linear(op, ctrl)
     params, nominal = resolve_models(op.params, nominal)
-    ns = nonsmooth_treatment(treatment, op.theta0, params, nominal,
-                             gains if controller is not None else None)
+    ns = nonsmooth_treatment(treatment, op.theta0, params, nominal=nominal,
+                             gains=gains if controller is not None else None)
     # The hold with the Coulomb amplitudes scaled: the same state, commands
     # and outputs (no amplitude acts at zero velocity), other slopes.
     scaled = OperatingPoint(theta0=op.theta0, x=op.x, u=op.u, d=op.d, y=op.y, stage=op.stage,

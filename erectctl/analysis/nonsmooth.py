@@ -177,7 +177,7 @@ class NonSmooth:
         return replace(gains, beta=gains.beta * self.sign_factor)
 
 
-def nonsmooth_treatment(treatment, theta0, params, nominal, gains=None):
+def nonsmooth_treatment(treatment, theta0, params, *, nominal, gains=None):
     """The :class:`NonSmooth` of ``treatment`` at the angle ``theta0`` [rad].
 
     ``params`` is the plant (its widths eps_f, eps_v), ``nominal`` the

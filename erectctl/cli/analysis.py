@@ -65,7 +65,7 @@ def _clean(obj):
 
 # -- erectctl linearize ------------------------------------------------------------
 
-def linearize_report(angle_deg, controller=None, params=None, gains=None, *,
+def linearize_report(angle_deg, controller=None, params=None, *, gains=None,
                      treatment="in_motion"):
     """Poles, zeros and margins at a hold: :func:`erectctl.analysis.frequency.hold_summary`.
 
@@ -146,7 +146,7 @@ def _run_linearize(args):
     gains = load_gains(args.gains)
     if gains is not None and args.controller is None:
         raise UsageError("--gains needs --controller (the plant alone has no gains)")
-    rep = linearize_report(args.angle, args.controller, params, gains,
+    rep = linearize_report(args.angle, args.controller, params, gains=gains,
                            treatment=args.treatment)
     if args.json:
         print(json.dumps(_clean(rep), allow_nan=False))
