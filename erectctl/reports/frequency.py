@@ -340,12 +340,14 @@ def _section_bode(doc, angles, controllers, params, gains):
           "the common (erection) and differential (synchronisation) loops with the other "
           "channel closed; the black lines mark 0 dB and -180 deg.")
     doc.figure("bode_plant", bode_by_angle(None, angles, params=params),
-               "Plant: u_c -> theta [rad/V] and u_d -> sync_error [m/V], by hold angle.")
+               "Plant: u_c -> theta [rad/V] and u_d -> sync_error [m/V], by hold angle; "
+               "model in_motion.")
     for name in controllers:
         doc.figure(f"bode_{_slug(name)}", bode_by_angle(name, angles, params=params,
                                                         gains=_gains_of(name, gains)),
                    f"{name}: loop transfer functions L at the common and differential "
-                   f"loops, by hold angle.")
+                   f"loops, by hold angle; model in_motion (the Coulomb and sign slopes at "
+                   f"the case-1 reference's speed at each angle).")
 
 
 def _gains_of(name, gains):
@@ -407,6 +409,11 @@ def _slug(name):
 
 
 def _section_margins(doc, angles, controllers, params, progress, gains):
+    """Section 3: the margins in motion and at rest; returns the at-rest rows.
+
+    The sampled-data section compares with the at-rest rows: the sampled
+    loop is linearised at rest (:mod:`erectctl.analysis.discrete`).
+    """
     doc.h(2, "3. Stability margins")
     doc.p("Loop-at-a-time margins of `erectctl.analysis.margins_table`: broken at u1 "
           "(u2 closed), at u2 (u1 closed), at the common mode u_c and at the differential "
@@ -416,39 +423,52 @@ def _section_margins(doc, angles, controllers, params, progress, gains):
           "with its gain range [g_min, g_max] and phase margin.  The plant has a slow "
           "unstable drift pole (fixed commands, leakage), so the classical margins are "
           "read with the Nyquist criterion; `CL stable` is the eigenvalue test of the "
-          "closed loop.")
+          "closed loop.  Model: the linear model's treatment of the Coulomb frictions "
+          "and the RISE sign term (docs/model.md, Section 14): *in_motion* (the default) "
+          "takes their slopes at the speed the case-1 reference has at the angle, the "
+          "loop during the erection (rods at 80-260 mm/s, the friction slopes about 0); "
+          "*at_rest* at zero velocity, where the smoothed seal friction acts as a damper "
+          "of 156 times the viscous one -- the model of a creeping load, and optimistic "
+          "for the erection.")
     all_rows = {}
+    at_rest = {}
     for name in controllers:
         t0 = time.perf_counter()
-        rows = margins_table(angles, name, params, as_frame=False, gains=_gains_of(name, gains))
-        all_rows[name] = rows
+        g = _gains_of(name, gains)
+        rows = margins_table(angles, name, params, as_frame=False, gains=g,
+                             treatment="in_motion")
+        rest = margins_table(angles, name, params, as_frame=False, gains=g,
+                             treatment="at_rest")
+        all_rows[name], at_rest[name] = rows, rest
         if progress is not None:
-            progress(f"margins of {name} at {len(angles)} angles in "
+            progress(f"margins of {name} at {len(angles)} angles, in motion and at rest, in "
                      f"{time.perf_counter() - t0:.1f} s")
         doc.h(3, f"{name}")
-        doc.table(["theta0 [deg]", "loop", "GM [dB]", "PM [deg]", "w_gc [rad/s]",
+        doc.table(["theta0 [deg]", "model", "loop", "GM [dB]", "PM [deg]", "w_gc [rad/s]",
                    "w_pc [rad/s]", "alpha [-]", "disk gain [g_min, g_max]",
                    "disk PM [deg]", "CL stable"],
-                  [[f"{r['angle_deg']:g}", r["loop"], _g(r["gain_margin_db"], 3),
+                  [[f"{r['angle_deg']:g}", r["treatment"], r["loop"],
+                    _g(r["gain_margin_db"], 3),
                     _g(r["phase_margin_deg"], 3), _g(r["gain_crossover"], 3),
                     _g(r["phase_crossover"], 3), _g(r["disk_margin"], 3),
                     f"[{_g(r['disk_gmin'], 3)}, {_g(r['disk_gmax'], 3)}]",
                     _g(r["disk_phase_margin_deg"], 3), yes(r["closed_loop_stable"])]
-                   for r in rows],
-                  f"Margins of {name} at the holds.")
+                   for pair in zip(rows, rest) for r in pair],
+                  f"Margins of {name} at the holds, in motion and at rest.")
         doc.figure(f"margins_{_slug(name)}", plot_margins(rows),
-                   f"{name}: disk margin, phase margins and gain crossover against the hold "
-                   f"angle (hollow markers: closed loop unstable).")
+                   f"{name}, in motion: disk margin, phase margins and gain crossover against "
+                   f"the hold angle (hollow markers: closed loop unstable).")
     summary = []
-    for name, rows in all_rows.items():
-        worst = min(rows, key=lambda r: r["disk_margin"])
-        unstable = sorted({r["angle_deg"] for r in rows if not r["closed_loop_stable"]})
-        summary.append([name, _g(worst["disk_margin"], 3),
-                        f"{worst['loop']} at {worst['angle_deg']:g} deg",
-                        ", ".join(f"{a:g}" for a in unstable) or "none"])
-    doc.table(["controller", "smallest alpha [-]", "where", "unstable holds [deg]"],
-              summary, "Summary: the weakest loop of each controller.")
-    return all_rows
+    for name in controllers:
+        for model, rows in (("in_motion", all_rows[name]), ("at_rest", at_rest[name])):
+            worst = min(rows, key=lambda r: r["disk_margin"])
+            unstable = sorted({r["angle_deg"] for r in rows if not r["closed_loop_stable"]})
+            summary.append([name, model, _g(worst["disk_margin"], 3),
+                            f"{worst['loop']} at {worst['angle_deg']:g} deg",
+                            ", ".join(f"{a:g}" for a in unstable) or "none"])
+    doc.table(["controller", "model", "smallest alpha [-]", "where", "unstable holds [deg]"],
+              summary, "Summary: the weakest loop of each controller, in motion and at rest.")
+    return at_rest
 
 
 def _lambda_gains(gains):
