@@ -258,11 +258,14 @@ def test_cli_report_with_a_gain_file(tmp_path, capsys):
     assert f"kappa_min = {ours:.4g} 1/s" in lam and f"{ours:.4g}" != f"{paper:.4g}"
     g = GainSet.from_toml(path)
     pm = margins(math.radians(30.0), "RISE-TAS", gains=g.rise)["loops"]["common"]
-    pm0 = margins(math.radians(30.0), "RISE-TAS")["loops"]["common"]
+    m0 = margins(math.radians(30.0), "RISE-TAS")
+    pm0, pm0_model = m0["loops"]["common"], m0["treatment"]      # the default, in motion
+    assert pm0_model == "in_motion"
     cell = format_number(pm["phase_margin_deg"], 3)
     assert cell != format_number(pm0["phase_margin_deg"], 3)
     sec3 = md.split("## 3. Stability margins")[1].split("## 3b.")[0]
-    assert f"| 30 | common | {format_number(pm['gain_margin_db'], 3)} | {cell} |" in sec3
+    assert (f"| 30 | {pm0_model} | common | {format_number(pm['gain_margin_db'], 3)} | {cell} |"
+            in sec3)
     capsys.readouterr()
 
 

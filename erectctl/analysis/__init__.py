@@ -42,6 +42,10 @@ network
 energy
     The power audit of a run (:func:`power_balance`, :class:`PowerBalance`):
     the power of every element, passivity and the energy balance.
+nonsmooth
+    How a linear model treats the Coulomb frictions and the RISE sign term
+    (:data:`TREATMENTS`: in motion along the reference, at rest, excluded;
+    :class:`NonSmooth`).
 frest
     The loop transfer function measured on the nonlinear closed loop
     (:func:`estimate_frequency_response`, :class:`FrequencyResponseEstimate`).
@@ -91,6 +95,7 @@ _WHERE = {
     ".operating": ("DEFAULT_ANGLES_DEG", "REDUCED_STATE_NAMES", "OperatingPoint",
                    "operating_point"),
     ".frest": ("FrequencyResponseEstimate", "estimate_frequency_response"),
+    ".nonsmooth": ("NonSmooth", "TREATMENTS"),
     ".energy": ("PowerBalance", "plot_power_balance", "power_balance"),
     ".network": ("designed_network", "diagnose", "gain_matched_gains"),
     ".uncertainty": ("RiseBoundCheck", "acceleration_residual", "bound_estimates",
@@ -110,7 +115,7 @@ __all__ = [
     "diagnose", "gain_matched_gains", "designed_network", "LoopParts", "linearize_parts",
     "sample_with_delay", "rate_estimate", "discretize_loop", "sampled_loop", "loop_margins",
     "discrete_margins", "discrete_margins_table", "stability_limit", "measurement_noise",
-    "FrequencyResponseEstimate", "estimate_frequency_response",
+    "FrequencyResponseEstimate", "estimate_frequency_response", "NonSmooth", "TREATMENTS",
 ]
 
 
