@@ -166,3 +166,27 @@ def test_command_line_names_its_treatment(capsys):
     assert rep["margins"]["loops"]["common"]["phase_margin_deg"] == pytest.approx(14.0, abs=0.5)
     assert main(["linearize", "--angle", "30", "--treatment", "at_rest", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["treatment"] == "at_rest"
+
+
+def test_motion_estimate_matches_the_in_motion_model():
+    """The loop measured in motion (docs/frest.md) is the in-motion model, not the at-rest one.
+
+    Measured, RISE-TAS at 30 deg, common loop, default 10 mV probe: from 40 to
+    1000 rad/s (the crossover near 220 rad/s included) the estimate is within
+    0.6 dB and 3.2 deg of the in-motion model; below, the hydraulic mode and
+    the motion along the record (21-39 deg) part them.
+    """
+    from erectctl.analysis import bode_data, estimate_frequency_response
+    est = estimate_frequency_response("RISE-TAS", angle=THETA, loop="common", motion=True)
+    assert est.linear_model.startswith("in motion")
+    assert est.linear_margins["phase_margin_deg"] == pytest.approx(
+        margins(THETA, "RISE-TAS")["loops"]["common"]["phase_margin_deg"], rel=1e-12)
+    w = est.frequencies
+    band = (est.coherence >= 0.9) & (w >= 40.0)
+    assert band.sum() >= 8
+    assert np.max(np.abs(est.gain_error_db[band])) < 1.0
+    assert np.max(np.abs(est.phase_error_deg[band])) < 5.0
+    rest = bode_data("RISE-TAS", [30.0], loops=("common",), omega=w,
+                     treatment="at_rest").curves[0][0]
+    rest_db = 20.0 * np.log10(np.abs(est.response[band]) / np.abs(rest[band]))
+    assert np.max(np.abs(rest_db)) > 3.0
