@@ -481,13 +481,16 @@ class CvodeSolver:
 
     # -- running -----------------------------------------------------------
     def start(self, t0, x0, p, *, rtol=1e-6, atol=1e-8, typ=None, max_step=math.inf,
-              first_step=None, max_steps=DEFAULT_MAX_STEPS, t_stop=None):
+              first_step=None, max_steps=DEFAULT_MAX_STEPS, t_stop=None,
+              max_err_test_fails=None):
         """(Re)initialise at ``(t0, x0)`` with parameters ``p``.
 
         Copies ``x0`` into :attr:`y` and ``p`` into :attr:`p`, calls
         ``CVodeReInit``, sets the tolerances, the largest and the first step,
         CVODE's per-call step limit ``max_steps`` and the stop time (None
-        clears it), and resets :meth:`stats`.  Arguments as for
+        clears it), and resets :meth:`stats`.  ``max_err_test_fails``, if
+        given, is CVODE's limit of error test failures in one step
+        (``CVodeSetMaxErrTestFails``; CVODE's default is 7).  Arguments as for
         :func:`integrate`, validated the same way.  Then drive it from numba
         with :attr:`handle`.
         """
@@ -508,6 +511,9 @@ class CvodeSolver:
             mem, 0.0 if math.isinf(max_step) else max_step))
         self._check("CVodeSetInitStep", lib.CVodeSetInitStep(mem, first_step))
         self._check("CVodeSetMaxNumSteps", lib.CVodeSetMaxNumSteps(mem, max_steps))
+        if max_err_test_fails is not None:
+            self._check("CVodeSetMaxErrTestFails",
+                        lib.CVodeSetMaxErrTestFails(mem, int(max_err_test_fails)))
         if t_stop is None:
             lib.CVodeClearStopTime(mem)
         else:

@@ -40,9 +40,8 @@ from ..errors import ParameterError
 from ..model.dynamics import N_STATES
 from ..model.sensors import N_MEASUREMENTS, Sensors, sensor_reading, true_measurements
 from . import fused
-from .cvcall import (cv_advance, cv_num_steps, cv_params, cv_reinit, cv_reuse_jacobian,
-                     cv_set_stop_time, cv_state, jac_into, rhs_into, sample_time,
-                     with_held_inputs)
+from .cvcall import (cv_advance, cv_num_steps, cv_params, cv_reuse_jacobian,
+                     cv_set_stop_time, cv_state, jac_into, rhs_into, sample_time, with_held_inputs)
 from .cvode import CvodeSolver, register_callbacks
 from .sundials import CV_TOO_MUCH_WORK
 
@@ -54,6 +53,9 @@ SAMPLE_TIME_MIN = 1e-5
 SAMPLE_TIME_MAX = 0.1
 #: An output time closer than this times max(1, |t|) [s] to a hold switch is taken at it.
 TIME_TOLERANCE = 1e-12
+#: CVODE's limit of error test failures in one step (its default, 7, is too few to
+#: shrink the step across a jump of the held commands at rtol below about 1e-8).
+MAX_ERR_TEST_FAILS = 20
 _THETA, _THETA_DOT = 0, 1
 
 
@@ -139,33 +141,36 @@ def _record(j, y, xc, yk, u, X, XC, Y, U):
 
 
 @njit
-def _segment(h, a_t, b_t, u, restart, t_out, j, xc_k, yk, X, XC, Y, U, max_steps):
+def _segment(h, a_t, b_t, stop, u, t_out, j, xc_k, yk, X, XC, Y, U, max_steps):
     """Integrate the plant over [a_t, b_t) with the commands ``u`` held.
 
-    Restarts CVODE at ``a_t`` (the right-hand side jumped there) unless it is
-    the first segment, records every output time in [a_t, b_t) and stops
-    exactly at ``b_t``; an output time within :data:`TIME_TOLERANCE` of
-    ``a_t`` is recorded at ``a_t``.  Returns (flag, next output row).
+    CVODE goes on from where it is, with its step size, order and Jacobian
+    (no restart: the state is continuous at ``a_t``, only the right-hand
+    side jumps there, which the error test meets by shorter steps).  It
+    never steps past ``stop`` (the next switch of the commands, ``b_t`` or
+    later), records every output time in [a_t, b_t) and ends with the state
+    at ``b_t``: stopped there if ``stop == b_t``, else interpolated.  An
+    output time within :data:`TIME_TOLERANCE` of ``a_t`` is recorded at
+    ``a_t``.  Returns (flag, next output row).
     """
     y = cv_state(h)
     ph = cv_params(h)
     nh = ph.shape[0]
-    ph[nh - 2], ph[nh - 1] = u[0], u[1]
-    if restart:
-        cv_reinit(h, a_t)
+    if ph[nh - 2] != u[0] or ph[nh - 1] != u[1]:
+        ph[nh - 2], ph[nh - 1] = u[0], u[1]
         cv_reuse_jacobian(h)
     m = t_out.shape[0]
     while j < m and t_out[j] < b_t:
         if t_out[j] - a_t > TIME_TOLERANCE * max(1.0, abs(a_t)):
             if max_steps - cv_num_steps(h) <= 0:
                 return CV_TOO_MUCH_WORK, j
-            cv_set_stop_time(h, b_t)
+            cv_set_stop_time(h, stop)
             flag = cv_advance(h, t_out[j])
             if flag < 0:
                 return flag, j
         _record(j, y, xc_k, yk, u, X, XC, Y, U)
         j += 1
-    cv_set_stop_time(h, b_t)
+    cv_set_stop_time(h, stop)
     flag = cv_advance(h, b_t)
     return (flag if flag < 0 else 0), j
 
@@ -199,7 +204,6 @@ def sampled_loop(h, law, p, xc0, T, tau, n_samples, t_out, X, XC, Y, U, sens, ra
     held = np.zeros(2)            # the pumps at rest before the first command
     new = np.zeros(2)
     j = 0
-    restart = False
     for k in range(n_samples):
         tk = sample_time(0.0, T, k)
         t_next = sample_time(0.0, T, k + 1)
@@ -214,22 +218,21 @@ def sampled_loop(h, law, p, xc0, T, tau, n_samples, t_out, X, XC, Y, U, sens, ra
             xc[i] = xc_k[i] + T * dxc[i]
         new[0], new[1] = yk[0], yk[1]
         if tau == 0.0:
-            flag, j = _segment(h, tk, t_next, new, restart, t_out, j, xc_k, yk, X, XC, Y, U,
+            flag, j = _segment(h, tk, t_next, t_next, new, t_out, j, xc_k, yk, X, XC, Y, U,
                                max_steps)
             held[0], held[1] = new[0], new[1]
-        elif tau < T:
-            flag, j = _segment(h, tk, tk + tau, held, restart, t_out, j, xc_k, yk, X, XC, Y,
-                               U, max_steps)
+        elif tau < T:             # switch at t_k + tau only: t_k+1 is read by interpolation
+            flag, j = _segment(h, tk, tk + tau, tk + tau, held, t_out, j, xc_k, yk, X, XC,
+                               Y, U, max_steps)
             if flag < 0:
                 return flag, j, k
-            flag, j = _segment(h, tk + tau, t_next, new, True, t_out, j, xc_k, yk, X, XC, Y,
-                               U, max_steps)
+            flag, j = _segment(h, tk + tau, t_next, t_next + tau, new, t_out, j, xc_k, yk,
+                               X, XC, Y, U, max_steps)
             held[0], held[1] = new[0], new[1]
         else:                     # tau = T: the command acts from t_k+1 on
-            flag, j = _segment(h, tk, t_next, held, restart, t_out, j, xc_k, yk, X, XC, Y,
+            flag, j = _segment(h, tk, t_next, t_next, held, t_out, j, xc_k, yk, X, XC, Y,
                                U, max_steps)
             held[0], held[1] = new[0], new[1]
-        restart = True
         if flag < 0:
             return flag, j, k
     t_end = sample_time(0.0, T, n_samples)
@@ -305,7 +308,8 @@ def run_sampled(prob, t_out, *, sample_time_s, delay, sensors, rtol, atol_plant,
     a = math.exp(-T / sensors.rate_filter) if sensors.rate_filter > 0.0 else 0.0
     loop = prob.functions.sampled
     with CvodeSolver(fused.rhs_held_plant, N_STATES, jac="fd") as solver:
-        solver.start(0.0, x0, ph, rtol=rtol, atol=atol_plant, max_steps=max_steps)
+        solver.start(0.0, x0, ph, rtol=rtol, atol=atol_plant, max_steps=max_steps,
+                     max_err_test_fails=MAX_ERR_TEST_FAILS)
         flag, rows, samples = loop(solver.handle, np.ascontiguousarray(prob.p),
                                    np.array(ctrl.x0), T, tau, n_samples,
                                    np.ascontiguousarray(t_out), X, XC, Y, U, sens,

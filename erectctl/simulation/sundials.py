@@ -165,6 +165,7 @@ _PROTOTYPES = {
     "CVodeSetStopTime": (_I, [_P, _D]),
     "CVodeClearStopTime": (_I, [_P]),
     "CVodeSetMaxOrd": (_I, [_P, _I]),
+    "CVodeSetMaxErrTestFails": (_I, [_P, _I]),
     "CVodeSetMaxHnilWarns": (_I, [_P, _I]),
     "CVode": (_I, [_P, _D, _P, _PD, _I]),
     "CVodeGetDky": (_I, [_P, _D, _I, _P]),
