@@ -55,6 +55,22 @@ def test_converges_at_first_order(continuous):
     assert max(slopes) / min(slopes) < 1.1
 
 
+@pytest.mark.parametrize("law, track_rel", [("PID-CC", 0.01), ("RISE-TAS", 0.05)])
+def test_carried_integrator_agrees_with_a_tight_tolerance_run(law, track_rel):
+    """CVODE carried across the hold switches (no restart: only the right-hand side
+    jumps) at the default rtol = 1e-6 gives the tracking and sync M_e of the same run at
+    rtol = 1e-10 within the error documented in erectctl.simulation.sampled: 1 %, and 5 %
+    on the RISE-TAS tracking M_e, which its noisy readings make sensitive (measured over
+    3 s: 3e-5 and 4e-6 for PID-CC, 4.5 % and 0.2 % for RISE-TAS)."""
+    kw = dict(t_final=3.0, sample_time=1e-3, delay=5e-4,
+              sensors=erectctl.realistic_sensors())
+    run = erectctl.simulate(law, CASE, **kw)
+    ref = erectctl.simulate(law, CASE, rtol=1e-10, **kw)
+    assert run.ok and ref.ok
+    assert run.tracking.Me == pytest.approx(ref.tracking.Me, rel=track_rel)
+    assert run.sync.Me == pytest.approx(ref.sync.Me, rel=0.01)
+
+
 def test_commands_switch_exactly_at_the_sample_instants_plus_the_delay():
     T, tau = 2e-3, 5e-4
     res = erectctl.simulate("PID-CC", CASE, t_final=0.5, sample_time=T, delay=tau, dt=1e-4)
@@ -71,14 +87,16 @@ def test_output_times_that_round_onto_a_switch_are_recorded_there():
     """T = 2 ms, tau = 1 ms on the default output grid: the grid's t = 1 s and the
     sample clock's 500 T round to neighbouring floats, a step CVODE refuses (it stopped
     there with CV_TOO_CLOSE).  The run completes and is continuous in the delay: a delay
-    1e-9 s longer gives the same run."""
+    1e-9 s longer gives the same run to the integrator's error (CVODE is carried across the
+    switches, so its step sequence depends on where they are: 4e-8 m on xp1 ~ 8 mm, a few
+    rtol = 1e-6 of it; with a restart at every switch it was below 1e-8 m)."""
     T = 2e-3
     a = erectctl.simulate("PID-CC", CASE, t_final=1.5, sample_time=T, delay=1e-3)
     b = erectctl.simulate("PID-CC", CASE, t_final=1.5, sample_time=T, delay=1e-3 + 1e-9)
     assert not [w for w in a.warnings if w.kind == "integration_failed"]
     assert a.t_end == pytest.approx(1.5) or a.t[-1] == pytest.approx(1.5)
     assert a.tracking.Me == pytest.approx(b.tracking.Me, rel=1e-5)
-    assert np.max(np.abs(a.signals["xp1"] - b.signals["xp1"])) < 1e-8
+    assert np.max(np.abs(a.signals["xp1"] - b.signals["xp1"])) < 1e-7
 
 
 def test_a_one_sample_delay_shifts_the_commands_by_one_sample():

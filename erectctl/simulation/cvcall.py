@@ -303,8 +303,10 @@ def cv_params(h):
 
     Writable: held inputs are slots of it (:func:`with_held_inputs`).  Change
     them only between segments, at an instant where CVODE stopped
-    (:func:`cv_set_stop_time`), and restart there (:func:`cv_reinit`): CVODE's
-    step history assumes a smooth ``rhs``.
+    (:func:`cv_set_stop_time`): ``rhs`` jumps there, and CVODE's step history
+    assumes it smooth.  Then either restart there (:func:`cv_reinit`) or go
+    on and let the error test meet the jump by shorter steps (what the
+    sampled loop does, :mod:`erectctl.simulation.sampled`).
     """
     u = numba.carray(i64_pointer(h[HD_UD]), UD_LEN)
     return numba.carray(f64_pointer(u[UD_P]), u[UD_NP])

@@ -19,9 +19,20 @@ does not drift) the controller
 Between those instants CVODE integrates the plant alone
 (:func:`erectctl.simulation.fused.rhs_held_plant`) with the held commands in
 slots of its parameter vector, stopping exactly at every switch
-(``CVodeSetStopTime``) and restarting there (``CVodeReInit``: the
-right-hand side jumps), with the last Jacobian handed back after each
-restart.  An output time within :data:`TIME_TOLERANCE` (relative) of a
+(``CVodeSetStopTime``) and carried across it without a restart: the state
+is continuous there and only the right-hand side jumps, which CVODE's error
+test meets by shorter steps (at most :data:`MAX_ERR_TEST_FAILS` failed tests
+in one step), keeping its step size, order history and Jacobian (the last
+Jacobian is handed back once after each jump of the commands).  With
+0 < tau < T the sample instant is no switch: the state read there is CVODE's
+interpolant.  Error of this scheme (``benchmarks/bench_sampled.py``, case 1,
+1 kHz, tau = T/2, realistic sensors, against the same run at rtol 1e-10):
+tracking and sync M_e within 1e-4 (relative) for PID-CC; for RISE-TAS within
+1.2 % and 4 % (within about 1 % of rtol 1e-12), where the rtol 1e-10..1e-12
+references themselves differ by 0.3 % and 4 % (its noisy loop amplifies any
+integration difference).  It costs PID-CC a quarter of the restarting
+scheme's RHS evaluations; RISE-TAS, whose commands chatter, about the same.
+An output time within :data:`TIME_TOLERANCE` (relative) of a
 switch, where ``t_k + tau`` and the output grid round to neighbouring floats,
 is recorded at the switch (CVODE cannot step across 1e-16 s).  The whole
 loop runs in numba (:func:`sampled_loop`, specialised per law by the law
@@ -46,7 +57,7 @@ from .cvode import CvodeSolver, register_callbacks
 from .sundials import CV_TOO_MUCH_WORK
 
 __all__ = ["SampledRun", "run_sampled", "check_sampling", "sampled_loop", "SAMPLE_TIME_MIN",
-           "SAMPLE_TIME_MAX", "TIME_TOLERANCE"]
+           "SAMPLE_TIME_MAX", "TIME_TOLERANCE", "MAX_ERR_TEST_FAILS"]
 
 #: Bounds of the sample time [s].
 SAMPLE_TIME_MIN = 1e-5
