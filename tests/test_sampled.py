@@ -31,8 +31,9 @@ def _gap(a, b):
 
 def test_converges_to_the_continuous_loop_as_T_goes_to_zero(continuous):
     """Measured on the charged circuit: the gap falls from 6.7e-4 rad at T = 1 ms to
-    2.2e-6 at 0.5 ms and 3.8e-7 at 0.25 ms (5e-8 at 62.5 us, the continuous run's own
-    integration error); for T >= 1 ms it is set at lift-off (t ~ 0.5 s)."""
+    2.2e-6 at 0.5 ms and 4.7e-7 at 0.25 ms (1.7e-7 at 62.5 us, the integration error of
+    the two runs at rtol 1e-6: 3.8e-7 and 5e-8 with CVODE restarted at every switch); for
+    T >= 1 ms it is set at lift-off (t ~ 0.5 s)."""
     periods = (1e-3, 5e-4, 2.5e-4)
     gaps = [_gap(erectctl.simulate("RISE-TAS", CASE, t_final=HORIZON, sample_time=T),
                  continuous) for T in periods]
@@ -43,7 +44,8 @@ def test_converges_to_the_continuous_loop_as_T_goes_to_zero(continuous):
 @pytest.mark.xfail(strict=True, reason=(
     "measured on the charged circuit (eps_sign = 1e-4, v0_min = 3 mm/s): gap / T is "
     "0.43, 0.28, 0.67 rad/s at T = 4, 2, 1 ms (a lift-off transient of the sampled loop, "
-    "t ~ 0.5 s) and 4.3e-3, 1.5e-3, 1.1e-3, 0.81e-3 rad/s at 0.5, 0.25, 0.125, 0.0625 ms: "
+    "t ~ 0.5 s) and 4.3e-3, 1.9e-3, 2.3e-3, 2.8e-3 rad/s at 0.5, 0.25, 0.125, 0.0625 ms "
+    "(the integration error at rtol 1e-6 below 0.25 ms): "
     "the run converges, but not at a constant first-order rate in this range (on the "
     "earlier ideal-valve plant: 0.039, 0.040, 0.041 rad/s at 4, 2, 1 ms)"))
 def test_converges_at_first_order(continuous):
