@@ -252,34 +252,26 @@ def private_imports():
 #: Cross-module imports of underscore names that stay, each with its reason.
 PRIVATE_IMPORTS = {}
 
-#: PENDING, for the lead to shrink after merging issue 17's branches: the private imports
-#: that remained on branch ``seams`` in or from modules other work of issue 17 owns
-#: (reports/ -- helper "reports"; analysis/linear.py -- helper "loop").  Each entry is the
-#: state of branch ``seams``; delete an entry when its import becomes public, and the
-#: stale-entry test below says which ones have.
-PENDING_PRIVATE_IMPORTS = {
-}
-
 #: The issue's target: at most this many cross-module underscore imports, each with a
-#: reason (issue 17, item 3).  PENDING entries count.
+#: reason (issue 17, item 3).
 MAX_PRIVATE_IMPORTS = 10
 
 
 def test_what_one_module_needs_from_another_is_public_there():
     """Every cross-module import of an underscore name is on an allow-list with its reason
-    (PRIVATE_IMPORTS; PENDING_PRIVATE_IMPORTS while issue 17's branches merge)."""
-    allowed = set(PRIVATE_IMPORTS) | set(PENDING_PRIVATE_IMPORTS)
+    (PRIVATE_IMPORTS)."""
+    allowed = set(PRIVATE_IMPORTS)
     unlisted = sorted(private_imports() - allowed)
     assert unlisted == [], ("private names imported across modules (make them public "
                             "there: rename, __all__, docstring): "
                             + "; ".join(f"{m} imports {n}" for m, n in unlisted))
-    reasons = list(PRIVATE_IMPORTS.values()) + list(PENDING_PRIVATE_IMPORTS.values())
+    reasons = list(PRIVATE_IMPORTS.values())
     assert all(isinstance(r, str) and r for r in reasons), "every entry has a reason"
 
 
 def test_private_import_allow_lists_have_no_stale_entries():
     """An allow-list entry whose import is gone must be deleted, so the lists only shrink."""
-    stale = sorted((set(PRIVATE_IMPORTS) | set(PENDING_PRIVATE_IMPORTS)) - private_imports())
+    stale = sorted(set(PRIVATE_IMPORTS) - private_imports())
     assert stale == [], "delete from the allow-list: " + "; ".join(f"{m}: {n}" for m, n in stale)
 
 
@@ -294,18 +286,16 @@ MAX_POSITIONAL = 3
 
 #: Public functions with more than four parameters and more than three positional ones
 #: that stay so, each with its reason.
-POSITIONAL_OK = {}
-
-#: PENDING, for the lead to shrink after merging issue 17's branches: the wide positional
-#: signatures that remained on branch ``seams`` in modules other work of issue 17 owns
-#: (simulation/, blocks.py, controllers/paper.py -- helper "loop"; reports/, figures.py --
-#: helper "reports"; campaign/ -- helper "campaign").  Delete an entry when its function
-#: gets its keyword-only marker; the stale-entry test below says which ones have.
-PENDING_POSITIONAL = {
-    "erectctl.simulation.cvode.integrate": "loop helper",
-    "erectctl.simulation.diagnostics.diagnose": "loop helper",
-    "erectctl.simulation.sampled.SampledRun.__init__": "loop helper",
+POSITIONAL_OK = {
+    "erectctl.simulation.cvode.integrate":
+        "(rhs, x0, p, t_out) is the ODE problem itself, in the order of the right-hand side's "
+        "own arguments, as scipy.integrate.solve_ivp(fun, t_span, y0); every option is "
+        "keyword-only",
+    "erectctl.simulation.diagnostics.diagnose":
+        "(t, signals, params, commands) is the run being diagnosed; every option is "
+        "keyword-only",
 }
+
 
 
 def _public_callables():
@@ -373,14 +363,14 @@ def test_wide_public_functions_take_keyword_only_arguments(public_callables):
     """Every public function or method with more than four parameters has a keyword-only
     marker after the first three (or is on an allow-list with its reason)."""
     wide = {name for name, func in public_callables.items() if _wide_positional(func)}
-    unlisted = sorted(wide - set(POSITIONAL_OK) - set(PENDING_POSITIONAL))
+    unlisted = sorted(wide - set(POSITIONAL_OK))
     assert unlisted == [], ("more than four parameters and more than three positional "
                             "(add '*' after the first two or three): " + ", ".join(unlisted))
 
 
 def test_keyword_only_allow_lists_have_no_stale_entries(public_callables):
     wide = {name for name, func in public_callables.items() if _wide_positional(func)}
-    stale = sorted((set(POSITIONAL_OK) | set(PENDING_POSITIONAL)) - wide)
+    stale = sorted((set(POSITIONAL_OK)) - wide)
     assert stale == [], "delete from the allow-list: " + ", ".join(stale)
 
 

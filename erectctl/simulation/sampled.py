@@ -43,6 +43,7 @@ Layer: simulation.
 """
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -266,6 +267,7 @@ def _jac_c_held_plant(t, y, fy, jac, ud, tmp1, tmp2, tmp3):
 register_callbacks(fused.rhs_held_plant, _rhs_c_held_plant, _jac_c_held_plant)
 
 
+@dataclass(frozen=True, eq=False)
 class SampledRun:
     """What :func:`run_sampled` returns to :func:`erectctl.simulate`.
 
@@ -275,9 +277,14 @@ class SampledRun:
     held ones), ``flag`` CVODE's, ``samples`` done, ``stats`` of the solver.
     """
 
-    def __init__(self, t, X, XC, Y, U, flag, samples, stats):
-        self.t, self.X, self.XC, self.Y, self.U = t, X, XC, Y, U
-        self.flag, self.samples, self.stats = flag, samples, stats
+    t: np.ndarray
+    X: np.ndarray
+    XC: np.ndarray
+    Y: np.ndarray
+    U: np.ndarray
+    flag: int
+    samples: int
+    stats: dict
 
 
 def run_sampled(prob, t_out, *, sample_time_s, delay, sensors, rtol, atol_plant,
