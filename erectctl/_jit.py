@@ -66,7 +66,10 @@ import weakref
 
 import numba
 
+from ._compat import check_numba
 from ._version import __version__
+
+check_numba()
 
 __all__ = ["njit", "cfunc", "dispatchers", "cfuncs", "cache_dirs", "is_cached", "can_save",
            "private_temp_dir", "NOTE_PREFIX"]

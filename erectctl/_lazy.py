@@ -9,6 +9,8 @@ is looked up.
 
 import importlib
 
+from ._compat import check_module
+
 __all__ = ["LazyModule", "control"]
 
 
@@ -27,7 +29,9 @@ class LazyModule:
 
     def _load(self):
         if self.__dict__["_module"] is None:
-            self.__dict__["_module"] = importlib.import_module(self.__dict__["_name"])
+            module = importlib.import_module(self.__dict__["_name"])
+            check_module(self.__dict__["_name"], module)
+            self.__dict__["_module"] = module
         return self.__dict__["_module"]
 
     def __getattr__(self, attr):

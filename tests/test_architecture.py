@@ -2,7 +2,7 @@
 
 The layers, bottom to top (``docs/architecture.md``)::
 
-    base         erectctl._jit, _lazy, _version, errors, _io, _validate
+    base         erectctl._jit, _lazy, _version, errors, _io, _validate, _compat
     model        erectctl.model.*
     controllers  erectctl.controllers.*
     adapters     erectctl.blocks (python-control), erectctl.figures (matplotlib)
@@ -32,7 +32,7 @@ PACKAGE = REPO / "erectctl"
 #: Layer of each module prefix, bottom (0) to top.
 LAYERS = {
     "erectctl._jit": 0, "erectctl._lazy": 0, "erectctl._version": 0, "erectctl.errors": 0,
-    "erectctl._io": 0, "erectctl._validate": 0,
+    "erectctl._io": 0, "erectctl._validate": 0, "erectctl._compat": 0,
     "erectctl.model": 1,
     "erectctl.controllers": 2,
     "erectctl.blocks": 3, "erectctl.figures": 3,

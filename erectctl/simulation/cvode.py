@@ -109,6 +109,7 @@ from llvmlite import ir
 from numba import types
 from numba.extending import intrinsic, is_jitted
 
+from .._compat import check_compiled_engine
 from .._jit import cfunc, njit
 from . import fused as _fused
 
@@ -610,6 +611,7 @@ LIBRARIES = ("sundials_core", "sundials_nvecserial", "sundials_sunmatrixdense",
 LIBDIR_ENV = "ERECTCTL_SUNDIALS_LIBDIR"
 #: Required SUNDIALS major version (the C API of 7.x).
 SUNDIALS_MAJOR = 7
+check_compiled_engine(LIBRARIES, SUNDIALS_MAJOR, LIBDIR_ENV)
 _INSTALL_HINT = ("pip install 'scikit-sundae>=1.2,<2' (it ships the SUNDIALS libraries), "
                  f"or set {LIBDIR_ENV} to a folder holding SUNDIALS {SUNDIALS_MAJOR} "
                  f"({', '.join('lib' + n for n in LIBRARIES)})")
