@@ -12,7 +12,7 @@ outputs stored in them; they are never executed here (the test suite runs
 them, ``tests/test_notebooks.py``).
 """
 
-import os
+import re
 import sys
 from pathlib import Path
 
@@ -86,8 +86,13 @@ def _write_api_pages():
     modules = _module_names()
     for name in modules:
         module = importlib.import_module(name)
-        lines = [f"``{name}``", "=" * (len(name) + 4), "", f".. automodule:: {name}", "",
-                 f".. currentmodule:: {name}", ""]
+        lines = [f"``{name}``", "=" * (len(name) + 4), "", f".. automodule:: {name}", ""]
+        parent, _, last = name.rpartition(".")
+        if getattr(importlib.import_module(parent), last, module) is not module:
+            # the package's attribute of that name is a function (erectctl.campaign.run):
+            # the name denotes it, and the module page is not a target
+            lines[-1:] = ["   :no-index:", ""]
+        lines += [f".. currentmodule:: {name}", ""]
         for member in module.__all__:
             lines += [f".. {_directive(getattr(module, member))}:: {member}", ""]
             if isinstance(getattr(module, member), type):
@@ -115,35 +120,11 @@ numpydoc_class_members_toctree = False
 numpydoc_xref_param_type = True
 numpydoc_validation_checks = set()
 
-#: Short type names in the docstrings' Parameters/Returns sections, mapped to
-#: the object that documents them.
+#: Type names of the Parameters/Returns sections that are links: every name
+#: the site or an inventory documents (filled by :func:`_xref_aliases`), and
+#: these short names of other libraries' types.  Every other word of a type
+#: ("ndarray, shape (N, 2)", "numba dispatcher") is text, not a reference.
 numpydoc_xref_aliases = {
-    # the package's own types
-    "Parameters": "erectctl.Parameters",
-    "Mechanism": "erectctl.Mechanism",
-    "Load": "erectctl.Load",
-    "Cylinder": "erectctl.Cylinder",
-    "Pump": "erectctl.Pump",
-    "Fluid": "erectctl.Fluid",
-    "Collision": "erectctl.Collision",
-    "Twist": "erectctl.Twist",
-    "Disturbance": "erectctl.Disturbance",
-    "Faults": "erectctl.Faults",
-    "Gains": "erectctl.Gains",
-    "PIDGains": "erectctl.PIDGains",
-    "GainSet": "erectctl.GainSet",
-    "Controller": "erectctl.Controller",
-    "Sensor": "erectctl.Sensor",
-    "Sensors": "erectctl.Sensors",
-    "SimulationResult": "erectctl.SimulationResult",
-    "Metrics": "erectctl.Metrics",
-    "OperatingPoint": "erectctl.OperatingPoint",
-    "AllocationAdaptation": "erectctl.AllocationAdaptation",
-    "ParameterError": "erectctl.ParameterError",
-    "OperatingPointError": "erectctl.OperatingPointError",
-    "CampaignSpec": "erectctl.campaign.CampaignSpec",
-    "CampaignResult": "erectctl.campaign.CampaignResult",
-    # other libraries
     "NonlinearIOSystem": "control.NonlinearIOSystem",
     "InterconnectedSystem": "control.InterconnectedSystem",
     "StateSpace": "control.StateSpace",
@@ -152,13 +133,10 @@ numpydoc_xref_aliases = {
     "Figure": "matplotlib.figure.Figure",
     "Axes": "matplotlib.axes.Axes",
     "Path": "pathlib.Path",
-    "path-like": ":term:`path-like <python:path-like object>`",
     "Generator": "numpy.random.Generator",
+    "path-like": ":term:`path-like <python:path-like object>`",
 }
-#: Words of the type descriptions that are not names.
-numpydoc_xref_ignore = {"optional", "default", "of", "or", "and", "shape", "the", "a", "an",
-                        "each", "per", "same", "as", "with", "in", "to", "from", "one",
-                        "keyword-only", "positional", "length", "n", "m", "k", "len", "by"}
+numpydoc_xref_ignore = "all"
 
 # -- cross-references to other projects, from files in _inventories ----------
 _INV = DOCS / "_inventories"
@@ -179,40 +157,117 @@ nitpicky = True
 nitpick_ignore = []
 
 
-def _resolve_in_defining_module(app, env, node, contnode):
-    """Resolve a relative reference of a re-exported object's docstring.
-
-    A docstring is written in its own module: ``:data:`RTOL_MIN``` in
-    ``erectctl.simulation.closed_loop.simulate`` means that module's
-    ``RTOL_MIN``, also where the function is shown as ``erectctl.simulate``.
-    Sphinx looks the name up in the page's module only; this looks it up in
-    the module the docstring comes from (named in the node's source), as
-    Python's own name lookup does.
-    """
-    if node.get("refdomain") != "py" or node.get("refspecific"):
-        return None
-    source = node.source or ""
-    marker = ":docstring of "
-    if marker not in source:
-        return None
-    owner = source.split(marker, 1)[1]
-    target = node["reftarget"]
-    domain = env.get_domain("py")
-    parts = owner.split(".")
-    # the owner's class (for methods and attributes), then its module, then the parents
-    for i in range(len(parts) - 1, 0, -1):
-        prefix = ".".join(parts[:i])
-        if f"{prefix}.{target}" in domain.objects or f"{prefix}.{target}" in domain.modules:
-            new = node.deepcopy()
-            new["py:module"], new["py:class"] = prefix, None
-            new["reftarget"] = f"{prefix}.{target}"
-            return domain.resolve_xref(env, node["refdoc"], app.builder, node["reftype"],
-                                       new["reftarget"], new, contnode)
+def _lookup(fullname):
+    """The Python object named ``fullname`` (a module, then attributes), or None."""
+    import importlib
+    parts = fullname.split(".")
+    for i in range(len(parts), 0, -1):
+        try:
+            obj = importlib.import_module(".".join(parts[:i]))
+        except ImportError:
+            continue
+        try:
+            for attr in parts[i:]:
+                obj = getattr(obj, attr)
+        except AttributeError:
+            return None
+        return obj
     return None
 
 
+def _package_names():
+    """{short name: full name} of every class of the package that one name
+    denotes (the same object re-exported is one), for the type fields."""
+    import importlib
+    found = {}
+    for modname in API_MODULES + tuple(_module_names()):
+        module = importlib.import_module(modname)
+        for name in module.__all__:
+            obj = getattr(module, name)
+            if isinstance(obj, type) and obj.__module__.startswith("erectctl"):
+                found.setdefault(name, set()).add(f"{obj.__module__}.{obj.__qualname__}")
+    return {name: next(iter(full)) for name, full in found.items() if len(full) == 1}
+
+
+def _xref_aliases(app, config):
+    """Fill numpydoc's aliases: the package's classes by their short names, and
+    every Python object of the package and of the inventories by its full name."""
+    import sphobjinv
+    aliases = dict(_package_names())
+    for path in sorted(_INV.glob("*.inv")):
+        for obj in sphobjinv.Inventory(path).objects:
+            if obj.domain == "py" and obj.role != "parameter":
+                aliases.setdefault(obj.name, obj.name)
+    for modname in API_MODULES + tuple(_module_names()):
+        import importlib
+        module = importlib.import_module(modname)
+        aliases.setdefault(modname, modname)
+        for name in module.__all__:
+            aliases.setdefault(f"{modname}.{name}", f"{modname}.{name}")
+    aliases.update(config.numpydoc_xref_aliases)
+    config.numpydoc_xref_aliases = aliases
+
+
+def _resolve_in_package(app, env, node, contnode):
+    """Resolve a relative reference of a docstring to the package object it names.
+
+    A docstring is written in its own module: ``:data:`RTOL_MIN``` in
+    ``erectctl.simulation.closed_loop.simulate`` means that module's
+    ``RTOL_MIN``, also where the function is shown as ``erectctl.simulate``,
+    and ``:class:`RBFNetwork``` means the one class of the package of that
+    name, wherever it is imported from.  Sphinx looks a name up in the page's
+    module only; this looks it up (1) in the class and module the docstring
+    comes from (named in the node's source) and their parents, as Python's
+    name lookup does, then (2) among the documented names of the package
+    that end in it, when they all denote one and the same object.
+    """
+    if node.get("refdomain") != "py":
+        return None
+    target = node["reftarget"].lstrip(".~")
+    domain = env.get_domain("py")
+    known = domain.objects.keys() | domain.modules.keys()
+    source = node.source or ""
+    marker = ":docstring of "
+    candidates = []
+    if marker in source:
+        parts = source.split(marker, 1)[1].split(".")
+        candidates = [f"{'.'.join(parts[:i])}.{target}" for i in range(len(parts) - 1, 0, -1)]
+        candidates = [c for c in candidates if c in known][:1]
+    if not candidates:
+        ends = [n for n in known if n.startswith("erectctl") and n.endswith("." + target)]
+        objects = {id(_lookup(n)) for n in ends}
+        if len(objects) == 1 and None not in map(_lookup, ends[:1]):
+            # the defining module's name first: the longest
+            candidates = sorted(ends, key=lambda n: (-n.count("."), n))[:1]
+    if not candidates:
+        return None
+    new = node.deepcopy()
+    new["reftarget"] = candidates[0]
+    new["refspecific"] = False
+    return domain.resolve_xref(env, node["refdoc"], app.builder, node["reftype"],
+                               candidates[0], new, contnode)
+
+
+#: ``|expr|`` in a docstring's prose: a modulus or a norm (``|z| = 1``), never
+#: a reST substitution (the package defines none).  Not inside ``literals``,
+#: nor on the rows of a grid table (lines that start with ``|`` or ``+``).
+_MODULUS = re.compile(r"(?<![\w`\\|])\|([^|`\n]+?)\|(?![\w`|])")
+
+
+def _escape_moduli(app, what, name, obj, options, lines):
+    """Keep ``|x|`` as written: escape the bars so that reST shows them."""
+    for i, line in enumerate(lines):
+        if "|" not in line or line.lstrip().startswith(("|", "+")):
+            continue
+        pieces = re.split(r"(``[^`]*``)", line)
+        lines[i] = "".join(p if p.startswith("``") else _MODULUS.sub(r"\\|\1\\|", p)
+                           for p in pieces)
+
+
 def setup(app):
-    app.connect("missing-reference", _resolve_in_defining_module)
+    app.connect("autodoc-process-docstring", _escape_moduli, priority=400)
+    app.connect("config-inited", _xref_aliases, priority=400)
+    app.connect("missing-reference", _resolve_in_package)
 
 
 # -- HTML ---------------------------------------------------------------------

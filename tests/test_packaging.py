@@ -42,8 +42,36 @@ def test_runtime_dependencies(pyproject):
     deps = pyproject["project"]["dependencies"]
     names = {d.split(">")[0].split("=")[0].split("<")[0].strip() for d in deps}
     assert {"control", "numpy", "scipy", "matplotlib", "numba", "pandas"} <= names
-    assert "control>=0.10.2" in deps
+    assert "control>=0.10.2,<0.11" in deps
     assert pyproject["project"]["requires-python"] == ">=3.11"
+
+
+def test_private_internals_are_bounded_at_the_versions_tested(pyproject):
+    """numba, llvmlite, control and scikit-sundae (whose wheel fixes the SUNDIALS
+    major version) have an upper bound that admits the version of
+    erectctl._compat.TESTED and excludes the next minor series."""
+    from packaging.requirements import Requirement
+    from packaging.version import Version
+
+    from erectctl._compat import TESTED
+    reqs = {Requirement(d).name: Requirement(d) for d in pyproject["project"]["dependencies"]}
+    for name, tested in TESTED.items():
+        spec = reqs[name].specifier
+        major, minor = Version(tested).release[:2]
+        assert spec.contains(tested), (name, str(spec))
+        assert not spec.contains(f"{major}.{minor + 1}.0"), (name, str(spec))
+
+
+def test_license_and_metadata(pyproject):
+    project = pyproject["project"]
+    assert project["license"] == "BSD-3-Clause"
+    assert project["license-files"] == ["LICENSE"]
+    text = (ROOT / "LICENSE").read_text(encoding="utf-8")
+    assert text.startswith("BSD 3-Clause License")
+    assert "the erectctl developers" in text
+    assert project["authors"] and project["keywords"] and project["classifiers"]
+    assert "Homepage" in project["urls"] and "Paper" in project["urls"]
+    assert (ROOT / "erectctl" / "py.typed").is_file()
 
 
 def test_pytest_configuration(pyproject):
