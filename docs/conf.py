@@ -80,9 +80,18 @@ def _write(path, text):
 
 
 def _write_api_pages():
+    """docs/api/<public module>.rst (an autosummary of its ``__all__``) and
+    docs/api/by-module/<module>.rst (every other module, its ``__all__`` in full).
+
+    The module pages hold the definitions (a class's canonical name); the
+    public pages show the same objects under the names users import.  Sphinx
+    reads pages in the order of their names, and "by-module" sorts before
+    "generated", so that each definition is read before its re-exports
+    (which autodoc marks as aliases of it: no duplicate descriptions).
+    """
     import importlib
     out = DOCS / "api"
-    (out / "modules").mkdir(exist_ok=True)
+    (out / "by-module").mkdir(exist_ok=True)
     modules = _module_names()
     for name in modules:
         module = importlib.import_module(name)
@@ -94,14 +103,15 @@ def _write_api_pages():
             lines[-1:] = ["   :no-index:", ""]
         lines += [f".. currentmodule:: {name}", ""]
         for member in module.__all__:
-            lines += [f".. {_directive(getattr(module, member))}:: {member}", ""]
+            lines.append(f".. {_directive(getattr(module, member))}:: {member}")
             if isinstance(getattr(module, member), type):
-                lines += ["   :members:", ""]
-        _write(out / "modules" / f"{name}.rst", "\n".join(lines))
+                lines += ["   :members:", "   :undoc-members:"]
+            lines.append("")
+        _write(out / "by-module" / f"{name}.rst", "\n".join(lines))
     index = ["# Modules", "", "Every module of the package, with the names of its `__all__`:",
              "the equations, laws and machinery the public names are built from.", "",
              "```{toctree}", ":maxdepth: 1", ""] + modules + ["```", ""]
-    _write(out / "modules" / "index.md", "\n".join(index))
+    _write(out / "by-module" / "index.md", "\n".join(index))
     for name in API_MODULES:
         module = importlib.import_module(name)
         lines = [name, "=" * len(name), "", f".. automodule:: {name}", "",
@@ -113,7 +123,6 @@ def _write_api_pages():
 
 _write_api_pages()
 autosummary_generate = True
-autodoc_default_options = {"members": False}
 autodoc_typehints = "none"         # numpydoc's Parameters sections carry the types
 numpydoc_show_class_members = False
 numpydoc_class_members_toctree = False
@@ -154,7 +163,18 @@ intersphinx_timeout = 1
 
 nitpicky = True
 #: Targets that no documentation anywhere describes (each with the reason).
-nitpick_ignore = []
+nitpick_ignore = [
+    # private helpers (a leading underscore, in no __all__) that a module's
+    # notes name to explain its machinery: no page documents them, by design
+    ("py:func", "_jac_into"),          # simulation/cvode.py
+    ("py:func", "_march"),             # simulation/cvode.py
+    ("py:func", "_sampled_loop"),      # simulation/sampled.py
+    ("py:func", "_cylinder"),          # model/dynamics.py
+    ("py:class", "_LayeredCache"),     # _jit.py
+    # cli.common.ArgumentParser.error inherits argparse's docstring, whose
+    # first line is the signature "error(message: string)": no type "string"
+    ("py:class", "string"),
+]
 
 
 def _lookup(fullname):

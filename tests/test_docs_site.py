@@ -1,0 +1,178 @@
+"""The documentation site builds with warnings as errors, offline, with a page for
+every public name, and its pages render with their images in a browser.
+
+One build per session (``python -m sphinx -W -n -b html docs <tmp>``, the
+command of docs/conf.py); skipped when the ``docs`` extra is not installed
+(``pip install ".[docs]"``; ``.ci/run`` installs it).  The browser checks use
+headless Chromium and skip where it is missing.
+"""
+
+import importlib
+import importlib.util
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from helpers import REPO, repo_env
+
+DOCS = REPO / "docs"
+NEEDED = ("sphinx", "numpydoc", "myst_nb", "pydata_sphinx_theme", "sphobjinv")
+
+pytestmark = pytest.mark.docs
+
+
+def _api_modules():
+    """docs/conf.py's list of the public modules (read, not imported: conf.py
+    writes the API pages when it is executed)."""
+    text = (DOCS / "conf.py").read_text(encoding="utf-8")
+    found = re.search(r"API_MODULES = \(([^)]*)\)", text)
+    return re.findall(r'"([\w.]+)"', found.group(1))
+
+
+@pytest.fixture(scope="session")
+def site(tmp_path_factory):
+    missing = [m for m in NEEDED if importlib.util.find_spec(m) is None]
+    if missing:
+        pytest.skip(f"the docs extra is not installed (no {', '.join(missing)}): "
+                    "pip install '.[docs]'")
+    out = tmp_path_factory.mktemp("site")
+    env = repo_env()
+    # offline: a build that tried the network would fail here, not hang
+    env.update({"http_proxy": "http://127.0.0.1:9", "https_proxy": "http://127.0.0.1:9",
+                "HTTP_PROXY": "http://127.0.0.1:9", "HTTPS_PROXY": "http://127.0.0.1:9"})
+    proc = subprocess.run(
+        [sys.executable, "-m", "sphinx", "-W", "-n", "-q", "-b", "html",
+         "-d", str(out / "doctrees"), str(DOCS), str(out / "html")],
+        cwd=REPO, env=env, capture_output=True, text=True, timeout=900)
+    return proc, out / "html"
+
+
+def test_the_site_builds_with_no_warning(site):
+    proc, html = site
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    assert "WARNING" not in proc.stderr and "ERROR" not in proc.stderr, proc.stderr[-4000:]
+    assert (html / "index.html").is_file()
+
+
+def test_every_public_name_has_an_api_page(site):
+    """The autosummary pages are exactly the ``__all__`` of each public module,
+    and each page documents its object (the object's anchor is on it)."""
+    proc, html = site
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    generated = html / "api" / "generated"
+    pages = {p.stem for p in generated.glob("*.html")}
+    expected = set()
+    for modname in _api_modules():
+        module = importlib.import_module(modname)
+        for name in module.__all__:
+            expected.add(f"{modname}.{name}")
+    assert sorted(expected - pages) == []
+    assert sorted(pages - expected) == []
+    for full in sorted(expected):
+        text = (generated / f"{full}.html").read_text(encoding="utf-8")
+        assert f'id="{full}"' in text, full
+
+
+def test_the_api_covers_every_public_module_of_the_package():
+    import erectctl
+    listed = set(_api_modules())
+    for name in ("erectctl", "erectctl.model", "erectctl.controllers", "erectctl.simulation",
+                 "erectctl.analysis", "erectctl.reports", "erectctl.campaign"):
+        assert name in listed
+    assert set(erectctl._SUBMODULES) - {m.split(".")[-1] for m in listed} == {"cli"}
+
+
+def test_every_module_has_a_page(site):
+    import pkgutil
+
+    import erectctl
+    proc, html = site
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    api = set(_api_modules())
+    modules = [m.name for m in pkgutil.walk_packages(erectctl.__path__, "erectctl.")
+               if m.name not in api and m.name != "erectctl.__main__"]
+    missing = [m for m in modules if not (html / "api" / "by-module" / f"{m}.html").is_file()]
+    assert missing == []
+
+
+def test_cross_references_to_other_projects_point_at_their_sites(site):
+    """intersphinx resolved from the shipped inventories: a page of the API
+    links to python-control's, numpy's and pandas' own documentation."""
+    proc, html = site
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    text = "".join(p.read_text(encoding="utf-8")
+                   for p in (html / "api" / "generated").glob("erectctl.*.html"))
+    for url in ("https://python-control.readthedocs.io/en/0.10.2/generated/control.",
+                "https://numpy.org/doc/stable/", "https://pandas.pydata.org/docs/",
+                "https://docs.python.org/3.11/"):
+        assert url in text, url
+
+
+def _chromium():
+    for name in ("chromium", "chromium-browser", "google-chrome"):
+        path = shutil.which(name)
+        if path:
+            return path
+    pytest.skip("headless Chromium is not installed (apt-get install chromium)")
+
+
+def _browser(chromium, *args, timeout=180):
+    home = os.environ.get("TMPDIR", "/tmp")
+    cmd = [chromium, "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
+           "--disable-dev-shm-usage", "--allow-file-access-from-files",
+           f"--user-data-dir={home}/erectctl-docs-chromium-{os.getpid()}",
+           "--virtual-time-budget=5000", *args]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+
+
+_PROBE = """<!doctype html><html><body><pre id="out">pending</pre><script>
+const srcs = %s;
+Promise.all(srcs.map(src => new Promise(done => {
+  const img = new Image();
+  img.onload = () => done([src, img.naturalWidth, img.naturalHeight]);
+  img.onerror = () => done([src, 0, 0]);
+  img.src = src;
+}))).then(r => { document.getElementById("out").textContent = JSON.stringify(r); });
+</script></body></html>"""
+
+
+@pytest.mark.parametrize("page", ["index.html", "api/generated/erectctl.simulate.html"])
+def test_page_renders_with_its_images_in_chromium(site, page, tmp_path):
+    """Chromium loads the page (its DOM after scripts have run holds the
+    content), and every image the page shows decodes to a picture with a
+    size (a probe page loads each ``<img>`` of it); a screenshot is not blank."""
+    proc, html = site
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    chromium = _chromium()
+    target = html / page
+    dom = _browser(chromium, "--dump-dom", target.as_uri())
+    assert dom.returncode == 0, dom.stderr[-2000:]
+    assert "bd-main" in dom.stdout                      # the theme's layout rendered
+    if page == "index.html":
+        assert "Getting started" in dom.stdout
+    else:
+        assert 'id="erectctl.simulate"' in dom.stdout
+    srcs = re.findall(r'<img[^>]*\ssrc="([^"]+)"', dom.stdout)
+    assert srcs, "the page shows no image"
+    uris = [(target.parent / s).resolve().as_uri() for s in srcs if "://" not in s]
+    probe = tmp_path / "probe.html"
+    probe.write_text(_PROBE % json.dumps(uris), encoding="utf-8")
+    out = _browser(chromium, "--dump-dom", probe.as_uri())
+    found = re.search(r'<pre id="out">(.*?)</pre>', out.stdout, re.S)
+    assert found and found.group(1) != "pending", out.stdout[-2000:]
+    loaded = json.loads(found.group(1).replace("&quot;", '"').replace("&amp;", "&"))
+    assert [src for src, w, h in loaded if not (w > 0 and h > 0)] == []
+    if page == "index.html":
+        assert any(src.endswith("case1_tracking.png") for src, _w, _h in loaded)
+    shot = tmp_path / "page.png"
+    _browser(chromium, f"--screenshot={shot}", "--window-size=1200,900", target.as_uri())
+    from PIL import Image
+    with Image.open(shot) as img:
+        colours = img.convert("L").getextrema()
+    assert colours[1] - colours[0] > 100, "the screenshot is blank"
