@@ -270,14 +270,16 @@ def _resolve_in_package(app, env, node, contnode):
 
 #: ``|expr|`` in a docstring's prose: a modulus or a norm (``|z| = 1``), never
 #: a reST substitution (the package defines none).  Not inside ``literals``,
-#: nor on the rows of a grid table (lines that start with ``|`` or ``+``).
+#: nor on the borders and rows of a grid table.
 _MODULUS = re.compile(r"(?<![\w`\\|])\|([^|`\n]+?)\|(?![\w`|])")
 
 
 def _escape_moduli(app, what, name, obj, options, lines):
     """Keep ``|x|`` as written: escape the bars so that reST shows them."""
     for i, line in enumerate(lines):
-        if "|" not in line or line.lstrip().startswith(("|", "+")):
+        bare = line.strip()
+        if "|" not in line or bare.startswith(("+-", "+=")) or (
+                bare.startswith("|") and bare.endswith("|") and bare.count("|") > 2):
             continue
         pieces = re.split(r"(``[^`]*``)", line)
         lines[i] = "".join(p if p.startswith("``") else _MODULUS.sub(r"\\|\1\\|", p)
@@ -298,6 +300,7 @@ html_logo = "_static/logo.svg"
 html_theme_options = {
     "navigation_with_keys": False,
     "show_toc_level": 2,
+    "header_links_before_dropdown": 4,
     "use_edit_page_button": False,
 }
 html_show_sourcelink = False

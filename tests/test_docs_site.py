@@ -1,8 +1,9 @@
 """The documentation site builds with warnings as errors, offline, with a page for
 every public name, and its pages render with their images in a browser.
 
-One build per session (``python -m sphinx -W -n -b html docs <tmp>``, the
-command of docs/conf.py); skipped when the ``docs`` extra is not installed
+One build per session (``python -m sphinx -W --keep-going -n -b html docs
+<tmp>``: the command of docs/conf.py, going on after a warning so that the
+other tests look at the pages); skipped when the ``docs`` extra is not installed
 (``pip install ".[docs]"``; ``.ci/run`` installs it).  The browser checks use
 headless Chromium and skip where it is missing.
 """
@@ -47,7 +48,7 @@ def site(tmp_path_factory):
     env.update({"http_proxy": "http://127.0.0.1:9", "https_proxy": "http://127.0.0.1:9",
                 "HTTP_PROXY": "http://127.0.0.1:9", "HTTPS_PROXY": "http://127.0.0.1:9"})
     proc = subprocess.run(
-        [sys.executable, "-m", "sphinx", "-W", "-n", "-q", "-b", "html",
+        [sys.executable, "-m", "sphinx", "-W", "--keep-going", "-n", "-q", "-b", "html",
          "-d", str(out / "doctrees"), str(DOCS), str(out / "html")],
         cwd=REPO, env=env, capture_output=True, text=True, timeout=900)
     return proc, out / "html"
@@ -64,7 +65,7 @@ def test_every_public_name_has_an_api_page(site):
     """The autosummary pages are exactly the ``__all__`` of each public module,
     and each page documents its object (the object's anchor is on it)."""
     proc, html = site
-    assert proc.returncode == 0, proc.stderr[-4000:]
+    assert (html / "index.html").is_file(), proc.stderr[-4000:]
     generated = html / "api" / "generated"
     pages = {p.stem for p in generated.glob("*.html")}
     expected = set()
@@ -93,7 +94,7 @@ def test_every_module_has_a_page(site):
 
     import erectctl
     proc, html = site
-    assert proc.returncode == 0, proc.stderr[-4000:]
+    assert (html / "index.html").is_file(), proc.stderr[-4000:]
     api = set(_api_modules())
     modules = [m.name for m in pkgutil.walk_packages(erectctl.__path__, "erectctl.")
                if m.name not in api and m.name != "erectctl.__main__"]
@@ -105,7 +106,7 @@ def test_cross_references_to_other_projects_point_at_their_sites(site):
     """intersphinx resolved from the shipped inventories: a page of the API
     links to python-control's, numpy's and pandas' own documentation."""
     proc, html = site
-    assert proc.returncode == 0, proc.stderr[-4000:]
+    assert (html / "index.html").is_file(), proc.stderr[-4000:]
     text = "".join(p.read_text(encoding="utf-8")
                    for p in (html / "api" / "generated").glob("erectctl.*.html"))
     for url in ("https://python-control.readthedocs.io/en/0.10.2/generated/control.",
@@ -148,7 +149,7 @@ def test_page_renders_with_its_images_in_chromium(site, page, tmp_path):
     content), and every image the page shows decodes to a picture with a
     size (a probe page loads each ``<img>`` of it); a screenshot is not blank."""
     proc, html = site
-    assert proc.returncode == 0, proc.stderr[-4000:]
+    assert (html / "index.html").is_file(), proc.stderr[-4000:]
     chromium = _chromium()
     target = html / page
     dom = _browser(chromium, "--dump-dom", target.as_uri())

@@ -74,6 +74,28 @@ def test_license_and_metadata(pyproject):
     assert (ROOT / "erectctl" / "py.typed").is_file()
 
 
+def test_installed_metadata_names_license_author_and_home_page():
+    """What ``pip show erectctl`` shows: the license expression, the author and
+    the home page (a project URL), read from an installation of this checkout."""
+    import json
+    import sys
+    # the installed one, not an erectctl.egg-info a build left in the checkout
+    site = [p for p in sys.path if p.endswith(("site-packages", "dist-packages"))]
+    dists = list(importlib.metadata.distributions(name="erectctl", path=site))
+    if not dists:
+        pytest.skip("erectctl is not installed")
+    dist = dists[0]
+    origin = json.loads(dist.read_text("direct_url.json") or "{}").get("url", "")
+    if origin.rstrip("/") != ROOT.as_uri():
+        pytest.skip(f"the installed erectctl comes from {origin or 'elsewhere'}, "
+                    "not from this checkout")
+    meta = dist.metadata
+    assert meta["License-Expression"] == "BSD-3-Clause"
+    assert meta["Author"] == "the erectctl developers"
+    urls = dict(u.split(", ", 1) for u in meta.get_all("Project-URL"))
+    assert urls["Homepage"].startswith("https://")
+
+
 def test_pytest_configuration(pyproject):
     ini = pyproject["tool"]["pytest"]["ini_options"]
     assert ini["testpaths"] == ["tests"]
