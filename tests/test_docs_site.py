@@ -177,3 +177,45 @@ def test_page_renders_with_its_images_in_chromium(site, page, tmp_path):
     with Image.open(shot) as img:
         colours = img.convert("L").getextrema()
     assert colours[1] - colours[0] > 100, "the screenshot is blank"
+
+
+_EQ = re.compile(r"Eqs?\.\s*(\d+)((?:\s*(?:-|,|and)\s*\d+)*)")
+
+
+def _equations(text):
+    """The equation numbers of every "Eq. n", "Eqs. a-b" and "Eqs. a, b" of ``text``."""
+    found = set()
+    for first, rest in _EQ.findall(text):
+        numbers, ranges = [int(first)], re.findall(r"(-|,|and)\s*(\d+)", rest)
+        for sep, n in ranges:
+            if sep == "-":
+                numbers += list(range(numbers[-1] + 1, int(n) + 1))
+            else:
+                numbers.append(int(n))
+        found.update(numbers)
+    return found
+
+
+def test_the_paper_mapping_covers_every_equation_the_docstrings_cite():
+    """docs/paper-mapping.md has a row for every equation a docstring of the
+    model, controllers, blocks, simulation or analysis layer says it implements."""
+    import inspect
+    import pkgutil
+
+    import erectctl
+    cited = {}
+    for info in pkgutil.walk_packages(erectctl.__path__, "erectctl."):
+        if info.name.startswith(("erectctl.cli", "erectctl.reports", "erectctl.campaign",
+                                 "erectctl.__main__")):
+            continue
+        module = importlib.import_module(info.name)
+        for name in module.__all__:
+            doc = inspect.getdoc(getattr(module, name)) if callable(getattr(module, name)) else ""
+            for eq in _equations(doc or ""):
+                cited.setdefault(eq, f"{info.name}.{name}")
+    table = (DOCS / "paper-mapping.md").read_text(encoding="utf-8").split("## Departures")[0]
+    rows = set()
+    for line in table.splitlines():
+        if line.startswith("| Eq"):
+            rows |= _equations(line.split("|")[1])
+    assert {eq: where for eq, where in cited.items() if eq not in rows} == {}
