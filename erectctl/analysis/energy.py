@@ -185,8 +185,8 @@ def power_balance(result, params=None, disturbance=True, check=PASSIVE):
     -------
     PowerBalance
     """
-    from ..model.parameters import Parameters
-    params = Parameters() if params is None else params
+    from ..model.parameters import resolve_parameters
+    params = resolve_parameters(params)
     if result.states is None:
         raise ValueError("power_balance needs the states of the run (result.states)")
     p = params.packed()
@@ -224,4 +224,5 @@ def plot_power_balance(balance, path=None, title=""):
     from ..figures import energy_flow_figure
     grouped = balance.grouped()
     return energy_flow_figure(balance.t, grouped, balance.energy - balance.energy[0],
-                              balance.pump_work, balance.residual, path=path, title=title)
+                              pump_work=balance.pump_work, residual=balance.residual,
+                              path=path, title=title)

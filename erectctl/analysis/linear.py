@@ -33,7 +33,7 @@ import numpy as np
 from .._lazy import control
 from .._validate import check_real
 from ..controllers.gains import check_controller
-from ..controllers.nominal import nominal_parameters
+from ..controllers.nominal import resolve_models
 from ..controllers.protocol import Controller
 from ..errors import OperatingPointError, ParameterError
 from ..model.dynamics import (OUTPUT_NAMES, cylinder_offset,
@@ -41,17 +41,20 @@ from ..model.dynamics import (OUTPUT_NAMES, cylinder_offset,
 from ..model.sensors import N_MEASUREMENTS, true_measurements
 from ..simulation.closed_loop import resolve_controller
 from ..simulation.limits import check_parameters
-from .operating import (_INPUT_SCALE, _MEMORY, _OUTPUT_SCALE, _REDUCED, _REL_STEP,
-                        _STATE_SCALE, REDUCED_STATE_NAMES, OperatingPoint, _scales,
-                        operating_point)
+from .operating import INPUT_SCALE as _INPUT_SCALE, MEMORY_INDEX as _MEMORY
+from .operating import OUTPUT_SCALE as _OUTPUT_SCALE, REDUCED_INDEX as _REDUCED
+from .operating import REL_STEP as _REL_STEP, STATE_SCALE as _STATE_SCALE
+from .operating import REDUCED_STATE_NAMES, OperatingPoint, operating_point
+from .operating import typical_scales as _scales
 
-__all__ = ["linearize"]
+__all__ = ["linearize", "linear_model", "LinearModel", "plant_linear", "held_controller",
+           "checked_hold", "check_left_out", "scaled_jacobian", "system_name", "MEAS_INDEX"]
 
 # ---------------------------------------------------------------------------
 # Jacobians
 # ---------------------------------------------------------------------------
 
-def _jacobian(fun, z0, steps):
+def scaled_jacobian(fun, z0, steps):
     """Central differences of ``fun`` at ``z0``: column j uses the step steps[j]."""
     z0 = np.asarray(z0, dtype=float)
     f0 = np.asarray(fun(z0), dtype=float)
@@ -64,7 +67,7 @@ def _jacobian(fun, z0, steps):
 
 
 @dataclass(frozen=True, eq=False)
-class _Linear:
+class LinearModel:
     """A linear model in physical units with the scales of its signals."""
 
     A: np.ndarray
@@ -93,7 +96,7 @@ class _Linear:
                           outputs=list(self.outputs), name=name)
 
 
-def _plant_linear(op):
+def plant_linear(op):
     """Jacobians of the plant (reduced state, inputs u1, u2, d) at a hold."""
     p = op.params.packed()
     n = _REDUCED.size
@@ -115,9 +118,9 @@ def _plant_linear(op):
         return plant_outputs(full(z), p)
 
     steps = _REL_STEP * np.concatenate([xs, us])
-    jf = _jacobian(rhs, z0, steps)
-    jg = _jacobian(out, z0, steps)
-    return _Linear(A=jf[:, :n], B=jf[:, n:], C=jg[:, :n], D=jg[:, n:],
+    jf = scaled_jacobian(rhs, z0, steps)
+    jg = scaled_jacobian(out, z0, steps)
+    return LinearModel(A=jf[:, :n], B=jf[:, n:], C=jg[:, :n], D=jg[:, n:],
                    states=REDUCED_STATE_NAMES, inputs=("u1", "u2", "d"), outputs=OUTPUT_NAMES,
                    x_scale=xs, u_scale=us, y_scale=ys, op=op)
 
@@ -153,7 +156,7 @@ def _memory_decoupled(op):
 #: theta, theta_dot, P_Z1, P_F1, P_Z2, P_F2.
 # (the Python body of the jitted cylinder_offset: calling it would compile at import)
 _offset = getattr(cylinder_offset, "py_func", cylinder_offset)
-_MEAS_INDEX = np.array([0, 1, _offset(0) + 2, _offset(0) + 3, _offset(1) + 2, _offset(1) + 3])
+MEAS_INDEX = np.array([0, 1, _offset(0) + 2, _offset(0) + 3, _offset(1) + 2, _offset(1) + 3])
 
 
 @dataclass(frozen=True, eq=False)
@@ -208,11 +211,11 @@ def _least_squares_hold(op, evaluate, n_states, scales):
     return sol.x * scales
 
 
-def _held_controller(controller, op, gains=None, nominal=None, weights=None):
+def held_controller(controller, op, gains=None, *, nominal=None, weights=None):
     """The controller at the hold ``op`` (reference x1d = theta0, derivatives 0)."""
     params = op.params
-    nominal = nominal_parameters(params) if nominal is None else nominal
-    ctrl = resolve_controller(controller, params, nominal, gains)
+    params, nominal = resolve_models(params, nominal)
+    ctrl = resolve_controller(controller, params, nominal, gains=gains)
     pp = params.packed()
     ref = np.array([op.theta0, 0.0, 0.0, 0.0])
     index = ctrl.measurement_index
@@ -244,7 +247,7 @@ def _held_controller(controller, op, gains=None, nominal=None, weights=None):
                            measurements=tuple(ctrl.measurements), meas0=meas0)
 
 
-def _check_left_out(op, ctrl, x0, xc0):
+def check_left_out(op, ctrl, x0, xc0):
     """The controller states left out of the linear model must not act at the hold.
 
     They are the nominal stops' impact-speed memories, which at a hold do
@@ -291,13 +294,13 @@ def _loop_linear(op, ctrl):
 
     # The controller states left out (the nominal stops' impact-speed
     # memories) must not act: at a hold the nominal stops are not touched.
-    _check_left_out(op, ctrl, *split(z0))
+    check_left_out(op, ctrl, *split(z0))
 
     steps = _REL_STEP * np.concatenate([xs, us])
-    jf = _jacobian(rhs, z0, steps)
-    jg = _jacobian(out, z0, steps)
+    jf = scaled_jacobian(rhs, z0, steps)
+    jg = scaled_jacobian(out, z0, steps)
     k = n + m
-    return _Linear(A=jf[:, :k], B=jf[:, k:], C=jg[:, :k], D=jg[:, k:],
+    return LinearModel(A=jf[:, :k], B=jf[:, k:], C=jg[:, :k], D=jg[:, k:],
                    states=REDUCED_STATE_NAMES + ctrl.names, inputs=("u1", "u2"),
                    outputs=("u1_ctrl", "u2_ctrl"), x_scale=xs, u_scale=us,
                    y_scale=_scales(("u1_ctrl", "u2_ctrl"), _OUTPUT_SCALE), op=op,
@@ -314,7 +317,7 @@ def _check_linearize(theta0, controller, params, nominal):
     return theta0
 
 
-def _checked_hold(theta0, controller=None, params=None, nominal=None):
+def checked_hold(theta0, controller=None, params=None, nominal=None):
     """The hold at ``theta0`` after the argument checks, its memories checked inert."""
     theta0 = _check_linearize(theta0, controller, params, nominal)
     op = operating_point(theta0, params)
@@ -325,12 +328,20 @@ def _checked_hold(theta0, controller=None, params=None, nominal=None):
     return op
 
 
-def _linear_model(theta0, controller=None, params=None, gains=None, nominal=None,
-                  weights=None):
-    op = _checked_hold(theta0, controller, params, nominal)
+def linear_model(theta0, controller=None, params=None, *, gains=None, nominal=None,
+                 weights=None):
+    """The :class:`LinearModel` behind :func:`linearize` (same arguments), unnamed.
+
+    The plant's (``controller`` None) or the loop broken at the plant input
+    u, in physical units with the scales of its signals; the analyses built
+    on the Jacobians (margins, describing functions, the sampled loop) read
+    it instead of a named :class:`control.StateSpace`.
+    """
+    op = checked_hold(theta0, controller, params, nominal)
     if controller is None:
-        return _plant_linear(op)
-    return _loop_linear(op, _held_controller(controller, op, gains, nominal, weights))
+        return plant_linear(op)
+    ctrl = held_controller(controller, op, gains, nominal=nominal, weights=weights)
+    return _loop_linear(op, ctrl)
 
 
 def linearize(theta0, controller=None, params=None, *, gains=None, nominal=None,
@@ -448,12 +459,13 @@ def linearize(theta0, controller=None, params=None, *, gains=None, nominal=None,
     >>> loop.output_labels
     ['u1_ctrl', 'u2_ctrl']
     """
-    lin = _linear_model(theta0, controller, params, gains, nominal, weights)
+    lin = linear_model(theta0, controller, params, gains=gains, nominal=nominal,
+                       weights=weights)
     what = "plant" if controller is None else f"{getattr(controller, 'name', controller)} loop at u"
-    return lin.statespace(name=_system_name(f"{what} at {math.degrees(lin.op.theta0):.6g} deg"))
+    return lin.statespace(name=system_name(f"{what} at {math.degrees(lin.op.theta0):.6g} deg"))
 
 
-def _system_name(text):
+def system_name(text):
     """``text`` as a python-control system name: '.' (its hierarchy separator) becomes ','."""
     return text.replace(".", ",")
 

@@ -1,12 +1,13 @@
 """The RBF network along the erection references: diagnostic, gain matching, design.
 
-The drivers of :mod:`erectctl.controllers.nn` that need the planned
+The drivers of :mod:`erectctl.controllers.network_design` that need the planned
 references or closed-loop runs:
 
 * :func:`reference_samples`: the references of the cases as the controllers
   plan them (nominal model), sampled like a run;
 * :func:`diagnose`: singular values of a network's feature matrix along
-  them and its equivalent integral gain (:class:`~erectctl.controllers.nn.NetworkDiagnostic`);
+  them and its equivalent integral gain
+  (:class:`~erectctl.controllers.network_design.NetworkDiagnostic`);
 * :func:`gain_matched_gains`: RISE-TAS gains whose integral action matches
   a network's mean equivalent gain;
 * :func:`uncertainty_samples` and :func:`designed_network`: the paper's
@@ -18,23 +19,25 @@ Layer: analysis.  Imports the model, controllers and simulation layers.
 
 import numpy as np
 
+from ..controllers.gainfile import coerce_gains
 from ..controllers.gains import Gains
-from ..controllers.nn import (design_network, matched_rise_gains, network_diagnostic,
-                              paper_network)
-from ..controllers.nominal import nominal_parameters
+from ..controllers.network_design import design_network, matched_rise_gains, network_diagnostic
+from ..controllers.nn import paper_network
+from ..controllers.nominal import resolve_models
 from ..controllers.trajectory import TrajectorySpec, build_trajectory
 from ..simulation.closed_loop import DT_OUT, SETTLE, simulate
-from .operating import _check_params
+from ..errors import ParameterError
 from .uncertainty import residual_series
 
 __all__ = ["reference_inputs", "reference_samples", "diagnose", "gain_matched_gains",
-           "uncertainty_samples", "designed_network", "CASES"]
+           "uncertainty_samples", "designed_network", "network_choice", "CENTRES_CHOICES",
+           "CASES"]
 
 #: The erection cases whose references a network is diagnosed and designed on.
 CASES = (1, 2)
 
 
-def reference_inputs(case, params=None, nominal=None, dt=DT_OUT, settle=SETTLE):
+def reference_inputs(case, params=None, nominal=None, *, dt=DT_OUT, settle=SETTLE):
     """Sample times and the reference [x1d, dx1d, ddx1d, dddx1d] of a case.
 
     Planned from the nominal model, as :func:`erectctl.simulate` does, and
@@ -47,8 +50,7 @@ def reference_inputs(case, params=None, nominal=None, dt=DT_OUT, settle=SETTLE):
     t : ndarray (N,)
     ref : ndarray (4, N)
     """
-    params = _check_params(params)
-    nominal = nominal_parameters(params) if nominal is None else nominal
+    params, nominal = resolve_models(params, nominal)
     traj = build_trajectory(TrajectorySpec.for_case(case, nominal))
     t = np.arange(0.0, traj.duration + settle + 0.5 * dt, dt)
     return t, traj(t)
@@ -59,7 +61,7 @@ def reference_samples(cases=CASES, params=None, nominal=None):
     return np.concatenate([reference_inputs(c, params, nominal)[1] for c in cases], axis=1)
 
 
-def diagnose(network=None, cases=CASES, gains=None, params=None, nominal=None):
+def diagnose(network=None, cases=CASES, *, gains=None, params=None, nominal=None):
     """Feature diagnostic of ``network`` along the references of ``cases``.
 
     Parameters
@@ -77,11 +79,11 @@ def diagnose(network=None, cases=CASES, gains=None, params=None, nominal=None):
     return network_diagnostic(network, reference_samples(cases, params, nominal), gains)
 
 
-def gain_matched_gains(network=None, gains=None, cases=CASES, params=None, nominal=None,
+def gain_matched_gains(network=None, gains=None, *, cases=CASES, params=None, nominal=None,
                        which="mean"):
     """RISE-TAS gains with k2 raised so that its integral matches ``network``'s.
 
-    See :func:`erectctl.controllers.nn.matched_rise_gains`; the equivalent
+    See :func:`erectctl.controllers.network_design.matched_rise_gains`; the equivalent
     gain is averaged (or maximised, ``which="max"``) along the references
     of ``cases``.  ``gains`` are the network controller's (nn_width, gamma);
     the result keeps everything but k2.
@@ -90,7 +92,7 @@ def gain_matched_gains(network=None, gains=None, cases=CASES, params=None, nomin
     return matched_rise_gains(network, reference_samples(cases, params, nominal), gains, which)
 
 
-def uncertainty_samples(cases=CASES, controller="RISE-TAS", params=None, nominal=None,
+def uncertainty_samples(cases=CASES, controller="RISE-TAS", *, params=None, nominal=None,
                         gains=None):
     """Samples of the network input and of the lumped uncertainty along closed-loop runs.
 
@@ -104,12 +106,11 @@ def uncertainty_samples(cases=CASES, controller="RISE-TAS", params=None, nominal
     -------
     list of (case, t, ref, f)
     """
-    params = _check_params(params)
-    nominal = nominal_parameters(params) if nominal is None else nominal
+    params, nominal = resolve_models(params, nominal)
     out = []
     for case in cases:
         res = simulate(controller, case, params=params, nominal=nominal, gains=gains)
-        f = residual_series(res, params, nominal, gains)
+        f = residual_series(res, params, nominal, gains=gains)
         _t, ref = reference_inputs(case, params, nominal)
         n = min(ref.shape[1], res.t.size)
         out.append((case, res.t[:n], ref[:, :n], f[:n]))
@@ -119,11 +120,11 @@ def uncertainty_samples(cases=CASES, controller="RISE-TAS", params=None, nominal
 _DESIGNS = {}
 
 
-def designed_network(cases=CASES, params=None, nominal=None, gains=None, samples=None,
+def designed_network(cases=CASES, *, params=None, nominal=None, gains=None, samples=None,
                      **options):
     """The Section 3.3 design of the hidden layer on the references of ``cases``.
 
-    :func:`erectctl.controllers.nn.design_network` on
+    :func:`erectctl.controllers.network_design.design_network` on
     :func:`uncertainty_samples` of RISE-TAS runs (unless ``samples`` are
     given), with the input scaling and Gamma matched along
     :func:`reference_samples`.  The result of a call without ``samples`` is
@@ -135,7 +136,7 @@ def designed_network(cases=CASES, params=None, nominal=None, gains=None, samples
         The reference gains (RISE integral, the paper network's width and
         Gamma whose mean equivalent gain is matched).
     **options
-        Passed to :func:`~erectctl.controllers.nn.design_network`
+        Passed to :func:`~erectctl.controllers.network_design.design_network`
         (candidates, seed, tolerance, n_blocks, width_factor).
 
     Returns
@@ -143,17 +144,44 @@ def designed_network(cases=CASES, params=None, nominal=None, gains=None, samples
     NetworkDesign
         ``.network`` for ``centres=``, ``.gains(base)`` for the width and Gamma.
     """
-    params = _check_params(params)
-    nominal = nominal_parameters(params) if nominal is None else nominal
-    gains = Gains() if gains is None else gains
+    params, nominal = resolve_models(params, nominal)
+    gains = coerce_gains("RISE-NN-TAS", gains)
     key = None
     if samples is None:
         key = (tuple(cases), params, nominal, gains, tuple(sorted(options.items())))
         if key in _DESIGNS:
             return _DESIGNS[key]
-        samples = uncertainty_samples(cases, "RISE-TAS", params, nominal, gains)
+        samples = uncertainty_samples(cases, "RISE-TAS", params=params, nominal=nominal,
+                                      gains=gains)
     design = design_network([(s[2], s[3]) for s in samples],
-                            reference_samples(cases, params, nominal), gains, **options)
+                            reference_samples(cases, params, nominal), gains=gains,
+                            **options)
     if key is not None:
         _DESIGNS[key] = design
     return design
+
+
+#: Hidden layers of RISE-NN-TAS that :func:`network_choice` knows.
+CENTRES_CHOICES = ("paper", "designed")
+
+
+def network_choice(centres="paper", params=None, nominal=None, gains=None):
+    """(network, gains) of RISE-NN-TAS for ``centres`` in :data:`CENTRES_CHOICES`.
+
+    ``"paper"``: the paper's centres and ``gains`` (default :class:`Gains`);
+    ``"designed"``: :func:`designed_network` (K-means on the scaled input,
+    Section 3.3), with its width and Gamma in the gains.
+
+    Raises
+    ------
+    ParameterError
+        For ``centres`` not in :data:`CENTRES_CHOICES`.
+    """
+    gains = Gains() if gains is None else gains
+    if centres == "paper":
+        return paper_network(), gains
+    if centres == "designed":
+        design = designed_network(params=params, nominal=nominal, gains=gains)
+        return design.network, design.gains(gains)
+    raise ParameterError(f"centres = {centres!r} is not one of {list(CENTRES_CHOICES)}")
+

@@ -19,20 +19,21 @@ from ..controllers.gains import (C_BETA, C_CENTRES, C_EPS_STAGE, C_K2, C_NN_N, C
 from ..controllers.gainfile import coerce_gains
 from ..controllers.nn import (N_INPUT, network_input, network_input_rate, rbf_features,
                               rbf_features_rate)
-from ..controllers.nominal import nominal_acceleration, nominal_stop_force, nominal_thrust
+from ..controllers.nominal import (nominal_acceleration, nominal_stop_force, nominal_thrust,
+                                   resolve_models)
 from ..errors import ParameterError
 from ..model import packing as L
 from ..model.dynamics import N_STATES, OUTPUT_NAMES, cylinder_offset, plant_rhs
 from ..model.kinematics import cylinder_extension
+from ..model.parameters import resolve_parameters
 from ..simulation.closed_loop import closed_loop_problem
 from ..simulation.fused import signal_names
-from .linear import _MEAS_INDEX
-from .operating import _check_params
+from .linear import MEAS_INDEX
 
 __all__ = ["acceleration_residual", "residual_series", "run_states", "bound_estimates",
            "RiseBoundCheck", "rise_bound_check"]
 
-_PZ1, _PF1, _PZ2, _PF2 = (int(i) for i in _MEAS_INDEX[2:])
+_PZ1, _PF1, _PZ2, _PF2 = (int(i) for i in MEAS_INDEX[2:])
 
 
 @njit
@@ -79,21 +80,19 @@ def run_states(result, params=None, nominal=None):
     python-control engine's states are reordered by name.
     """
     from ..blocks import closed_loop
-    from ..controllers.nominal import nominal_parameters
     from ..model.dynamics import STATE_NAMES
-    params = _check_params(params)
+    params, nominal = resolve_models(params, nominal)
     X = np.asarray(result.states, dtype=float)
     if result.engine == "compiled":
         return X[:, :N_STATES], X[:, N_STATES:]
-    nominal = nominal_parameters(params) if nominal is None else nominal
-    sys_ = closed_loop(result.controller, result.case, params, nominal)
+    sys_ = closed_loop(result.controller, result.case, params=params, nominal=nominal)
     idx = sys_.state_index
     plant = X[:, [idx[f"plant_{name}"] for name in STATE_NAMES]]
     ctrl = [label for label in sys_.state_labels if label.startswith("ctrl_")]
     return plant, X[:, [idx[label] for label in ctrl]]
 
 
-def residual_series(result, params=None, nominal=None, gains=None, disturbance=True):
+def residual_series(result, params=None, nominal=None, *, gains=None, disturbance=True):
     """:func:`acceleration_residual` at every sample of a model-based run [rad/s^2].
 
     The lumped uncertainty in the controller's normalisation (the units of
@@ -116,12 +115,10 @@ def residual_series(result, params=None, nominal=None, gains=None, disturbance=T
     ValueError
         For a PID-CC run (it has no nominal model of the dynamics).
     """
-    from ..controllers.nominal import nominal_parameters
     if result.controller == "PID-CC":
         raise ValueError("the lumped uncertainty needs a model-based controller's run, "
                          "got PID-CC")
-    params = _check_params(params)
-    nominal = nominal_parameters(params) if nominal is None else nominal
+    params, nominal = resolve_models(params, nominal)
     gains = coerce_gains(result.controller, gains)
     plant, ctrl = run_states(result, params, nominal)
     pp, pn = params.packed(), nominal.packed()
@@ -161,8 +158,8 @@ def _closed_loop_run(kind, case, gains, params, nominal, disturbance, dt):
     from scipy.integrate import solve_ivp
 
 
-    prob = closed_loop_problem(kind, case, params, nominal, coerce_gains(kind, gains), None,
-                               disturbance)
+    prob = closed_loop_problem(kind, case, params=params, nominal=nominal,
+                               gains=coerce_gains(kind, gains), disturbance=disturbance)
     traj, p, x0 = prob.traj, prob.p, prob.x0
     t_final = traj.duration + 1.0
     sol = solve_ivp(prob.rhs, (0.0, t_final), x0, method="LSODA", rtol=1e-7, atol=1e-9,
@@ -182,7 +179,7 @@ def _savgol_derivative(y, dt, window):
     return savgol_filter(y, n, 3, deriv=1, delta=dt, mode="interp")
 
 
-def bound_estimates(t, n_d, n_b=None, mask=None, window=0.05):
+def bound_estimates(t, n_d, n_b=None, *, mask=None, window=0.05):
     """Estimates of the bounds sigma_1..sigma_4 of Property 1 (Eq. 44) from signals.
 
     Parameters
@@ -284,7 +281,7 @@ def _first_time(t, cond):
     return float(t[idx[0]]) if idx.size else math.nan
 
 
-def rise_bound_check(controller="RISE-NN-TAS", case=1, gains=None, params=None, *,
+def rise_bound_check(controller="RISE-NN-TAS", case=1, gains=None, *, params=None,
                      nominal=None, disturbance=True, exclude=2.0, window=0.05, dt=1e-3):
     """Estimate sigma_1..sigma_4 from a closed-loop erection and test Eq. 53.
 
@@ -353,7 +350,7 @@ def rise_bound_check(controller="RISE-NN-TAS", case=1, gains=None, params=None, 
     the true mass -- the same check gave sigma_1 = 8.13, sigma_3 = 547.3 and
     beta >= 62.9.)
     """
-    params = _check_params(params)
+    params = resolve_parameters(params)
     if controller not in ("RISE-NN-TAS", "RISE-TAS", "RFC-TAS"):
         raise ParameterError(f"rise_bound_check needs a model-based controller "
                              f"(RISE-NN-TAS, RISE-TAS, RFC-TAS), got {controller!r}")

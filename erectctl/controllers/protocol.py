@@ -54,15 +54,17 @@ import math
 import re
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 from numba import types
 from numba.core.registry import CPUDispatcher
 
 from ..errors import ParameterError
-from ..model.dynamics import STATE_NAMES
+from ..model.dynamics import INPUT_NAMES, OUTPUT_NAMES, STATE_NAMES
 from ..model.sensors import MEASUREMENT_NAMES
 
-__all__ = ["Controller", "LAW_TYPE", "REFERENCE_NAMES", "MEASUREMENT_NAMES", "law_signature"]
+__all__ = ["Controller", "LAW_TYPE", "REFERENCE_NAMES", "MEASUREMENT_NAMES", "RESERVED_NAMES",
+           "law_signature", "is_law", "check_output_names", "check_law_bounds", "PROBE_TAIL"]
 
 #: The reference a law receives, in order.
 REFERENCE_NAMES = ("x1d", "dx1d", "ddx1d", "dddx1d")
@@ -87,6 +89,114 @@ def _names(what, values, owner):
     if dup:
         raise ParameterError(f"{owner}: {what} has duplicate names {dup}")
     return values
+
+
+def is_law(law):
+    """True if ``law`` can be a controller's law: a numba dispatcher, or any Python
+    function when numba's JIT is disabled (``NUMBA_DISABLE_JIT=1``: ``njit`` then
+    returns the function itself, which every engine runs as Python)."""
+    if isinstance(law, CPUDispatcher):
+        return True
+    return bool(numba.config.DISABLE_JIT) and callable(law)
+
+
+def _check_name(name):
+    """The owner label of the messages, after checking the controller's name."""
+    if not isinstance(name, str) or not name.strip():
+        raise ParameterError(f"controller name must be a non-empty string, got {name!r}")
+    return f"controller {name!r}"
+
+
+def _check_law(owner, law):
+    if not is_law(law):
+        raise ParameterError(f"{owner}: law must be a numba-compiled function (decorate "
+                             f"it with erectctl.njit), got {type(law).__name__}")
+
+
+def _check_parameters(owner, params, parameter_names):
+    """(read-only vector, names) of the parameters given as a dict or a vector."""
+    if isinstance(params, dict):
+        names = _names("parameter names", tuple(params), owner)
+        values = [params[k] for k in names]
+    else:
+        values = params
+        if parameter_names is None:
+            names = tuple(f"p{i}" for i in range(len(np.atleast_1d(params))))
+        else:
+            names = tuple(parameter_names)
+    try:
+        cp = np.array(values, dtype=float).ravel()
+    except (TypeError, ValueError):
+        raise ParameterError(f"{owner}: parameters must be real numbers, got "
+                             f"{values!r}") from None
+    if len(names) != cp.size:
+        raise ParameterError(f"{owner}: {cp.size} parameters but {len(names)} names")
+    bad = [n for n, v in zip(names, cp) if not math.isfinite(v)]
+    if bad:
+        raise ParameterError(f"{owner}: parameter(s) {bad} are not finite")
+    cp.setflags(write=False)
+    return cp, names
+
+
+def _check_measurements(owner, measurements):
+    meas = _names("measurements", measurements, owner)
+    unknown = [m for m in meas if m not in MEASUREMENT_NAMES]
+    if unknown:
+        raise ParameterError(f"{owner}: unknown measurement(s) {unknown}; a controller "
+                             f"may read {', '.join(MEASUREMENT_NAMES)}")
+    return meas
+
+
+def _check_states(owner, states):
+    states = _names("states", states, owner)
+    clash = sorted(set(states) & set(STATE_NAMES))
+    if clash:
+        raise ParameterError(f"{owner}: state names {clash} are plant states; choose "
+                             f"other names")
+    return states
+
+
+def _check_outputs(owner, outputs):
+    outputs = _names("outputs", outputs, owner)
+    if outputs[:2] != ("u1", "u2"):
+        raise ParameterError(f"{owner}: outputs must start with 'u1', 'u2' (the pump "
+                             f"commands [V]), got {outputs!r}")
+    clash = sorted(set(outputs) & set(REFERENCE_NAMES + MEASUREMENT_NAMES))
+    if clash:
+        raise ParameterError(f"{owner}: output names {clash} clash with input names")
+    return outputs
+
+
+def _check_x0(owner, x0_given, states):
+    x0 = np.zeros(len(states)) if x0_given is None else np.array(x0_given, dtype=float)
+    if x0.shape != (len(states),) or not np.all(np.isfinite(x0)):
+        raise ParameterError(f"{owner}: x0 must be {len(states)} finite numbers, got "
+                             f"{x0_given!r}")
+    x0.setflags(write=False)
+    return x0
+
+
+def _check_scales(owner, given, states):
+    scales = np.ones(len(states)) if given is None else np.array(given, dtype=float)
+    if scales.shape != (len(states),) or not np.all(scales > 0) \
+            or not np.all(np.isfinite(scales)):
+        raise ParameterError(f"{owner}: state_scales must be {len(states)} positive "
+                             f"numbers, got {given!r}")
+    scales.setflags(write=False)
+    return scales
+
+
+def _check_hold_state(owner, hold_state):
+    if hold_state is not None and not callable(hold_state):
+        raise ParameterError(f"{owner}: hold_state must be callable")
+
+
+def _check_linear_states(owner, given, states):
+    keep = states if given is None else _names("linear_states", given, owner)
+    extra = [s for s in keep if s not in states]
+    if extra:
+        raise ParameterError(f"{owner}: linear_states {extra} are not states")
+    return keep
 
 
 @dataclass(frozen=True, eq=False)
@@ -154,79 +264,24 @@ class Controller:
     info: dict = field(default_factory=dict, repr=False)
 
     def __post_init__(self):
-        if not isinstance(self.name, str) or not self.name.strip():
-            raise ParameterError(f"controller name must be a non-empty string, got "
-                                 f"{self.name!r}")
-        owner = f"controller {self.name!r}"
-        if not isinstance(self.law, CPUDispatcher):
-            raise ParameterError(f"{owner}: law must be a numba-compiled function (decorate "
-                                 f"it with erectctl.njit), got {type(self.law).__name__}")
-        params = self.parameters
-        if isinstance(params, dict):
-            names = _names("parameter names", tuple(params), owner)
-            values = [params[k] for k in names]
-        else:
-            if self.parameter_names is None:
-                values = params
-                names = tuple(f"p{i}" for i in range(len(np.atleast_1d(params))))
-            else:
-                names = tuple(self.parameter_names)
-                values = params
-        try:
-            cp = np.array(values, dtype=float).ravel()
-        except (TypeError, ValueError):
-            raise ParameterError(f"{owner}: parameters must be real numbers, got "
-                                 f"{values!r}") from None
-        if len(names) != cp.size:
-            raise ParameterError(f"{owner}: {cp.size} parameters but {len(names)} names")
-        bad = [n for n, v in zip(names, cp) if not math.isfinite(v)]
-        if bad:
-            raise ParameterError(f"{owner}: parameter(s) {bad} are not finite")
-        cp.setflags(write=False)
-        object.__setattr__(self, "parameters", cp)
-        object.__setattr__(self, "parameter_names", names)
-        meas = _names("measurements", self.measurements, owner)
-        unknown = [m for m in meas if m not in MEASUREMENT_NAMES]
-        if unknown:
-            raise ParameterError(f"{owner}: unknown measurement(s) {unknown}; a controller "
-                                 f"may read {', '.join(MEASUREMENT_NAMES)}")
-        object.__setattr__(self, "measurements", meas)
-        states = _names("states", self.states, owner)
-        clash = sorted(set(states) & set(STATE_NAMES))
-        if clash:
-            raise ParameterError(f"{owner}: state names {clash} are plant states; choose "
-                                 f"other names")
-        object.__setattr__(self, "states", states)
-        outputs = _names("outputs", self.outputs, owner)
-        if outputs[:2] != ("u1", "u2"):
-            raise ParameterError(f"{owner}: outputs must start with 'u1', 'u2' (the pump "
-                                 f"commands [V]), got {outputs!r}")
-        clash = sorted(set(outputs) & set(REFERENCE_NAMES + MEASUREMENT_NAMES))
-        if clash:
-            raise ParameterError(f"{owner}: output names {clash} clash with input names")
-        object.__setattr__(self, "outputs", outputs)
-        x0 = np.zeros(len(states)) if self.x0 is None else np.array(self.x0, dtype=float)
-        if x0.shape != (len(states),) or not np.all(np.isfinite(x0)):
-            raise ParameterError(f"{owner}: x0 must be {len(states)} finite numbers, got "
-                                 f"{self.x0!r}")
-        x0.setflags(write=False)
-        object.__setattr__(self, "x0", x0)
-        scales = (np.ones(len(states)) if self.state_scales is None
-                  else np.array(self.state_scales, dtype=float))
-        if scales.shape != (len(states),) or not np.all(scales > 0) \
-                or not np.all(np.isfinite(scales)):
-            raise ParameterError(f"{owner}: state_scales must be {len(states)} positive "
-                                 f"numbers, got {self.state_scales!r}")
-        scales.setflags(write=False)
-        object.__setattr__(self, "state_scales", scales)
-        keep = states if self.linear_states is None else _names("linear_states",
-                                                               self.linear_states, owner)
-        extra = [s for s in keep if s not in states]
-        if extra:
-            raise ParameterError(f"{owner}: linear_states {extra} are not states")
-        object.__setattr__(self, "linear_states", keep)
-        if self.hold_state is not None and not callable(self.hold_state):
-            raise ParameterError(f"{owner}: hold_state must be callable")
+        owner = _check_name(self.name)
+        _check_law(owner, self.law)
+        cp, names = _check_parameters(owner, self.parameters, self.parameter_names)
+        self._set(parameters=cp, parameter_names=names)
+        self._set(measurements=_check_measurements(owner, self.measurements))
+        self._set(states=_check_states(owner, self.states))
+        self._set(outputs=_check_outputs(owner, self.outputs))
+        self._set(x0=_check_x0(owner, self.x0, self.states))
+        self._set(state_scales=_check_scales(owner, self.state_scales, self.states))
+        self._set(linear_states=_check_linear_states(owner, self.linear_states, self.states))
+        _check_hold_state(owner, self.hold_state)
+        check_output_names(self)
+        check_law_bounds(self)
+
+    def _set(self, **values):
+        """Store checked values on the frozen instance."""
+        for name, value in values.items():
+            object.__setattr__(self, name, value)
 
     # -- numbers -----------------------------------------------------------
     @property
@@ -294,3 +349,159 @@ class Controller:
         """Positions of the declared measurements in :data:`MEASUREMENT_NAMES`."""
         return np.array([MEASUREMENT_NAMES.index(m) for m in self.measurements],
                         dtype=np.int64)
+
+
+# -- checks of a controller against the loop it runs in -----------------------------
+
+#: Signal names a controller output may not take: the plant's outputs and states, the
+#: reference, the measurements, the disturbance ``d`` and the run's derived
+#: ``tracking_error`` (:mod:`erectctl.simulation.results`).  The engines keep every
+#: signal of a run under one name, so a controller output of one of these names would
+#: replace the plant's signal (compiled engine) or duplicate a label (python-control).
+_RESERVED_KINDS = (("plant output", OUTPUT_NAMES), ("plant state", STATE_NAMES),
+                   ("reference signal", REFERENCE_NAMES), ("measurement", MEASUREMENT_NAMES),
+                   ("loop input", tuple(n for n in INPUT_NAMES if n not in ("u1", "u2"))),
+                   ("derived run signal", ("tracking_error",)))
+RESERVED_NAMES = tuple(dict.fromkeys(n for _kind, names in _RESERVED_KINDS for n in names))
+
+
+def check_output_names(ctrl):
+    """Refuse controller outputs (u1, u2 aside) named like a signal of the loop.
+
+    Parameters
+    ----------
+    ctrl : Controller
+        The controller (its :attr:`~Controller.outputs` are checked against
+        :data:`RESERVED_NAMES`).
+
+    Raises
+    ------
+    ParameterError
+        Naming each clashing output and what it clashes with.
+    """
+    clashes = []
+    for name in ctrl.outputs[2:]:
+        what = [kind for kind, names in _RESERVED_KINDS if name in names]
+        if what:
+            clashes.append(f"{name!r} ({' and '.join(what)})")
+    if clashes:
+        raise ParameterError(f"controller {ctrl.name!r}: output name(s) {', '.join(clashes)} "
+                             f"clash with signals of the loop; give the diagnostic another "
+                             f"name (e.g. with a prefix)")
+
+
+#: Entries the probe call of :func:`check_law_bounds` puts after each vector it passes.
+PROBE_TAIL = 256
+# the probe point: t [s]; reference [rad, rad/s, rad/s^2, rad/s^3]; measurements in the
+# order of MEASUREMENT_NAMES [rad, rad/s, Pa, Pa, Pa, Pa, m, m], near a 30 deg hold in motion
+_PROBE_T = 1.0
+_PROBE_REF = (0.53, 0.05, 0.01, 0.001)
+_PROBE_MEAS = dict(zip(MEASUREMENT_NAMES, (0.52, 0.045, 2.6e6, 1.0e6, 3.0e6, 1.0e6,
+                                           1.34, 1.338)))
+# tail fills compared with the finite baseline 0: NaN propagates through products with
+# zero, the two numbers flip comparisons and min/max either way
+_PROBE_FILLS = (float("nan"), 0.5, -1.0e6)
+
+
+def _probe(ctrl, tails, out_fill):
+    """Call the law once on exact-length views of longer buffers; (y, dxc) buffers, whole.
+
+    ``tails`` maps "states", "reference", "measurements", "parameters" to the
+    fill of that buffer's tail (default 0); ``y`` and ``dxc`` are prefilled
+    with ``out_fill`` over their whole length.
+    """
+    vectors = {"states": ctrl.x0, "reference": _PROBE_REF,
+               "measurements": [_PROBE_MEAS[m] for m in ctrl.measurements],
+               "parameters": ctrl.parameters}
+    views = []
+    for what, values in vectors.items():
+        n = len(values)
+        buf = np.full(n + PROBE_TAIL, tails.get(what, 0.0))
+        buf[:n] = values
+        views.append(buf[:n])
+    y = np.full(ctrl.n_outputs + PROBE_TAIL, out_fill)
+    dxc = np.full(ctrl.n_states + PROBE_TAIL, out_fill)
+    try:
+        ctrl.law(_PROBE_T, *views, y[:ctrl.n_outputs], dxc[:ctrl.n_states])
+    except Exception as exc:  # noqa: BLE001 -- the law's own error (or numba's typing error)
+        raise ParameterError(f"controller {ctrl.name!r}: the law failed when called at "
+                             f"t = {_PROBE_T} s near a 30 deg hold: "
+                             f"{type(exc).__name__}: {exc}") from None
+    return y, dxc
+
+
+#: The law's argument holding each vector.
+_ARGUMENT = {"states": "xc", "reference": "ref", "measurements": "meas", "parameters": "cp"}
+
+
+def _same(a, b):
+    return np.array_equal(a, b, equal_nan=True)
+
+
+def _unwritten(ctrl, y0, dxc0):
+    """Names of the outputs and state rates the law leaves as ``y0``, ``dxc0`` had them
+    (NaN): those that change when the buffers start at 0 instead."""
+    y1, dxc1 = _probe(ctrl, {}, 0.0)
+    return ([ctrl.outputs[i] for i in range(ctrl.n_outputs) if not _same(y0[i], y1[i])]
+            + [f"d{ctrl.states[i]}/dt" for i in range(ctrl.n_states)
+               if not _same(dxc0[i], dxc1[i])])
+
+
+def check_law_bounds(ctrl):
+    """Refuse a law that reads or writes beyond the vectors its controller declares.
+
+    The law is called (compiled, as every engine calls it) at one plausible
+    point of an erection (t = 1 s, near a 30 deg hold, the controller's
+    ``x0`` and parameters) with each input vector (states, reference,
+    measurements, parameters) an exact-length view of a longer buffer, as in
+    the engines, where the vector is followed by other data.  numba does not
+    check bounds, so a read past the end gets the tail of the buffer: the
+    outputs are compared between a tail of zeros and tails of NaN, 0.5 and
+    -1e6.  Any change means the law reads past the end of that vector.  The
+    tails of ``y`` and ``dxc`` are checked to be untouched (no write past
+    the end), and the declared entries to be written (same result with
+    ``y``, ``dxc`` prefilled with NaN and with 0).
+
+    Limits: one point of the state space, so a read only on a branch not
+    taken there (e.g. only once the load has landed) is not seen; reads more
+    than :data:`PROBE_TAIL` entries past the end are not seen (they read
+    other memory in the probe as in the run); a read whose value has no
+    effect on the outputs at the point (a dead read) is not reported.  Cost:
+    ten calls of the compiled law (microseconds); the first controller of a
+    law in a process loads the law's compiled code from the disk cache (on
+    a warm cache about 10-30 ms for the paper's RISE law; compiled once on a
+    cold cache), the same code the python-control engine and
+    :meth:`Controller.evaluate` use.
+
+    Parameters
+    ----------
+    ctrl : Controller
+        The controller.
+
+    Raises
+    ------
+    ParameterError
+        Naming the vector read past its end (with its declared length), the
+        outputs or state rates written past the end or not written, or the
+        law's own error at the probe point.
+    """
+    owner = f"controller {ctrl.name!r}"
+    y0, dxc0 = _probe(ctrl, {}, float("nan"))
+    sizes = {"states": ctrl.n_states, "reference": len(REFERENCE_NAMES),
+             "measurements": len(ctrl.measurements), "parameters": ctrl.parameters.size}
+    for what, n in sizes.items():
+        for fill in _PROBE_FILLS:
+            y, dxc = _probe(ctrl, {what: fill}, float("nan"))
+            if not (_same(y, y0) and _same(dxc, dxc0)):
+                raise ParameterError(
+                    f"{owner}: the law reads past the end of {_ARGUMENT[what]} (its "
+                    f"{what}: {n} declared); a law may read only the entries its "
+                    f"controller declares")
+    n_out, n_st = ctrl.n_outputs, ctrl.n_states
+    if not (np.all(np.isnan(y0[n_out:])) and np.all(np.isnan(dxc0[n_st:]))):
+        raise ParameterError(f"{owner}: the law writes past the end of y (it declares "
+                             f"{n_out} outputs) or of dxc ({n_st} states)")
+    unwritten = _unwritten(ctrl, y0, dxc0)
+    if unwritten:
+        raise ParameterError(f"{owner}: the law does not write {', '.join(unwritten)}; it "
+                             f"must write every entry of y and dxc at every call")
