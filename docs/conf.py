@@ -12,6 +12,7 @@ outputs stored in them; they are never executed here (the test suite runs
 them, ``tests/test_notebooks.py``).
 """
 
+import inspect
 import re
 import sys
 from pathlib import Path
@@ -97,9 +98,9 @@ def _write_api_pages():
         module = importlib.import_module(name)
         lines = [f"``{name}``", "=" * (len(name) + 4), "", f".. automodule:: {name}", ""]
         parent, _, last = name.rpartition(".")
-        if getattr(importlib.import_module(parent), last, module) is not module:
-            # the package's attribute of that name is a function (erectctl.campaign.run):
-            # the name denotes it, and the module page is not a target
+        if last in getattr(importlib.import_module(parent), "__all__", ()):
+            # the package exports a function of that name (erectctl.campaign.run,
+            # erectctl.reports.discussion): the name denotes it, not the module
             lines[-1:] = ["   :no-index:", ""]
         lines += [f".. currentmodule:: {name}", ""]
         for member in module.__all__:
@@ -180,6 +181,18 @@ nitpick_ignore = [
 def _lookup(fullname):
     """The Python object named ``fullname`` (a module, then attributes), or None."""
     import importlib
+    import inspect
+    parent_name, _, last = fullname.rpartition(".")
+    try:
+        parent = importlib.import_module(parent_name) if parent_name else None
+    except ImportError:
+        parent = None
+    if parent is not None and last in getattr(parent, "__all__", ()):
+        # the package's public name, also where a submodule has the same name
+        obj = getattr(parent, last)
+        if inspect.ismodule(obj) and hasattr(parent, "__getattr__"):
+            obj = parent.__getattr__(last)
+        return obj
     parts = fullname.split(".")
     for i in range(len(parts), 0, -1):
         try:
@@ -274,6 +287,15 @@ def _resolve_in_package(app, env, node, contnode):
 _MODULUS = re.compile(r"(?<![\w`\\|])\|([^|`\n]+?)\|(?![\w`|])")
 
 
+def _drop_type_docstrings(app, what, name, obj, options, lines):
+    """A constant without a doc comment shows nothing, not the docstring of its
+    type (a numpy array's would be numpy's own ndarray documentation)."""
+    if what in ("data", "attribute") and lines:
+        own = type(obj).__doc__
+        if own and "\n".join(lines).strip() == inspect.cleandoc(own).strip():
+            lines[:] = []
+
+
 def _escape_moduli(app, what, name, obj, options, lines):
     """Keep ``|x|`` as written: escape the bars so that reST shows them."""
     for i, line in enumerate(lines):
@@ -287,6 +309,7 @@ def _escape_moduli(app, what, name, obj, options, lines):
 
 
 def setup(app):
+    app.connect("autodoc-process-docstring", _drop_type_docstrings, priority=390)
     app.connect("autodoc-process-docstring", _escape_moduli, priority=400)
     app.connect("config-inited", _xref_aliases, priority=400)
     app.connect("missing-reference", _resolve_in_package)
