@@ -27,7 +27,6 @@ import time
 import numpy as np
 
 import erectctl
-from erectctl.simulation import fused
 from erectctl.blocks import closed_loop, closed_loop_initial_state
 from erectctl.simulation import DT_OUT, SETTLE, closed_loop_problem
 from erectctl.simulation.cvode import integrate

@@ -447,7 +447,8 @@ def energy_flow_figure(t, grouped, stored, *, pump_work, residual, path=None, ti
     t : ndarray
         Times [s].
     grouped : dict
-        {group: cumulative work [J] along t} (:meth:`erectctl.analysis.energy.PowerBalance.grouped`).
+        {group: cumulative work [J] along t}
+        (:meth:`erectctl.analysis.energy.PowerBalance.grouped`).
     stored : ndarray
         E(t) - E(0) [J].
     pump_work : float

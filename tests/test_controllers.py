@@ -424,7 +424,9 @@ def test_flow_law_charged_circuit(theta_deg):
     xp = cylinder_extension(theta, GEO)
     xp_dot = lever_arm(theta, GEO)[0] * theta_dot
     AZ, AF, VZ, VF = _stage_areas_and_volumes(xp)
-    sm = lambda x: 0.5 * (1.0 + math.tanh(x / fl.eps_p))
+    def sm(x):
+        return 0.5 * (1.0 + math.tanh(x / fl.eps_p))
+
     gZ = fl.G_charge * sm(fl.P_charge - PZ) + fl.G_shuttle * sm(PF - PZ - fl.P_shift)
     gF = fl.G_charge * sm(fl.P_charge - PF) + fl.G_shuttle * sm(PZ - PF - fl.P_shift)
     wZ, wF = 1 / (1 + fl.beta_e * gZ / (VZ * k)), 1 / (1 + fl.beta_e * gF / (VF * k))

@@ -306,8 +306,8 @@ def test_discrete_margins_api_and_table():
     assert set(m["loops"]) == set(an.LOOPS)
     for v in m["loops"].values():
         assert v["gain_crossover"] <= m["nyquist"]
-    rows = an.discrete_margins_table((30.0,), "RFC-TAS", (1e-3, 2e-3), delay=lambda T: T / 2, sensors=s,
-                                     as_frame=False)
+    rows = an.discrete_margins_table((30.0,), "RFC-TAS", (1e-3, 2e-3), delay=lambda T: T / 2,
+                                     sensors=s, as_frame=False)
     assert len(rows) == 8 and {r["sample_time"] for r in rows} == {1e-3, 2e-3}
     same = [r for r in rows if r["sample_time"] == 2e-3 and r["loop"] == "common"][0]
     assert same["phase_margin_deg"] == pytest.approx(

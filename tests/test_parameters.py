@@ -110,7 +110,7 @@ def test_positive_fields_reject_nonpositive_and_nonfinite(group, name):
 @pytest.mark.parametrize("group,name", POSITIVE + NONNEGATIVE)
 def test_numeric_fields_reject_wrong_types(group, name):
     bad = list(WRONG_TYPES)
-    if not (group, name) in (("mechanism", "L6"), ("cylinder", "stroke2"), ("fluid", "G_shuttle"),
+    if (group, name) not in (("mechanism", "L6"), ("cylinder", "stroke2"), ("fluid", "G_shuttle"),
                              ("fluid", "replenish"), ("fluid", "G_charge"), ("fluid", "P_shift")):
         bad.append(None)  # None only means "derive it" (or "the circuit's preset")
     for value in bad:

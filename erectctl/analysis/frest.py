@@ -563,7 +563,8 @@ def _timeline(traj, angle, params, *, motion, period, periods, transient, settle
 def estimate_frequency_response(controller, *, angle, loop="common", motion=False,
                                 amplitude=1e-2, frequencies=None, resolution=None,
                                 periods=None, transient=None, settle=3.0, baseline=True,
-                                coherence_min=0.9, params=None, nominal=None, gains=None, rtol=1e-8, seed=0):
+                                coherence_min=0.9, params=None, nominal=None, gains=None,
+                                rtol=1e-8, seed=0):
     """The loop transfer function L(jw) measured on the compiled nonlinear closed loop.
 
     A periodic multisine r(t) is added at the plant input, at the break

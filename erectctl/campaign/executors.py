@@ -18,7 +18,8 @@ are deterministic and nothing depends on their order).
   once.
 * :class:`DaskExecutor`: a :class:`distributed.Client` on a running Dask
   scheduler (``tcp://host:port``) or a client given by the caller (e.g. on a
-  :class:`distributed.LocalCluster`).  Each chunk is one task.  The workers must import the same version of
+  :class:`distributed.LocalCluster`).  Each chunk is one task.  The workers must import the
+  same version of
   erectctl (the package must be installed where they run); one thread per
   worker process suits the runs (they hold the GIL).
 

@@ -152,7 +152,8 @@ def network_lines(study):
            f"- {study.designed.summary()}.", "",
            f"Designed centres (`erectctl.analysis.designed_network`, `erectctl simulate "
            f"--centres designed`): the paper's Section 3.3 procedure on the network input "
-           f"scaled to [0, 1] along the references (offset {np.round(d.network.offset, 4).tolist()}, "
+           f"scaled to [0, 1] along the references "
+           f"(offset {np.round(d.network.offset, 4).tolist()}, "
            f"scale {np.round(d.network.scale, 4).tolist()}); K-means on it; the number of "
            f"neurons from the validation RMS error [rad/s^2] of a least-squares fit of the "
            f"lumped uncertainty Delta_d / Jbar0 of RISE-TAS runs (even/odd time blocks) - "
@@ -173,7 +174,8 @@ def network_lines(study):
                    f"{r.r_integral:.3f} |")
     out.append("")
     for case in sorted({r.case for r in study.rows}):
-        a, b = study.row(case, "RISE-NN-TAS paper centres"), study.row(case, "RISE-TAS gain-matched")
+        a = study.row(case, "RISE-NN-TAS paper centres")
+        b = study.row(case, "RISE-TAS gain-matched")
         dev = max(abs(getattr(a.tracking, k) / getattr(b.tracking, k) - 1.0)
                   for k in ("Me", "mu", "sigma"))
         dev_s = abs(a.sync.Me / b.sync.Me - 1.0)
