@@ -2,7 +2,7 @@
 
 State vector (22 entries, names in :data:`STATE_NAMES`):
 
-====  ==============  =========================================================
+===== ============== =========================================================
  0    theta           erection angle [rad]
  1    theta_dot       erection rate [rad/s]
  2,3  omega1(_dot)    twist angle omega1 of Eq. 9 [rad] and rate [rad/s]
@@ -15,7 +15,7 @@ State vector (22 entries, names in :data:`STATE_NAMES`):
 11+8k v0_stage        ... first stage on its extended stop (the stage change) [m/s]
 12+8k v0_seat         ... second stage on its seat in the first stage [m/s]
 13+8k v0_end          ... second stage on its extended stop (in position) [m/s]
-====  ==============  =========================================================
+===== ============== =========================================================
 
 Each cylinder k has its own extension x_pk = x_p(theta) -/+ l_k xi with the
 twist xi = omega1 cos(psi) + omega2 sin(psi) (Eq. 7 projected on the thrust
