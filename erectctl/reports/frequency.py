@@ -21,7 +21,7 @@ Sections:
 3. loop-at-a-time margins at u1, u2, common and differential mode
    (:func:`erectctl.analysis.margins_table`) and their plot against the angle
    (:func:`erectctl.analysis.plot_margins`);
-3b. the same margins of the sampled-data loop at :data:`SAMPLE_TIMES` (1 kHz,
+   3b. the same margins of the sampled-data loop at :data:`SAMPLE_TIMES` (1 kHz,
    500 Hz) with :func:`erectctl.model.sensors.realistic_sensors` and a
    computation delay of :data:`DELAY_FRACTION` T
    (:func:`erectctl.analysis.discrete_margins_table`), what the hold, the
@@ -29,7 +29,7 @@ Sections:
    sample time at which each loop loses stability
    (:func:`erectctl.analysis.stability_limit`) and the sensor noise on the
    commands (:func:`erectctl.analysis.measurement_noise`);
-3c. the limit cycles the describing functions predict with the Coulomb
+   3c. the limit cycles the describing functions predict with the Coulomb
    friction and the pump saturation, beside the oscillation measured in the
    time-domain runs of Section 6 (:mod:`erectctl.reports.cycles`);
 4. the matrix Lambda of Eq. 60 for the report's gains
