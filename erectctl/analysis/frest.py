@@ -590,7 +590,7 @@ def estimate_frequency_response(controller, *, angle, loop="common", motion=Fals
         ``settle`` s after the ramp.  True: along the case-1 reference, the
         record centred on the time it passes ``angle``.
     amplitude : float
-        Peak of the injection r [V], in (0, :data:`AMPLITUDE_MAX`].  The
+        Peak of the injection r [V], in (0, ``AMPLITUDE_MAX``].  The
         default 0.01 V is above the integrator's noise floor on every line
         (at 1 mV RISE-TAS's 1 rad/s line, where |1 + L| ~ 2500 leaves about
         4e-8 V at the plant input, has coherence 0.64 and errs by 4 dB) and
