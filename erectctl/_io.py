@@ -671,7 +671,7 @@ class FolderLock:
     ``flock`` on it, then writes its holder's pid, host, command and start
     time into it.  The lock ends with the process that holds it (also on
     SIGKILL): a lock file left by a process that died is taken over, and
-    :attr:`note` says whose it was.  :meth:`release` removes the lock file
+    ``note`` says whose it was.  :meth:`release` removes the lock file
     and the folders :meth:`acquire` created if they are empty again.  Where
     ``flock`` is not available (or refused, e.g. on some network file
     systems), the lock file's pid is checked instead: a holder on this host
