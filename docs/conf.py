@@ -80,6 +80,22 @@ def _write(path, text):
         path.write_text(text, encoding="utf-8")
 
 
+def _bind_public_names():
+    """Bind each public name of a lazily loading package to what its ``__all__``
+    names: ``erectctl.reports.discussion`` is a function, but importing the
+    module of the same name first (as a module page does) leaves the module
+    bound to the package's attribute, and autosummary would document that."""
+    import importlib
+    for modname in API_MODULES:
+        package = importlib.import_module(modname)
+        getter = vars(package).get("__getattr__")
+        for name in getattr(package, "__all__", ()):
+            if getter is not None and inspect.ismodule(getattr(package, name, None)):
+                value = getter(name)
+                if not inspect.ismodule(value):
+                    setattr(package, name, value)
+
+
 def _write_api_pages():
     """docs/api/<public module>.rst (an autosummary of its ``__all__``) and
     docs/api/by-module/<module>.rst (every other module, its ``__all__`` in full).
@@ -123,6 +139,7 @@ def _write_api_pages():
 
 
 _write_api_pages()
+_bind_public_names()
 autosummary_generate = True
 autodoc_typehints = "none"         # numpydoc's Parameters sections carry the types
 numpydoc_show_class_members = False
@@ -292,7 +309,11 @@ def _drop_type_docstrings(app, what, name, obj, options, lines):
     type (a numpy array's would be numpy's own ndarray documentation)."""
     if what in ("data", "attribute") and lines:
         own = type(obj).__doc__
-        if own and "\n".join(lines).strip() == inspect.cleandoc(own).strip():
+        # compared by their last lines: the head of a C type's docstring differs
+        # (its text signature, "ndarray(shape, ...)\n--")
+        tail = [ln.strip() for ln in lines if ln.strip()][-20:]
+        if own and tail and tail == [ln.strip() for ln in inspect.cleandoc(own).splitlines()
+                                     if ln.strip()][-20:]:
             lines[:] = []
 
 
