@@ -558,7 +558,8 @@ def _timeline(traj, angle, params, *, motion, period, periods, transient, settle
 def estimate_frequency_response(controller, *, angle, loop="common", motion=False,
                                 amplitude=1e-2, frequencies=None, resolution=None,
                                 periods=None, transient=None, settle=3.0, baseline=True,
-                                coherence_min=0.9, params=None, nominal=None, gains=None, rtol=1e-8, seed=0):
+                                coherence_min=0.9, params=None, nominal=None, gains=None,
+                                rtol=1e-8, seed=0):
     """The loop transfer function L(jw) measured on the compiled nonlinear closed loop.
 
     A periodic multisine r(t) is added at the plant input, at the break
@@ -585,7 +586,7 @@ def estimate_frequency_response(controller, *, angle, loop="common", motion=Fals
         ``settle`` s after the ramp.  True: along the case-1 reference, the
         record centred on the time it passes ``angle``.
     amplitude : float
-        Peak of the injection r [V], in (0, :data:`AMPLITUDE_MAX`].  The
+        Peak of the injection r [V], in (0, ``AMPLITUDE_MAX``].  The
         default 0.01 V is above the integrator's noise floor on every line
         (at 1 mV RISE-TAS's 1 rad/s line, where |1 + L| ~ 2500 leaves about
         4e-8 V at the plant input, has coherence 0.64 and errs by 4 dB) and

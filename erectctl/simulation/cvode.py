@@ -68,6 +68,7 @@ import numba
 import numpy as np
 from numba.extending import is_jitted
 
+from .._compat import check_compiled_engine
 from .._jit import cfunc
 from .cvcall import (HANDLE_FIELDS, HD_DKY, HD_DKYDATA, HD_FN, HD_LONG, HD_MEM, HD_N,
                      HD_REAL, HD_UD, HD_Y, HD_YDATA, JAC_CSIG, JIT_DISABLED, RHS_CSIG, UD_ACC,
@@ -80,6 +81,8 @@ from .cvcall import (HANDLE_FIELDS, HD_DKY, HD_DKYDATA, HD_FN, HD_LONG, HD_MEM, 
 from .sundials import (C_LONG, CV_BDF, CV_SUCCESS, CV_TOO_MUCH_WORK, CV_TSTOP_RETURN,
                        FN_NAMES, LIBDIR_ENV, LIBRARIES, STATUS_MESSAGES, SUNDIALS_MAJOR,
                        CvodeError, fn_table, library_dir, load, sundials_version)
+
+check_compiled_engine(LIBRARIES, SUNDIALS_MAJOR, LIBDIR_ENV)
 
 __all__ = [
     "CvodeError", "CvodeSolver", "IntegrationResult", "integrate", "rhs_cfunc", "jac_cfunc",
