@@ -663,8 +663,8 @@ def bode_data(controller, angles=DEFAULT_ANGLES_DEG, params=None, *,
             sis = siso_loops(G)
             curves.append(tuple(_response(*sis[lp], omega)[0, 0] for lp in loops))
     return BodeData(controller=None if controller is None else controller_name(controller),
-                    treatment=treatment, omega=omega, angles=tuple(float(a) for a in angles), panels=panels,
-                    curves=tuple(curves))
+                    treatment=treatment, omega=omega, angles=tuple(float(a) for a in angles),
+                    panels=panels, curves=tuple(curves))
 
 
 def bode_by_angle(controller, angles=DEFAULT_ANGLES_DEG, path=None, *, params=None,

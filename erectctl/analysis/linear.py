@@ -472,8 +472,9 @@ def linearize(theta0, controller=None, params=None, *, gains=None, nominal=None,
       linear model takes its slope at z2 = 0, beta / eps_sign (5e4 1/s^3 for
       the paper's beta = 5 and the default eps_sign = 1e-4): the slope of the
       *smoothed* sign, at rest and in motion alike (z2, the tracking error,
-      is zero on the reference); ``treatment="excluded"`` removes it.  The true sign function has no linearisation (its slope at 0 is
-      infinite); the figure only describes the implemented law.
+      is zero on the reference); ``treatment="excluded"`` removes it.  The
+      true sign function has no linearisation (its slope at 0 is infinite);
+      the figure only describes the implemented law.
     * Network (RISE-NN-TAS): W_hat frozen at ``weights`` (default 0); the
       adaptation W_hat_dot = Gamma h z2 stays in the model as states,
       linearised (h depends on the held reference only, so each weight is
