@@ -33,24 +33,34 @@ def test_engines_agree(kind, case):
             assert getattr(ma, field) == pytest.approx(getattr(mb, field), rel=0.02), field
 
 
-@pytest.mark.parametrize("jac", ["dq", "fd"])
-def test_cvode_on_the_fused_loop_agrees_with_scipy_radau(jac):
-    """CVODE (both Jacobians) and scipy's Radau integrate the fused system alike."""
+@pytest.fixture(scope="module")
+def radau_reference():
+    """RISE-TAS case 1's fused loop over 1 s and scipy's Radau solution of it (rtol 1e-8),
+    computed once for both Jacobians of the CVODE test."""
     from scipy.integrate import solve_ivp
 
     from erectctl.simulation import closed_loop_problem
-    from erectctl.simulation.cvode import integrate
-    from erectctl.simulation.tolerances import loop_atol, typ_for
-    from erectctl.model.dynamics import N_STATES
+    from erectctl.simulation.tolerances import loop_atol
     prob = closed_loop_problem("RISE-TAS", 1)
     rhs, p = prob.functions.rhs, prob.p
     t = np.arange(0.0, 1.0 + 1e-9, 5e-3)
     atol = loop_atol(prob.controller)
-    res = integrate(rhs, prob.x0, p, t, rtol=1e-6, atol=atol, jac=jac, typ=typ_for(prob.names))
-    assert res.success, res.message
     ref = solve_ivp(lambda tt, x: rhs(tt, x, p), (0.0, t[-1]), prob.x0, method="Radau",
                     t_eval=t, rtol=1e-8, atol=atol / 100.0)
     assert ref.success
+    return prob, t, atol, ref
+
+
+@pytest.mark.parametrize("jac", ["dq", "fd"])
+def test_cvode_on_the_fused_loop_agrees_with_scipy_radau(jac, radau_reference):
+    """CVODE (both Jacobians) and scipy's Radau integrate the fused system alike."""
+    from erectctl.simulation.cvode import integrate
+    from erectctl.simulation.tolerances import typ_for
+    from erectctl.model.dynamics import N_STATES
+    prob, t, atol, ref = radau_reference
+    res = integrate(prob.functions.rhs, prob.x0, prob.p, t, rtol=1e-6, atol=atol, jac=jac,
+                    typ=typ_for(prob.names))
+    assert res.success, res.message
     for i in (0, 1, N_STATES):                  # theta, theta_dot, RISE integral
         scale = np.max(np.abs(ref.y[i]))
         assert np.max(np.abs(res.x[:, i] - ref.y[i])) < 1e-3 * scale, i
@@ -111,6 +121,28 @@ print(json.dumps({"hits": hits, "misses": misses}))
 """
 
 
+def _seed_cache(cache, keep_out=("cvode.", "cvcall.", "sundials.")):
+    """Copy this session's cached code of the checkout into the child cache folder ``cache``.
+
+    The layout is numba's for ``NUMBA_CACHE_DIR`` (one ``<folder>_<sha1>``
+    per source folder).  The files of the CVODE modules are left out, so the
+    first child still compiles (their callbacks and the cfunc linked with the
+    loop) and writes into the folder, and the second child must then find
+    everything there; the rest only saves the first child a compile that the
+    session has already made.
+    """
+    import shutil
+
+    from erectctl import _jit
+    from helpers import REPO
+    for pycache in (REPO / "erectctl").rglob("__pycache__"):
+        target = cache / _jit._subpath(str(pycache.parent))
+        for f in pycache.iterdir():
+            if f.suffix in (".nbi", ".nbc") and not f.name.startswith(keep_out):
+                target.mkdir(parents=True, exist_ok=True)
+                shutil.copy2(f, target / f.name)
+
+
 def test_second_process_compiles_nothing(tmp_path):
     """numba's on-disk cache serves every compiled function of a run to the next process."""
     import json
@@ -118,6 +150,8 @@ def test_second_process_compiles_nothing(tmp_path):
     import sys
 
     from helpers import repo_env
+    erectctl.simulate("RISE-NN-TAS", 1, t_final=0.05)      # the session's cache holds the run
+    _seed_cache(tmp_path / "cache")
     env = repo_env(cache_dir=tmp_path / "cache")
     runs = []
     for _ in range(2):
