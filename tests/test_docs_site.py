@@ -3,7 +3,9 @@ every public name, and its pages render with their images in a browser.
 
 One build per session (``python -m sphinx -W --keep-going -n -b html docs
 <tmp>``: the command of docs/conf.py, going on after a warning so that the
-other tests look at the pages); skipped when the ``docs`` extra is not installed
+other tests look at the pages), started in a child process as soon as the
+suite is collected (``start_in_background``, tests/conftest.py), so that it
+runs beside the rest of the suite on the other core; skipped when the ``docs`` extra is not installed
 (``pip install ".[docs]"``; ``.ci/run`` installs it).  The browser checks use
 headless Chromium and skip where it is missing.
 """
@@ -12,10 +14,12 @@ import importlib
 import importlib.util
 import json
 import os
+import pathlib
 import re
 import shutil
 import subprocess
 import sys
+import tempfile
 
 import pytest
 
@@ -35,22 +39,69 @@ def _api_modules():
     return re.findall(r'"([\w.]+)"', found.group(1))
 
 
+class _Build:
+    """One ``sphinx-build`` of docs/ into a temporary folder, in a child process."""
+
+    def __init__(self):
+        self.out = pathlib.Path(tempfile.mkdtemp(prefix="erectctl-site-"))
+        env = repo_env()
+        # offline: a build that tried the network would fail here, not hang
+        env.update({"http_proxy": "http://127.0.0.1:9", "https_proxy": "http://127.0.0.1:9",
+                    "HTTP_PROXY": "http://127.0.0.1:9", "HTTPS_PROXY": "http://127.0.0.1:9"})
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "sphinx", "-W", "--keep-going", "-n", "-q", "-b", "html",
+             "-d", str(self.out / "doctrees"), str(DOCS), str(self.out / "html")],
+            cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        self._result = None
+
+    def result(self):
+        """(the finished build as a CompletedProcess, the html folder)."""
+        if self._result is None:
+            stdout, stderr = self.proc.communicate(timeout=900)
+            self._result = subprocess.CompletedProcess(self.proc.args, self.proc.returncode,
+                                                       stdout, stderr)
+        return self._result, self.out / "html"
+
+    def stop(self):
+        """End the build if it still runs and remove its folder."""
+        if self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.communicate()
+        shutil.rmtree(self.out, ignore_errors=True)
+
+
+def _missing():
+    return [m for m in NEEDED if importlib.util.find_spec(m) is None]
+
+
+_BUILD = pytest.StashKey[_Build]()
+
+
+def start_in_background(session):
+    """Start the build once the suite is collected, beside the rest of the suite
+    (tests/conftest.py calls this and ``stop()`` of what it returns at the end)."""
+    build = _Build() if not _missing() else None
+    if build is not None:
+        session.config.stash[_BUILD] = build
+    return build if build is not None else _NoBuild()
+
+
+class _NoBuild:
+    def stop(self):
+        """Nothing was started."""
+
+
 @pytest.fixture(scope="session")
-def site(tmp_path_factory):
-    missing = [m for m in NEEDED if importlib.util.find_spec(m) is None]
+def site(request):
+    missing = _missing()
     if missing:
         pytest.skip(f"the docs extra is not installed (no {', '.join(missing)}): "
                     "pip install '.[docs]'")
-    out = tmp_path_factory.mktemp("site")
-    env = repo_env()
-    # offline: a build that tried the network would fail here, not hang
-    env.update({"http_proxy": "http://127.0.0.1:9", "https_proxy": "http://127.0.0.1:9",
-                "HTTP_PROXY": "http://127.0.0.1:9", "HTTPS_PROXY": "http://127.0.0.1:9"})
-    proc = subprocess.run(
-        [sys.executable, "-m", "sphinx", "-W", "--keep-going", "-n", "-q", "-b", "html",
-         "-d", str(out / "doctrees"), str(DOCS), str(out / "html")],
-        cwd=REPO, env=env, capture_output=True, text=True, timeout=900)
-    return proc, out / "html"
+    build = request.config.stash.get(_BUILD, None)
+    if build is None:                          # not started by conftest.py: start it now
+        build = _Build()
+        request.addfinalizer(build.stop)
+    return build.result()
 
 
 def test_the_site_builds_with_no_warning(site):
