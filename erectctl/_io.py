@@ -70,6 +70,7 @@ import contextlib
 import datetime
 import errno
 import json
+import math
 import os
 import pathlib
 import secrets
@@ -80,7 +81,7 @@ import threading
 
 from .errors import OutputError
 
-__all__ = ["OutputSet", "atomic_write_bytes", "atomic_write_text", "save_figure",
+__all__ = ["json_safe", "OutputSet", "atomic_write_bytes", "atomic_write_text", "save_figure",
            "check_output_dir", "recover", "remove_stale", "deferred_signals", "TEMP_SUFFIX",
            "JOURNAL_PREFIX", "FolderLock", "FolderLockedError", "LOCK_NAME"]
 
@@ -131,19 +132,21 @@ def _probe_create(base, directory):
     :func:`os.access` answers from the permission bits, which root passes
     everywhere, also in ``/sys``, ``/proc`` or a read-only mount, where the
     creation fails: the probe makes and at once removes a temporary of this
-    module's name (a leftover of a killed process is removed by
+    module's name, with SIGINT and SIGTERM held back in between
+    (:func:`deferred_signals`; a leftover of a killed process is removed by
     :func:`remove_stale`).  Returns the reason (the system's message) otherwise.
     """
     probe = _temp_name(pathlib.Path(base) / "probe")
-    try:
-        if directory:
-            os.mkdir(probe, 0o700)
-            os.rmdir(probe)
-        else:
-            os.close(os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600))
-            os.unlink(probe)
-    except OSError as exc:
-        return exc.strerror or type(exc).__name__
+    with deferred_signals():            # a Ctrl-C between the two calls must not leave it
+        try:
+            if directory:
+                os.mkdir(probe, 0o700)
+                os.rmdir(probe)
+            else:
+                os.close(os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600))
+                os.unlink(probe)
+        except OSError as exc:
+            return exc.strerror or type(exc).__name__
     return None
 
 
@@ -788,3 +791,24 @@ class FolderLock:
     def __exit__(self, exc_type, exc, tb):
         self.release()
         return False
+
+
+def json_safe(obj):
+    """A JSON-safe copy of ``obj``: non-finite floats become None, numpy scalars Python ones.
+
+    Dicts, lists and tuples are walked (tuples become lists).  Used for every
+    ``--json`` output and ``as_dict()`` of the package, where inf or nan stand
+    for "no crossover" or "infinite margin" and JSON has no such number.
+    """
+    import numpy as np
+    if isinstance(obj, dict):
+        return {k: json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_safe(v) for v in obj]
+    if isinstance(obj, (bool, np.bool_)):
+        return bool(obj)
+    if isinstance(obj, (int, np.integer)):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        return float(obj) if math.isfinite(obj) else None
+    return obj
