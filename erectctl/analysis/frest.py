@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._io import json_safe
 from .._jit import njit
 from .._lazy import control
 from .._validate import check_bool, check_choice, check_int, check_real
@@ -373,22 +374,7 @@ class FrequencyResponseEstimate:
         out["settle"] = self.settle
         out["transient"] = self.transient
         out["wall_time"] = self.wall_time
-        return _json_safe(out)
-
-
-def _json_safe(obj):
-    """``obj`` with every non-finite float replaced by None (dicts and lists walked)."""
-    if isinstance(obj, dict):
-        return {k: _json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_json_safe(v) for v in obj]
-    if isinstance(obj, (bool, np.bool_)):
-        return bool(obj)
-    if isinstance(obj, (int, np.integer)):
-        return int(obj)
-    if isinstance(obj, (float, np.floating)):
-        return float(obj) if math.isfinite(obj) else None
-    return obj
+        return json_safe(out)
 
 
 def _check_frequencies(frequencies, resolution, dt):

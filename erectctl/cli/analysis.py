@@ -17,6 +17,7 @@ import argparse
 import json
 import math
 
+from .._io import json_safe
 from .common import (CONTROLLER_CHOICES, PAPER_LAMBDA_GAINS, Command, UsageError,
                      add_gains_option, add_params_option, finite_float, load_gains,
                      load_params, positive_float)
@@ -43,24 +44,6 @@ def _nonnegative_float(text):
     if value < 0.0:
         raise argparse.ArgumentTypeError(f"{text!r} must not be negative")
     return value
-
-
-# -- JSON helpers ------------------------------------------------------------------
-
-def _clean(obj):
-    """JSON-safe copy: non-finite floats become None (no crossover / infinite margin)."""
-    import numpy as np
-    if isinstance(obj, dict):
-        return {k: _clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, (bool, np.bool_)):
-        return bool(obj)
-    if isinstance(obj, (int, np.integer)):
-        return int(obj)
-    if isinstance(obj, (float, np.floating)):
-        return float(obj) if math.isfinite(obj) else None
-    return obj
 
 
 # -- erectctl linearize ------------------------------------------------------------
@@ -149,7 +132,7 @@ def _run_linearize(args):
     rep = linearize_report(args.angle, args.controller, params, gains=gains,
                            treatment=args.treatment)
     if args.json:
-        print(json.dumps(_clean(rep), allow_nan=False))
+        print(json.dumps(json_safe(rep), allow_nan=False))
     else:
         _print_linearize(rep)
     return 0
@@ -196,7 +179,7 @@ def _run_check_gains(args):
     g = _lambda_gains(args)
     rep = check_gains_report(**{k: g[k] for k in ("k1", "k2", "k3", "k4", "kr")})
     if args.json:
-        print(json.dumps(_clean(rep), allow_nan=False))
+        print(json.dumps(json_safe(rep), allow_nan=False))
     else:
         g = rep["gains"]
         print("Lambda of Eq. 60 for " + ", ".join(f"{k} = {v:g}" for k, v in g.items())
