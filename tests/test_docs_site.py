@@ -5,9 +5,10 @@ One build per session (``python -m sphinx -W --keep-going -n -b html docs
 <tmp>``: the command of docs/conf.py, going on after a warning so that the
 other tests look at the pages), started in a child process as soon as the
 suite is collected (``start_in_background``, tests/conftest.py), so that it
-runs beside the rest of the suite on the other core; skipped when the ``docs`` extra is not installed
-(``pip install ".[docs]"``; ``.ci/run`` installs it).  The browser checks use
-headless Chromium and skip where it is missing.
+runs beside the rest of the suite on the other core; skipped when the
+``docs`` extra is not installed (``pip install ".[docs]"``; ``.ci/run``
+installs it).  The browser checks use headless Chromium and skip where it is
+missing.
 """
 
 import importlib
