@@ -62,7 +62,7 @@ def test_named_parameters_pack_in_order(user):
     (dict(law=lambda *a: None), "numba-compiled"),
     (dict(measurements=("theta", "speed")), "unknown measurement"),
     (dict(outputs=("v1", "v2")), "must start with 'u1', 'u2'"),
-    (dict(outputs=("u1", "u2", "theta")), "clash with input names"),
+    (dict(outputs=("u1", "u2", "theta")), r"'theta' \(.*measurement\) clash with signals"),
     (dict(states=("a", "a")), "duplicate"),
     (dict(states=("theta",)), "plant states"),
     (dict(states=("1x",)), "not a valid signal name"),
@@ -203,9 +203,7 @@ def _diagnostic_law(t, xc, ref, meas, cp, y, dxc):
                                         ("d", "loop input"),
                                         ("tracking_error", "derived run signal")])
 def test_output_named_like_a_loop_signal_is_refused(name, kind):
-    # the reference and measurements are the block's inputs, refused as such first
-    said = "input names" if kind in ("reference signal", "measurement") else kind
-    with pytest.raises(ParameterError, match=rf"'{name}'.*{said}"):
+    with pytest.raises(ParameterError, match=rf"'{name}' \(.*{kind}.*\) clash with signals"):
         Controller("PD", _diagnostic_law, parameters={"kp": 300.0, "kd": 60.0},
                    outputs=("u1", "u2", name))
 

@@ -161,9 +161,6 @@ def _check_outputs(owner, outputs):
     if outputs[:2] != ("u1", "u2"):
         raise ParameterError(f"{owner}: outputs must start with 'u1', 'u2' (the pump "
                              f"commands [V]), got {outputs!r}")
-    clash = sorted(set(outputs) & set(REFERENCE_NAMES + MEASUREMENT_NAMES))
-    if clash:
-        raise ParameterError(f"{owner}: output names {clash} clash with input names")
     return outputs
 
 
