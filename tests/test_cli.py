@@ -178,7 +178,7 @@ def test_the_parser_copies_match_the_package():
     from erectctl.simulation import ENGINES, T_FINAL_MAX
     from erectctl.simulation.limits import U_LIMIT
     assert common.CONTROLLER_CHOICES == erectctl.CONTROLLER_NAMES
-    from erectctl.reports.runs import CENTRES_CHOICES
+    from erectctl.analysis.network import CENTRES_CHOICES
     assert common.CENTRES_CHOICES == CENTRES_CHOICES
     assert common.ENGINE_CHOICES == ENGINES
     assert common.T_FINAL_MAX == T_FINAL_MAX and common.U_LIMIT == U_LIMIT

@@ -45,7 +45,7 @@ EXIT_BROKEN_PIPE = 141   # stdout closed by the reader (128 + SIGPIPE), quietly
 # erectctl.simulation.T_FINAL_MAX, erectctl.simulation.limits.U_LIMIT,
 # erectctl.reports.frequency.DEFAULT_ANGLES and erectctl.analysis.PAPER_LAMBDA_GAINS.
 CONTROLLER_CHOICES = ("RISE-NN-TAS", "RISE-TAS", "RFC-TAS", "PID-CC")
-#: RISE-NN-TAS's hidden layers (erectctl.reports.runs.CENTRES_CHOICES).
+#: RISE-NN-TAS's hidden layers (erectctl.analysis.network.CENTRES_CHOICES).
 CENTRES_CHOICES = ("paper", "designed")
 ENGINE_CHOICES = ("compiled", "control")
 T_FINAL_MAX = 600.0

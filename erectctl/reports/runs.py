@@ -15,7 +15,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..analysis.network import CENTRES_CHOICES
 from ..analysis.uncertainty import residual_series, run_states
 from ..controllers.gainfile import GainSet
 from ..errors import ParameterError
@@ -28,7 +27,7 @@ from .tables import PAPER_TABLE_NUMBERS, PAPER_TABLES
 __all__ = [
     "PAPER_TABLES", "PAPER_TABLE_NUMBERS", "PAPER_FIGURES", "FIGURE_NAMES",
     "TRANSIENT_WINDOW", "TRANSIENT_FACTOR", "NN_SKIP", "NN_CORRELATION_MIN",
-    "SATURATION_WINDOW", "CENTRES_CHOICES", "CaseRuns", "Events",
+    "SATURATION_WINDOW", "CaseRuns", "Events",
     "Transient", "run_case", "event_times",
     "transient_ratios", "lumped_uncertainty", "rise_integral_thrust", "nn_correlation",
     "TAS_CONTROLLERS", "window_mask", "correlation", "rms", "paper_figure_ref",
