@@ -27,8 +27,8 @@ from .nn import MAX_NEURONS, N_INPUT, RBFNetwork, paper_network
 __all__ = [
     "C_K1", "C_K2", "C_K3", "C_K4", "C_KR", "C_KS", "C_BETA", "C_GAMMA", "C_EPS_SIGN",
     "C_EPS_STAGE", "C_NN_WIDTH", "C_NN_N", "C_NN_OFFSET", "C_NN_SCALE", "C_COLL_MODE",
-    "C_COLL_LAMBDA", "C_COLL_TP", "C_AW_MODE", "C_AW_WIDTH", "C_CENTRES", "C_NOMINAL",
-    "N_CONTROLLER_PARAMS", "P_KP", "P_KI", "P_KD", "P_KC", "P_NOMINAL", "N_PID_PARAMS",
+    "C_COLL_LAMBDA", "C_COLL_TP", "C_AW_MODE", "C_AW_WIDTH", "C_NN_UNITS", "C_CENTRES",
+    "C_NOMINAL", "N_CONTROLLER_PARAMS", "NN_UNITS", "P_KP", "P_KI", "P_KD", "P_KC", "P_NOMINAL", "N_PID_PARAMS",
     "CONTROLLER_NAMES", "Gains", "PIDGains", "ANTI_WINDUP_MODES", "controller_vector",
     "pid_vector", "check_controller", "paper_controller_vector",
 ]
@@ -48,7 +48,10 @@ C_COLL_TP = C_COLL_MODE + 2
 #: and the half-width of its band around the pump limit [V].
 C_AW_MODE = C_COLL_MODE + 3
 C_AW_WIDTH = C_COLL_MODE + 4
-C_CENTRES = C_COLL_MODE + 5
+#: Units of the network output (index in NN_UNITS): 0 = normalised (multiplied
+#: by Jbar0), 1 = SI (a thrust [N], the literal Eq. 36).
+C_NN_UNITS = C_COLL_MODE + 5
+C_CENTRES = C_COLL_MODE + 6
 C_NOMINAL = C_CENTRES + MAX_NEURONS * N_INPUT
 N_CONTROLLER_PARAMS = C_NOMINAL + L.N_PARAMS
 
@@ -68,6 +71,15 @@ CONTROLLER_NAMES = ("RISE-NN-TAS", "RISE-TAS", "RFC-TAS", "PID-CC")
 #: paper's law) and "freeze" (conditional integration,
 #: :func:`erectctl.controllers.rise.anti_windup_factor`); packed as the index.
 ANTI_WINDUP_MODES = ("off", "freeze")
+
+#: Readings of the units of the network output W_hat^T h (packed as the index):
+#: "normalised" (our reading of the paper, the default): [rad/s^2], multiplied by
+#: Jbar0 into the thrust like the robust and RISE terms, an equivalent integral
+#: gain Gamma sum h_j^2 of about 4800 1/s^2 with the paper's Gamma = 1000;
+#: "si": the literal Eq. 36, F_t = -F_d - W_hat^T h with the output a thrust
+#: [N], the same Gamma then an equivalent integral gain Gamma sum h_j^2 / Jbar0
+#: of about 0.05 1/s^2 (docs/model.md Section 9).
+NN_UNITS = ("normalised", "si")
 
 
 def _gain(default, unit, doc, lo=0.0, lo_open=False):
@@ -111,6 +123,14 @@ class Gains:
     band u_max +- ``anti_windup_width`` [V]
     (:func:`~erectctl.controllers.rise.anti_windup_factor`; docs/model.md
     Section 9, "Anti-windup").
+
+    ``nn_units`` is the reading of the units of the network output (the
+    paper gives none, :data:`NN_UNITS`): "normalised" (default, our reading:
+    the output is an acceleration [rad/s^2] that enters the thrust multiplied
+    by Jbar0, like the robust and RISE terms) or "si" (the literal Eq. 36:
+    the output is a thrust [N]); with the same Gamma the second has an
+    equivalent integral gain Jbar0 (about 1e5 kg m) times smaller.  The
+    comparison report's assumptions section runs both.
     """
 
     k1: float = _gain(10.0, "1/s", "position error gain of Eq. 22", lo_open=True)
@@ -141,13 +161,19 @@ class Gains:
         choices=ANTI_WINDUP_MODES))
     anti_windup_width: float = _gain(0.1, "V", "half-width of the anti-windup band around "
                                      "the nominal pump limit u_max", lo_open=True)
+    nn_units: str = field(default="normalised", metadata=dict(
+        doc="units of the network output W_hat^T h: normalised = [rad/s^2] multiplied by "
+        "Jbar0 (our reading of the paper), si = a thrust [N] (the literal Eq. 36)",
+        choices=NN_UNITS))
 
     def __post_init__(self):
         _validate(self, "gains")
         object.__setattr__(self, "collision", collision_mode(self.collision))
-        if not isinstance(self.anti_windup, str) or self.anti_windup not in ANTI_WINDUP_MODES:
-            raise ParameterError(f"gains.anti_windup = {self.anti_windup!r} is not one of "
-                                 f"{', '.join(repr(m) for m in ANTI_WINDUP_MODES)}")
+        for name, choices in (("anti_windup", ANTI_WINDUP_MODES), ("nn_units", NN_UNITS)):
+            value = getattr(self, name)
+            if not isinstance(value, str) or value not in choices:
+                raise ParameterError(f"gains.{name} = {value!r} is not one of "
+                                     f"{', '.join(repr(m) for m in choices)}")
 
 
 @dataclass(frozen=True)
@@ -212,6 +238,7 @@ def controller_vector(gains, nominal, centres=None, *, use_network=True, robust=
     cp[C_COLL_TP] = gains.stage_prebuild_time
     cp[C_AW_MODE] = ANTI_WINDUP_MODES.index(gains.anti_windup)
     cp[C_AW_WIDTH] = gains.anti_windup_width
+    cp[C_NN_UNITS] = NN_UNITS.index(gains.nn_units)
     if (gains.collision in (CollisionCompensation.EVENTS, CollisionCompensation.FULL)
             and gains.stage_prebuild_time == 0.0 and traj is not None):
         cp[C_COLL_TP] = stage_prebuild_time(traj, nominal, lam)

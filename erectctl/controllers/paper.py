@@ -26,8 +26,9 @@ from .flow import flow_law_at
 from .gainfile import GainSet, coerce_gains
 from .gains import (C_AW_MODE, C_AW_WIDTH, C_BETA, C_COLL_LAMBDA, C_COLL_MODE, C_COLL_TP,
                     C_EPS_SIGN, C_EPS_STAGE, C_GAMMA, C_K1, C_K2, C_K3, C_K4, C_KR, C_KS,
-                    C_NN_N, C_NN_OFFSET, C_NN_SCALE, C_NN_WIDTH, C_NOMINAL, P_KC, P_KD, P_KI,
-                    P_KP, P_NOMINAL, check_controller, paper_controller_vector, pid_vector)
+                    C_NN_N, C_NN_OFFSET, C_NN_SCALE, C_NN_UNITS, C_NN_WIDTH, C_NOMINAL, P_KC,
+                    P_KD, P_KI, P_KP, P_NOMINAL, check_controller, paper_controller_vector,
+                    pid_vector)
 from .nn import N_INPUT
 from .nominal import nominal_areas, nominal_inertia, nominal_thrust, resolve_models
 from .pid import pid_cc_law
@@ -326,7 +327,7 @@ def _rise_names(cp):
              C_EPS_STAGE: "eps_stage", C_NN_WIDTH: "nn_width", C_NN_N: "nn_n",
              C_COLL_MODE: "collision", C_COLL_LAMBDA: "stage_lambda",
              C_COLL_TP: "stage_prebuild_time", C_AW_MODE: "anti_windup",
-             C_AW_WIDTH: "anti_windup_width"}
+             C_AW_WIDTH: "anti_windup_width", C_NN_UNITS: "nn_units"}
     known.update({C_NN_OFFSET + i: f"nn_offset{i}" for i in range(N_INPUT)})
     known.update({C_NN_SCALE + i: f"nn_scale{i}" for i in range(N_INPUT)})
     return _vector_names(cp.size, known, C_NOMINAL)

@@ -16,7 +16,9 @@ enter the thrust multiplied by Jbar0,
     I_dot = (k_r + k_s) k2 z2 + beta sgn(z2),
 
 so k_r, k_s [1/s], beta [rad/s^3] and the network output [rad/s^2] are
-commensurate with k1, k2 [1/s]; with z3~ = z3 / Jbar0 the Lyapunov matrix of
+commensurate with k1, k2 [1/s] (``Gains.nn_units = "si"`` reads the network
+output as a thrust [N] instead, F_t = -F_d - W_hat^T h - Jbar0 [(k_r + k_s) z2
++ I], the literal Eq. 36); with z3~ = z3 / Jbar0 the Lyapunov matrix of
 Eq. 60 holds for these very numbers, up to the term -(Jbar0_dot/Jbar0) z3~^2
 that the scaling adds (|Jbar0_dot/Jbar0| <= 0.065 1/s against k3 = 30 1/s:
 close, not exact; docs/model.md Section 9).  k3, k4 [1/s] act on the thrust
@@ -45,7 +47,7 @@ from .compensation import (in_position_compensation, stage_change_compensation,
                            uses_event_terms, uses_paper_term)
 from .gains import (C_BETA, C_CENTRES, C_COLL_LAMBDA, C_COLL_MODE, C_COLL_TP, C_EPS_SIGN,
                     C_EPS_STAGE, C_GAMMA, C_K1, C_K2, C_KR, C_KS, C_NN_N, C_NN_OFFSET,
-                    C_NN_SCALE, C_NN_WIDTH, C_NOMINAL)
+                    C_NN_SCALE, C_NN_UNITS, C_NN_WIDTH, C_NOMINAL)
 from .nn import N_INPUT, network_input, network_input_rate, rbf_features, rbf_features_rate
 from .nominal import (area_thrust, nominal_acceleration_at, nominal_areas,
                       nominal_end_stop_force_at, nominal_retracted_stop_force_at,
@@ -171,12 +173,23 @@ def rise_law_at(xc, ref, meas, cp, xp, tau, dtau, areas):
     sgn = smooth_sign(z2, eps_sign)
     integral = xc[0]
     integral_dot = (kr + ks) * k2 * z2 + beta * sgn
-    robust = nn + (kr + ks) * z2 + integral
-    robust_dot = nn_dot + (kr + ks) * z2_dot + integral_dot
-
     thrust_d, thrust_d_dot = reference_thrust_at(ref, tau_d, dtau_d, pn)
-    Ft = thrust_d + 2.0 * F0N_comp - Jb * robust
-    Ft_dot = thrust_d_dot - Jb_dot * robust - Jb * robust_dot
+    if cp[C_NN_UNITS] == 0.0:
+        # normalised: the network output [rad/s^2] enters multiplied by Jbar0
+        robust = nn + (kr + ks) * z2 + integral
+        robust_dot = nn_dot + (kr + ks) * z2_dot + integral_dot
+        Ft = thrust_d + 2.0 * F0N_comp - Jb * robust
+        Ft_dot = thrust_d_dot - Jb_dot * robust - Jb * robust_dot
+        nn_thrust = Jb * nn
+        integral_rate = Jb * (integral_dot + adapt_dot)
+    else:
+        # SI (the literal Eq. 36): the network output is a thrust [N]
+        robust = (kr + ks) * z2 + integral
+        robust_dot = (kr + ks) * z2_dot + integral_dot
+        Ft = thrust_d + 2.0 * F0N_comp - Jb * robust - nn
+        Ft_dot = thrust_d_dot - Jb_dot * robust - Jb * robust_dot - nn_dot
+        nn_thrust = nn
+        integral_rate = Jb * integral_dot + adapt_dot
     if uses_event_terms(mode):
         comp, comp_dot = stage_change_compensation(ref, thrust_d, thrust_d_dot,
                                                    cp[C_COLL_LAMBDA], cp[C_COLL_TP],
@@ -189,8 +202,8 @@ def rise_law_at(xc, ref, meas, cp, xp, tau, dtau, areas):
     dxc[1] = impact_memory_rate(d_end, rate, xc[1], pn[L.COL_tau_v0], pn[L.COL_eps_d])
     dxc[2] = impact_memory_rate(-xp, -rate, xc[2], pn[L.COL_tau_v0], pn[L.COL_eps_d])
     out = np.empty(5)
-    out[0], out[1], out[2], out[3], out[4] = Ft, Ft_dot, z1, z2, Jb * nn
-    return out, dxc, Jb * (integral_dot + adapt_dot)
+    out[0], out[1], out[2], out[3], out[4] = Ft, Ft_dot, z1, z2, nn_thrust
+    return out, dxc, integral_rate
 
 
 @njit
