@@ -35,12 +35,16 @@ reference of the format; in short::
     [scenarios.leak1.leakage] # named fault sets, each run on every sample
     cylinder = 1
     factor = 5.0
+    [scenarios.umax9.plant]   # ... or changes of the base plant (fields of Parameters)
+    "pump.u_max" = 9.0
 
     [variants.paper]          # named extra keyword arguments of erectctl.simulate
     [variants.adaptive]       # ... or options of the paper's controllers
     allocation = "adaptive"
     controllers = ["RISE-NN-TAS", "RISE-TAS"]   # a subset of campaign.controllers
                               # (default: all of them): the controllers that have it
+    [variants.gamma500]       # ... or gains: a gain file (a path) or changes of the
+    gains = {gamma = 500}     # campaign's gains (fields of [rise], or rise/pid/allocation tables)
 
     [thresholds]              # a run passes when it meets every one given
     tracking_Me_deg = 0.5
@@ -62,7 +66,7 @@ import stat
 from dataclasses import dataclass, field, fields
 
 from .._validate import check_bool, check_duration, check_int, check_real, check_str
-from ..controllers.gainfile import GainSet
+from ..controllers.gainfile import GAIN_TABLES, GainSet
 from ..controllers.gains import CONTROLLER_NAMES
 from ..errors import ParameterError
 from ..model.parameters import (
@@ -83,15 +87,16 @@ from ..simulation.limits import (
 from ..simulation.sampled import check_sampling
 from . import faults as _faults
 from .keys import (key_boolean, key_checked, key_fail, key_integer, key_known, key_name,
-                   key_number, key_string, key_table)
+                   key_number, key_string, key_table, quoted, type_name)
+from .sampling import sample_parameters
 from .uncertain import (DISTRIBUTIONS, LOGNORMAL_SIGMA_MAX, Distribution, Uncertain,
-                        parse_correlation, parse_uncertain)
+                        parameter_field, parse_correlation, parse_uncertain)
 
 __all__ = ["CampaignSpec", "Distribution", "Uncertain", "Scenario", "Variant", "Thresholds",
            "Task", "load_spec", "DISTRIBUTIONS", "NOMINAL_MODES", "THRESHOLD_KEYS",
            "DEFAULT_SCENARIO", "DEFAULT_VARIANT", "DEFAULT_SAMPLE_TIME", "MAX_CHUNK",
            "MAX_SAMPLES", "MAX_RUNS", "LOGNORMAL_SIGMA_MAX", "default_chunk",
-           "CONTROLLER_OPTIONS"]
+           "CONTROLLER_OPTIONS", "PLANT_KEY", "changed_gains"]
 
 #: The controllers' nominal model: the nominal model of the base plant, or
 #: that of each sample's true plant.
@@ -130,6 +135,11 @@ _RESERVED_KWARGS = {"controller", "case", "params", "nominal", "t_final", "sampl
 _GAIN_KEY = "gains"
 #: Variant key of the subset of the campaign's controllers that the variant runs.
 _CONTROLLERS_KEY = "controllers"
+#: Scenario key of the table of changes of the base plant ("group.field" = value).
+PLANT_KEY = "plant"
+#: The gain table whose fields a variant's inline ``gains = {field = value}`` names
+#: (other tables by name: ``gains = {pid = {kP = 50}}``).
+_FLAT_GAIN_TABLE = "rise"
 
 _TOP_KEYS = ("campaign", "uncertain", "correlation", "faults", "scenarios", "variants",
              "thresholds", "checks")
@@ -152,13 +162,37 @@ class Scenario:
     faults : tuple of erectctl.campaign.faults.Fault
         The faults that are on: those of ``[faults]`` then the scenario's own
         (a scenario's fault replaces one of the same kind).
+    plant : tuple of (str, float)
+        Changes of the base plant (``[scenarios.<name>.plant]``: dotted field
+        names of :class:`erectctl.Parameters` and their values, sorted): the
+        scenario's runs sample their true plant around this base, and the
+        controllers' fixed nominal model is that of this base (a value we
+        chose, changed, rather than a fault the controllers do not know).
     """
 
     name: str
     faults: tuple
+    plant: tuple = ()
 
     def describe(self):
-        return _faults.describe(self.faults)
+        changes = [f"{k}={v:g}" for k, v in self.plant]
+        if not self.faults and changes:
+            return "; ".join(changes)
+        return "; ".join(changes + [_faults.describe(self.faults)])
+
+    def base_parameters(self, base):
+        """The scenario's base plant: ``base`` with :attr:`plant` set."""
+        if not self.plant:
+            return base
+        return sample_parameters(base, [k for k, _v in self.plant], [v for _k, v in self.plant])
+
+    def as_dict(self):
+        out = {"name": self.name, "faults": [f.as_dict() for f in self.faults],
+               "describe": self.describe()}
+        # only when given, so that the fingerprints of specs without it stay
+        if self.plant:
+            out["plant"] = dict(self.plant)
+        return out
 
 
 @dataclass(frozen=True)
@@ -179,12 +213,26 @@ class Variant:
     controllers : tuple of str or None
         The controllers the variant runs, a subset of the campaign's in its
         order (None: every controller of the campaign).
+    gain_changes : tuple of ((str, str), object)
+        Gains changed on top of the campaign's (``gains = {gamma = 500}``):
+        ((table, field), value), sorted; applied by :meth:`resolve_gains` at
+        run time, so that ``erectctl campaign --gains FILE`` changes the gains
+        they are applied to.
     """
 
     name: str
     kwargs: tuple = ()
     gains: GainSet = None
     controllers: tuple = None
+    gain_changes: tuple = ()
+
+    def resolve_gains(self, gains=None):
+        """The gains of this variant's runs, given the campaign's ``gains`` (a GainSet or
+        None: the paper's): its own gain file, or ``gains``, with :attr:`gain_changes`."""
+        gains = self.gains if self.gains is not None else gains
+        if not self.gain_changes:
+            return gains
+        return changed_gains(gains, self.gain_changes)
 
     def runs(self, campaign_controllers):
         """The controllers of ``campaign_controllers`` that this variant runs, in their order."""
@@ -216,7 +264,7 @@ class Variant:
         ``gains`` (the campaign's) gives way to the variant's own; they go to
         the controller where the variant builds one, to ``simulate`` otherwise.
         """
-        gains = self.gains if self.gains is not None else gains
+        gains = self.resolve_gains(gains)
         kwargs = self.as_kwargs()
         ctrl = self.controller(kind, nominal, gains)
         if isinstance(ctrl, str) and gains is not None:
@@ -230,7 +278,45 @@ class Variant:
         # only when given, so that the fingerprints of specs without it stay
         if self.controllers is not None:
             out["controllers"] = list(self.controllers)
+        if self.gain_changes:
+            out["set_gains"] = {f"{t}.{f}": v for (t, f), v in self.gain_changes}
         return out
+
+
+def changed_gains(gains, changes):
+    """``gains`` (a GainSet; None: the paper's) with ``changes``, ((table, field), value)
+    pairs, set (validated as a gain file is)."""
+    data = (GainSet() if gains is None else gains).to_dict()
+    for (table, name), value in changes:
+        data[table][name] = value
+    return GainSet.from_dict(data, "gains")
+
+
+def _gain_changes(key, table):
+    """((table, field), value) pairs of a variant's inline gain table, sorted: a key
+    naming a gain table (rise, pid, allocation) holds a table of its fields; any other
+    key is a field of [rise] (the model-based controllers' gains)."""
+    table = key_table(key, table)
+    if not table:
+        key_fail(key, "empty: give gain = value entries (e.g. gains = {gamma = 500}) or "
+                      "leave it out")
+    changes = []
+    for name, value in table.items():
+        if name in GAIN_TABLES:
+            for field_name, v in key_table(f"{key}.{name}", value).items():
+                changes.append(((name, field_name), v))
+        else:
+            changes.append(((_FLAT_GAIN_TABLE, name), value))
+    for (t, f), v in changes:
+        if isinstance(v, (dict, list)):
+            key_fail(f"{key}.{f}" if t == _FLAT_GAIN_TABLE else f"{key}.{t}.{f}",
+                     f"a gain is a number or a string, got {type_name(v)}")
+    changes.sort(key=lambda c: c[0])
+    try:
+        changed_gains(None, changes)
+    except ParameterError as exc:
+        key_fail(key, str(exc))
+    return tuple(changes)
 
 
 @dataclass(frozen=True)
@@ -275,7 +361,31 @@ class Thresholds:
         return out
 
 
-def _scenarios(data, common, sampled):
+def _plant_changes(key, table, base, sampled):
+    """The sorted ((name, value), ...) of a scenario's ``plant`` table, each a numeric,
+    non-derived field of Parameters that is not uncertain, and valid together."""
+    table = key_table(key, table)
+    if not table:
+        key_fail(key, "empty: give \"group.field\" = value entries or leave it out")
+    changes = []
+    for name, value in table.items():
+        where = f"{key}.{quoted(name)}"
+        group, _fname, _meta, _value = parameter_field(where, name, base)
+        if group == "faults":
+            key_fail(where, "the fault factors are set by the scenario's faults (leakage, "
+                            "pump, pump_stuck), not by plant")
+        if name in sampled:
+            key_fail(where, "an uncertain parameter of this spec: it cannot also be set")
+        changes.append((name, key_number(where, value)))
+    changes.sort()
+    try:
+        sample_parameters(base, [k for k, _v in changes], [v for _k, v in changes])
+    except ParameterError as exc:
+        key_fail(key, f"gives an invalid plant: {exc}")
+    return tuple(changes)
+
+
+def _scenarios(data, common, sampled, base):
     table = data.get("scenarios")
     if table is None:
         return (Scenario(DEFAULT_SCENARIO, _faults.check_combination("faults", common,
@@ -287,10 +397,14 @@ def _scenarios(data, common, sampled):
     for name, faults in table.items():
         key = f"scenarios.{name}"
         key_name(key, name)
-        own = _faults.parse_faults(key, key_table(key, faults))
+        faults = dict(key_table(key, faults))
+        plant = ()
+        if PLANT_KEY in faults:
+            plant = _plant_changes(f"{key}.{PLANT_KEY}", faults.pop(PLANT_KEY), base, sampled)
+        own = _faults.parse_faults(key, faults)
         kinds = {f.kind for f in own}
         merged = tuple(f for f in common if f.kind not in kinds) + own
-        out.append(Scenario(name, _faults.check_combination(key, merged, sampled)))
+        out.append(Scenario(name, _faults.check_combination(key, merged, sampled), plant))
     return tuple(out)
 
 
@@ -381,8 +495,10 @@ def _variants(data, controllers, folder):
         key = f"variants.{name}"
         key_name(key, name)
         kwargs = dict(key_table(key, kwargs))
-        gains = None
-        if _GAIN_KEY in kwargs:
+        gains, changes = None, ()
+        if isinstance(kwargs.get(_GAIN_KEY), dict):
+            changes = _gain_changes(f"{key}.{_GAIN_KEY}", kwargs.pop(_GAIN_KEY))
+        elif _GAIN_KEY in kwargs:
             gains = _gain_file(f"{key}.{_GAIN_KEY}", kwargs.pop(_GAIN_KEY), folder)
         subset = None
         if _CONTROLLERS_KEY in kwargs:
@@ -399,11 +515,11 @@ def _variants(data, controllers, folder):
                 key_fail(f"{key}.{k}", "a variant's values are numbers, strings or booleans")
             if k in _VARIANT_CHECKS:
                 kwargs[k] = key_checked(_VARIANT_CHECKS[k], f"{key}.{k}", v)
-        variant = Variant(name, tuple(sorted(kwargs.items())), gains, subset)
+        variant = Variant(name, tuple(sorted(kwargs.items())), gains, subset, changes)
         if variant.controller_options():
             for c in variant.runs(controllers):
                 try:
-                    variant.controller(c, None, gains)
+                    variant.controller(c, None, variant.resolve_gains(None))
                 except ParameterError as exc:
                     key_fail(key, f"not for {c}: {exc} (a variant's controllers = [...] may "
                                f"leave it out)")
@@ -546,8 +662,7 @@ class CampaignSpec:
             "uncertain": [{"name": u.name, "nominal": u.nominal, "unit": u.unit,
                            **u.distribution.as_dict()} for u in self.uncertain],
             "correlation": [list(r) for r in self.correlation],
-            "scenarios": [{"name": s.name, "faults": [f.as_dict() for f in s.faults],
-                           "describe": s.describe()} for s in self.scenarios],
+            "scenarios": [s.as_dict() for s in self.scenarios],
             "variants": [v.as_dict() for v in self.variants],
             "thresholds": self.thresholds.as_dict(),
             "checks": {"beta": self.beta_check},
@@ -722,12 +837,12 @@ def _build(data, where, folder):
     names = tuple(u.name for u in uncertain)
     correlation = parse_correlation(data, names)
     common = _faults.parse_faults("faults", key_table("faults", data.get("faults", {})))
-    scenarios = _scenarios(data, common, set(names))
+    scenarios = _scenarios(data, common, set(names), base)
     if len({s.name for s in scenarios}) != len(scenarios):
         key_fail("scenarios", "a scenario name is used twice")
     for s in scenarios:
         _faults.check_against(f"scenarios.{s.name}" if data.get("scenarios") else "faults",
-                              s.faults, base)
+                              s.faults, s.base_parameters(base))
     variants = _variants(data, camp["controllers"], folder)
     checks = key_table("checks", data.get("checks", {}))
     key_known("checks", checks, _CHECK_KEYS)

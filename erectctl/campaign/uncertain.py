@@ -20,7 +20,7 @@ from .keys import (key_boolean, key_checked, key_fail, key_known, key_number, ke
                    key_table, quoted, type_name)
 
 __all__ = ["Distribution", "Uncertain", "DISTRIBUTIONS", "LOGNORMAL_SIGMA_MAX", "unit_text",
-           "parse_uncertain", "parse_correlation"]
+           "parse_uncertain", "parse_correlation", "parameter_field"]
 
 #: Distributions of an uncertain parameter and the keys each takes
 #: (required, optional).
@@ -135,7 +135,9 @@ class Uncertain:
         return self.distribution.frozen(self.nominal)
 
 
-def _parameter_field(key, name, base):
+def parameter_field(key, name, base):
+    """(group, field, metadata, base value) of the numeric, non-derived field ``name``
+    (``"group.field"``) of :class:`erectctl.Parameters`; refused naming ``key`` otherwise."""
     group, _, fname = name.partition(".")
     if group not in _GROUPS or not fname:
         key_fail(key, f"{name!r} is not a parameter: expected group.field with group one of "
@@ -225,7 +227,7 @@ def parse_uncertain(data, base):
     out = []
     for name, spec in table.items():
         key = f"uncertain.{quoted(name)}"
-        group, fname, meta, nominal = _parameter_field(key, name, base)
+        group, fname, meta, nominal = parameter_field(key, name, base)
         if isinstance(spec, dict) and spec.get("relative") is True and nominal == 0.0:
             key_fail(f"{key}.relative", f"the nominal value of {name} is 0: give absolute values")
         unc = Uncertain(name=name, group=group, field=fname, nominal=nominal,

@@ -118,9 +118,10 @@ def run_metrics(result, params):
     }
 
 
-def _nominal(spec, true):
-    """The controllers' model: of the base plant (fixed) or of this sample's (truth)."""
-    return nominal_parameters(true if spec.nominal == "truth" else spec.base)
+def _nominal(spec, true, base):
+    """The controllers' model: of the scenario's base plant (fixed) or of this sample's
+    (truth)."""
+    return nominal_parameters(true if spec.nominal == "truth" else base)
 
 
 def _empty_row(spec, task, values, run_index):
@@ -144,13 +145,14 @@ def run_task(spec, task, values, run_index):
     scenario = spec.scenario(task.scenario)
     row["faults"] = scenario.describe()
     variant = spec.variant(task.variant)
-    gains = variant.gains if variant.gains is not None else spec.gains
+    gains = variant.resolve_gains(spec.gains)
     if task.controller in LAMBDA_CONTROLLERS:
         row["lambda_min"] = _lambda_min(gains)
     warnings = []
     try:
-        true = sample_parameters(spec.base, spec.parameter_names, values)
-        nominal = _nominal(spec, true)
+        base = scenario.base_parameters(spec.base)
+        true = sample_parameters(base, spec.parameter_names, values)
+        nominal = _nominal(spec, true, base)
         true = _faults.apply_plant_faults(true, scenario.faults)
         nominal = _faults.apply_model_faults(nominal, true, scenario.faults)
         settings = _faults.sensor_settings(scenario.faults, spec.sample_time, spec.delay)
