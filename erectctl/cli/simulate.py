@@ -30,7 +30,8 @@ from .common import (CENTRES_CHOICES, CONTROLLER_CHOICES, DEFAULT_OUTPUT_DIR, EN
                      check_interrupt, check_out, duration, finite_float, load_gains,
                      load_params, print_diagnostics)
 
-__all__ = ["commands", "compare_status", "DEFAULT_FIGURE_DIR", "DEFAULT_REPORT_DIR"]
+__all__ = ["commands", "compare_status", "assumption_entries", "DEFAULT_FIGURE_DIR",
+           "DEFAULT_REPORT_DIR"]
 
 #: Where ``erectctl simulate`` writes its figures unless ``--out`` says otherwise:
 #: not a tracked folder (``erectctl compare`` writes the committed reports/figures/).
@@ -192,6 +193,12 @@ def _compare_arguments(parser):
     parser.add_argument("--out", type=pathlib.Path, default=DEFAULT_REPORT_DIR, metavar="DIR",
                         help="directory of paper_comparison.md; figures go to DIR/figures "
                              "(created if missing; default: %(default)s/)")
+    parser.add_argument("--assumption-specs", type=pathlib.Path, default=pathlib.Path("campaigns"),
+                        metavar="DIR",
+                        help="folder of the assumption campaign specs (assumptions_*.toml), "
+                             "whose results in OUT/campaigns/<name>/ make the section 'What "
+                             "our assumptions decide' (default: %(default)s/; none there: no "
+                             "section)")
     parser.add_argument("--strict", action="store_true",
                         help="exit with status 3 when one of the eight runs (four "
                              "controllers, two cases) is not ok; default: status 0 once the "
@@ -242,6 +249,42 @@ def compare_status(all_runs, path, strict=False):
     return status, summary
 
 
+def assumption_entries(spec_dir, out):
+    """The assumption campaigns of ``spec_dir`` (``assumptions_*.toml``) and the state of
+    their folders ``out/campaigns/<name>/``.
+
+    Returns
+    -------
+    list of dict
+        ``{"name", "spec", "folder", "state"}`` (state: ``ok`` when the folder's
+        ``campaign.json`` has the spec's fingerprint, ``stale`` when another,
+        ``missing`` without one), sorted by name.
+
+    Raises
+    ------
+    ParameterError
+        A spec that does not load (naming it and the key).
+    """
+    import json
+
+    from ..campaign.spec import load_spec
+    from ..reports.assumptions import ASSUMPTION_PREFIX
+    entries = []
+    for path in sorted(pathlib.Path(spec_dir).glob(f"{ASSUMPTION_PREFIX}*.toml")):
+        spec = load_spec(path)
+        folder = pathlib.Path(out) / "campaigns" / spec.name
+        manifest = folder / "campaign.json"
+        state = "missing"
+        if manifest.is_file():
+            try:
+                found = json.loads(manifest.read_text(encoding="utf-8")).get("fingerprint")
+            except (OSError, ValueError):
+                found = None
+            state = "ok" if found == spec.fingerprint() else "stale"
+        entries.append({"name": spec.name, "spec": path, "folder": folder, "state": state})
+    return entries
+
+
 def _run_compare(args):
     command = "erectctl compare"
     if args.engine != "compiled":
@@ -254,10 +297,13 @@ def _run_compare(args):
     check_out(args.out, [REPORT_NAME, f"{FIGURE_DIR}/{ENERGY_FIGURE}"]
               + [f"{FIGURE_DIR}/{f}" for case in (1, 2) for f in figure_files(case)])
     from ..reports import run_case, write_comparison
+    # the specs are checked before the runs: a bad one costs nothing
+    assumptions = assumption_entries(args.assumption_specs, args.out)
     all_runs = [run_case(case, engine=args.engine, t_final=args.t_final, progress=_progress)
                 for case in (1, 2)]
     check_interrupt()
-    path = write_comparison(args.out, command=command, runs=all_runs, progress=_progress)
+    path = write_comparison(args.out, command=command, runs=all_runs, progress=_progress,
+                            assumptions=assumptions or None)
     for runs in all_runs:
         _status(runs, sys.stderr)
     status, summary = compare_status(all_runs, path, strict=args.strict)

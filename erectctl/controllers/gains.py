@@ -28,7 +28,8 @@ __all__ = [
     "C_K1", "C_K2", "C_K3", "C_K4", "C_KR", "C_KS", "C_BETA", "C_GAMMA", "C_EPS_SIGN",
     "C_EPS_STAGE", "C_NN_WIDTH", "C_NN_N", "C_NN_OFFSET", "C_NN_SCALE", "C_COLL_MODE",
     "C_COLL_LAMBDA", "C_COLL_TP", "C_AW_MODE", "C_AW_WIDTH", "C_NN_UNITS", "C_CENTRES",
-    "C_NOMINAL", "N_CONTROLLER_PARAMS", "NN_UNITS", "P_KP", "P_KI", "P_KD", "P_KC", "P_NOMINAL", "N_PID_PARAMS",
+    "C_NOMINAL", "N_CONTROLLER_PARAMS", "NN_UNITS", "P_KP", "P_KI", "P_KD", "P_KC",
+    "P_NOMINAL", "N_PID_PARAMS",
     "CONTROLLER_NAMES", "Gains", "PIDGains", "ANTI_WINDUP_MODES", "controller_vector",
     "pid_vector", "check_controller", "paper_controller_vector",
 ]

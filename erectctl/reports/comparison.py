@@ -51,6 +51,8 @@ from .._version import __version__
 from ..controllers.gains import CONTROLLER_NAMES, Gains, PIDGains
 from ..model.sensors import MEASUREMENT_NAMES, Sensors, realistic_sensors
 from ..simulation import DT_OUT, SETTLE
+from .assumptions import assumption_figure_name, assumption_lines, assumption_study, \
+    write_assumption_figures
 from .comparison_figures import ENERGY_FIGURE, figure_files, write_energy_figure, write_figures
 from .discussion import discussion
 from .format import ERROR_LABELS, ERROR_UNITS, INDEX_METRICS, sig4
@@ -383,8 +385,10 @@ def build_report(all_runs, figures, command="erectctl compare", studies=None):
         The command that generated it (quoted in the header).
     studies : dict, optional
         ``{"energy": EnergyAudit, "collision": CollisionStudy, "network":
-        NetworkStudy, "sampled": SampledStudy, "antiwindup": AntiWindupStudy}``
-        (:mod:`erectctl.reports.studies`);
+        NetworkStudy, "sampled": SampledStudy, "antiwindup": AntiWindupStudy,
+        "assumptions": list}`` (:mod:`erectctl.reports.studies`;
+        :func:`erectctl.reports.assumptions.assumption_study`, whose figures
+        are ``figures["assumptions"]``, {campaign name: path});
         each present one adds its section (and the collision and network
         studies their claims).
 
@@ -457,6 +461,8 @@ def build_report(all_runs, figures, command="erectctl compare", studies=None):
         out += sampled_lines(studies["sampled"], all_runs)
     if "antiwindup" in studies:
         out += antiwindup_lines(studies["antiwindup"])
+    if "assumptions" in studies:
+        out += assumption_lines(studies["assumptions"], figures.get("assumptions", {}))
     out += ["## Checks of the paper's claims", "",
             "Definitions (fixed before the runs): event instants as in "
             "`erectctl.reports.event_times`; transient ratio = largest |theta - x1d| within "
@@ -489,7 +495,8 @@ def build_report(all_runs, figures, command="erectctl compare", studies=None):
 
 
 def write_comparison(out_dir="reports", cases=(1, 2), *, engine="compiled", t_final=None,
-                     progress=None, command="erectctl compare", runs=None, studies=True):
+                     progress=None, command="erectctl compare", runs=None, studies=True,
+                     assumptions=None):
     """Run both cases, write the figures and ``paper_comparison.md``.
 
     Parameters
@@ -512,6 +519,12 @@ def write_comparison(out_dir="reports", cases=(1, 2), *, engine="compiled", t_fi
         Add the energy audit, the collision-compensation study, the network
         study, the sampled-data study and the anti-windup study
         (:mod:`erectctl.reports.studies`; about 75 more runs).
+    assumptions : sequence of dict, optional
+        The assumption campaigns (entries of
+        :func:`erectctl.reports.assumptions.assumption_study`: name, spec,
+        folder, state); their section "What our assumptions decide" and
+        figures are added (``erectctl compare`` finds them from
+        ``campaigns/assumptions_*.toml``).
 
     Returns
     -------
@@ -537,6 +550,8 @@ def write_comparison(out_dir="reports", cases=(1, 2), *, engine="compiled", t_fi
                              for file in figure_files(case)]
     if studies:
         names.append(f"{FIGURE_DIR}/{ENERGY_FIGURE}")
+    names += [f"{FIGURE_DIR}/{assumption_figure_name(e['name'])}" for e in assumptions or ()
+              if e["state"] == "ok"]
     check_output_dir(out, names)
     fig_dir = out / FIGURE_DIR
     all_runs = list(runs) if runs is not None else [
@@ -550,6 +565,8 @@ def write_comparison(out_dir="reports", cases=(1, 2), *, engine="compiled", t_fi
         found["network"] = network_study(all_runs, progress=progress)
         found["sampled"] = sampled_study(all_runs, progress=progress)
         found["antiwindup"] = antiwindup_study(all_runs, progress=progress)
+    if assumptions is not None:
+        found["assumptions"] = assumption_study(assumptions)
     with OutputSet(out) as output:
         figures = {}
         for runs in all_runs:
@@ -561,6 +578,9 @@ def write_comparison(out_dir="reports", cases=(1, 2), *, engine="compiled", t_fi
                                        title=f"Case {key[0]}: energy flow of {key[1]}",
                                        output=output)
             figures["energy_flow"] = path.relative_to(out)
+        if "assumptions" in found:
+            paths = write_assumption_figures(found["assumptions"], fig_dir, output=output)
+            figures["assumptions"] = {k: p.relative_to(out) for k, p in paths.items()}
         path = output.write_text(REPORT_NAME, build_report(all_runs, figures, command=command,
                                                            studies=found))
     return path
