@@ -161,7 +161,8 @@ def assumption_axis(spec):
     Returns
     -------
     dict
-        ``{"keys": [the keys set together], "title", "numeric": bool, "points":
+        ``{"keys": [the keys set together], "fixed": {key: value} (keys the same
+        points set to one value), "title", "numeric": bool, "points":
         [(value, scenario, variant)] (sorted when numeric, in the spec's order
         otherwise), "others": [(scenario, variant, {key: value})], "ours": the
         campaign's own value of the first key (None if unknown)}``.
@@ -186,7 +187,13 @@ def assumption_axis(spec):
     for key, who in owners.items():
         groups.setdefault(frozenset(who), []).append(key)
     who, keys = max(groups.items(), key=lambda kv: (len(kv[0]), -len(kv[1])))
-    keys = sorted(keys)
+    on_values = [values for scen, var, values in points if (scen, var) in who]
+    fixed = {k: on_values[0][k] for k in sorted(keys)
+             if all(v[k] == on_values[0][k] for v in on_values)}
+    keys = sorted(k for k in keys if k not in fixed)
+    if not keys:
+        raise ParameterError(f"campaign {spec.get('name')!r}: its points set "
+                             f"{', '.join(fixed)} to one value: it does not sweep them")
     on, others, seen = [], [], {}
     for scen, var, values in points:
         if (scen, var) not in who:
@@ -206,7 +213,10 @@ def assumption_axis(spec):
     numeric = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
     if numeric:
         on.sort(key=lambda p: p[0])
-    return {"keys": keys, "title": " = ".join(keys), "numeric": numeric, "points": on,
+    title = " = ".join(keys)
+    if fixed:
+        title += " (" + ", ".join(f"{k} = {_fmt(v)}" for k, v in fixed.items()) + ")"
+    return {"keys": keys, "fixed": fixed, "title": title, "numeric": numeric, "points": on,
             "others": others, "ours": _ours(spec, keys[0])}
 
 
@@ -278,10 +288,10 @@ def claim_range(values, flags, *, numeric=True, unit=""):
     unit = f" {unit}" if unit else ""
     if not judged:
         return {"holds": 0, "judged": 0, "text": "not judged"}
-    vals = [v for v, _f in judged]
-    flags = [f for _v, f in judged]
+    vals, flags = list(values), list(flags)
 
     def spans(want):
+        # a value not judged breaks a run: it is not said to hold or fail
         if numeric:
             return ", ".join(_spans(vals, flags, want)) + unit
         return ", ".join(_fmt(v) for v, f in judged if f is want) + unit
