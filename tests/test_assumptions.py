@@ -174,11 +174,12 @@ def test_claims_on_synthetic_metrics():
 def test_claim_range_texts():
     r = claim_range([8, 9, 10, 11, 12], [False, False, True, True, False], unit="V")
     assert r == {"holds": 2, "judged": 5,
-                 "text": "holds at 10-11 V (2 of 5 values); fails at 8-9, 12 V"}
-    assert claim_range([1, 2], [True, True])["text"] == "holds at all 2 values (1-2)"
-    assert claim_range([1, 2], [False, False])["text"] == "holds nowhere (0 of 2 values: 1-2)"
+                 "text": "holds at 10 to 11 V (2 of 5 values); fails at 8 to 9, 12 V"}
+    assert claim_range([1, 2], [True, True])["text"] == "holds at all 2 values (1 to 2)"
+    assert claim_range([1, 2], [False, False])["text"] == \
+        "holds nowhere (0 of 2 values: 1 to 2)"
     assert claim_range([1, 2, 3], [True, None, True])["text"] == \
-        "holds at all 2 values (1, 3)"              # 2 not judged: 1 and 3 are neighbours
+        "holds at all 2 values (1, 3)"              # 2 not judged: no range over it
     assert claim_range([1], [None])["text"] == "not judged"
     r = claim_range(["normalised", "si"], [False, True], numeric=False)
     assert r["text"] == "holds at si (1 of 2 values); fails at normalised"
@@ -194,11 +195,16 @@ def test_axis_of_plant_sweeps_and_gain_sweeps():
                                 for v in (12.0, 9.0, 10.0)], [{"name": "paper"}]))
     assert ax["keys"] == ["pump.u_max"] and ax["ours"] == 10.0 and ax["numeric"]
     assert [p[0] for p in ax["points"]] == [9.0, 10.0, 12.0]
-    # two keys that move together are one axis
+    # two keys that move together are one axis; ours is the point where both are ours
+    base = {"cylinder": {"Fc1": 2500.0, "Fc2": 1800.0}}
+    ax = assumption_axis(_spec([{"name": f"f{v}", "plant": {"cylinder.Fc1": v,
+                                                             "cylinder.Fc2": 0.72 * v}}
+                                for v in (0.0, 2500.0, 5000.0)], [{"name": "paper"}], base))
+    assert ax["title"] == "cylinder.Fc1 (with cylinder.Fc2)" and ax["ours"] == 2500.0
     ax = assumption_axis(_spec([{"name": f"f{v}", "plant": {"cylinder.Fc1": v,
                                                              "cylinder.Fc2": v}}
-                                for v in (0.0, 5000.0)], [{"name": "paper"}]))
-    assert ax["title"] == "cylinder.Fc1 = cylinder.Fc2" and ax["ours"] == 2500.0
+                                for v in (0.0, 2500.0)], [{"name": "paper"}], base))
+    assert ax["ours"] is None          # Fc2 = 2500 is not ours (1800)
     # a key set to one value at every point is fixed, not swept
     ax = assumption_axis(_spec([{"name": f"f{v}", "plant": {"cylinder.Fc1": v,
                                                              "pump.u_max": 12.0}}

@@ -165,7 +165,8 @@ def assumption_axis(spec):
         points set to one value), "title", "numeric": bool, "points":
         [(value, scenario, variant)] (sorted when numeric, in the spec's order
         otherwise), "others": [(scenario, variant, {key: value})], "ours": the
-        campaign's own value of the first key (None if unknown)}``.
+        value of the point whose keys are all the campaign's own (its base plant's,
+        its gains'; None when no point is), "base": {key: the campaign's own value}}``.
 
     Raises
     ------
@@ -213,11 +214,20 @@ def assumption_axis(spec):
     numeric = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
     if numeric:
         on.sort(key=lambda p: p[0])
-    title = " = ".join(keys)
+    title = keys[0] + (f" (with {', '.join(keys[1:])})" if len(keys) > 1 else "")
     if fixed:
         title += " (" + ", ".join(f"{k} = {_fmt(v)}" for k, v in fixed.items()) + ")"
+    # our value: the point whose every key is the campaign's own (base plant, gains)
+    base = {k: _ours(spec, k) for k in keys + list(fixed)}
+    ours = next((v for v, s, w in on
+                 if all(dict(_settings_of(points, s, w)).get(k) == base[k] for k in base)),
+                None)
     return {"keys": keys, "fixed": fixed, "title": title, "numeric": numeric, "points": on,
-            "others": others, "ours": _ours(spec, keys[0])}
+            "others": others, "ours": ours, "base": base}
+
+
+def _settings_of(points, scenario, variant):
+    return next(values for s, v, values in points if (s, v) == (scenario, variant)).items()
 
 
 # ---------------------------------------------------------------------------
@@ -249,7 +259,7 @@ def _fmt(value):
 
 
 def _spans(values, flags, want):
-    """Runs of consecutive values whose flag is ``want``, as text ("11-20", "9")."""
+    """Runs of consecutive values whose flag is ``want``, as text ("11 to 20", "9")."""
     runs, current = [], []
     for v, f in zip(values, flags):
         if f is want:
@@ -259,7 +269,7 @@ def _spans(values, flags, want):
             current = []
     if current:
         runs.append(current)
-    return [_fmt(r[0]) if len(r) == 1 else f"{_fmt(r[0])}-{_fmt(r[-1])}" for r in runs]
+    return [_fmt(r[0]) if len(r) == 1 else f"{_fmt(r[0])} to {_fmt(r[-1])}" for r in runs]
 
 
 def claim_range(values, flags, *, numeric=True, unit=""):
@@ -272,16 +282,16 @@ def claim_range(values, flags, *, numeric=True, unit=""):
     flags : sequence of bool or None
         The verdict at each value (None: not judged).
     numeric : bool
-        Consecutive values are ranges ("11-20") when True; listed otherwise.
+        Consecutive values are ranges ("11 to 20") when True; listed otherwise.
     unit : str
         Appended to the values.
 
     Returns
     -------
     dict
-        ``{"holds": n, "judged": n, "text"}``: "holds at all 7 values (8-20 V)",
-        "holds nowhere (0 of 7 values)", "holds at 11-20 V (4 of 7 values); fails at
-        8-10 V", "not judged".
+        ``{"holds": n, "judged": n, "text"}``: "holds at all 7 values (8 to 20 V)",
+        "holds nowhere (0 of 7 values: 8 to 20 V)", "holds at 11 to 20 V (4 of 7
+        values); fails at 8 to 10 V", "not judged".
     """
     judged = [(v, f) for v, f in zip(values, flags) if f is not None]
     n = sum(1 for _v, f in judged if f)
@@ -494,26 +504,25 @@ def _summary_table(runs):
 
 
 def _decided_by(runs):
-    """Sentences: for each claim and case, the assumptions whose value decides it."""
+    """Sentences, one per claim: per case, the assumptions whose value decides it (it
+    holds at some of their swept values and fails at others), or that none does."""
     out = []
     for claim in CLAIMS:
+        parts = []
         for case in sorted({c for d in runs for c in d["cases"]}):
-            split = [d["axis"]["title"] for d in runs
-                     if 0 < d["ranges"].get((claim.key, case), {"holds": 0})["holds"]
-                     < d["ranges"][(claim.key, case)]["judged"]]
-            same = [d for d in runs if d["ranges"].get((claim.key, case), {"judged": 0})["judged"]
-                    and d["ranges"][(claim.key, case)]["holds"] in
-                    (0, d["ranges"][(claim.key, case)]["judged"])]
+            judged = [(d, d["ranges"][(claim.key, case)]) for d in runs
+                      if d["ranges"].get((claim.key, case), {"judged": 0})["judged"]]
+            split = [d["axis"]["title"] for d, r in judged if 0 < r["holds"] < r["judged"]]
             if split:
-                out.append(f"Case {case}, \"{claim.statement}\": decided by our choice of "
-                           f"{', '.join(split)} (it holds at some swept values and fails at "
-                           "others).")
-            elif same:
-                holds = {d["ranges"][(claim.key, case)]["holds"] > 0 for d in same}
-                word = ("holds" if holds == {True} else "fails" if holds == {False}
-                        else "holds or fails")
-                out.append(f"Case {case}, \"{claim.statement}\": {word} over every swept "
-                           f"range of {len(same)} assumption(s): not decided by them.")
+                parts.append(f"case {case}: decided by {', '.join(split)}")
+            elif judged:
+                held = {r["holds"] > 0 for _d, r in judged}
+                word = ("holds" if held == {True} else "fails" if held == {False}
+                        else "holds under some and fails under others")
+                parts.append(f"case {case}: {word} at every swept value of all "
+                             f"{len(judged)}, decided by none")
+        if parts:
+            out.append(f"\"{claim.statement}\": " + "; ".join(parts) + ".")
     return out
 
 
@@ -547,10 +556,13 @@ def assumption_lines(study, figures):
     out += ["### Where each claim holds", "",
             "Per claim and case: at how many of each assumption's swept values it holds, and "
             "whether it holds at our value.", ""] + _summary_table(runs) + [""]
-    out += [f"- {s}" for s in _decided_by(runs)] + [""]
+    out += ["Which assumptions decide each claim (it holds at some of their swept values "
+            "and fails at others):", ""] + [f"- {s}" for s in _decided_by(runs)] + [""]
     for d in runs:
         axis, unit = d["axis"], (f" {d['unit']}" if d["unit"] else "")
-        ours = "unknown" if axis["ours"] is None else f"{_fmt(axis['ours'])}{unit}"
+        base = ", ".join(f"{k} = {_fmt(v)}" for k, v in axis["base"].items())
+        ours = (f"{_fmt(axis['ours'])}{unit}" if axis["ours"] is not None
+                else f"not one of the swept points ({base})")
         out += [f"### {axis['title']}", "",
                 f"Campaign `{d['name']}` (`{_command(d)}`): {len(axis['points'])} values of "
                 f"{axis['title']}; ours: {ours}.", ""]
