@@ -298,3 +298,32 @@ def test_committed_assumption_specs_load_and_sweep_one_value():
         spec = load_spec(path)
         axis = assumption_axis(spec.as_dict())
         assert axis["ours"] in [p[0] for p in axis["points"]], path.name
+
+
+def test_docs_state_the_equivalent_integral_gains_of_both_readings():
+    """docs/model.md's ranges of Gamma sum h^2 (normalised) and Gamma sum h^2 / Jbar0 (SI)
+    along both references, recomputed with the network, the gains and the nominal model."""
+    import re
+
+    from erectctl import simulate
+    from erectctl.controllers.nn import network_input, paper_network, rbf_features
+    from erectctl.model import packing as L
+    from erectctl.model.kinematics import extension_and_lever_arm
+    from helpers import REPO
+    net, pn, g = paper_network(), nominal_parameters().packed(), Gains()
+    norm, si, jb = [], [], []
+    for case in (1, 2):
+        s = simulate("RISE-TAS", case).signals
+        for x, v, a in zip(s["x1d"][::50], s["dx1d"][::50], s["ddx1d"][::50]):
+            h = rbf_features(network_input(x, v, a, net.offset, net.scale),
+                             net.centres.ravel(), g.nn_width, net.n)
+            tau = extension_and_lever_arm(x, pn[L.MECH_L1:L.MECH_L6 + 1])[1]
+            norm.append(g.gamma * np.sum(h ** 2))
+            jb.append(pn[L.LOAD_J] / tau)
+            si.append(norm[-1] / jb[-1])
+    text = " ".join((REPO / "docs" / "model.md").read_text(encoding="utf-8").split())
+    m = re.search(r"Gamma sum_j h_j\^2: (\d+)-(\d+) 1/s\^2", text)
+    assert (int(m[1]), int(m[2])) == (round(min(norm)), round(max(norm)))
+    m = re.search(r"Jbar0 = ([\d.]+)-([\d.]+) 1/s\^2 \(Jbar0 = ([\d.e]+)-([\d.e]+) kg m\)", text)
+    assert (float(m[1]), float(m[2])) == (round(min(si), 3), round(max(si), 3))
+    assert (float(m[3]), float(m[4])) == (float(f"{min(jb):.2g}"), float(f"{max(jb):.2g}"))

@@ -27,6 +27,9 @@ robustness
     A campaign's report.
 overview
     The overview of several campaigns (``reports/robustness.md``).
+assumptions
+    The comparison's section "What our assumptions decide", from the
+    assumption campaigns' folders.
 document
     The report document model and its HTML and Markdown renderers.
 format

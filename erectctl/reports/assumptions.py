@@ -433,7 +433,9 @@ def _figure(data):
             for c in data["controllers"]:
                 y = [np.nan if p["metrics"].get(c) is None else p["metrics"][c][kind]["Me"]
                      for p in row]
-                ax.plot(xs, y, "o-", color=_COLORS.get(c), ms=4, lw=1.3, label=c)
+                # categories (a string axis) are points, not a line through them
+                ax.plot(xs, y, "o-" if axis["numeric"] else "o", color=_COLORS.get(c), ms=4,
+                        lw=1.3, label=c)
             if kind == "tracking":
                 ax.axhline(DIVERGED_DEG, color="k", ls=":", lw=1,
                            label=f"diverged above {DIVERGED_DEG:g} deg")
@@ -445,6 +447,7 @@ def _figure(data):
                 ax.set_xscale("log")
             if not axis["numeric"]:
                 ax.set_xticks(xs, [str(v) for v in values])
+                ax.set_xlim(-0.5, len(values) - 0.5)
             ax.set_xlabel(label)
             ax.set_ylabel(f"{kind} M_e [{'deg' if kind == 'tracking' else 'mm'}]")
             ax.set_title(f"case {case}: {kind} M_e", fontsize=10)
