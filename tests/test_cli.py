@@ -534,7 +534,7 @@ def test_compare_reports_progress_of_the_studies_and_its_status(tmp_path, capsys
         progress(f"case {case}: started")
         return _case_runs(case, failed=("RISE-NN-TAS",) if case == 2 else ())
 
-    def fake_write(out, command, runs, progress=None):
+    def fake_write(out, command, runs, progress=None, **kwargs):
         assert progress is not None, "the studies get no progress callback"
         progress("sampled study, case 1: PID-CC at 1000 Hz")
         return pathlib.Path(out) / "paper_comparison.md"
