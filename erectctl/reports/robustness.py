@@ -162,13 +162,15 @@ def _uncertain_tables(doc, spec):
 
 
 def _variants_table(doc, spec):
-    if not (len(spec["variants"]) > 1 or spec["variants"][0]["kwargs"]):
+    if not (len(spec["variants"]) > 1 or spec["variants"][0]["kwargs"]
+            or spec["variants"][0].get("set_gains")):
         return
     runs = variant_controllers(spec)
     doc.table(("variant", "keyword arguments of erectctl.simulate and controller options",
                "gains", "controllers"),
               [(v["name"], ", ".join(f"{k}={x!r}" for k, x in v["kwargs"].items()) or "-",
-                "own gain file" if v.get("gains") else "the campaign's",
+                ("own gain file" if v.get("gains") else "the campaign's")
+                + "".join(f", {k} = {x!r}" for k, x in v.get("set_gains", {}).items()),
                 ", ".join(runs[v["name"]])) for v in spec["variants"]],
               caption="Variants (each on every sample and scenario, with its controllers)")
 
