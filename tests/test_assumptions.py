@@ -238,10 +238,16 @@ def test_axis_refuses_what_is_not_one_assumption(scenarios, words):
 # The section from a tiny campaign
 # ---------------------------------------------------------------------------
 
-def test_section_data_from_a_tiny_campaign(tmp_path):
-    out = _tiny(tmp_path, "".join(f'[scenarios.u{v:g}.plant]\n"pump.u_max" = {v!r}\n'
-                                  for v in (20.0, 10.0, 2.0)), name="assumptions_tiny")
-    camp = load_campaign(out)
+@pytest.fixture(scope="module")
+def tiny_sweep(tmp_path_factory):
+    """A u_max sweep of 1 s runs: 2, 10 and 20 V, the four controllers, case 1."""
+    return _tiny(tmp_path_factory.mktemp("sweep"),
+                 "".join(f'[scenarios.u{v:g}.plant]\n"pump.u_max" = {v!r}\n'
+                         for v in (20.0, 10.0, 2.0)), name="assumptions_tiny")
+
+
+def test_section_data_from_a_tiny_campaign(tmp_path, tiny_sweep):
+    camp = load_campaign(tiny_sweep)
     data = assumption_data(camp)
     assert data["axis"]["keys"] == ["pump.u_max"] and data["unit"] == "V"
     assert data["axis"]["ours"] == Parameters().pump.u_max
@@ -327,3 +333,20 @@ def test_docs_state_the_equivalent_integral_gains_of_both_readings():
     m = re.search(r"Jbar0 = ([\d.]+)-([\d.]+) 1/s\^2 \(Jbar0 = ([\d.e]+)-([\d.e]+) kg m\)", text)
     assert (float(m[1]), float(m[2])) == (round(min(si), 3), round(max(si), 3))
     assert (float(m[3]), float(m[4])) == (float(f"{min(jb):.2g}"), float(f"{max(jb):.2g}"))
+
+
+def test_the_comparison_report_has_the_section_and_its_figure(tmp_path, tiny_sweep):
+    from erectctl.reports import run_case, write_comparison
+    entries = [{"name": "assumptions_tiny", "spec": "campaigns/assumptions_tiny.toml",
+                "folder": tiny_sweep, "state": "ok"},
+               {"name": "assumptions_old", "spec": "campaigns/assumptions_old.toml",
+                "folder": tmp_path / "old", "state": "stale"}]
+    path = write_comparison(tmp_path / "rep", runs=[run_case(1, t_final=2.0)], studies=False,
+                            assumptions=entries)
+    text = path.read_text(encoding="utf-8")
+    section = text.split("## What our assumptions decide")[1].split("\n## ")[0]
+    assert "![pump.u_max](figures/assumption_tiny.png)" in section
+    assert (tmp_path / "rep" / "figures" / "assumption_tiny.png").is_file()
+    assert "assumptions_old" in section and "stale" in section
+    # the section comes before the checks of the claims, which it does not change
+    assert text.index("## What our assumptions decide") < text.index("## Checks of the paper")
