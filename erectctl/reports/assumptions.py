@@ -175,26 +175,59 @@ def assumption_axis(spec):
         together (a point is not one value of one assumption), or when two
         points have the same value.
     """
+    name = spec.get("name")
     points = _settings(spec)
+    who, keys = _axis_keys(name, points)
+    on_values = [values for scen, var, values in points if (scen, var) in who]
+    fixed = {k: on_values[0][k] for k in keys if all(v[k] == on_values[0][k] for v in on_values)}
+    keys = [k for k in keys if k not in fixed]
+    if not keys:
+        raise ParameterError(f"campaign {name!r}: its points set {', '.join(fixed)} to one "
+                             f"value: it does not sweep them")
+    on, others = _axis_points(name, points, who, keys)
+    numeric = all(_is_number(v) for v, _s, _v in on)
+    if numeric:
+        on.sort(key=lambda p: p[0])
+    title = keys[0] + (f" (with {', '.join(keys[1:])})" if len(keys) > 1 else "")
+    if fixed:
+        title += " (" + ", ".join(f"{k} = {_fmt(v)}" for k, v in fixed.items()) + ")"
+    base = {k: _ours(spec, k) for k in keys + list(fixed)}
+    return {"keys": keys, "fixed": fixed, "title": title, "numeric": numeric, "points": on,
+            "others": others, "ours": _our_point(points, on, base), "base": base}
+
+
+def _our_point(points, on, base):
+    """The value of the point on the axis whose every key is the campaign's own (``base``:
+    its base plant's, its gains'), None when none is."""
+    settings = {(s, w): values for s, w, values in points}
+    return next((v for v, s, w in on if all(settings[(s, w)].get(k) == base[k] for k in base)),
+                None)
+
+
+def _is_number(value):
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _axis_keys(name, points):
+    """(the points, the sorted keys) of the keys that the most points set together."""
     owners = {}
     for scen, var, values in points:
         for key in values:
             owners.setdefault(key, set()).add((scen, var))
     if not owners:
-        raise ParameterError(f"campaign {spec.get('name')!r}: no scenario sets the plant "
+        raise ParameterError(f"campaign {name!r}: no scenario sets the plant "
                              f"([scenarios.<name>.plant]) and no variant sets gains "
                              f"(gains = {{...}}): it sweeps no assumption")
     groups = {}
     for key, who in owners.items():
         groups.setdefault(frozenset(who), []).append(key)
     who, keys = max(groups.items(), key=lambda kv: (len(kv[0]), -len(kv[1])))
-    on_values = [values for scen, var, values in points if (scen, var) in who]
-    fixed = {k: on_values[0][k] for k in sorted(keys)
-             if all(v[k] == on_values[0][k] for v in on_values)}
-    keys = sorted(k for k in keys if k not in fixed)
-    if not keys:
-        raise ParameterError(f"campaign {spec.get('name')!r}: its points set "
-                             f"{', '.join(fixed)} to one value: it does not sweep them")
+    return who, sorted(keys)
+
+
+def _axis_points(name, points, who, keys):
+    """([(value, scenario, variant)] on the axis, [(scenario, variant, settings)] off it);
+    refused when the keys do not move together or two points share a value."""
     on, others, seen = [], [], {}
     for scen, var, values in points:
         if (scen, var) not in who:
@@ -203,31 +236,13 @@ def assumption_axis(spec):
         value = values[keys[0]]
         together = tuple(values[k] for k in keys)
         if seen.setdefault(value, together) != together:
-            raise ParameterError(f"campaign {spec.get('name')!r}: {', '.join(keys)} do not "
-                                 f"move together ({keys[0]} = {value!r} with {together} and "
-                                 f"{seen[value]})")
+            raise ParameterError(f"campaign {name!r}: {', '.join(keys)} do not move together "
+                                 f"({keys[0]} = {value!r} with {together} and {seen[value]})")
         on.append((value, scen, var))
-    values = [v for v, _s, _v in on]
-    if len(set(values)) != len(values):
-        raise ParameterError(f"campaign {spec.get('name')!r}: two points set {keys[0]} to the "
-                             f"same value; one point per value")
-    numeric = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
-    if numeric:
-        on.sort(key=lambda p: p[0])
-    title = keys[0] + (f" (with {', '.join(keys[1:])})" if len(keys) > 1 else "")
-    if fixed:
-        title += " (" + ", ".join(f"{k} = {_fmt(v)}" for k, v in fixed.items()) + ")"
-    # our value: the point whose every key is the campaign's own (base plant, gains)
-    base = {k: _ours(spec, k) for k in keys + list(fixed)}
-    ours = next((v for v, s, w in on
-                 if all(dict(_settings_of(points, s, w)).get(k) == base[k] for k in base)),
-                None)
-    return {"keys": keys, "fixed": fixed, "title": title, "numeric": numeric, "points": on,
-            "others": others, "ours": ours, "base": base}
-
-
-def _settings_of(points, scenario, variant):
-    return next(values for s, v, values in points if (s, v) == (scenario, variant)).items()
+    if len(seen) != len(on):
+        raise ParameterError(f"campaign {name!r}: two points set {keys[0]} to the same value; "
+                             f"one point per value")
+    return on, others
 
 
 # ---------------------------------------------------------------------------
@@ -562,37 +577,43 @@ def assumption_lines(study, figures):
     out += ["Which assumptions decide each claim (it holds at some of their swept values "
             "and fails at others):", ""] + [f"- {s}" for s in _decided_by(runs)] + [""]
     for d in runs:
-        axis, unit = d["axis"], (f" {d['unit']}" if d["unit"] else "")
-        base = ", ".join(f"{k} = {_fmt(v)}" for k, v in axis["base"].items())
-        ours = (f"{_fmt(axis['ours'])}{unit}" if axis["ours"] is not None
-                else f"not one of the swept points ({base})")
-        out += [f"### {axis['title']}", "",
-                f"Campaign `{d['name']}` (`{_command(d)}`): {len(axis['points'])} values of "
-                f"{axis['title']}; ours: {ours}.", ""]
-        if d["name"] in figures:
-            out += [f"![{axis['title']}]({pathlib.PurePath(figures[d['name']]).as_posix()})",
-                    "", f"*Tracking and sync M_e against {axis['title']}, one line per "
-                        f"controller (median over the samples); dotted: the divergence "
-                        f"threshold {DIVERGED_DEG:g} deg; dashed: our value.*", ""]
-        out += ["| claim | case | where it holds | at our value |", "|---|---|---|---|"]
-        for claim in CLAIMS:
-            for case in d["cases"]:
-                r = d["ranges"][(claim.key, case)]
-                out.append(f"| {claim.statement} | {case} | {r['text']} | "
-                           f"{_verdict(d['at_ours'][(claim.key, case)])} |")
-        out += ["", f"| {axis['title']} | case | "
-                + " | ".join(f"{c} tracking / sync M_e" for c in d["controllers"]) + " |",
-                "|---|---|" + "---|" * len(d["controllers"])]
-        for p in d["points"]:
-            out.append(f"| {_fmt(p['value'])} | {p['case']} | "
-                       + " | ".join(_metric_text(p["metrics"].get(c)) for c in d["controllers"])
-                       + " |")
-        for o in d["others"]:
-            what = ", ".join(f"{k} = {_fmt(v)}" for k, v in o["settings"].items()) or "as shipped"
-            ran = [c for c in d["controllers"] if c in o["metrics"]]
-            out.append(f"| off the axis: {o['variant']} / {o['scenario']} ({what}) | "
-                       f"{o['case']} | " + " | ".join(
-                           _metric_text(o["metrics"][c]) if c in ran else "-"
-                           for c in d["controllers"]) + " |")
-        out.append("")
+        out += _assumption_block(d, figures.get(d["name"]))
+    return out
+
+
+def _assumption_block(d, figure):
+    """Markdown lines of one assumption: set-up, figure, claims, metrics."""
+    axis, unit = d["axis"], (f" {d['unit']}" if d["unit"] else "")
+    base = ", ".join(f"{k} = {_fmt(v)}" for k, v in axis["base"].items())
+    ours = (f"{_fmt(axis['ours'])}{unit}" if axis["ours"] is not None
+            else f"not one of the swept points ({base})")
+    out = [f"### {axis['title']}", "",
+           f"Campaign `{d['name']}` (`{_command(d)}`): {len(axis['points'])} values of "
+           f"{axis['title']}; ours: {ours}.", ""]
+    if figure is not None:
+        out += [f"![{axis['title']}]({pathlib.PurePath(figure).as_posix()})", "",
+                f"*Tracking and sync M_e against {axis['title']}, one line per controller "
+                f"(median over the samples); dotted: the divergence threshold "
+                f"{DIVERGED_DEG:g} deg; dashed: our value.*", ""]
+    out += ["| claim | case | where it holds | at our value |", "|---|---|---|---|"]
+    out += [f"| {claim.statement} | {case} | {d['ranges'][(claim.key, case)]['text']} | "
+            f"{_verdict(d['at_ours'][(claim.key, case)])} |"
+            for claim in CLAIMS for case in d["cases"]]
+    return out + [""] + _metrics_table(d) + [""]
+
+
+def _metrics_table(d):
+    """Markdown lines: tracking and sync M_e of every controller at every point, then the
+    points off the axis."""
+    ctl = d["controllers"]
+    out = [f"| {d['axis']['title']} | case | "
+           + " | ".join(f"{c} tracking / sync M_e" for c in ctl) + " |",
+           "|---|---|" + "---|" * len(ctl)]
+    for p in d["points"]:
+        out.append(f"| {_fmt(p['value'])} | {p['case']} | "
+                   + " | ".join(_metric_text(p["metrics"].get(c)) for c in ctl) + " |")
+    for o in d["others"]:
+        what = ", ".join(f"{k} = {_fmt(v)}" for k, v in o["settings"].items()) or "as shipped"
+        out.append(f"| off the axis: {o['variant']} / {o['scenario']} ({what}) | {o['case']} | "
+                   + " | ".join(_metric_text(o["metrics"].get(c)) for c in ctl) + " |")
     return out
