@@ -143,7 +143,7 @@ def _assert_close_scaled(J, ref, row_scale, col_scale, rtol=1e-3):
 def test_plant_jacobians_match_independent_finite_differences(holds, deg, factor,
                                                               default_params):
     op = holds[deg]
-    sys = an.linearize(op.theta0)
+    sys = an.linearize(op.theta0, si_states=True)
     assert sys.input_labels == ["u1", "u2", "d"] and sys.output_labels == list(OUTPUT_NAMES)
     idx = [STATE_NAMES.index(n) for n in sys.state_labels]
     p = default_params._packed
@@ -184,7 +184,7 @@ def _held_loop_rhs(kind, op):
 def test_loop_closed_matches_the_fused_closed_loop(holds, kind):
     op = holds[30.0]
     lin = an_linear.linear_model(op.theta0, kind)
-    sys = an.linearize(op.theta0, controller=kind)
+    sys = an.linearize(op.theta0, controller=kind, si_states=True)
     assert sys.input_labels == ["u1", "u2"]
     assert sys.output_labels == ["u1_ctrl", "u2_ctrl"]
     A_cl = sys.A + sys.B @ sys.C                  # u = u_ctrl: positive unit feedback
@@ -211,7 +211,7 @@ def test_rise_sign_term_is_linearised_with_the_smoothed_slope(holds):
     g = Gains()
     for kind, slope in (("RISE-TAS", (g.k_r + g.k_s) * g.k2 + g.beta / g.eps_sign),
                         ("RFC-TAS", g.k_s * g.k2)):
-        sys = an.linearize(op.theta0, controller=kind)
+        sys = an.linearize(op.theta0, controller=kind, si_states=True)
         i = sys.state_labels.index("rise_integral")
         j = sys.state_labels.index("theta_dot")
         k = sys.state_labels.index("theta")
@@ -438,8 +438,11 @@ def test_cli_linearize_plant_json(capsys):
     assert poles.shape == (14, 2)
     assert rep["treatment"] == "in_motion"        # the command line's default
     sys = an.linearize(math.radians(30.0), treatment="in_motion")
-    np.testing.assert_allclose(np.sort_complex(poles[:, 0] + 1j * poles[:, 1]),
-                               np.sort_complex(np.linalg.eigvals(sys.A)), rtol=1e-9)
+    ref = np.sort_complex(np.linalg.eigvals(sys.A))
+    # eigenvalues are accurate to rounding times the spectral radius, whatever the
+    # realisation (the CLI's and this one differ by a diagonal similarity)
+    np.testing.assert_allclose(np.sort_complex(poles[:, 0] + 1j * poles[:, 1]), ref,
+                               rtol=1e-9, atol=1e-12 * np.max(np.abs(ref)))
     assert all(len(z) == 2 for z in rep["zeros"]) and rep["margins"] == {}
 
 

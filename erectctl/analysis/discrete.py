@@ -99,8 +99,8 @@ class LoopParts:
         :data:`erectctl.MEASUREMENT_NAMES`; and theta, last, if the
         controller reads theta_dot but not theta: a rate estimate
         differentiates it), the 14 states of
-        :data:`~erectctl.analysis.REDUCED_STATE_NAMES`; no feedthrough (the
-        sensors read states).
+        :data:`~erectctl.analysis.REDUCED_STATE_NAMES` (scaled: ``si_states``
+        of :func:`linearize_parts`); no feedthrough (the sensors read states).
     controller : control.StateSpace
         From the declared measurements to u1_ctrl, u2_ctrl [V], the
         controller's linear states, reference held at the hold.
@@ -181,7 +181,7 @@ def _parts(theta0, controller, params, gains, nominal, weights):
 
 
 def linearize_parts(theta0, controller, params=None, *, gains=None, nominal=None,
-                    weights=None):
+                    weights=None, si_states=False):
     """The plant and the controller of a loop, linearized separately at a hold.
 
     The Jacobians are those of :func:`erectctl.analysis.linearize` (the same
@@ -195,8 +195,9 @@ def linearize_parts(theta0, controller, params=None, *, gains=None, nominal=None
     theta0 : float
         Erection angle of the hold [rad].
     controller : str or Controller
-    params, gains, nominal, weights
-        As in :func:`erectctl.analysis.linearize`.
+    params, gains, nominal, weights, si_states
+        As in :func:`erectctl.analysis.linearize` (states scaled unless
+        ``si_states``).
 
     Returns
     -------
@@ -214,9 +215,11 @@ def linearize_parts(theta0, controller, params=None, *, gains=None, nominal=None
     P, K = _parts(theta0, controller, params, gains, nominal, weights)
     deg = math.degrees(P.op.theta0)
     return LoopParts(plant=P.statespace(name=system_name(f"plant to measurements at "
-                                                          f"{deg:.6g} deg")),
+                                                          f"{deg:.6g} deg"),
+                                        si_states=si_states),
                      controller=K.statespace(name=system_name(f"{controller_name(controller)} at "
-                                                               f"{deg:.6g} deg")),
+                                                               f"{deg:.6g} deg"),
+                                             si_states=si_states),
                      angle_deg=deg, u_hold=tuple(float(v) for v in P.op.u),
                      u_ctrl_at_hold=tuple(float(v) for v in K.u_ctrl))
 
@@ -244,7 +247,7 @@ def _sampled_from(P, K, T, tau, sensors, reduce):
 
 
 def sampled_loop(theta0, controller, sample_time, *, delay=0.0, sensors=None, params=None,
-                 gains=None, nominal=None, weights=None):
+                 gains=None, nominal=None, weights=None, si_states=False):
     """The sampled-data loop at the hold of ``theta0``, broken at the plant input.
 
     :func:`linearize_parts` discretized by
@@ -266,7 +269,7 @@ def sampled_loop(theta0, controller, sample_time, *, delay=0.0, sensors=None, pa
     sensors : Sensors, optional
         Default: ideal sensors with a rate sensor.  Only whether a rate
         sensor is fitted and ``rate_filter`` enter the linear model.
-    params, gains, nominal, weights
+    params, gains, nominal, weights, si_states
         As in :func:`erectctl.analysis.linearize`.
 
     Returns
@@ -274,8 +277,10 @@ def sampled_loop(theta0, controller, sample_time, *, delay=0.0, sensors=None, pa
     control.StateSpace
         dt = T; inputs u1, u2 [V] (plant input); outputs u1_ctrl, u2_ctrl
         [V]; states the 14 plant states, u1_prev, u2_prev (tau > 0),
-        theta_prev, theta_dot_est (rate estimate), the controller's (SI
-        units, deviations from the hold).  Closing the loop is u = u_ctrl.
+        theta_prev, theta_dot_est (rate estimate), the controller's
+        (deviations from the hold, each divided by its typical magnitude:
+        ``si_states`` of :func:`erectctl.analysis.linearize`).  Closing the
+        loop is u = u_ctrl.
 
     Examples
     --------
@@ -290,7 +295,7 @@ def sampled_loop(theta0, controller, sample_time, *, delay=0.0, sensors=None, pa
     loop = _sampled_from(P, K, T, tau, sensors, reduce=False)
     return loop.statespace(name=system_name(f"{controller_name(controller)} sampled loop at "
                                              f"{math.degrees(P.op.theta0):.6g} deg, "
-                                             f"T = {T * 1e3:.6g} ms"))
+                                             f"T = {T * 1e3:.6g} ms"), si_states=si_states)
 
 
 # ---------------------------------------------------------------------------

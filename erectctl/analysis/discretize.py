@@ -29,7 +29,7 @@ from .._lazy import control
 from .._validate import check_real
 from ..errors import ParameterError
 from ..simulation.sampled import SAMPLE_TIME_MAX, SAMPLE_TIME_MIN
-from .operating import INPUT_SCALE, typical_scales
+from .operating import INPUT_SCALE, scaled_state_labels, typical_scales
 
 __all__ = ["check_sample_time", "filter_pole", "sample_with_delay", "rate_estimate",
            "DiscreteLoop", "assemble_loop", "discretize_loop"]
@@ -204,8 +204,19 @@ class DiscreteLoop:
     Dn: np.ndarray = None
     channel_scale: np.ndarray = None
 
-    def statespace(self, name=None):
-        """The loop in SI units as a named discrete :class:`control.StateSpace`."""
+    def statespace(self, name=None, *, si_states=False):
+        """The loop as a named discrete :class:`control.StateSpace`, inputs and outputs in SI units.
+
+        ``si_states`` False (default): each state divided by its typical
+        magnitude (``x_scale``; labels from
+        :func:`~erectctl.analysis.operating.scaled_state_labels`), the
+        realisation python-control's algorithms handle well; True: the
+        states in SI units (see :meth:`erectctl.analysis.LinearModel.statespace`).
+        """
+        if not si_states:
+            return control.ss(self.A, self.B, self.C, self.D, self.T,
+                              states=scaled_state_labels(self.states, self.x_scale),
+                              inputs=["u1", "u2"], outputs=["u1_ctrl", "u2_ctrl"], name=name)
         xs = self.x_scale
         A = self.A * xs[:, None] / xs[None, :]
         return control.ss(A, self.B * xs[:, None], self.C / xs[None, :], self.D, self.T,

@@ -45,7 +45,7 @@ from .operating import INPUT_SCALE as _INPUT_SCALE, MEMORY_INDEX as _MEMORY
 from .operating import OUTPUT_SCALE as _OUTPUT_SCALE, REDUCED_INDEX as _REDUCED
 from .operating import REL_STEP as _REL_STEP, STATE_SCALE as _STATE_SCALE
 from .operating import REDUCED_STATE_NAMES, OperatingPoint, operating_point
-from .operating import typical_scales as _scales
+from .operating import scaled_state_labels, typical_scales as _scales
 from .nonsmooth import NonSmooth, check_treatment, nonsmooth_treatment
 
 #: The treatment of :func:`linear_model` before the treatments were named.
@@ -90,15 +90,47 @@ class LinearModel:
     xc: np.ndarray = None
     nonsmooth: NonSmooth = AT_REST
 
-    def statespace(self, scaled=False, name=None):
+    def statespace(self, scaled=False, name=None, *, si_states=False):
+        """The model as a named :class:`control.StateSpace`.
+
+        Parameters
+        ----------
+        scaled : bool
+            True: inputs, states and outputs all divided by their typical
+            magnitudes (``u_scale``, ``x_scale``, ``y_scale``): a
+            dimensionless model.  False (default): inputs and outputs in SI
+            units.
+        name : str, optional
+            The system's name.
+        si_states : bool
+            With ``scaled`` False: True gives the states in SI units too;
+            False (default) divides each state by its typical magnitude
+            (``x_scale``, labels from :func:`scaled_state_labels`:
+            ``"P_Z1/1e7"``).  The transfer function is the same; the scaled
+            realisation is the one python-control's algorithms handle
+            well.  In SI units the matrix A spans about twenty decades
+            (pressures of 1e7 Pa beside positions of 1e-4 m), and where
+            slycot is installed python-control evaluates frequency
+            responses by its TB05AD without balancing: on 1-1000 rad/s
+            the gain of the RISE-TAS loop at 30 deg is then up to 19 % off,
+            and that of the loop sampled at 1 kHz off by a factor of up to
+            3.3 (tests/test_realisation.py).
+        """
         A, B, C, D = self.A, self.B, self.C, self.D
+        Tx = self.x_scale
+        states = list(self.states)
         if scaled:
-            Tx, Tu, Ty = self.x_scale, self.u_scale, self.y_scale
+            Tu, Ty = self.u_scale, self.y_scale
             A = A * Tx[None, :] / Tx[:, None]
             B = B * Tu[None, :] / Tx[:, None]
             C = C * Tx[None, :] / Ty[:, None]
             D = D * Tu[None, :] / Ty[:, None]
-        return control.ss(A, B, C, D, states=list(self.states), inputs=list(self.inputs),
+        elif not si_states:
+            A = A * Tx[None, :] / Tx[:, None]
+            B = B / Tx[:, None]
+            C = C * Tx[None, :]
+            states = scaled_state_labels(states, Tx)
+        return control.ss(A, B, C, D, states=states, inputs=list(self.inputs),
                           outputs=list(self.outputs), name=name)
 
 
@@ -370,7 +402,7 @@ def linear_model(theta0, controller=None, params=None, *, gains=None, nominal=No
 
 
 def linearize(theta0, controller=None, params=None, *, gains=None, nominal=None,
-              weights=None, treatment="at_rest"):
+              weights=None, treatment="at_rest", si_states=False):
     """Linear model at the hold of angle ``theta0``: the plant, or a loop opened at u.
 
     Parameters
@@ -400,12 +432,19 @@ def linearize(theta0, controller=None, params=None, *, gains=None, nominal=None,
         (default, the model of a creeping load), at the speed the case-1
         reference has at theta0 (the loop during the erection), or removed.
         The system's name ends with the treatment.
+    si_states : bool
+        False (default): each state divided by its typical magnitude
+        (labels ``"P_Z1/1e7"``, ``"x_p1/1e-3"``: :func:`scaled_state_labels`),
+        the realisation python-control's algorithms handle well; True: the
+        states in SI units, an ill-conditioned realisation of the same
+        transfer function (:meth:`LinearModel.statespace` says by how much
+        python-control's frequency responses through slycot then err).
 
     Returns
     -------
     control.StateSpace
         Plant alone: inputs u1, u2 [V] and d [N m]; the 14 states of
-        :data:`REDUCED_STATE_NAMES`; the outputs of
+        :data:`REDUCED_STATE_NAMES` (scaled, see ``si_states``); the outputs of
         :data:`erectctl.OUTPUT_NAMES` (theta, sync_error, P_Z1 ... P_F2, F1,
         F2, ...).  With a controller: inputs u1, u2 (plant input) [V];
         states the 14 plant states followed by the controller's
@@ -413,7 +452,8 @@ def linearize(theta0, controller=None, params=None, *, gains=None, nominal=None,
         outputs u1_ctrl, u2_ctrl, the commands the controller computes [V].
         Closing the loop is u = u_ctrl (positive unit feedback), so the
         negative-feedback loop transfer function is L = -G.  Deviations from
-        the hold, SI units.
+        the hold; inputs and outputs in SI units, states scaled unless
+        ``si_states``.
 
     Raises
     ------
@@ -506,7 +546,8 @@ def linearize(theta0, controller=None, params=None, *, gains=None, nominal=None,
                        weights=weights, treatment=treatment)
     what = "plant" if controller is None else f"{getattr(controller, 'name', controller)} loop at u"
     return lin.statespace(name=system_name(
-        f"{what} at {math.degrees(lin.op.theta0):.6g} deg, {lin.nonsmooth.treatment}"))
+        f"{what} at {math.degrees(lin.op.theta0):.6g} deg, {lin.nonsmooth.treatment}"),
+        si_states=si_states)
 
 
 def system_name(text):

@@ -26,7 +26,7 @@ from ..model.parameters import resolve_parameters
 
 __all__ = ["OperatingPoint", "NamedVector", "operating_point", "REDUCED_STATE_NAMES",
            "DEFAULT_ANGLES_DEG", "STATE_SCALE", "INPUT_SCALE", "OUTPUT_SCALE", "REL_STEP",
-           "REDUCED_INDEX", "MEMORY_INDEX", "typical_scales"]
+           "REDUCED_INDEX", "MEMORY_INDEX", "typical_scales", "scaled_state_labels"]
 
 # ---------------------------------------------------------------------------
 # Typical magnitudes: the scale of each variable at a hold.  They set the
@@ -82,6 +82,36 @@ def typical_scales(names, table):
     """The typical magnitudes of the signals ``names`` from ``table`` (:data:`STATE_SCALE`,
     :data:`INPUT_SCALE` or :data:`OUTPUT_SCALE`), as an array (SI units)."""
     return np.array([_scale_of(n, table) for n in names])
+
+
+def _scale_text(scale):
+    """``scale`` as short text: '1e7', '1e-3' for a power of ten, else ``:g``."""
+    k = math.log10(scale)
+    return f"1e{round(k)}" if abs(k - round(k)) < 1e-12 else f"{scale:g}"
+
+
+def scaled_state_labels(states, x_scale):
+    """The labels of states divided by their typical magnitudes.
+
+    A state ``name`` of scale s becomes ``"name/s"`` (``"P_Z1/1e7"``: the
+    pressure P_Z1 [Pa] divided by 1e7 Pa; ``"x_p1/1e-3"``: the extension
+    [m] divided by 1 mm); a state of scale 1 keeps its name.  These are the
+    states of every :class:`control.StateSpace` the analysis layer returns
+    (:meth:`erectctl.analysis.LinearModel.statespace`).
+
+    Parameters
+    ----------
+    states : sequence of str
+        The states' names (SI units).
+    x_scale : array_like
+        Their typical magnitudes [SI units of each state], positive.
+
+    Returns
+    -------
+    list of str
+    """
+    return [n if s == 1.0 else f"{n}/{_scale_text(float(s))}"
+            for n, s in zip(states, np.asarray(x_scale, dtype=float))]
 
 
 # ---------------------------------------------------------------------------

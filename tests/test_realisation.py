@@ -1,0 +1,88 @@
+"""The state-space realisations the analysis layer returns are ones python-control evaluates
+accurately.
+
+In SI units the loop's matrix A spans about twenty decades (pressures of 1e7 Pa
+beside positions of 1e-4 m).  Where slycot is installed, python-control
+evaluates frequency responses by TB05AD without balancing, which on that
+realisation errs by percent; the returned systems therefore have their states
+divided by their typical magnitudes (the transfer function is unchanged), and
+the SI realisation stays available with ``si_states=True``.
+"""
+
+import math
+
+import control
+import numpy as np
+import pytest
+
+import erectctl.analysis as an
+from erectctl.analysis.operating import scaled_state_labels
+
+THETA = math.radians(30.0)
+W = np.array([1e-2, 1.0, 30.0, 300.0, 1e3])
+
+
+def _direct(sys, w):
+    """C (s I - A)^-1 B + D by a dense solve at each frequency (the reference)."""
+    A, B, C, D = (np.asarray(m) for m in (sys.A, sys.B, sys.C, sys.D))
+    s = np.exp(1j * w * sys.dt) if sys.dt else 1j * w
+    return np.array([C @ np.linalg.solve(sk * np.eye(A.shape[0]) - A, B) + D for sk in s])
+
+
+def _rel(H, ref):
+    return float(np.max(np.abs(H - ref) / np.abs(ref)))
+
+
+def _python_control(sys, w):
+    return np.moveaxis(sys.frequency_response(w).complex, -1, 0)
+
+
+@pytest.fixture(scope="module")
+def loops():
+    return {"continuous": (an.linearize(THETA, "RISE-TAS"),
+                           an.linearize(THETA, "RISE-TAS", si_states=True)),
+            "sampled": (an.sampled_loop(THETA, "RISE-TAS", 1e-3, delay=0.5e-3),
+                        an.sampled_loop(THETA, "RISE-TAS", 1e-3, delay=0.5e-3, si_states=True))}
+
+
+@pytest.mark.parametrize("kind", ["continuous", "sampled"])
+def test_scaled_and_si_realisations_have_one_transfer_function(loops, kind):
+    scaled, si = loops[kind]
+    assert _rel(_direct(scaled, W), _direct(si, W)) < 1e-9
+    assert scaled.nstates == si.nstates
+    assert scaled.input_labels == si.input_labels and scaled.output_labels == si.output_labels
+
+
+@pytest.mark.parametrize("kind", ["continuous", "sampled"])
+def test_python_control_evaluates_the_returned_loop_exactly(loops, kind):
+    scaled, _si = loops[kind]
+    assert _rel(_python_control(scaled, W), _direct(scaled, W)) < 1e-6
+
+
+def test_the_parts_in_series_are_the_loop_through_python_control():
+    parts = an.linearize_parts(THETA, "RISE-TAS")
+    series = control.series(parts.plant, parts.controller)
+    ref = _direct(an.linearize(THETA, "RISE-TAS", si_states=True), W)
+    assert _rel(_python_control(series, W), ref) < 1e-6
+
+
+def test_the_si_realisation_is_what_slycot_gets_wrong():
+    """Why the states are scaled, with the figures the docstrings quote: where
+    python-control uses slycot's TB05AD, the SI realisation's gain on 1-1000 rad/s
+    (31 points) is up to 19 % off on the RISE-TAS loop at 30 deg, and off by a factor
+    of up to 3.3 on that loop sampled at 1 kHz."""
+    pytest.importorskip("slycot")
+    w = np.logspace(0.0, 3.0, 31)
+    for si, lo in ((an.linearize(THETA, "RISE-TAS", si_states=True), 0.10),
+                   (an.sampled_loop(THETA, "RISE-TAS", 1e-3, si_states=True), 1.0)):
+        ratio = np.abs(_python_control(si, w)[:, 0, 0]) / np.abs(_direct(si, w)[:, 0, 0])
+        worst = max(ratio.max(), 1.0 / ratio.min()) - 1.0
+        assert lo < worst < 3.0 * max(lo, 1.0)
+
+
+def test_scaled_state_labels_name_the_scale():
+    assert scaled_state_labels(["P_Z1", "x_p1", "theta", "I"], [1e7, 1e-3, 1e-4, 1.0]) == [
+        "P_Z1/1e7", "x_p1/1e-3", "theta/1e-4", "I"]
+    assert scaled_state_labels(["a"], [0.35]) == ["a/0.35"]
+    scaled, si = an.linearize(THETA, "RISE-TAS"), an.linearize(THETA, "RISE-TAS", si_states=True)
+    assert [s.split("/")[0] for s in scaled.state_labels] == si.state_labels
