@@ -17,7 +17,7 @@ from erectctl.controllers.nominal import nominal_parameters
 from erectctl.controllers.rise import RISE_FIXED_STATES, rise_law
 from erectctl.reports.assumptions import (CLAIMS, assumption_axis, assumption_data,
                                           assumption_lines, claim_range, claim_verdicts,
-                                          write_assumption_figures)
+                                          write_assumption_figures, TIE_RELATIVE)
 from erectctl.reports.overview import load_campaign
 from erectctl.reports.studies import DIVERGED_DEG
 
@@ -169,6 +169,15 @@ def test_claims_on_synthetic_metrics():
     v = claim_verdicts(m)
     assert v["rank_Me"] is None and v["tas_sync"] is None and v["survives"] is True
     assert {c.key for c in CLAIMS} == set(v)
+
+
+def test_a_difference_within_the_tie_tolerance_decides_no_ranking():
+    """Under the SI reading RISE-NN-TAS and RISE-TAS agree to six digits: the order of
+    the seventh does not make RISE-NN-TAS the better one."""
+    tie = claim_verdicts(_m(0.032973, 0.032973 * (1.0 + 1e-6), 0.1, 1.5))
+    assert not tie["tracks_best"] and not tie["rank_Me"]
+    clear = claim_verdicts(_m(0.032973, 0.032973 * (1.0 + 3.0 * TIE_RELATIVE), 0.1, 1.5))
+    assert clear["tracks_best"] and clear["rank_Me"]
 
 
 def test_claim_range_texts():

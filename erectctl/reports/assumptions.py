@@ -48,7 +48,8 @@ from .studies import DIVERGED_DEG
 
 __all__ = ["ClaimSpec", "CLAIMS", "ASSUMPTION_PREFIX", "assumption_axis", "point_metrics",
            "claim_verdicts", "claim_range", "assumption_data", "assumption_study",
-           "assumption_figure_name", "write_assumption_figures", "assumption_lines"]
+           "assumption_figure_name", "write_assumption_figures", "assumption_lines",
+           "TIE_RELATIVE"]
 
 #: Name prefix of the assumption campaigns (spec ``campaigns/<prefix><name>.toml``,
 #: folder ``reports/campaigns/<prefix><name>/``).
@@ -86,14 +87,26 @@ class ClaimSpec:
         return _VERDICTS[self.key](m)
 
 
+#: A controller "is below" another only by more than this fraction of the other's
+#: value: closer than that, the two tie and a claim that one is lower does not hold
+#: (under the SI reading of the network's units RISE-NN-TAS and RISE-TAS agree to six
+#: digits, and the order of their seventh decides nothing).
+TIE_RELATIVE = 1e-3
+
+
+def _below(a, b):
+    return a < b * (1.0 - TIE_RELATIVE)
+
+
 def _lowest(m, kind):
     me = {c: v[kind]["Me"] for c, v in m.items() if v is not None}
-    return min(me, key=me.get) == "RISE-NN-TAS"
+    best = me.pop("RISE-NN-TAS")
+    return all(_below(best, other) for other in me.values())
 
 
 def _ranks(m, key):
     values = [m[c]["tracking"][key] for c in CONTROLLER_NAMES]
-    return all(a < b for a, b in zip(values, values[1:]))
+    return all(_below(a, b) for a, b in zip(values, values[1:]))
 
 
 _VERDICTS = {
@@ -102,7 +115,8 @@ _VERDICTS = {
     "rank_Me": lambda m: _ranks(m, "Me"),
     "rank_mu": lambda m: _ranks(m, "mu"),
     "rank_sigma": lambda m: _ranks(m, "sigma"),
-    "tas_sync": lambda m: all(m[c]["sync"]["Me"] < m["PID-CC"]["sync"]["Me"] for c in _TAS),
+    "tas_sync": lambda m: all(_below(m[c]["sync"]["Me"], m["PID-CC"]["sync"]["Me"])
+                              for c in _TAS),
     "survives": lambda m: m["RISE-NN-TAS"]["tracking"]["Me"] <= DIVERGED_DEG,
 }
 
@@ -561,7 +575,9 @@ def assumption_lines(study, figures):
            "case, on the median over the samples of each controller (the sweeps have no "
            "uncertain parameter: one run per value). The transient and network-fit claims "
            "need the time series, which campaigns do not keep: they are not judged here. "
-           f"A run with tracking M_e above {DIVERGED_DEG:g} deg has diverged.", ""]
+           f"A run with tracking M_e above {DIVERGED_DEG:g} deg has diverged. A controller "
+           f"is lower than another only by more than {TIE_RELATIVE:.1%} of the other's "
+           "value; closer, the two tie and the claim that one is lower does not hold.", ""]
     runs = [d for d in study if d["state"] == "ok"]
     for d in study:
         if d["state"] != "ok":
