@@ -329,8 +329,11 @@ def test_margins_of_a_loop_are_consistent(holds, treatment):
         else:
             assert gmin >= v["gain_margin"] * (1 - 1e-6)
         assert 0.0 < v["stability_margin"] <= 1.0 + 1e-6
-    if "skipped" in m["mimo"]:
-        assert "slycot" in m["mimo"]["skipped"]
+    # both channels perturbed at once tolerate no more than either alone
+    # (tests/test_mimo_disk.py; 1e-3: the two pole-refined grids)
+    for key, loops in (("mimo", ("u1", "u2")), ("mimo_mode", ("common", "differential"))):
+        assert 0.0 < m[key]["disk_margin"] <= min(
+            m["loops"][lp]["disk_margin"] for lp in loops) * (1.0 + 1e-3)
     assert sum(m["u_ctrl_at_hold"]) == pytest.approx(sum(m["u_hold"]), rel=1e-6)
 
 

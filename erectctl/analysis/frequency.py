@@ -35,7 +35,8 @@ from .operating import DEFAULT_ANGLES_DEG
 __all__ = ["margins", "margins_table", "bode_data", "BodeData", "bode_by_angle", "LOOPS",
            "DEFAULT_OMEGA", "MODE_T", "MODE_TINV", "close_channels", "effective_integrators",
            "scaled_realisation", "siso_loops", "siso_margins", "mimo_disk_margin",
-           "margin_row", "controller_name", "transmission_zeros", "hold_summary"]
+           "margin_row", "controller_name", "transmission_zeros", "hold_summary",
+           "MIMO_COORDINATES"]
 
 #: Default frequency grid of the margins [rad/s]: 1e-4 .. 1e5 rad/s, 901 points.
 DEFAULT_OMEGA = np.logspace(-4.0, 5.0, 901)
@@ -288,22 +289,81 @@ def siso_margins(L, omega, *, closed_stable, dt=0.0):
     }
 
 
-def mimo_disk_margin(L, omega, *, dt=0.0):
-    """Multiloop disk margin of L = (A, B, C, D) on ``omega`` [rad/s], or why it is skipped.
+#: The coordinates of the multiloop disk margin: name -> (perturbed channels,
+#: input map T with u = T v, output map T^-1).
+MIMO_COORDINATES = {
+    "cylinder": ("u1, u2", np.eye(2), np.eye(2)),
+    "mode": ("u_c, u_d", MODE_T, MODE_TINV),
+}
 
-    ``dt``: sample time of a discrete loop [s] (0: continuous).  Returns the
-    ``mimo`` dict of :func:`margins`.
+
+def mimo_disk_margin(L, omega, *, dt=0.0, coordinates="cylinder"):
+    """Multiloop disk margin of the 2x2 negative-feedback loop L = (A, B, C, D).
+
+    Independent disk perturbations (1 + a d_i) / (1 - a d_i), |d_i| <= 1,
+    a = alpha / 2, act at the same time on both channels of ``coordinates``:
+    ``"cylinder"`` on u1 and u2, ``"mode"`` on the common and the
+    differential command u_c, u_d (u = T v, :data:`MODE_T`).  alpha is
+    1 / mu(S - I/2), the structured singular value over diagonal complex
+    perturbations (skew 0), from :func:`control.disk_margins`, which takes
+    slycot's mu upper bound (AB13MD); for two complex scalars that bound is
+    exact.  Since each loop-at-a-time perturbation in the same coordinates is
+    one member of the set, alpha is at most the disk margin of each of the
+    two loops broken alone (:func:`siso_margins`) on the same grid.
+
+    Parameters
+    ----------
+    L : tuple of ndarray
+        (A, B, C, D) of the loop broken at the plant input, L = -G.
+    omega : ndarray
+        Frequency grid [rad/s], refined here around the lightly damped open-
+        and closed-loop poles, as in :func:`siso_margins`.
+    dt : float
+        Sample time of a discrete loop [s] (0: continuous).
+    coordinates : {"cylinder", "mode"}
+        Which channels are perturbed together (:data:`MIMO_COORDINATES`).
+
+    Returns
+    -------
+    dict
+        ``coordinates``, ``channels`` (which channels), ``disk_margin``
+        alpha [-] (0 if the closed loop is unstable), ``disk_gain_margin``
+        [gmin, gmax] [-] and ``disk_phase_margin_deg`` [deg]: the gain and
+        phase changes that both channels tolerate at once.  The ``mimo``
+        dict of :func:`margins`.
+
+    Raises
+    ------
+    ParameterError
+        For unknown ``coordinates``.
+    ImportError
+        If slycot, a dependency of erectctl, is not installed.
     """
-    A, B, C, D = L
+    if coordinates not in MIMO_COORDINATES:
+        raise ParameterError(f"coordinates = {coordinates!r} is not one of "
+                             f"{list(MIMO_COORDINATES)}")
     try:
         import slycot  # noqa: F401
     except ImportError:
-        return {"skipped": "slycot is not importable: control.disk_margins needs its "
-                           "mu upper bound (AB13MD) for MIMO loops"}
-    dm, _dgm, _dpm = control.disk_margins(control.ss(A, B, C, D, dt), omega, skew=0.0)
-    (gmin, gmax), dpm = _disk(float(dm))
-    return {"disk_margin": float(dm), "disk_gain_margin": [gmin, gmax],
-            "disk_phase_margin_deg": dpm}
+        raise ImportError("slycot is not importable: erectctl depends on it for the "
+                          "multiloop disk margin (control.disk_margins needs its mu upper "
+                          "bound, AB13MD); install it with 'pip install slycot'") from None
+    channels, T, Tinv = MIMO_COORDINATES[coordinates]
+    A, B, C, D = L
+    B, C, D = B @ T, Tinv @ C, Tinv @ D @ T
+    ol = np.linalg.eigvals(A)
+    cl = np.linalg.eigvals(A - B @ np.linalg.solve(np.eye(D.shape[0]) + D, C))
+    stable = bool(np.all(np.abs(cl) < 1.0)) if dt else bool(np.all(cl.real < 0.0))
+    w = _grid(np.asarray(omega, dtype=float), _s_poles(ol, dt), _s_poles(cl, dt))
+    if dt:
+        w = w[w <= math.pi / dt]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        dm, _dgm, _dpm = control.disk_margins(control.ss(A, B, C, D, dt), w, skew=0.0)
+    alpha = float(dm) if stable else 0.0
+    (gmin, gmax), dpm = _disk(alpha)
+    return {"coordinates": coordinates, "channels": channels, "disk_margin": alpha,
+            "disk_gain_margin": [gmin, gmax], "disk_phase_margin_deg": dpm}
 
 
 def controller_name(controller):
@@ -385,8 +445,9 @@ def margins(theta0, controller, params=None, *, omega=None, gains=None, nominal=
         margin alpha = 1 / max_w |S - T|/2, 0 if the closed loop is
         unstable), ``disk_gain_margin`` [gmin, gmax] [-],
         ``disk_phase_margin_deg`` [deg] and ``open_loop_unstable_poles``;
-        ``mimo``: the multiloop disk margin, or ``{"skipped": reason}``
-        without slycot; ``u_hold`` and ``u_ctrl_at_hold``: the plant's hold
+        ``mimo`` and ``mimo_mode``: the multiloop disk margins of
+        :func:`mimo_disk_margin`, u1 and u2 perturbed together and u_c and
+        u_d perturbed together; ``u_hold`` and ``u_ctrl_at_hold``: the plant's hold
         commands and the controller's output there [V].
 
     Notes
@@ -394,8 +455,8 @@ def margins(theta0, controller, params=None, *, omega=None, gains=None, nominal=
     Classical margins come from :func:`control.stability_margins` on the
     frequency response over ``omega`` (its polynomial method would go
     through a transfer function of order ~20 whose poles span six decades);
-    disk margins from :func:`control.disk_margins` (skew 0, the SISO loops
-    need no slycot).  Open-loop unstable poles (with fixed commands the plant
+    disk margins from :func:`control.disk_margins` (skew 0; the multiloop
+    ones with slycot's mu bound).  Open-loop unstable poles (with fixed commands the plant
     drifts, a real pole near +1e-3 1/s, see :func:`linearize`) make the
     classical margins need a Nyquist reading; ``closed_loop_stable`` is the
     eigenvalue test.  For RISE-NN-TAS the RISE integral and the weights act
@@ -423,6 +484,7 @@ def margins(theta0, controller, params=None, *, omega=None, gains=None, nominal=
         "closed_loop_max_real": float(cl.real.max()),
         "loops": loops,
         "mimo": mimo_disk_margin((A, -B, C, -D), omega),
+        "mimo_mode": mimo_disk_margin((A, -B, C, -D), omega, coordinates="mode"),
         "u_hold": [float(v) for v in lin.op.u],
         "u_ctrl_at_hold": [float(v) for v in lin.u_ctrl],
     }
@@ -522,7 +584,9 @@ def _table_rows(angles, controller, params, gains, nominal, weights, omega, trea
         for loop, v in m["loops"].items():
             rows.append({"angle_deg": float(deg), "controller": controller_name(controller),
                          "treatment": m["treatment"], "loop": loop, **margin_row(v),
-                         "closed_loop_stable": m["closed_loop_stable"]})
+                         "closed_loop_stable": m["closed_loop_stable"],
+                         "mimo_disk_margin": m["mimo"]["disk_margin"],
+                         "mimo_mode_disk_margin": m["mimo_mode"]["disk_margin"]})
     return rows
 
 
@@ -572,7 +636,11 @@ def margins_table(angles=DEFAULT_ANGLES_DEG, controller="RISE-NN-TAS", params=No
         ``gain_crossover`` and ``phase_crossover`` [rad/s],
         ``stability_margin`` [-], ``disk_margin`` (alpha) [-], ``disk_gmin``,
         ``disk_gmax`` [-], ``disk_phase_margin_deg`` [deg],
-        ``open_loop_unstable_poles``, ``closed_loop_stable``.
+        ``open_loop_unstable_poles``, ``closed_loop_stable``; beside the
+        loop-at-a-time ones, the multiloop disk margins of the angle
+        (:func:`mimo_disk_margin`, the same in the four rows of an angle):
+        ``mimo_disk_margin`` [-] (u1 and u2 perturbed together) and
+        ``mimo_mode_disk_margin`` [-] (u_c and u_d together).
     """
     rows = _table_rows(angles, controller, params, gains, nominal, weights, omega, treatment)
     if not as_frame:

@@ -101,11 +101,12 @@ def _print_linearize(rep):
               f"{_fmt_margin(v['phase_margin_deg']):>10}{_fmt_margin(v['gain_crossover']):>14}"
               f"{_fmt_margin(v['phase_crossover']):>14}{_fmt_margin(v['disk_margin']):>12}"
               f"{_fmt_margin(v['disk_phase_margin_deg']):>15}")
-    mimo = m["mimo"]
-    if "skipped" in mimo:
-        print(f"multiloop disk margin: skipped ({mimo['skipped']})")
-    else:
-        print(f"multiloop disk margin: alpha = {mimo['disk_margin']:.4g}")
+    for key in ("mimo", "mimo_mode"):
+        mimo = m[key]
+        print(f"multiloop disk margin ({mimo['channels']} together): alpha = "
+              f"{mimo['disk_margin']:.4g}, gain [{mimo['disk_gain_margin'][0]:.4g}, "
+              f"{mimo['disk_gain_margin'][1]:.4g}], phase "
+              f"{mimo['disk_phase_margin_deg']:.4g} deg")
 
 
 def _linearize_arguments(parser):
