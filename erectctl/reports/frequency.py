@@ -17,7 +17,13 @@ Sections:
    stage, pressures [MPa], pump commands [V];
 2. Bode diagrams by angle of the plant (u_c -> theta, u_d -> sync_error) and
    of each controller's loop broken at the plant input
-   (:func:`erectctl.analysis.bode_by_angle`);
+   (:func:`erectctl.analysis.bode_data`), with the loop measured on the
+   nonlinear closed loop in motion marked on them;
+   2b. the loops measured on the nonlinear closed loop
+   (:func:`erectctl.analysis.estimate_frequency_response`) at the hold and in
+   motion at :data:`FREST_ANGLE`, against the at-rest and in-motion models,
+   their margins against the linear ones and the validation verdict
+   (:mod:`erectctl.reports.frequency_estimates`);
 3. loop-at-a-time margins at u1, u2, common and differential mode
    (:func:`erectctl.analysis.margins_table`) and their plot against the angle
    (:func:`erectctl.analysis.plot_margins`);
@@ -73,13 +79,14 @@ from ..analysis import (
     LAMBDA_GAINS,
     PAPER_LAMBDA_GAINS,
     bode_by_angle,
+    bode_data,
     lyapunov_matrix,
     margins_table,
     operating_point,
     plot_feasibility,
     plot_margins,
 )
-from ..figures import agg_figure
+from ..figures import agg_figure, bode_figure
 from ..model.dynamics import OUTPUT_NAMES, STATE_NAMES, plant_outputs, plant_rhs
 from ..model.parameters import resolve_parameters
 from ..simulation.limits import T_FINAL_MAX
@@ -91,6 +98,8 @@ from ..controllers.gainfile import GainSet
 from ..controllers.gains import CONTROLLER_NAMES
 from ..errors import OperatingPointError, ParameterError
 from .cycles import section_limit_cycles
+from .frequency_estimates import (FREST_ANGLE, frequency_estimates_study, overlay_estimates,
+                                  write_estimates_section)
 from .runs import PAPER_TABLE_NUMBERS, PAPER_TABLES, run_case
 from .sampled_margins import (DELAY_FRACTION, RATE_FILTERS, SAMPLE_TIMES, STABILITY_SEARCH,
                               sampled_margins_study, write_sampled_section)
@@ -99,7 +108,7 @@ __all__ = ["build_frequency_report", "FrequencyReport", "linear_step_validation"
            "gain_differences",
            "StepValidation", "DEFAULT_ANGLES", "VALIDATION_ANGLES", "VALIDATION_STEP",
            "VALIDATION_HORIZON", "HTML_NAME", "MARKDOWN_NAME", "FIGURE_DIR", "SAMPLE_TIMES",
-           "DELAY_FRACTION", "RATE_FILTERS", "STABILITY_SEARCH"]
+           "DELAY_FRACTION", "RATE_FILTERS", "STABILITY_SEARCH", "FREST_ANGLE"]
 
 #: Erection angles of the report [deg].
 DEFAULT_ANGLES = (5, 15, 30, 45, 60, 75, 85)
@@ -331,7 +340,7 @@ def _section_holds(doc, angles, params):
     return tuple(good)
 
 
-def _section_bode(doc, angles, controllers, params, gains):
+def _section_bode(doc, angles, controllers, params, gains, estimates):
     doc.h(2, "2. Bode diagrams by erection angle")
     doc.p("Plant alone from the common command u_c = (u1 + u2)/2 to theta and from the "
           "differential command u_d = (u1 - u2)/2 to the synchronisation error "
@@ -343,11 +352,20 @@ def _section_bode(doc, angles, controllers, params, gains):
                "Plant: u_c -> theta [rad/V] and u_d -> sync_error [m/V], by hold angle; "
                "model in_motion.")
     for name in controllers:
-        doc.figure(f"bode_{_slug(name)}", bode_by_angle(name, angles, params=params,
-                                                        gains=_gains_of(name, gains)),
+        data = bode_data(name, angles, params, gains=_gains_of(name, gains))
+        fig = bode_figure(data)
+        marked = ""
+        if estimates is not None:
+            overlay_estimates(fig, data, {loop: estimates.estimates[(name, loop, True)]
+                                          for loop in estimates.loops},
+                              label=f"measured in motion at {estimates.angle_deg:g} deg")
+            marked = (f"  Circles: L measured on the nonlinear loop in motion as the "
+                      f"reference passes {estimates.angle_deg:g} deg (Section 2b), where the "
+                      f"coherence exceeds 0.9.")
+        doc.figure(f"bode_{_slug(name)}", fig,
                    f"{name}: loop transfer functions L at the common and differential "
                    f"loops, by hold angle; model in_motion (the Coulomb and sign slopes at "
-                   f"the case-1 reference's speed at each angle).")
+                   f"the case-1 reference's speed at each angle).{marked}")
 
 
 def _gains_of(name, gains):
@@ -455,6 +473,13 @@ def _section_margins(doc, angles, controllers, params, progress, gains):
                     _g(r["disk_phase_margin_deg"], 3), yes(r["closed_loop_stable"])]
                    for pair in zip(rows, rest) for r in pair],
                   f"Margins of {name} at the holds, in motion and at rest.")
+        doc.table(["theta0 [deg]", "model", "alpha, u1 and u2 together [-]",
+                   "alpha, u_c and u_d together [-]", "smallest loop-at-a-time alpha [-]"],
+                  _multiloop_rows(rows, rest),
+                  f"{name}: multiloop disk margins (`erectctl.analysis.mimo_disk_margin`, "
+                  f"slycot's mu bound), both channels perturbed at once, beside the weakest "
+                  f"loop broken alone; each is at most the loop-at-a-time alpha of its two "
+                  f"channels.")
         doc.figure(f"margins_{_slug(name)}", plot_margins(rows),
                    f"{name}, in motion: disk margin, phase margins and gain crossover against "
                    f"the hold angle (hollow markers: closed loop unstable).")
@@ -463,12 +488,32 @@ def _section_margins(doc, angles, controllers, params, progress, gains):
         for model, rows in (("in_motion", all_rows[name]), ("at_rest", at_rest[name])):
             worst = min(rows, key=lambda r: r["disk_margin"])
             unstable = sorted({r["angle_deg"] for r in rows if not r["closed_loop_stable"]})
+            multi = min(rows, key=lambda r: r["mimo_disk_margin"])
             summary.append([name, model, _g(worst["disk_margin"], 3),
                             f"{worst['loop']} at {worst['angle_deg']:g} deg",
+                            _g(multi["mimo_disk_margin"], 3),
+                            f"{multi['angle_deg']:g} deg",
                             ", ".join(f"{a:g}" for a in unstable) or "none"])
-    doc.table(["controller", "model", "smallest alpha [-]", "where", "unstable holds [deg]"],
-              summary, "Summary: the weakest loop of each controller, in motion and at rest.")
+    doc.table(["controller", "model", "smallest alpha [-]", "where",
+               "smallest multiloop alpha, u1 and u2 together [-]", "where",
+               "unstable holds [deg]"],
+              summary, "Summary: the weakest loop of each controller and its multiloop disk "
+              "margin, in motion and at rest.")
     return at_rest
+
+
+def _multiloop_rows(rows, rest):
+    """One row per angle and model: the multiloop disk margins and the weakest loop's."""
+    out = []
+    for table in (rows, rest):
+        for deg in dict.fromkeys(r["angle_deg"] for r in table):
+            at = [r for r in table if r["angle_deg"] == deg]
+            weakest = min(at, key=lambda r: r["disk_margin"])
+            out.append([f"{deg:g}", at[0]["treatment"], _g(at[0]["mimo_disk_margin"], 3),
+                        _g(at[0]["mimo_mode_disk_margin"], 3),
+                        f"{_g(weakest['disk_margin'], 3)} ({weakest['loop']})"])
+    out.sort(key=lambda row: (float(row[0]), row[1] != "in_motion"))
+    return out
 
 
 def _lambda_gains(gains):
@@ -573,7 +618,8 @@ def _section_time_domain(doc, all_runs, t_final):
 def build_frequency_report(out="reports", angles=DEFAULT_ANGLES, controllers=CONTROLLER_NAMES,
                            *, include_time_domain=True, validation_angles=VALIDATION_ANGLES,
                            t_final=None, params=None, gains=None, gains_source=None,
-                           progress=None, command="erectctl report", before_writing=None):
+                           progress=None, command="erectctl report", before_writing=None,
+                           include_estimates=True):
     """Write the frequency-domain report as self-contained HTML and as Markdown.
 
     Parameters
@@ -609,6 +655,10 @@ def build_frequency_report(out="reports", angles=DEFAULT_ANGLES, controllers=CON
     before_writing : callable, optional
         Called once everything is computed, before the first file is
         written (the command line checks there for an interrupt).
+    include_estimates : bool
+        Measure the loops on the nonlinear closed loop at :data:`FREST_ANGLE`
+        (Section 2b and the markers of Section 2): two compiled runs per
+        controller, loop and setting, about 10-30 s each.
 
     Returns
     -------
@@ -662,7 +712,15 @@ def build_frequency_report(out="reports", angles=DEFAULT_ANGLES, controllers=CON
         runs = _time_domain_runs(controllers, t_final, params, gains, progress)
         step("time-domain runs")
     if good:
-        _section_bode(doc, good, controllers, params, gains)
+        estimates = None
+        if include_estimates:
+            estimates = frequency_estimates_study(
+                controllers, params, gains={name: _gains_of(name, gains) for name in controllers},
+                progress=progress)
+            step("frequency responses measured on the nonlinear loop")
+        _section_bode(doc, good, controllers, params, gains, estimates)
+        if estimates is not None:
+            write_estimates_section(doc, estimates)
         step("Bode diagrams")
         continuous = _section_margins(doc, good, controllers, params, progress, gains)
         step("margins")
