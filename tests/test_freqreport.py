@@ -92,6 +92,21 @@ def test_limit_cycle_section_predicts_and_says_what_it_could_not_measure(report)
     assert "Gains: the paper's (no gain file)." in md
 
 
+def test_measured_loops_section_gives_the_verdict_from_the_numbers(report):
+    """Section 2b: RISE-TAS's estimates at the hold agree; the verdict names what is missing."""
+    md = report.markdown.read_text(encoding="utf-8")
+    section = md.split("## 2b.")[1].split("## 3.")[0]
+    rows = [ln for ln in section.splitlines() if ln.startswith("| RISE-TAS |")]
+    assert len(rows) == 4                         # 2 loops x (hold, in motion)
+    assert sum("| at the hold | " in ln and "| at_rest |" in ln for ln in rows) == 2
+    assert sum("| in motion" in ln and "| in_motion |" in ln for ln in rows) == 2
+    assert section.count("RISE-TAS, common loop, at the 30 deg hold, 10 mV: **agrees**") == 1
+    assert "Not in this report, so not validated here: PID-CC." in section
+    assert "frest_rise_tas.png" in section
+    # the multiloop disk margins beside the loop-at-a-time ones
+    assert "alpha, u1 and u2 together [-]" in md.split("## 3.")[1]
+
+
 def test_markdown_twin_links_resolve(report):
     md = report.markdown
     assert md.name == MARKDOWN_NAME and report.html.name == HTML_NAME

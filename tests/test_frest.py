@@ -106,6 +106,31 @@ def test_pid_cc_gain_margin_of_the_estimate_is_the_linear_one(pid_estimate):
     assert abs(m["phase_crossover"] - lin["phase_crossover"]) < 1.0
 
 
+@pytest.fixture(scope="module")
+def rise_estimate():
+    return estimate_frequency_response("RISE-TAS", angle=ANGLE, loop="common",
+                                       frequencies=BAND)
+
+
+@pytest.mark.parametrize("which", ["rise_estimate", "pid_estimate"])
+def test_issue_19_validation_by_the_reports_judge(which, request):
+    """RISE-TAS at 10 mV and PID-CC at 1 mV, the 30 deg hold: the report's verdict is 'agrees'.
+
+    The criterion of issue 19 as the frequency report applies it
+    (erectctl.reports.frequency_estimates.agreement): within 1 dB and 5 deg
+    wherever the coherence exceeds 0.9, from 1 to 100 rad/s, against the
+    at-rest model; every line of the band must be coherent.
+    """
+    from erectctl.reports.frequency_estimates import agreement
+    est = request.getfixturevalue(which)
+    a = agreement(est)
+    assert a.treatment == "at_rest" and est.linear_model.startswith("at rest")
+    assert a.band_lines == BAND.size == a.coherent_lines
+    assert a.agrees, a.reasons
+    assert a.max_gain_error_db < 1.0 and a.max_phase_error_deg < 5.0
+    assert est.rod_speed_peak < 0.1 * est.smoothing_widths["eps_v"]
+
+
 @pytest.mark.parametrize("loop", ["u1", "u2", "differential"])
 def test_every_break_point_matches_the_margins_loop(loop):
     """Injection direction and measured coordinate of each loop are those of LOOPS.
