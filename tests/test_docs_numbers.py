@@ -1,39 +1,51 @@
-"""Every margin that docs/model.md quotes in a checked table is what the code computes.
+"""Every number that docs/model.md and docs/frest.md quote in a checked table is the code's.
 
-A table between ``<!-- checked: NAME -->`` and ``<!-- end checked -->`` is
-recomputed here cell by cell and must agree to the digits it prints (half a
-unit of its last decimal); a checked table that this file does not know, or
-a known one missing from the docs, fails too (issue 19, part 5).
+A table between ``<!-- checked: NAME -->`` and ``<!-- end checked -->`` in
+any of :data:`DOCS` is recomputed here cell by cell and must agree to the
+digits it prints (half a unit of its last decimal; ``-`` is NaN, a crossover
+outside the lines); a checked table that this file does not know, or a known
+one missing from the docs, fails too (issue 19, part 5).
 """
 
+import functools
 import math
 import re
 
+import numpy as np
 import pytest
 
+from erectctl import Gains, Parameters
 from erectctl import analysis as an
+from erectctl.analysis.linear import linear_model
+from erectctl.model.kinematics import lever_arm
 from erectctl.model.sensors import Sensors
 from helpers import REPO
 
-DOC = REPO / "docs" / "model.md"
+DOCS = (REPO / "docs" / "model.md", REPO / "docs" / "frest.md")
 THETA = math.radians(30.0)
 _BLOCK = re.compile(r"<!-- checked: ([\w-]+) -->\n(.*?)<!-- end checked -->", re.S)
 
 
 def _tables():
     out = {}
-    for name, body in _BLOCK.findall(DOC.read_text(encoding="utf-8")):
-        lines = [ln for ln in body.strip().splitlines() if ln.startswith("|")]
-        out[name] = [[c.strip() for c in ln.strip("|").split("|")] for ln in lines[2:]]
+    for doc in DOCS:
+        for name, body in _BLOCK.findall(doc.read_text(encoding="utf-8")):
+            assert name not in out, f"checked table {name} twice"
+            lines = [ln for ln in body.strip().splitlines() if ln.startswith("|")]
+            out[name] = [[c.strip() for c in ln.strip("|").split("|")] for ln in lines[2:]]
     return out
 
 
 def _agrees(text, value):
-    """True if ``value`` prints as ``text`` to the digits ``text`` has."""
-    if text == "inf":
-        return value == math.inf
-    decimals = len(text.split(".")[1]) if "." in text else 0
-    return abs(float(text) - value) <= 0.5 * 10.0 ** -decimals * (1.0 + 1e-9) + 1e-12
+    """True if ``value`` prints as ``text`` to the digits ``text`` has ('-': NaN)."""
+    if text in ("inf", "-inf"):
+        return value == float(text)
+    if text == "-":
+        return math.isnan(value)
+    mantissa, _, exponent = text.lower().partition("e")
+    decimals = len(mantissa.split(".")[1]) if "." in mantissa else 0
+    unit = 10.0 ** (int(exponent or 0) - decimals)
+    return abs(float(text) - value) <= 0.5 * unit * (1.0 + 1e-9) + 1e-12 * unit
 
 
 def _common(m):
@@ -75,22 +87,122 @@ def _check_rate_filter(rows):
                                                          m["phase_margin_deg"])
 
 
+def _hydraulic_mode():
+    """The in-motion plant's lightly damped pair near the textbook sqrt(K_h / M_eq)."""
+    params = Parameters()
+    cyl, fl = params.cylinder, params.fluid
+    lin = linear_model(THETA, None, treatment="in_motion")
+    tau = float(lever_arm(THETA, params.mechanism.geometry)[0])
+    K = sum(fl.beta_e * cyl.A1Z ** 2 / (cyl.V0Z + cyl.V_line + cyl.A1Z * lin.op.x[f"s{k}"]
+                                         + cyl.A2Z * (lin.op.y[f"xp{k}"] - lin.op.x[f"s{k}"]))
+            for k in (1, 2))
+    textbook = math.sqrt(K / (params.load.J / tau ** 2 + 2.0 * cyl.m_stage))
+    ev = np.linalg.eigvals(lin.A)
+    pair = ev[(np.abs(np.abs(ev) - textbook) < 0.05 * textbook) & (ev.imag > 0)]
+    assert pair.size == 1
+    return abs(pair[0]), -pair[0].real / abs(pair[0]), textbook
+
+
+def _pm_ratio(controller):
+    pm = {t: _common(an.margins(THETA, controller, treatment=t))["phase_margin_deg"]
+          for t in ("at_rest", "in_motion")}
+    return pm["at_rest"] / pm["in_motion"]
+
+
+def _nonsmooth_quantities():
+    p, g = Parameters(), Gains()
+    ns = linear_model(THETA, None, treatment="in_motion").nonsmooth
+    mode, zeta, textbook = _hydraulic_mode()
+    return {
+        "seal friction at rest, F_c1 / eps_v [N s/m]": p.cylinder.Fc1 / p.cylinder.eps_v,
+        "the same over b_v1 [-]": p.cylinder.Fc1 / p.cylinder.eps_v / p.cylinder.bv1,
+        "load friction at rest, A_f / eps_f [N m s]": p.load.A_f / p.load.eps_f,
+        "the same over B [-]": p.load.A_f / p.load.eps_f / p.load.B,
+        "sign term at rest, beta / eps_sign [1/s^3]": g.beta / g.eps_sign,
+        "case-1 reference speed at 30 deg [rad/s]": ns.theta_dot,
+        "rod speed there [mm/s]": 1e3 * ns.rod_speed,
+        "rod speed over eps_v [-]": ns.rod_speed / p.cylinder.eps_v,
+        "in-motion hydraulic mode [rad/s]": mode,
+        "its damping ratio [-]": zeta,
+        "textbook sqrt(K_h / M_eq) [rad/s]": textbook,
+        "RISE-NN-TAS common-loop PM, at rest over in motion [-]": _pm_ratio("RISE-NN-TAS"),
+        "RISE-TAS common-loop PM, at rest over in motion [-]": _pm_ratio("RISE-TAS"),
+    }
+
+
+def _check_nonsmooth(rows):
+    """docs/model.md: the slopes of each treatment and what they make of the loop."""
+    values = _nonsmooth_quantities()
+    assert [q for q, _v in rows] == list(values)
+    for quantity, text in rows:
+        assert _agrees(text, values[quantity]), (quantity, text, values[quantity])
+
+
+@functools.lru_cache(maxsize=None)
+def _frest(controller, motion, amplitude):
+    return an.estimate_frequency_response(controller, angle=THETA, loop="common",
+                                          motion=motion, amplitude=amplitude)
+
+
+def _check_frest(rows):
+    """docs/frest.md: the estimates of the common loop at 30 deg, default lines."""
+    for controller, setting, peak, *cells in rows:
+        est = _frest(controller, {"hold": False, "motion": True}[setting], float(peak))
+        band = (est.frequencies >= 1.0) & (est.frequencies <= 100.0)
+        m, lin = est.margins, est.linear_margins
+        got = (np.max(np.abs(est.gain_error_db[band])), np.max(np.abs(est.phase_error_deg[band])),
+               np.min(est.coherence[band]), m["phase_margin_deg"], m["gain_crossover"],
+               m["gain_margin_db"], lin["phase_margin_deg"], lin["gain_crossover"],
+               lin["gain_margin_db"], est.rod_speed_peak, est.transient)
+        assert len(cells) == len(got)
+        for text, value in zip(cells, got):
+            assert _agrees(text, float(value)), (controller, setting, peak, text, value)
+
+
 CHECKS = {"margins-30deg": _check_margins, "sampled-30deg": _check_sampled,
-          "rate-filter-30deg": _check_rate_filter}
+          "rate-filter-30deg": _check_rate_filter, "frest-30deg": _check_frest,
+          "nonsmooth-30deg": _check_nonsmooth}
 
 
 def test_every_checked_table_is_known():
     assert set(_tables()) == set(CHECKS)
 
 
-@pytest.mark.parametrize("name", sorted(CHECKS))
+#: Tables whose check runs full closed-loop simulations (seven frequency
+#: response estimates, two compiled runs each).
+SLOW = {"frest-30deg"}
+
+
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in SLOW else n
+                                  for n in sorted(CHECKS)])
 def test_checked_table_agrees_with_the_code(name):
     rows = _tables()[name]
     assert rows
     CHECKS[name](rows)
 
 
+def test_frest_api_table_shows_the_defaults_of_the_code():
+    """docs/frest.md's API table writes signatures with defaults: they must be the code's."""
+    import inspect
+
+    from erectctl.analysis import frest
+
+    text = (REPO / "docs" / "frest.md").read_text(encoding="utf-8")
+    shown = re.findall(r"^\| `(\w+)\(([^`]*)\)` \|", text, re.M)
+    assert {name for name, _args in shown} >= {"estimate_frequency_response",
+                                               "default_frequencies"}
+    for name, args in shown:
+        params = inspect.signature(getattr(frest, name)).parameters
+        for key, value in re.findall(r"(\w+)=([^,]+)", args):
+            if value.strip() == "...":
+                continue
+            assert repr(params[key].default) == repr(eval(value)), (name, key, value)
+
+
 def test_agreement_reads_the_printed_digits():
     assert _agrees("14.05", 14.0549) and not _agrees("14.05", 14.056)
+    assert _agrees("7.7e-06", 7.74e-6) and not _agrees("7.7e-06", 7.76e-6)
+    assert _agrees("-", math.nan) and not _agrees("-", 0.0)
+    assert _agrees("-inf", -math.inf) and _agrees("-5.89", -5.893)
     assert _agrees("156", 155.6) and not _agrees("156", 157.0)
     assert _agrees("inf", math.inf) and not _agrees("inf", 1e9)
