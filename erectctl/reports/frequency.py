@@ -478,8 +478,10 @@ def _section_margins(doc, angles, controllers, params, progress, gains):
                   _multiloop_rows(rows, rest),
                   f"{name}: multiloop disk margins (`erectctl.analysis.mimo_disk_margin`, "
                   f"slycot's mu bound), both channels perturbed at once, beside the weakest "
-                  f"loop broken alone; each is at most the loop-at-a-time alpha of its two "
-                  f"channels.")
+                  f"loop broken alone.  The u1, u2 alpha is at most the u1 and the u2 loops' "
+                  f"alpha, the u_c, u_d alpha at most the common and the differential loops'; "
+                  f"the weakest loop may be in the other coordinates, whose perturbations the "
+                  f"set does not contain, so it may lie slightly below.")
         doc.figure(f"margins_{_slug(name)}", plot_margins(rows),
                    f"{name}, in motion: disk margin, phase margins and gain crossover against "
                    f"the hold angle (hollow markers: closed loop unstable).")
