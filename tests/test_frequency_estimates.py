@@ -61,6 +61,13 @@ def test_lines_outside_the_band_are_not_judged():
     assert fe.agreement(_estimate(gain_db=gain)).agrees
 
 
+def test_an_estimate_without_lines_in_the_band_does_not_agree_and_says_why():
+    a = fe.agreement(_estimate(), band=(2000.0, 3000.0))
+    assert not a.agrees and a.band_lines == 0 and math.isnan(a.max_gain_error_db)
+    (reason,) = a.reasons
+    assert "no excited line lies in 2000-3000 rad/s" in reason
+
+
 def test_a_relay_past_its_width_is_named_with_the_rod_speed():
     """Coherent but 2 dB off, rods at 0.95 eps_v: the friction's amplitude dependence."""
     gain = np.where((W > 20) & (W < 70), 2.0, 0.0)

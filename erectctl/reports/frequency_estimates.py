@@ -140,8 +140,11 @@ def _band(est, band):
 
 def _reasons(est, *, band, tolerance, coherence_min, variation):
     """Why ``est`` does not agree with its model, each reason with its numbers."""
-    out = []
     inside = _band(est, band)
+    if not inside.any():
+        return (f"no excited line lies in {band[0]:g}-{band[1]:g} rad/s (lines "
+                f"{est.frequencies.min():g}-{est.frequencies.max():g} rad/s)",)
+    out = []
     w, coh = est.frequencies[inside], est.coherence[inside]
     dg, dp = np.abs(est.gain_error_db[inside]), np.abs(est.phase_error_deg[inside])
     low = coh <= coherence_min
