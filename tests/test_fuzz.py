@@ -33,6 +33,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import erectctl
+import erectctl.analysis.frest
 import erectctl.reports
 import erectctl.reports.runs
 import erectctl.reports.studies
@@ -52,9 +53,10 @@ SETTINGS = settings(max_examples=EXAMPLES, deadline=None, database=None, derando
 def tripwire(monkeypatch):
     """Fail any example that gets as far as running a simulation.
 
-    The modules that bind ``simulate`` by name at import (reports.runs, reports.studies)
-    are imported above, before any tripwire, and are patched too: imported first inside
-    an example, they would keep the tripwire for the rest of the session.
+    The modules that bind ``simulate`` by name at import (reports.runs, reports.studies,
+    analysis.frest, which the frequency report's Section 2b runs) are imported above,
+    before any tripwire, and are patched too: imported first inside an example, they
+    would keep the tripwire for the rest of the session.
     """
     def tripped(*args, **kwargs):
         raise AssertionError("a hostile input got past the checks and started a run")
@@ -63,7 +65,8 @@ def tripwire(monkeypatch):
                          (erectctl.simulation, "simulate_open_loop"),
                          (erectctl.simulation, "simulate"),
                          (erectctl.reports.runs, "simulate"),
-                         (erectctl.reports.studies, "simulate")):
+                         (erectctl.reports.studies, "simulate"),
+                         (erectctl.analysis.frest, "simulate")):
         monkeypatch.setattr(module, name, tripped)
 
 
