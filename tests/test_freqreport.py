@@ -159,6 +159,23 @@ def test_cli_rejects_bad_arguments(capsys):
         assert err.startswith("erectctl report: error:") and "\n" not in err
 
 
+@pytest.mark.parametrize("flag, measured", [([], True), (["--no-estimates"], False)])
+def test_cli_passes_whether_to_measure_the_loops(flag, measured, tmp_path, monkeypatch,
+                                                  capsys):
+    import erectctl.reports.frequency as freq
+    seen = {}
+
+    def fake(out, **kwargs):
+        seen.update(kwargs)
+        return freq.FrequencyReport(html=tmp_path / HTML_NAME, markdown=tmp_path / MARKDOWN_NAME,
+                                    figures=(), wall_s=0.0)
+
+    monkeypatch.setattr(freq, "build_frequency_report", fake)
+    assert cli.main(["report", "--out", str(tmp_path), "--no-time-domain"] + flag) == 0
+    assert seen["include_estimates"] is measured and seen["include_time_domain"] is False
+    capsys.readouterr()
+
+
 def test_cli_help_lists_report(capsys):
     with pytest.raises(SystemExit) as exc:
         cli.main(["--help"])

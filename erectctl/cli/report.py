@@ -62,6 +62,10 @@ def _report_arguments(parser):
                         help="controllers to analyse and run (default: all four)")
     parser.add_argument("--no-time-domain", action="store_true",
                         help="leave out the closed-loop runs of the erection cases")
+    parser.add_argument("--no-estimates", action="store_true",
+                        help="leave out the loops measured on the nonlinear closed loop "
+                             "(Section 2b: two compiled runs per controller, loop and "
+                             "setting)")
     parser.add_argument("--params", metavar="FILE.toml", type=pathlib.Path,
                         help="plant parameters in TOML (missing fields take the defaults)")
     add_gains_option(parser)
@@ -79,6 +83,7 @@ def _run_report(args):
     from ..reports.frequency import build_frequency_report
     rep = build_frequency_report(args.out, angles=args.angles, controllers=controllers,
                                  include_time_domain=not args.no_time_domain,
+                                 include_estimates=not args.no_estimates,
                                  t_final=args.t_final, params=params, gains=gains,
                                  gains_source=args.gains, progress=_progress,
                                  command="erectctl report", before_writing=check_interrupt)
