@@ -13,10 +13,20 @@ start as soon as the suite is collected (:func:`start_in_background`, called
 by conftest.py): one kernel at a time beside the rest of the suite (this
 process keeps one core of a 2-core machine, the kernel the other), two at a
 time when nothing else is selected (this process only waits).  Each
-notebook's test waits for its result and checks it.
+notebook's test waits for its result and checks it.  The run starts from the
+committed file, stored outputs and all (nbclient clears each cell's outputs
+before it runs it), and never writes it back: the test checks the file's
+bytes are the same after the run.
+
+The outputs stored in the files (what the documentation site shows) are
+written by ``python notebooks/execute.py``, which records the SHA-256 of the
+code cells' sources in the notebook's metadata; a notebook whose code
+changed since is refused here, so its stored outputs cannot go stale
+silently.
 """
 
 import asyncio
+import importlib.util
 import re
 import tempfile
 import threading
@@ -27,7 +37,8 @@ import pytest
 from helpers import repo_env
 from nbclient import NotebookClient
 
-NOTEBOOKS = sorted((Path(__file__).resolve().parents[1] / "notebooks").glob("*.ipynb"))
+FOLDER = Path(__file__).resolve().parents[1] / "notebooks"
+NOTEBOOKS = sorted(FOLDER.glob("*.ipynb"))
 _RUN_TEST = "test_notebook_runs_and_shows_its_figures"
 #: Kernels run at the same time: beside other tests, and when only notebooks are selected.
 PARALLEL_BESIDE, PARALLEL_ALONE = 1, 2
@@ -45,6 +56,48 @@ def test_every_plotting_cell_is_tagged(path):
     untagged = [c.source.splitlines()[0] for c in nb.cells
                 if c.cell_type == "code" and _PLOTS.search(c.source) and not _tagged(c)]
     assert untagged == []
+
+
+def _executor():
+    """notebooks/execute.py, the command that stores the outputs, as a module."""
+    spec = importlib.util.spec_from_file_location("notebooks_execute", FOLDER / "execute.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
+def test_stored_outputs_belong_to_the_current_sources(path):
+    """The outputs in the file were written by notebooks/execute.py for exactly these
+    code cells: every code cell was run, in order, in one kernel, none failed,
+    every figure cell holds its image, and the digest of the sources the outputs
+    were made from is the digest of the sources now."""
+    execute = _executor()
+    nb = nbformat.read(path, as_version=4)
+    stored = nb.metadata.get(execute.METADATA_KEY, {}).get("sources_sha256")
+    assert stored == execute.sources_digest(nb), (
+        f"{path.name}: its code changed since its outputs were stored (or they never "
+        "were): run `python notebooks/execute.py` and commit the notebook")
+    code = [c for c in nb.cells if c.cell_type == "code"]
+    assert [c.execution_count for c in code] == list(range(1, len(code) + 1))
+    assert [o for c in code for o in c.outputs if o.output_type == "error"] == []
+    blank = [c.source.splitlines()[0] for c in code
+             if _tagged(c) and not any("image/png" in o.get("data", {}) for o in c.outputs)]
+    assert blank == []
+
+
+def test_the_digest_follows_the_code_not_the_prose():
+    """Changing a code cell changes the digest; a markdown cell or a cell's tags do not."""
+    execute = _executor()
+    nb = nbformat.read(NOTEBOOKS[0], as_version=4)
+    digest = execute.sources_digest(nb)
+    code = next(c for c in nb.cells if c.cell_type == "code")
+    prose = next(c for c in nb.cells if c.cell_type == "markdown")
+    prose.source += "\nmore words"
+    code.metadata["tags"] = ["other"]
+    assert execute.sources_digest(nb) == digest
+    code.source += "\nx = 1"
+    assert execute.sources_digest(nb) != digest
 
 
 async def _execute(paths, folder, parallel):
@@ -71,6 +124,8 @@ class _Execution:
 
     def __init__(self, paths, parallel):
         self.paths = tuple(paths)
+        #: the bytes of each file before the run: the run never writes them
+        self.before = {path: path.read_bytes() for path in self.paths}
         self._folder = tempfile.TemporaryDirectory(prefix="erectctl-notebooks-")
         self._loop = asyncio.new_event_loop()
         self._task = self._loop.create_task(_execute(self.paths, Path(self._folder.name),
@@ -121,18 +176,20 @@ _EXECUTION = pytest.StashKey[_Execution]()
 
 
 @pytest.fixture(scope="module")
-def executed(request):
-    """{path: the executed notebook, or the exception its execution raised}."""
+def execution(request):
+    """The execution of the selected notebooks, finished."""
     execution = request.config.stash.get(_EXECUTION, None)
     if execution is None:                      # not started by conftest.py: start it now
         execution = _Execution(_selected(request.session.items), PARALLEL_ALONE)
         request.addfinalizer(execution.stop)
-    return execution.result()
+    execution.result()
+    return execution
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
-def test_notebook_runs_and_shows_its_figures(path, executed):
-    nb = executed[path]
+def test_notebook_runs_and_shows_its_figures(path, execution):
+    nb = execution.result()[path]
+    assert path.read_bytes() == execution.before[path], "the run rewrote the file"
     if isinstance(nb, BaseException):
         raise nb
     errors = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])
