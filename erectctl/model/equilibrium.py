@@ -35,7 +35,7 @@ def packed_parameters(value, key="plant"):
     return arr
 
 
-def rest_state(params=None):
+def rest_state(params: Parameters | None = None) -> np.ndarray:
     """The state at rest at theta = 0 that every simulation starts from.
 
     The pump commands are zero and the circuit has settled: both chambers of
@@ -65,7 +65,8 @@ def rest_state(params=None):
                              f"{exc}") from None
 
 
-def static_balance(params, P_Z, P_F, *, theta_guess, s_guess):
+def static_balance(params: Parameters, P_Z: float, P_F: float, *, theta_guess: float,
+                   s_guess: float) -> np.ndarray:
     """The mechanical equilibrium of the plant at given chamber pressures.
 
     Zero velocities and impact-speed memories; the erection angle, the two

@@ -24,7 +24,10 @@ Examples
 
 import dataclasses
 import math
+import os
 import tomllib
+from collections.abc import Mapping
+from typing import Any
 from dataclasses import dataclass, field, fields
 
 import numpy as np
@@ -103,7 +106,8 @@ class Mechanism(_Group):
     beta0: float = _p(2.716, "rad", "angle BOC at theta = 0", lo=0.0, hi=math.pi)
     L5: float = _p(6.48, "m", "distance BE from the rocker pivot to the cylinder base")
     alpha: float = _p(0.602, "rad", "angle OBE", lo=-math.pi, hi=math.pi)
-    L6: float = field(default=None, metadata=dict(
+    # None is replaced by the derived length in __post_init__: a float once constructed
+    L6: float = field(default=None, metadata=dict(  # type: ignore[assignment]
         unit="m", doc="initial (retracted) cylinder length |AE| at theta = 0; "
         "None derives it so that x_p(0) = 0", lo=0.0, hi=_INF, lo_open=True,
         hi_open=True, derived=True))
@@ -136,7 +140,7 @@ class Mechanism(_Group):
                 f"<= 0 near theta = {bad:.1f} deg)")
 
     @property
-    def geometry(self):
+    def geometry(self) -> np.ndarray:
         """The geometry vector [L1, L2, L3, L4, beta0, L5, alpha, L6]."""
         return np.array([self.L1, self.L2, self.L3, self.L4, self.beta0, self.L5,
                          self.alpha, self.L6])
@@ -178,7 +182,7 @@ class Cylinder(_Group):
     A2Z: float = _p(1.43e-2, "m^2", "piston-side area of the second stage (Table 1)")
     A2F: float = _p(4.8e-3, "m^2", "rod-side (annulus) area of the second stage (Table 1)")
     stroke1: float = _p(2.442, "m", "stroke of the first stage, l_s (Table 1)")
-    stroke2: float = field(default=None, metadata=dict(
+    stroke2: float | None = field(default=None, metadata=dict(
         unit="m", doc="stroke of the second stage; None derives it so that the full "
         "stroke ends at theta = 90 deg", lo=0.0, hi=_INF, lo_open=True, hi_open=True,
         derived=True))
@@ -445,7 +449,7 @@ class Parameters:
             raise ParameterError("fluid.P_relief is too low to produce any thrust")
 
     # -- construction helpers --------------------------------------------
-    def replace(self, **groups):
+    def replace(self, **groups: object) -> "Parameters":
         """A copy with some fields of some groups changed.
 
         The derived fields (``mechanism.L6``, ``cylinder.stroke2``) are derived
@@ -457,7 +461,7 @@ class Parameters:
         >>> Parameters().replace(load={"m": 9000.0}).load.m
         9000.0
         """
-        new = {}
+        new: dict[str, Any] = {}
         for name, change in groups.items():
             if name not in GROUPS:
                 raise ParameterError(f"unknown parameter group {name!r}; known: "
@@ -486,12 +490,12 @@ class Parameters:
             new["cylinder"] = dataclasses.replace(self.cylinder, stroke2=None)
         return dataclasses.replace(self, **new)
 
-    def as_dict(self):
+    def as_dict(self) -> dict[str, dict[str, object]]:
         """Nested dict ``{group: {field: value}}``."""
         return {name: getattr(self, name).as_dict() for name in GROUPS}
 
     @classmethod
-    def from_dict(cls, data):
+    def from_dict(cls, data: Mapping[str, Mapping[str, object]]) -> "Parameters":
         """Build from a nested dict; missing fields take their defaults."""
         if not isinstance(data, dict):
             raise ParameterError(f"parameters must be a table, got {type(data).__name__}")
@@ -505,7 +509,7 @@ class Parameters:
 
     # -- TOML ----------------------------------------------------------------
     @classmethod
-    def from_toml(cls, path_or_text):
+    def from_toml(cls, path_or_text: str | os.PathLike[str]) -> "Parameters":
         """Read a parameter set from a TOML file (or a TOML string).
 
         Parameters
@@ -524,7 +528,7 @@ class Parameters:
         text = _read_text(path_or_text)
         return cls.from_dict(parse_toml(text, "TOML parameter file"))
 
-    def to_toml(self, path=None):
+    def to_toml(self, path: str | os.PathLike[str] | None = None) -> str:
         """Write the parameter set as TOML; returns the text.
 
         Floats are written with ``repr`` so that ``from_toml(to_toml())`` is
@@ -548,7 +552,7 @@ class Parameters:
         return text
 
     # -- numeric view ----------------------------------------------------------
-    def packed(self):
+    def packed(self) -> np.ndarray:
         """The float64 parameter vector read by the equation functions.
 
         The layout is :data:`erectctl.model.packing.PLANT_FIELDS`.  This is
@@ -556,7 +560,8 @@ class Parameters:
         vector the object holds is read-only, so no caller can change a
         frozen parameter set through it.
         """
-        return self._packed.copy()
+        # set in __post_init__ (object.__setattr__ of a frozen dataclass, not a field)
+        return self._packed.copy()  # type: ignore[attr-defined]
 
 
 #: Largest parameter file :meth:`Parameters.from_toml` reads [bytes].
@@ -626,7 +631,7 @@ def _toml_value(value):
     return repr(float(value))
 
 
-def describe(params=None):
+def describe(params: Parameters | None = None) -> list[tuple[str, str, object, str, str, str]]:
     """Rows ``(group, field, value, unit, meaning, range)`` of a parameter set."""
     params = resolve_parameters(params)
     rows = []
@@ -640,7 +645,7 @@ def describe(params=None):
     return rows
 
 
-def check_parameters(name, value, allow_none=True):
+def check_parameters(name: str, value: object, allow_none: bool = True) -> Parameters | None:
     """``value`` if it is a :class:`erectctl.Parameters` (or None).
 
     A dict or a file name is refused with a message that says how to make
@@ -659,7 +664,7 @@ def check_parameters(name, value, allow_none=True):
                          f"an erectctl.Parameters{hint}")
 
 
-def resolve_parameters(params=None, name="params"):
+def resolve_parameters(params: object = None, name: str = "params") -> Parameters:
     """The plant parameters of an entry point: ``params`` checked, or the defaults.
 
     Every public function that takes ``params=None`` resolves it here, so

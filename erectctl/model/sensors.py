@@ -111,12 +111,12 @@ class Sensor:
                                                          getattr(self, f.name), f.metadata))
 
     @property
-    def ideal(self):
+    def ideal(self) -> bool:
         """True if the reading is the true value."""
         return self.noise_sd == 0.0 and self.bias == 0.0 and self.resolution == 0.0
 
 
-def encoder(bits, **kwargs):
+def encoder(bits: int, **kwargs: float) -> Sensor:
     """An absolute angle encoder with ``bits`` bits per revolution [rad].
 
     Examples
@@ -165,7 +165,7 @@ class Sensors:
     """
 
     theta: Sensor = field(default_factory=Sensor)
-    theta_dot: object = field(default_factory=Sensor)
+    theta_dot: Sensor | None = field(default_factory=Sensor)
     P_Z1: Sensor = field(default_factory=Sensor)
     P_F1: Sensor = field(default_factory=Sensor)
     P_Z2: Sensor = field(default_factory=Sensor)
@@ -195,11 +195,11 @@ class Sensors:
             raise ParameterError(f"sensors.seed = {self.seed!r} must be a non-negative integer")
 
     @property
-    def rate_sensor(self):
+    def rate_sensor(self) -> bool:
         """True if a rate sensor is fitted."""
         return self.theta_dot is not None
 
-    def packed(self):
+    def packed(self) -> np.ndarray:
         """Shape (8, 3) array of (noise_sd, bias, resolution) per measured signal.
 
         The row of ``theta_dot`` is zero when no rate sensor is fitted.
@@ -218,7 +218,7 @@ PRESSURE_FULL_SCALE = 40e6
 RATE_FILTER = 5e-3
 
 
-def realistic_sensors(seed=0):
+def realistic_sensors(seed: int = 0) -> Sensors:
     """Sensors typical of an industrial erection mechanism, without a rate sensor.
 
     * theta: a 17-bit absolute encoder (:func:`encoder`, 47.9 urad), no
