@@ -63,6 +63,7 @@ import sys
 import tempfile
 import threading
 import weakref
+from typing import Any
 
 import numba
 
@@ -85,7 +86,8 @@ _DISPATCHERS = weakref.WeakSet()
 _CFUNCS = weakref.WeakSet()
 
 
-def njit(*args, **kwargs):
+# the dispatcher is numba's (an untyped library), the decorator form returns a decorator
+def njit(*args: object, **kwargs: object) -> Any:
     """``numba.njit`` with the package's defaults (no fastmath) and its on-disk cache.
 
     Used bare (``@njit``) or with extra numba options (``@njit(inline="always")``);

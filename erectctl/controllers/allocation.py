@@ -11,7 +11,7 @@ __all__ = ["allocation_law"]
 
 
 @njit
-def allocation_law(Ft, Ft_dot, l1, l2):
+def allocation_law(Ft: float, Ft_dot: float, l1: float, l2: float) -> np.ndarray:
     """Thrust allocation of Eq. 37: alpha3 l1 = alpha4 l2, alpha3 + alpha4 = F_t.
 
     Returns

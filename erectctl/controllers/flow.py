@@ -3,6 +3,8 @@
 Layer: controllers.  Imports the model layer and the nominal model.
 """
 
+import numpy as np
+
 from .._jit import njit
 from ..model import packing as L
 from ..model.hydraulics import chamber_volumes, pump_speed_gain
@@ -14,7 +16,8 @@ __all__ = ["flow_law", "flow_law_at"]
 
 
 @njit
-def flow_law(alpha, alpha_dot, k, theta, theta_dot, PZ, PF, pn, eps_stage):
+def flow_law(alpha: float, alpha_dot: float, k: float, theta: float, theta_dot: float,
+             PZ: float, PF: float, pn: np.ndarray, eps_stage: float) -> tuple[float, float]:
     """Flow (Eqs. 46-47) and pump command (Eqs. 48-49) of one cylinder.
 
     Q = (f31 beta)^-1 (f32 beta + f33 C_t beta + f34 beta + alpha_dot - k z - A_dot),

@@ -26,6 +26,8 @@ Examples
 """
 
 import dataclasses
+import os
+from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 
 from .._io import atomic_write_text
@@ -130,7 +132,7 @@ class GainSet:
                 raise ParameterError(f"GainSet.{name} must be an erectctl.{cls.__name__}, got "
                                      f"{type(value).__name__}")
 
-    def for_controller(self, kind):
+    def for_controller(self, kind: str) -> Gains | PIDGains:
         """The gains of the paper's controller ``kind`` (:class:`Gains` or :class:`PIDGains`)."""
         if kind not in CONTROLLER_NAMES:
             raise ParameterError(f"unknown controller {kind!r}; choose one of "
@@ -138,7 +140,7 @@ class GainSet:
         return self.pid if kind == "PID-CC" else self.rise
 
     @classmethod
-    def from_dict(cls, data, source="gain file"):
+    def from_dict(cls, data: Mapping[str, object], source: str = "gain file") -> "GainSet":
         """A GainSet from ``{table: {field: value}}``; missing tables take their defaults."""
         if not isinstance(data, dict):
             raise ParameterError(f"{source}: gains must be a table, got {type(data).__name__}")
@@ -156,7 +158,7 @@ class GainSet:
         return cls(**built)
 
     @classmethod
-    def from_toml(cls, path_or_text):
+    def from_toml(cls, path_or_text: str | os.PathLike[str]) -> "GainSet":
         """Read a gain file (a path), or TOML text containing a table header or ``=``.
 
         Raises
@@ -171,13 +173,13 @@ class GainSet:
         data = parse_toml(read_text_file(path_or_text, "gain file"), str(path_or_text))
         return cls.from_dict(data, str(path_or_text))
 
-    def to_dict(self):
+    def to_dict(self) -> dict[str, dict[str, object]]:
         """``{table: {field: value}}`` (nested dataclasses as tables), the inverse of
         :meth:`from_dict` for the tables a gain file can hold."""
         return {table: dataclasses.asdict(getattr(self, name))
                 for table, (name, _cls, _doc) in GAIN_TABLES.items()}
 
-    def to_toml(self, path=None):
+    def to_toml(self, path: str | os.PathLike[str] | None = None) -> str:
         """The gains as TOML (every field with its unit and meaning); written to ``path``
         (atomically) if given.  ``GainSet.from_toml(g.to_toml()) == g``."""
         lines = ["# erectctl gain file: the gains of the paper's controllers.",
@@ -190,7 +192,7 @@ class GainSet:
         return text
 
 
-def coerce_gains(kind, gains):
+def coerce_gains(kind: str, gains: object) -> Gains | PIDGains:
     """The gains dataclass the paper's controller ``kind`` needs, from what a user gave.
 
     Parameters

@@ -16,13 +16,16 @@ import math
 from dataclasses import dataclass, field, fields
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .._validate import check_field
 from ..errors import ParameterError
 from ..model import packing as L
+from ..model.parameters import Parameters
 from .compensation import (COLLISION_CODES, CollisionCompensation, collision_mode,
                            derived_stage_lambda, stage_prebuild_time)
 from .nn import MAX_NEURONS, N_INPUT, RBFNetwork, paper_network
+from .trajectory import Trajectory
 
 __all__ = [
     "C_K1", "C_K2", "C_K3", "C_K4", "C_KR", "C_KS", "C_BETA", "C_GAMMA", "C_EPS_SIGN",
@@ -129,7 +132,7 @@ class Gains:
         default=CollisionCompensation.PAPER,
         metadata=dict(doc="collision compensation (CollisionCompensation)",
                       choices=tuple(m.value for m in CollisionCompensation)))
-    stage_lambda: float = field(default=None, metadata=dict(
+    stage_lambda: float | None = field(default=None, metadata=dict(
         unit="-", doc="fraction of the stage stop's reaction pre-built before the stage "
         "change (collision 'events', 'full'); None = derived, A2Z / (A1Z + A2Z) of the "
         "nominal areas", lo=0.0, hi=math.inf, lo_open=False, hi_open=True, optional=True))
@@ -164,8 +167,10 @@ class PIDGains:
         _validate(self, "pid")
 
 
-def controller_vector(gains, nominal, centres=None, *, use_network=True, robust=True,
-                      traj=None):
+def controller_vector(gains: Gains, nominal: Parameters,
+                      centres: RBFNetwork | ArrayLike | None = None, *,
+                      use_network: bool = True, robust: bool = True,
+                      traj: Trajectory | None = None) -> np.ndarray:
     """Pack gains, network, collision compensation and the nominal model for :func:`rise_law`.
 
     Parameters
@@ -234,7 +239,7 @@ def controller_vector(gains, nominal, centres=None, *, use_network=True, robust=
     return cp
 
 
-def pid_vector(gains, nominal):
+def pid_vector(gains: PIDGains, nominal: Parameters) -> np.ndarray:
     """Pack PID-CC gains and the nominal geometry for :func:`pid_cc_law`."""
     cp = np.zeros(N_PID_PARAMS)
     cp[P_KP], cp[P_KI], cp[P_KD], cp[P_KC] = gains.kP, gains.kI, gains.kD, gains.kC
@@ -243,7 +248,7 @@ def pid_vector(gains, nominal):
 
 
 
-def check_controller(kind):
+def check_controller(kind: object) -> None:
     """Refuse a controller name that is not one of :data:`CONTROLLER_NAMES`.
 
     Raises
@@ -256,7 +261,9 @@ def check_controller(kind):
                              f"{', '.join(CONTROLLER_NAMES)}")
 
 
-def paper_controller_vector(kind, gains, nominal, *, centres=None, traj=None):
+def paper_controller_vector(kind: str, gains: Gains | None, nominal: Parameters, *,
+                            centres: RBFNetwork | ArrayLike | None = None,
+                            traj: Trajectory | None = None) -> np.ndarray:
     """The parameter vector of the paper's model-based controller ``kind``.
 
     RISE-NN-TAS uses the network, RFC-TAS drops the robust terms

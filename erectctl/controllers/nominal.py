@@ -18,12 +18,15 @@ Layer: controllers.  Imports the model layer only.
 """
 
 import math
+from typing import Any
+
+import numpy as np
 
 from .._jit import njit
 from ..model import packing as L
 from ..model.collision import contact_force, contact_force_rate
 from ..model.kinematics import extension_and_lever_arm, lever_arm
-from ..model.parameters import Faults, check_parameters, resolve_parameters
+from ..model.parameters import Faults, Parameters, check_parameters, resolve_parameters
 from ..model.smoothing import smooth_pos, smooth_sign, smooth_step
 
 __all__ = ["NOMINAL_ERRORS", "UNMODELLED", "nominal_parameters", "resolve_models",
@@ -52,7 +55,8 @@ UNMODELLED = (
 )
 
 
-def nominal_parameters(true=None, errors=None):
+def nominal_parameters(true: Parameters | None = None,
+                       errors: dict[tuple[str, str], float] | None = None) -> Parameters:
     """The controllers' nominal model derived from the true parameters.
 
     Parameters
@@ -71,7 +75,7 @@ def nominal_parameters(true=None, errors=None):
     """
     true = resolve_parameters(true, "true")
     errors = NOMINAL_ERRORS if errors is None else errors
-    changes = {}
+    changes: dict[str, Any] = {}         # {group: {field: value}}, and a Faults()
     for (group, name), factor in errors.items():
         changes.setdefault(group, {})[name] = getattr(getattr(true, group), name) * factor
     for group, name in UNMODELLED:
@@ -89,7 +93,8 @@ def nominal_parameters(true=None, errors=None):
 
 
 @njit
-def nominal_areas(xp, pn, eps_stage):
+def nominal_areas(xp: float, pn: np.ndarray, eps_stage: float
+                  ) -> tuple[float, float, float, float, float, float]:
     """Stage-dependent areas of Eq. 13 and the nominal stage split at extension xp.
 
     The switch at x_p = l_s is smoothed with width ``eps_stage`` [m]; the
@@ -119,7 +124,7 @@ def nominal_areas(xp, pn, eps_stage):
 
 
 @njit
-def nominal_thrust(xp, PZ, PF, pn, eps_stage):
+def nominal_thrust(xp: float, PZ: float, PF: float, pn: np.ndarray, eps_stage: float) -> float:
     """x3 (or x4) of Eq. 19: A_Z P_Z - A_F P_F with the active stage's areas [N]."""
     return area_thrust(nominal_areas(xp, pn, eps_stage), PZ, PF)
 
@@ -131,7 +136,7 @@ def area_thrust(areas, PZ, PF):
 
 
 @njit
-def nominal_inertia(theta, pn):
+def nominal_inertia(theta: float, pn: np.ndarray) -> tuple[float, float]:
     """Jbar0 = J0 / tau(theta) [kg m / rad] and dJbar0/dtheta."""
     geo = pn[L.MECH_L1:L.MECH_L6 + 1]
     tau, dtau = lever_arm(theta, geo)
@@ -159,7 +164,8 @@ def nominal_retracted_stop_force_at(xp, rate, v0_base, pn):
 
 
 @njit
-def nominal_end_stop_force(theta, theta_dot, v0_end, pn):
+def nominal_end_stop_force(theta: float, theta_dot: float, v0_end: float,
+                           pn: np.ndarray) -> float:
     """Nominal in-position stop force at angle ``theta`` [N], opposing extension.
 
     One end stop at the nominal full stroke, stiffness K_b, Eq. 5 with the
@@ -172,7 +178,8 @@ def nominal_end_stop_force(theta, theta_dot, v0_end, pn):
 
 
 @njit
-def nominal_retracted_stop_force(theta, theta_dot, v0_base, pn):
+def nominal_retracted_stop_force(theta: float, theta_dot: float, v0_base: float,
+                                 pn: np.ndarray) -> float:
     """Nominal retracted-stop force at angle ``theta`` [N], supporting the load.
 
     The first-stage base and the second-stage seat in series at x_p = 0,
@@ -184,7 +191,8 @@ def nominal_retracted_stop_force(theta, theta_dot, v0_base, pn):
 
 
 @njit
-def nominal_stop_force(theta, theta_dot, v0_end, v0_base, pn):
+def nominal_stop_force(theta: float, theta_dot: float, v0_end: float, v0_base: float,
+                       pn: np.ndarray) -> tuple[float, float, float, float]:
     """Nominal stop reaction on each cylinder's thrust at angle ``theta`` [N] (F_0N).
 
     End-stop force (:func:`nominal_end_stop_force`) minus retracted-stop force
@@ -208,7 +216,8 @@ def nominal_stop_force(theta, theta_dot, v0_end, v0_base, pn):
 
 
 @njit
-def nominal_stop_force_rate(d_end, d_base, rate, rate_dot, v0_end, v0_base, pn):
+def nominal_stop_force_rate(d_end: float, d_base: float, rate: float, rate_dot: float,
+                            v0_end: float, v0_base: float, pn: np.ndarray) -> float:
     """Computable time derivative of :func:`nominal_stop_force` [N/s]."""
     n, zeta, vmin = pn[L.COL_n], pn[L.COL_zeta], pn[L.COL_v0_min]
     r_end = contact_force_rate(d_end, rate, rate_dot, v0_end, pn[L.COL_K_b], n, zeta, vmin)
@@ -218,7 +227,8 @@ def nominal_stop_force_rate(d_end, d_base, rate, rate_dot, v0_end, v0_base, pn):
 
 
 @njit
-def nominal_acceleration(theta, theta_dot, x3, x4, F0N, pn):
+def nominal_acceleration(theta: float, theta_dot: float, x3: float, x4: float, F0N: float,
+                         pn: np.ndarray) -> float:
     """The nominal model's estimate of theta_ddot from measured signals [rad/s^2].
 
     J0 theta_ddot = tau (x3 + x4 - 2 F0N) - m0 g L8 cos(beta2 + theta)
@@ -238,7 +248,7 @@ def nominal_acceleration_at(theta, theta_dot, tau, x3, x4, F0N, pn):
 
 
 @njit
-def reference_thrust(ref, pn):
+def reference_thrust(ref: np.ndarray, pn: np.ndarray) -> tuple[float, float]:
     """-F_d of Eq. 25 without the collision term, and its time derivative.
 
     The thrust the nominal model needs along the reference:
@@ -267,7 +277,9 @@ def reference_thrust_at(ref, tau, dtau, pn):
     return thrust, dthrust
 
 
-def resolve_models(params=None, nominal=None, *, names=("params", "nominal")):
+def resolve_models(params: object = None, nominal: object = None, *,
+                   names: tuple[str, str] = ("params", "nominal")
+                   ) -> tuple[Parameters, Parameters]:
     """The true plant and the controllers' model of an entry point, defaults resolved.
 
     Every public function that takes ``params=None, nominal=None`` resolves

@@ -14,12 +14,16 @@ Layer: controllers.
 
 import math
 
+from collections.abc import Mapping
+
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .._jit import njit
 from ..errors import OperatingPointError, ParameterError
 from ..model import packing as L
 from ..model.kinematics import cylinder_extension, extension_and_lever_arm, lever_arm
+from ..model.parameters import Parameters
 from .adaptive_allocation import AllocationAdaptation, adaptive_allocation_law
 from .allocation import allocation_law
 from .flow import flow_law_at
@@ -28,10 +32,12 @@ from .gains import (C_AW_MODE, C_AW_WIDTH, C_BETA, C_COLL_LAMBDA, C_COLL_MODE, C
                     C_EPS_SIGN, C_EPS_STAGE, C_GAMMA, C_K1, C_K2, C_K3, C_K4, C_KR, C_KS,
                     C_NN_N, C_NN_OFFSET, C_NN_SCALE, C_NN_WIDTH, C_NOMINAL, P_KC, P_KD, P_KI,
                     P_KP, P_NOMINAL, check_controller, paper_controller_vector, pid_vector)
-from .nn import N_INPUT
+from .gains import Gains, PIDGains
+from .nn import N_INPUT, RBFNetwork
 from .nominal import nominal_areas, nominal_inertia, nominal_thrust, resolve_models
 from .pid import pid_cc_law
 from .protocol import Controller
+from .trajectory import Trajectory
 from .rise import (RISE_FIXED_STATES, anti_windup_factor, apply_anti_windup, rise_law,
                    rise_law_at)
 
@@ -212,8 +218,12 @@ def _rest_thrust(nominal):
     return ld.m * ld.g * ld.L8 * math.cos(ld.beta2) / tau
 
 
-def paper_controller(kind, gains=None, nominal=None, *, centres=None, allocation="fixed",
-                     adaptation=None, traj=None):
+def paper_controller(kind: str,
+                     gains: Gains | PIDGains | GainSet | Mapping[str, object] | None = None,
+                     nominal: Parameters | None = None, *,
+                     centres: RBFNetwork | ArrayLike | None = None, allocation: str = "fixed",
+                     adaptation: AllocationAdaptation | None = None,
+                     traj: Trajectory | None = None) -> Controller:
     """The paper's controller ``kind`` as a :class:`~erectctl.controllers.protocol.Controller`.
 
     Parameters
@@ -265,6 +275,7 @@ def paper_controller(kind, gains=None, nominal=None, *, centres=None, allocation
     if kind == "PID-CC":
         if centres is not None:
             raise ParameterError("PID-CC has no network; centres must be None")
+        assert isinstance(gains, PIDGains)     # coerce_gains gives PID-CC its PIDGains
         cp = pid_vector(gains, nominal)
         return Controller(
             name=kind, law=pid_cc, parameters=cp, parameter_names=_pid_names(cp),
@@ -274,6 +285,7 @@ def paper_controller(kind, gains=None, nominal=None, *, centres=None, allocation
             info={"kind": kind, "gains": gains, "nominal": nominal})
     if centres is not None and kind != "RISE-NN-TAS":
         raise ParameterError(f"{kind} has no network; centres must be None")
+    assert isinstance(gains, Gains)            # and the model-based laws their Gains
     cp = paper_controller_vector(kind, gains, nominal, centres=centres, traj=traj)
     n = int(cp[C_NN_N])
     weights = tuple(f"W{j + 1}" for j in range(n))

@@ -14,7 +14,8 @@ __all__ = ["pid_cc_law"]
 
 
 @njit
-def pid_cc_law(xc, ref, theta, theta_dot, xp1, xp2, cp):
+def pid_cc_law(xc: np.ndarray, ref: np.ndarray, theta: float, theta_dot: float, xp1: float,
+               xp2: float, cp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """PID with cross-coupling (Section 4, controller 4).
 
     Each cylinder's angle-equivalent error e_k = x1d - theta_k, with

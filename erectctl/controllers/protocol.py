@@ -52,11 +52,13 @@ Layer: controllers.
 
 import math
 import re
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numba
 import numpy as np
 from numba import types
+from numpy.typing import ArrayLike
 from numba.core.registry import CPUDispatcher
 
 from ..errors import ParameterError
@@ -248,17 +250,19 @@ class Controller:
     """
 
     name: str
-    law: object
-    parameters: object = field(default_factory=dict)
-    measurements: tuple = ("theta", "theta_dot")
-    states: tuple = ()
-    outputs: tuple = ("u1", "u2")
-    x0: object = None
-    parameter_names: tuple = None
-    state_scales: object = None
-    linear_states: tuple = None
-    hold_state: object = field(default=None, repr=False)
-    info: dict = field(default_factory=dict, repr=False)
+    law: Callable[..., None]
+    parameters: Mapping[str, float] | ArrayLike = field(default_factory=dict)
+    measurements: Sequence[str] = ("theta", "theta_dot")
+    states: Sequence[str] = ()
+    outputs: Sequence[str] = ("u1", "u2")
+    x0: ArrayLike | None = None
+    # parameter_names and linear_states: None is replaced in __post_init__ (the
+    # parameters' names, all states), so they are tuples once constructed
+    parameter_names: Sequence[str] = None  # type: ignore[assignment]
+    state_scales: ArrayLike | None = None
+    linear_states: Sequence[str] = None  # type: ignore[assignment]
+    hold_state: Callable[..., ArrayLike] | None = field(default=None, repr=False)
+    info: dict[str, object] = field(default_factory=dict, repr=False)
 
     def __post_init__(self):
         owner = _check_name(self.name)
@@ -282,24 +286,24 @@ class Controller:
 
     # -- numbers -----------------------------------------------------------
     @property
-    def n_states(self):
+    def n_states(self) -> int:
         """Number of controller states."""
         return len(self.states)
 
     @property
-    def n_outputs(self):
+    def n_outputs(self) -> int:
         """Number of outputs (u1, u2 and the diagnostics)."""
         return len(self.outputs)
 
-    def parameter(self, name):
+    def parameter(self, name: str) -> float:
         """The value of the parameter ``name``."""
         try:
-            return float(self.parameters[self.parameter_names.index(name)])
+            return float(np.asarray(self.parameters)[self.parameter_names.index(name)])
         except ValueError:
             raise ParameterError(f"controller {self.name!r} has no parameter {name!r}; it "
                                  f"has {', '.join(self.parameter_names)}") from None
 
-    def replace(self, **parameters):
+    def replace(self, **parameters: float) -> "Controller":
         """A copy with some named parameters changed.
 
         Examples
@@ -316,7 +320,8 @@ class Controller:
         from dataclasses import replace
         return replace(self, parameters=cp)
 
-    def evaluate(self, t, xc, ref, meas):
+    def evaluate(self, t: float, xc: ArrayLike, ref: ArrayLike,
+                 meas: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """Call the law once: the outputs ``y`` and the state derivative ``dxc``.
 
         Parameters
@@ -342,7 +347,7 @@ class Controller:
         return y, dxc
 
     @property
-    def measurement_index(self):
+    def measurement_index(self) -> np.ndarray:
         """Positions of the declared measurements in :data:`MEASUREMENT_NAMES`."""
         return np.array([MEASUREMENT_NAMES.index(m) for m in self.measurements],
                         dtype=np.int64)

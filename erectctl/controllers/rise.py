@@ -61,14 +61,15 @@ RISE_FIXED_STATES = 3
 
 
 @njit
-def rise_state_size(n_neurons):
+def rise_state_size(n_neurons: int) -> int:
     """Number of states of a model-based law with ``n_neurons`` weights."""
     return RISE_FIXED_STATES + n_neurons
 
 
 
 @njit
-def rise_law(xc, ref, meas, cp):
+def rise_law(xc: np.ndarray, ref: np.ndarray, meas: np.ndarray,
+             cp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Backstepping with RISE and (optionally) the RBF network, Eqs. 21-36.
 
     The network sees the scaled input of :func:`~erectctl.controllers.nn.network_input`
@@ -194,7 +195,7 @@ def rise_law_at(xc, ref, meas, cp, xp, tau, dtau, areas):
 
 
 @njit
-def anti_windup_factor(u1, u2, z2, u_max, width):
+def anti_windup_factor(u1: float, u2: float, z2: float, u_max: float, width: float) -> float:
     """Fraction of the integral actions' rates that the anti-windup removes (ours).
 
     Not in the paper, whose law has no anti-windup: conditional integration

@@ -43,11 +43,13 @@ import math
 from dataclasses import dataclass, field, fields
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.optimize import brentq
 
 from .._jit import njit
 from .._validate import check_real
 from ..errors import ParameterError
+from ..model.parameters import Parameters
 
 __all__ = ["TrajectorySpec", "Trajectory", "build_trajectory", "reference_eval",
            "reference_from",
@@ -618,7 +620,7 @@ def build_trajectory(spec):
                       phases=tuple(phases), peak_speed=float(v_peak))
 
 
-def reference(t, case=1, params=None):
+def reference(t: ArrayLike, case: int = 1, params: Parameters | None = None) -> np.ndarray:
     """Reference [x1d, dx1d, ddx1d, dddx1d] of erection case 1 or 2.
 
     Parameters
