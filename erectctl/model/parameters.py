@@ -182,7 +182,8 @@ class Cylinder(_Group):
     A2Z: float = _p(1.43e-2, "m^2", "piston-side area of the second stage (Table 1)")
     A2F: float = _p(4.8e-3, "m^2", "rod-side (annulus) area of the second stage (Table 1)")
     stroke1: float = _p(2.442, "m", "stroke of the first stage, l_s (Table 1)")
-    stroke2: float | None = field(default=None, metadata=dict(
+    # None is replaced by the derived stroke when a Parameters is built: a float there
+    stroke2: float = field(default=None, metadata=dict(  # type: ignore[assignment]
         unit="m", doc="stroke of the second stage; None derives it so that the full "
         "stroke ends at theta = 90 deg", lo=0.0, hi=_INF, lo_open=True, hi_open=True,
         derived=True))
@@ -487,7 +488,9 @@ class Parameters:
                         data[derived] = None
             new[name] = GROUPS[name](**data)
         if "mechanism" in new and "cylinder" not in new:
-            new["cylinder"] = dataclasses.replace(self.cylinder, stroke2=None)
+            # None: derive the second stroke again from the new geometry
+            new["cylinder"] = dataclasses.replace(
+                self.cylinder, stroke2=None)  # type: ignore[arg-type]
         return dataclasses.replace(self, **new)
 
     def as_dict(self) -> dict[str, dict[str, object]]:

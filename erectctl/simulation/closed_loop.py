@@ -9,29 +9,34 @@ Layer: simulation.  Imports the model, controllers and blocks layers.
 """
 
 import time
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .._lazy import control
 from ..blocks import closed_loop, closed_loop_initial_state
-from ..controllers.gains import check_controller
+from ..controllers.gainfile import GainSet
+from ..controllers.gains import Gains, PIDGains, check_controller
+from ..controllers.nn import RBFNetwork
 from ..controllers.paper import paper_controller
 from ..controllers.protocol import Controller
 from ..controllers.nominal import resolve_models
-from ..controllers.trajectory import TrajectorySpec, build_trajectory
+from ..controllers.trajectory import Trajectory, TrajectorySpec, build_trajectory
 from .._validate import check_bool, check_choice, check_duration, check_int, check_step, \
     check_str
 from ..errors import ParameterError
 from ..model.dynamics import OUTPUT_NAMES, STATE_NAMES
 from ..model.equilibrium import rest_state
 from ..model.parameters import Parameters
+from ..model.sensors import Sensors
 from . import fused
-from .laws import loop_functions
+from .laws import LoopFunctions, loop_functions
 from .cvode import STATUS_MESSAGES, integrate, rhs_cfunc
 from .limits import (DT_MAX, DT_MIN, T_FINAL_MAX,
                      check_grid, check_parameters, check_rtol)
-from .results import RESULT_SIGNALS, make_result
+from .results import RESULT_SIGNALS, SimulationResult, make_result
 from .sampled import check_sampling, run_sampled
 from .tolerances import atol_for, loop_atol, plant_atol
 
@@ -156,27 +161,30 @@ class ClosedLoopProblem:
 
     x0: np.ndarray
     p: np.ndarray
-    names: list
-    traj: object
+    names: list[str]
+    traj: Trajectory
     controller: Controller
-    functions: object
+    functions: LoopFunctions
     params: Parameters
     nominal: Parameters
 
     @property
-    def cp(self):
+    def cp(self) -> np.ndarray:
         """The controller's parameter vector."""
-        return self.controller.parameters
+        return np.asarray(self.controller.parameters)
 
     @property
-    def rhs(self):
+    def rhs(self) -> Callable[[float, np.ndarray], np.ndarray]:
         """``rhs(t, x) -> dx`` of this problem (calls the compiled right-hand side)."""
         fn, p = self.functions.rhs, self.p
         return lambda t, x: fn(t, x, p)
 
 
-def closed_loop_problem(controller, case=1, *, params=None, nominal=None, gains=None,
-                        centres=None, disturbance=True):
+def closed_loop_problem(controller: str | Controller, case: int = 1, *,
+                        params: Parameters | None = None, nominal: Parameters | None = None,
+                        gains: Gains | PIDGains | GainSet | Mapping[str, object] | None = None,
+                        centres: RBFNetwork | ArrayLike | None = None,
+                        disturbance: bool = True) -> ClosedLoopProblem:
     """Set up the fused closed loop of ``controller`` on ``case`` (see :func:`simulate`)."""
     params, nominal, traj, ctrl = _loop_setup(controller, case, params, nominal, gains,
                                               centres)
@@ -307,9 +315,13 @@ def _simulate_control(controller, case, params, nominal, gains, centres, t_final
                        params=params, theta_end=traj.spec.theta_end, failure=failure)
 
 
-def simulate(controller, case=1, *, engine="compiled", params=None, nominal=None, gains=None,
-             centres=None, t_final=None, rtol=1e-6, dt=DT_OUT, disturbance=True, solver=None,
-             sample_time=None, delay=0.0, sensors=None):
+def simulate(controller: str | Controller, case: int = 1, *, engine: str = "compiled",
+             params: Parameters | None = None, nominal: Parameters | None = None,
+             gains: Gains | PIDGains | GainSet | Mapping[str, object] | None = None,
+             centres: RBFNetwork | ArrayLike | None = None, t_final: float | None = None,
+             rtol: float = 1e-6, dt: float = DT_OUT, disturbance: bool = True,
+             solver: str | None = None, sample_time: float | None = None, delay: float = 0.0,
+             sensors: Sensors | None = None) -> SimulationResult:
     """Simulate one controller on one erection case of Section 4.
 
     Parameters

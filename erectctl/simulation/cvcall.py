@@ -49,6 +49,7 @@ Layer: simulation.  Imports numba, llvmlite and :mod:`.sundials` only.
 
 import ctypes
 import math
+from typing import Any
 
 import numba
 import numpy as np
@@ -73,7 +74,8 @@ __all__ = ["ccall_i32", "ccall_ptr", "f64_pointer", "i64_pointer", "rhs_into", "
                "HD_N", "HD_YDATA", "HD_DKYDATA", "HD_REAL", "HD_LONG", "HD_FN"]
 
 #: True under ``NUMBA_DISABLE_JIT=1``: everything runs as Python (module notes).
-JIT_DISABLED = bool(numba.config.DISABLE_JIT)
+# numba.core.config sets its options at run time from the environment: no stub has them
+JIT_DISABLED = bool(numba.config.DISABLE_JIT)  # type: ignore[attr-defined]
 _SQRT_EPS = 1.4901161193847656e-08
 
 # --------------------------------------------------------------------------
@@ -145,7 +147,7 @@ def i64_pointer(typingctx, addr):
 
 
 # -- the same calls from Python (NUMBA_DISABLE_JIT=1): ctypes by address
-_PY_PROTOS = {}
+_PY_PROTOS: dict[object, Any] = {}          # ctypes prototypes by signature
 
 
 def _ctype_of(value):

@@ -62,6 +62,7 @@ import ctypes
 import math
 import threading
 import weakref
+from typing import Any
 from dataclasses import dataclass
 
 import numba
@@ -109,8 +110,8 @@ _P = ctypes.c_void_p
 # the C callbacks
 # --------------------------------------------------------------------------
 #: Module-level (disk-cacheable) callbacks, by right-hand side (:func:`register_callbacks`).
-_REGISTERED = {}
-_CFUNCS = {}
+_REGISTERED: dict[object, tuple[Any, Any]] = {}
+_CFUNCS: dict[object, Any] = {}
 _CFUNC_LOCK = threading.Lock()
 
 

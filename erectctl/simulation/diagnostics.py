@@ -34,6 +34,7 @@ Layer: simulation.  Imports the model layer only.
 """
 
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
@@ -83,7 +84,7 @@ class RunEvent:
     time: float
     message: str
 
-    def as_dict(self):
+    def as_dict(self) -> dict[str, object]:
         """JSON-ready dict."""
         return {"kind": self.kind, "time": self.time, "message": self.message}
 
@@ -124,7 +125,7 @@ class RunWarning:
     message: str
     fatal: bool = False
 
-    def as_dict(self):
+    def as_dict(self) -> dict[str, object]:
         """JSON-ready dict (NaN becomes None)."""
         return {"kind": self.kind, "time": self.time, "duration": self.duration,
                 "count": self.count, "signal": self.signal,
@@ -132,7 +133,7 @@ class RunWarning:
                 "message": self.message, "fatal": self.fatal}
 
 
-def ok(records):
+def ok(records: Iterable[object]) -> bool:
     """True if ``records`` hold no fatal :class:`RunWarning`."""
     return not any(isinstance(r, RunWarning) and r.fatal for r in records)
 

@@ -34,7 +34,9 @@ and the paper's laws.
 """
 
 import threading
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 from .._jit import njit
 from ..controllers import paper as _paper
@@ -71,13 +73,13 @@ class LoopFunctions:
         closures built in this process.
     """
 
-    rhs: object
-    series: object
-    sampled: object
+    rhs: Callable[..., Any]                 # numba dispatchers
+    series: Callable[..., Any]
+    sampled: Callable[..., Any]
     cached: bool = False
 
 
-_REGISTRY = {}
+_REGISTRY: dict[object, LoopFunctions] = {}
 _LOCK = threading.Lock()
 
 

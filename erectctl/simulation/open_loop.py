@@ -29,11 +29,19 @@ Examples
 """
 
 import math
+import os
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .._lazy import control
+if TYPE_CHECKING:
+    import control
+    import pandas as pd
+    from matplotlib.figure import Figure
+else:
+    from .._lazy import control
 from ..figures import open_loop_figure
 from ..blocks import disturbance as _disturbance_block
 from ..blocks import plant as _plant_block
@@ -42,7 +50,7 @@ from ..model.equilibrium import rest_state
 from ..model.parameters import Parameters, resolve_parameters
 from .._validate import check_bool, check_duration, check_real
 from .limits import T_FINAL_MAX, U_LIMIT, check_samples
-from .diagnostics import RunWarning, diagnose
+from .diagnostics import RunEvent, RunWarning, diagnose
 from .diagnostics import ok as _ok
 from .tolerances import OPEN_LOOP_RTOL, plant_atol
 
@@ -90,7 +98,8 @@ class OpenLoopEvents:
     max_pressure_chamber: str
 
     @classmethod
-    def from_outputs(cls, t, outputs, params):
+    def from_outputs(cls, t: np.ndarray, outputs: Mapping[str, np.ndarray],
+                     params: Parameters) -> "OpenLoopEvents":
         """Find the events in sampled plant outputs.
 
         Parameters
@@ -104,6 +113,10 @@ class OpenLoopEvents:
         """
         cyl = params.cylinder
         theta = outputs["theta"]
+        stage_t: list[float]
+        stage_a: list[float]
+        pos_t: list[float]
+        pos_a: list[float]
         stage_t, stage_a, pos_t, pos_a = [], [], [], []
         for k in (1, 2):
             s = outputs[f"s{k}"]
@@ -166,36 +179,36 @@ class OpenLoopResult:
     """
 
     t: np.ndarray
-    outputs: dict
+    outputs: dict[str, np.ndarray]
     states: np.ndarray
     events: OpenLoopEvents
     u1: float
     u2: float
     disturbance: bool
     params: Parameters = field(repr=False)
-    diagnostics: tuple = ()
+    diagnostics: tuple[RunEvent | RunWarning, ...] = ()
 
     @property
-    def warnings(self):
+    def warnings(self) -> tuple[RunWarning, ...]:
         """The :class:`~erectctl.simulation.diagnostics.RunWarning` records of the run."""
         return tuple(r for r in self.diagnostics if isinstance(r, RunWarning))
 
     @property
-    def ok(self):
+    def ok(self) -> bool:
         """True if the run has no fatal warning (the integrator reached the end)."""
         return _ok(self.diagnostics)
 
-    def to_pandas(self):
+    def to_pandas(self) -> "pd.DataFrame":
         """The outputs as a :class:`pandas.DataFrame` indexed by time [s]."""
         import pandas as pd
         return pd.DataFrame(self.outputs, index=pd.Index(self.t, name="time"))
 
     @property
-    def time(self):
+    def time(self) -> np.ndarray:
         """The time grid [s] (python-control's name for ``t``)."""
         return self.t
 
-    def to_time_response(self):
+    def to_time_response(self) -> "control.TimeResponseData":
         """The run as a :class:`control.TimeResponseData` (outputs and states by name)."""
         outputs = np.vstack([self.outputs[name] for name in OUTPUT_NAMES])
         return control.TimeResponseData(
@@ -204,7 +217,7 @@ class OpenLoopResult:
             output_labels=list(OUTPUT_NAMES), state_labels=list(STATE_NAMES),
             input_labels=["u1", "u2"], issiso=False, title="open loop")
 
-    def plot(self, path=None):
+    def plot(self, path: str | os.PathLike[str] | None = None) -> "Figure":
         """Draw the run and mark its events: :func:`erectctl.figures.open_loop_figure`.
 
         ``path`` (optional): where to save the figure (format from the
@@ -214,8 +227,9 @@ class OpenLoopResult:
 
 
 
-def simulate_open_loop(u1=4.0, u2=4.0, t_final=40.0, *, params=None, disturbance=True,
-                       n_points=2001):
+def simulate_open_loop(u1: float = 4.0, u2: float = 4.0, t_final: float = 40.0, *,
+                       params: Parameters | None = None, disturbance: bool = True,
+                       n_points: int = 2001) -> OpenLoopResult:
     """Simulate the plant from rest under constant pump commands.
 
     The plant :func:`erectctl.plant` starts from :func:`erectctl.rest_state`

@@ -4,11 +4,17 @@ Layer: simulation.  Imports the model layer and :mod:`.diagnostics`.
 """
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..model.dynamics import OUTPUT_NAMES
-from .diagnostics import RunWarning, diagnose
+from .diagnostics import RunEvent, RunWarning, diagnose
+
+if TYPE_CHECKING:
+    import control
+    import pandas as pd
 from .diagnostics import ok as _ok
 
 __all__ = ["Metrics", "SimulationResult", "RESULT_SIGNALS", "make_result"]
@@ -40,14 +46,14 @@ class Metrics:
     unit: str
 
     @classmethod
-    def of(cls, error, unit):
+    def of(cls, error: ArrayLike, unit: str) -> "Metrics":
         """The metrics of the sampled ``error`` (already in ``unit``)."""
         a = np.abs(np.asarray(error, dtype=float))
         mu = float(np.mean(a))
         return cls(Me=float(np.max(a)), mu=mu, sigma=float(np.sqrt(np.mean((a - mu) ** 2))),
                    unit=unit)
 
-    def as_dict(self):
+    def as_dict(self) -> dict[str, float | str]:
         return {"Me": self.Me, "mu": self.mu, "sigma": self.sigma, "unit": self.unit}
 
 
@@ -92,28 +98,28 @@ class SimulationResult:
     case: int
     engine: str
     t: np.ndarray
-    signals: dict
+    signals: dict[str, np.ndarray]
     tracking: Metrics
     sync: Metrics
     wall_s: float
     n_rhs: int
     t_end: float
-    states: np.ndarray = field(repr=False, default=None)
-    state_names: tuple = field(repr=False, default=None)
-    diagnostics: tuple = ()
+    states: np.ndarray | None = field(repr=False, default=None)
+    state_names: tuple[str, ...] | None = field(repr=False, default=None)
+    diagnostics: tuple[RunEvent | RunWarning, ...] = ()
 
     @property
-    def warnings(self):
+    def warnings(self) -> tuple[RunWarning, ...]:
         """The :class:`~erectctl.simulation.diagnostics.RunWarning` records of the run."""
         return tuple(r for r in self.diagnostics if isinstance(r, RunWarning))
 
     @property
-    def ok(self):
+    def ok(self) -> bool:
         """True if the run has no fatal warning (the load lifted, erected when the run
         outlasted the reference, and the integrator reached the end)."""
         return _ok(self.diagnostics)
 
-    def to_pandas(self):
+    def to_pandas(self) -> "pd.DataFrame":
         """The series as a :class:`pandas.DataFrame` indexed by time, like
         python-control's ``TimeResponseData.to_pandas``."""
         import pandas as pd
@@ -122,16 +128,16 @@ class SimulationResult:
         return pd.DataFrame(data).set_index("time")
 
     @property
-    def time(self):
+    def time(self) -> np.ndarray:
         """The time grid [s] (python-control's name for ``t``)."""
         return self.t
 
     @property
-    def output_labels(self):
+    def output_labels(self) -> list[str]:
         """Names of the series, in the order of :meth:`to_time_response`'s outputs."""
         return list(self.signals)
 
-    def to_time_response(self):
+    def to_time_response(self) -> "control.TimeResponseData":
         """The run as a :class:`control.TimeResponseData` (outputs by name, states if kept).
 
         Everything python-control does with a response (``plot``,
@@ -141,13 +147,13 @@ class SimulationResult:
         from .._lazy import control
         outputs = np.vstack([np.asarray(v, dtype=float) for v in self.signals.values()])
         states = None if self.states is None else np.asarray(self.states).T
-        labels = None if states is None else list(self.state_names)
+        labels = None if states is None or self.state_names is None else list(self.state_names)
         return control.TimeResponseData(self.t, outputs, states,
                                         output_labels=self.output_labels,
                                         state_labels=labels, issiso=False,
                                         title=f"{self.controller}, case {self.case}")
 
-    def summary(self):
+    def summary(self) -> dict[str, object]:
         """A JSON-ready dict (the ``results`` entries of ``erectctl simulate --json``).
 
         ``ok``, ``events`` and ``warnings`` are the diagnostics

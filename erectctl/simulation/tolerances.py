@@ -8,6 +8,8 @@ magnitude for finite-difference Jacobian increments (:func:`typ_for`).
 Layer: simulation.  Imports the model layer only.
 """
 
+from collections.abc import Sequence
+
 import numpy as np
 
 from ..model.dynamics import STATE_NAMES
@@ -39,7 +41,7 @@ _ATOL = {
 OPEN_LOOP_RTOL = 1e-7
 
 
-def plant_atol(state_names=STATE_NAMES):
+def plant_atol(state_names: Sequence[str] = STATE_NAMES) -> np.ndarray:
     """Absolute integration tolerance of each plant state.
 
     The states span eleven decades (pressures ~1e6 Pa, twist angles ~1e-4 rad,
