@@ -36,16 +36,22 @@ Layer: analysis.
 """
 
 import math
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .._lazy import control
+from ..controllers.gainfile import GainSet
+from ..controllers.gains import Gains, PIDGains
+from ..controllers.protocol import Controller
 from .._validate import check_real
 from ..controllers.nominal import resolve_models
 from ..errors import OperatingPointError, ParameterError
 from ..model.kinematics import lever_arm
-from ..model.parameters import resolve_parameters
+from ..model.parameters import Parameters, resolve_parameters
 from .frequency import MODE_T, MODE_TINV, close_channels, scaled_realisation
 from .linear import linear_model
 from .operating import REDUCED_STATE_NAMES
@@ -169,7 +175,7 @@ class LimitCycle:
     stable: bool
 
     @property
-    def frequency_hz(self):
+    def frequency_hz(self) -> float:
         """[Hz]."""
         return self.frequency / (2.0 * math.pi)
 
@@ -280,8 +286,11 @@ def _check_call(nonlinearity, params, omega, speed):
     return params, omega, check_real("speed", speed, lo=0.0, unit="rad/s")
 
 
-def limit_cycles(theta0, controller, params=None, *, nonlinearity="coulomb", speed=0.0,
-                 gains=None, nominal=None, omega=None):
+def limit_cycles(theta0: float, controller: str | Controller, params: Parameters | None = None, *,
+                 nonlinearity: str = "coulomb", speed: float = 0.0,
+                 gains: Gains | PIDGains | GainSet | Mapping[str, object] | None = None,
+                 nominal: Parameters | None = None,
+                 omega: ArrayLike | None = None) -> list[LimitCycle]:
     """The limit cycles the describing function predicts at the hold of ``theta0``.
 
     Parameters
@@ -318,8 +327,12 @@ def limit_cycles(theta0, controller, params=None, *, nonlinearity="coulomb", spe
                    speed)
 
 
-def describing_locus(theta0, controller, params=None, *, nonlinearity="coulomb", speed=0.0,
-                     gains=None, nominal=None, omega=None):
+def describing_locus(theta0: float, controller: str | Controller,
+                     params: Parameters | None = None, *, nonlinearity: str = "coulomb",
+                     speed: float = 0.0,
+                     gains: Gains | PIDGains | GainSet | Mapping[str, object] | None = None,
+                     nominal: Parameters | None = None,
+                     omega: ArrayLike | None = None) -> dict[str, Any]:
     """The two loci of the harmonic balance: H(jw) and -1/N(A), with the cycles they give.
 
     Parameters
@@ -352,7 +365,10 @@ def describing_locus(theta0, controller, params=None, *, nonlinearity="coulomb",
             "level": level}
 
 
-def loop_mode(theta0, controller, frequency, *, params=None, gains=None, nominal=None):
+def loop_mode(theta0: float, controller: str | Controller, frequency: float, *,
+              params: Parameters | None = None,
+              gains: Gains | PIDGains | GainSet | Mapping[str, object] | None = None,
+              nominal: Parameters | None = None) -> complex:
     """The eigenvalue of the friction loop (no Coulomb) nearest j ``frequency``.
 
     The loop's own mode at a predicted cycle's frequency: its real part says
@@ -380,8 +396,12 @@ def loop_mode(theta0, controller, frequency, *, params=None, gains=None, nominal
     return complex(ev[int(np.argmin(np.abs(ev - 1j * float(frequency))))])
 
 
-def limit_cycle_table(angles_deg, controllers, params=None, *, nonlinearities=NONLINEARITIES,
-                      omega=None, gains=None, speed=None):
+def limit_cycle_table(angles_deg: Sequence[float], controllers: Sequence[str | Controller],
+                      params: Parameters | None = None, *,
+                      nonlinearities: Sequence[str] = NONLINEARITIES,
+                      omega: ArrayLike | None = None,
+                      gains: Gains | PIDGains | GainSet | Mapping[str, object] | None = None,
+                      speed: Callable[..., float] | None = None) -> list[dict[str, Any]]:
     """Rows of the predicted limit cycles over angles, controllers and nonlinearities.
 
     Parameters
@@ -425,7 +445,8 @@ def limit_cycle_table(angles_deg, controllers, params=None, *, nonlinearities=NO
     return rows
 
 
-def oscillation(t, signal, mask=None):
+def oscillation(t: ArrayLike, signal: ArrayLike,
+                mask: ArrayLike | None = None) -> tuple[float, float]:
     """Dominant frequency [Hz] and amplitude of a sampled signal.
 
     The mean and linear trend are removed; the frequency is the largest
@@ -442,7 +463,7 @@ def oscillation(t, signal, mask=None):
     t = np.asarray(t, dtype=float)
     y = np.asarray(signal, dtype=float)
     if mask is not None:
-        t, y = t[mask], y[mask]
+        t, y = t[np.asarray(mask)], y[np.asarray(mask)]
     if y.size < 32:
         return math.nan, math.nan
     y = y - np.polyval(np.polyfit(t - t[0], y, 1), t - t[0])

@@ -46,11 +46,18 @@ the other analysis modules (the discretisation itself is
 """
 
 import math
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .._validate import check_real
+from ..controllers.gainfile import GainSet
+from ..controllers.gains import Gains, PIDGains
+from ..controllers.protocol import Controller
+from ..model.parameters import Parameters
 from ..errors import ParameterError
 from ..model.sensors import MEASUREMENT_NAMES, N_MEASUREMENTS, Sensors, true_measurements
 from ..simulation.sampled import SAMPLE_TIME_MAX, SAMPLE_TIME_MIN
@@ -61,6 +68,10 @@ from .frequency import (DEFAULT_OMEGA, LOOPS, close_channels, controller_name,
 from .linear import (checked_hold, check_left_out, held_controller, scaled_jacobian, LinearModel,
                      plant_linear, system_name)
 from .operating import DEFAULT_ANGLES_DEG, OUTPUT_SCALE, REDUCED_INDEX, REL_STEP, typical_scales
+
+if TYPE_CHECKING:
+    import control
+    import pandas as pd
 
 __all__ = ["LoopParts", "linearize_parts", "sampled_loop", "loop_margins", "discrete_margins",
            "discrete_margins_table", "stability_limit", "measurement_noise"]
@@ -180,8 +191,11 @@ def _parts(theta0, controller, params, gains, nominal, weights):
     return _measurement_linear(op, outputs), _controller_linear(op, ctrl)
 
 
-def linearize_parts(theta0, controller, params=None, *, gains=None, nominal=None,
-                    weights=None):
+def linearize_parts(theta0: float, controller: str | Controller,
+                    params: Parameters | None = None, *,
+                    gains: Gains | PIDGains | GainSet | Mapping[str, object] | None = None,
+                    nominal: Parameters | None = None,
+                    weights: ArrayLike | None = None) -> LoopParts:
     """The plant and the controller of a loop, linearized separately at a hold.
 
     The Jacobians are those of :func:`erectctl.analysis.linearize` (the same
@@ -243,8 +257,12 @@ def _sampled_from(P, K, T, tau, sensors, reduce):
     return assemble_loop(Ps, Ks, T, delay=tau, rate_filter=_rate_filter_of(sensors))
 
 
-def sampled_loop(theta0, controller, sample_time, *, delay=0.0, sensors=None, params=None,
-                 gains=None, nominal=None, weights=None):
+def sampled_loop(theta0: float, controller: str | Controller, sample_time: float, *,
+                 delay: float = 0.0, sensors: Sensors | None = None,
+                 params: Parameters | None = None,
+                 gains: Gains | PIDGains | GainSet | Mapping[str, object] | None = None,
+                 nominal: Parameters | None = None,
+                 weights: ArrayLike | None = None) -> "control.StateSpace":
     """The sampled-data loop at the hold of ``theta0``, broken at the plant input.
 
     :func:`linearize_parts` discretized by
@@ -338,7 +356,8 @@ def _margins_of(G, T, omega, loops=tuple(LOOPS)):
             "mimo": mimo_disk_margin((A, -B, C, -D), omega, dt=T)}
 
 
-def loop_margins(loop, omega=None):
+def loop_margins(loop: "control.StateSpace",
+                 omega: ArrayLike | None = None) -> dict[str, Any]:
     """Margins of a loop broken at the plant input, continuous or discrete.
 
     The margins of :func:`erectctl.analysis.margins` for any two-channel
@@ -388,8 +407,13 @@ def _discrete(P, K, T, tau, sensors, omega, loops=tuple(LOOPS)):
     return out
 
 
-def discrete_margins(theta0, controller, sample_time, *, delay=0.0, sensors=None, params=None,
-                     omega=None, loops=None, gains=None, nominal=None, weights=None):
+def discrete_margins(theta0: float, controller: str | Controller, sample_time: float, *,
+                     delay: float = 0.0, sensors: Sensors | None = None,
+                     params: Parameters | None = None, omega: ArrayLike | None = None,
+                     loops: Sequence[str] | None = None,
+                     gains: Gains | PIDGains | GainSet | Mapping[str, object] | None = None,
+                     nominal: Parameters | None = None,
+                     weights: ArrayLike | None = None) -> dict[str, Any]:
     """Stability margins of the sampled-data loop at the hold of angle ``theta0``.
 
     The margins of :func:`erectctl.analysis.margins` (loop-at-a-time at u1
@@ -463,10 +487,16 @@ def _rows(m, deg, name):
     return rows
 
 
-def discrete_margins_table(angles=DEFAULT_ANGLES_DEG, controller="RISE-NN-TAS",
-                           sample_time=1e-3, *, delay=0.0, sensors=None, params=None,
-                           as_frame=True, omega=None, gains=None, nominal=None,
-                           weights=None):
+def discrete_margins_table(angles: Sequence[float] = DEFAULT_ANGLES_DEG,
+                           controller: str | Controller = "RISE-NN-TAS",
+                           sample_time: float | Sequence[float] = 1e-3, *,
+                           delay: float | Callable[[float], float] = 0.0,
+                           sensors: Sensors | None = None,
+                           params: Parameters | None = None, as_frame: bool = True,
+                           omega: ArrayLike | None = None,
+                           gains: Gains | PIDGains | GainSet | Mapping[str, object] | None = None,
+                           nominal: Parameters | None = None, weights: ArrayLike | None = None
+                           ) -> "pd.DataFrame | list[dict[str, Any]]":
     """The :func:`discrete_margins` of one controller over erection angles and sample times.
 
     Parameters
@@ -515,9 +545,13 @@ def _critical(P, K, T, tau, sensors):
     return ev[np.argmax(np.abs(ev))]
 
 
-def stability_limit(theta0, controller, delay_fraction=0.5, *, sensors=None, params=None,
-                    t_min=1e-4, t_max=0.1, per_decade=12, rtol=1e-3, gains=None,
-                    nominal=None, weights=None):
+def stability_limit(theta0: float, controller: str | Controller, delay_fraction: float = 0.5,
+                    *, sensors: Sensors | None = None, params: Parameters | None = None,
+                    t_min: float = 1e-4, t_max: float = 0.1, per_decade: int = 12,
+                    rtol: float = 1e-3,
+                    gains: Gains | PIDGains | GainSet | Mapping[str, object] | None = None,
+                    nominal: Parameters | None = None,
+                    weights: ArrayLike | None = None) -> dict[str, Any]:
     """The shortest sample time at which the sampled loop is unstable.
 
     The sample time T is raised from ``t_min`` on a logarithmic grid
@@ -591,8 +625,12 @@ def stability_limit(theta0, controller, delay_fraction=0.5, *, sensors=None, par
 # 4. Sensor noise through the closed loop
 # ---------------------------------------------------------------------------
 
-def measurement_noise(theta0, controller, sample_time, *, delay=0.0, sensors=None,
-                      params=None, gains=None, nominal=None, weights=None):
+def measurement_noise(theta0: float, controller: str | Controller, sample_time: float, *,
+                      delay: float = 0.0, sensors: Sensors | None = None,
+                      params: Parameters | None = None,
+                      gains: Gains | PIDGains | GainSet | Mapping[str, object] | None = None,
+                      nominal: Parameters | None = None,
+                      weights: ArrayLike | None = None) -> dict[str, Any]:
     """The noise the sensors put on the pump commands, through the closed sampled loop.
 
     Each reading of each sensor the controller uses is taken as the true
@@ -650,6 +688,7 @@ def measurement_noise(theta0, controller, sample_time, *, delay=0.0, sensors=Non
     Acl = loop.A + loop.B @ loop.C                 # v = u_ctrl
     stable = bool(np.max(np.abs(np.linalg.eigvals(Acl))) < 1.0)
     Bt = loop.B @ loop.Dn + loop.Bn
+    by: dict[str, tuple[float, ...]]
     by, total = {}, np.zeros(2)
     for j, name in enumerate(loop.channels):
         s = getattr(sensors, name)

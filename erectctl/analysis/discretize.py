@@ -22,10 +22,14 @@ runs) and the typical magnitudes of :mod:`erectctl.analysis.operating`.
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .._lazy import control
+if TYPE_CHECKING:
+    import control
+else:
+    from .._lazy import control
 from .._validate import check_real
 from ..errors import ParameterError
 from ..simulation.sampled import SAMPLE_TIME_MAX, SAMPLE_TIME_MIN
@@ -75,7 +79,8 @@ def _zoh_delay(A, B, T, tau):
     return E1[:n, :n] @ E2[:n, :n], E1[:n, n:], E1[:n, :n] @ E2[:n, n:]
 
 
-def sample_with_delay(sys, sample_time, delay=0.0, *, name=None):
+def sample_with_delay(sys: "control.StateSpace", sample_time: float, delay: float = 0.0, *,
+                      name: str | None = None) -> "control.StateSpace":
     """A continuous system sampled with a zero-order hold and an input delay.
 
     The input sequence v_k is held from t_k + tau to t_{k+1} + tau, and the
@@ -139,7 +144,7 @@ def _rate_matrices(T, rate_filter, gain=1.0):
     return A, B, C, D
 
 
-def rate_estimate(sample_time, rate_filter):
+def rate_estimate(sample_time: float, rate_filter: float) -> "control.StateSpace":
     """The encoder's filtered difference, the rate a controller gets without a rate sensor.
 
     raw_k = (theta_k - theta_{k-1}) / T, est_k = a est_{k-1} + (1 - a) raw_k,
@@ -200,9 +205,9 @@ class DiscreteLoop:
     x_scale: np.ndarray
     T: float
     channels: tuple = ()
-    Bn: np.ndarray = None
-    Dn: np.ndarray = None
-    channel_scale: np.ndarray = None
+    Bn: np.ndarray | None = None
+    Dn: np.ndarray | None = None
+    channel_scale: np.ndarray | None = None
 
     def statespace(self, name=None):
         """The loop in SI units as a named discrete :class:`control.StateSpace`."""
@@ -289,8 +294,10 @@ def assemble_loop(P, K, sample_time, *, delay, rate_filter):
                         Dn=Dk @ Nm, channel_scale=np.array([yscale[c] for c in channels]))
 
 
-def discretize_loop(plant, controller, sample_time, *, delay=0.0, rate_filter=None,
-                    name=None):
+def discretize_loop(plant: "control.StateSpace", controller: "control.StateSpace",
+                    sample_time: float, *, delay: float = 0.0,
+                    rate_filter: float | None = None,
+                    name: str | None = None) -> "control.StateSpace":
     """The discrete loop of a continuous plant and controller, broken at the plant input.
 
     The plant is sampled with the zero-order hold and the input delay

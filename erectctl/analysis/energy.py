@@ -25,14 +25,22 @@ passing drained oil to tank, the disturbance doing negative work.
 Layer: analysis.  Imports the model layer and :mod:`erectctl.figures`.
 """
 
+import os
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .._jit import njit
+from ..model.parameters import Parameters
+from ..simulation.results import SimulationResult
 from ..model import packing as L
 from ..model.dynamics import (N_POWERS, N_STATES, N_STORAGE, POWER_NAMES, STORAGE_NAMES,
                               plant_energy, plant_powers, plant_rhs, plant_storage_rates)
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 __all__ = ["PowerBalance", "power_balance", "power_series", "SOURCES", "PASSIVE", "NOT_PASSIVE",
            "ROUNDING", "ENERGY_GROUPS", "plot_power_balance"]
@@ -148,25 +156,26 @@ class PowerBalance:
     violations: dict
 
     @property
-    def passive(self):
+    def passive(self) -> bool:
         """True when no checked element delivers energy at any sample."""
         return not self.violations
 
-    def table(self):
+    def table(self) -> list[tuple[str, float]]:
         """Rows (element, work [J]) sorted by magnitude."""
         return sorted(self.work.items(), key=lambda kv: -abs(kv[1]))
 
-    def grouped(self):
+    def grouped(self) -> dict[str, np.ndarray]:
         """{group of :data:`ENERGY_GROUPS`: cumulative work [J] along ``t``}."""
-        return {name: sum(_cumtrapz(self.powers[m], self.t) for m in members)
+        return {name: np.asarray(sum(_cumtrapz(self.powers[m], self.t) for m in members))
                 for name, members in ENERGY_GROUPS.items()}
 
-    def positive_work(self, name):
+    def positive_work(self, name: str) -> float:
         """Work of the positive part of element ``name``'s power [J]."""
         return float(_cumtrapz(np.maximum(self.powers[name], 0.0), self.t)[-1])
 
 
-def power_balance(result, params=None, disturbance=True, check=PASSIVE):
+def power_balance(result: SimulationResult, params: Parameters | None = None,
+                  disturbance: bool = True, check: Sequence[str] = PASSIVE) -> PowerBalance:
     """The power audit of a closed-loop run.
 
     Parameters
@@ -219,7 +228,8 @@ def power_balance(result, params=None, disturbance=True, check=PASSIVE):
                         residual=residual, violations=violations)
 
 
-def plot_power_balance(balance, path=None, title=""):
+def plot_power_balance(balance: PowerBalance, path: str | os.PathLike[str] | None = None,
+                       title: str = "") -> "Figure":
     """Energy-flow figure of a run (:func:`erectctl.figures.energy_flow_figure`)."""
     from ..figures import energy_flow_figure
     grouped = balance.grouped()

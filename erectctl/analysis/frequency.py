@@ -17,20 +17,32 @@ Layer: analysis.  Imports the model layer, the linear models and
 """
 
 import math
+import os
 import re
 import warnings
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy import optimize
 
 from .._lazy import control
+from ..controllers.gainfile import GainSet
+from ..controllers.gains import Gains, PIDGains
+from ..controllers.protocol import Controller
 from ..errors import ParameterError
 from ..figures import bode_figure
 from ..model.dynamics import OUTPUT_NAMES
+from ..model.parameters import Parameters
 from .linear import linear_model
 from .nonsmooth import DEFAULT_TREATMENT, check_treatment
 from .operating import DEFAULT_ANGLES_DEG
+
+if TYPE_CHECKING:
+    import pandas as pd
+    from matplotlib.figure import Figure
 
 __all__ = ["margins", "margins_table", "bode_data", "BodeData", "bode_by_angle", "LOOPS",
            "DEFAULT_OMEGA", "MODE_T", "MODE_TINV", "close_channels", "effective_integrators",
@@ -336,8 +348,11 @@ def siso_loops(G):
     return out
 
 
-def margins(theta0, controller, params=None, *, omega=None, gains=None, nominal=None,
-            weights=None, treatment=DEFAULT_TREATMENT):
+def margins(theta0: float, controller: str | Controller, params: Parameters | None = None, *,
+            omega: ArrayLike | None = None,
+            gains: Gains | PIDGains | GainSet | Mapping[str, object] | None = None,
+            nominal: Parameters | None = None, weights: ArrayLike | None = None,
+            treatment: str = DEFAULT_TREATMENT) -> dict[str, Any]:
     """Stability margins of a controller's loop at the hold of angle ``theta0``.
 
     The loop is broken at the plant input (see :func:`linearize`), and the
@@ -542,9 +557,13 @@ def margin_row(v):
     }
 
 
-def margins_table(angles=DEFAULT_ANGLES_DEG, controller="RISE-NN-TAS", params=None, *,
-                  as_frame=True, omega=None, gains=None, nominal=None, weights=None,
-                  treatment=DEFAULT_TREATMENT):
+def margins_table(angles: Sequence[float] = DEFAULT_ANGLES_DEG,
+                  controller: str | Controller = "RISE-NN-TAS",
+                  params: Parameters | None = None, *, as_frame: bool = True,
+                  omega: ArrayLike | None = None,
+                  gains: Gains | PIDGains | GainSet | Mapping[str, object] | None = None,
+                  nominal: Parameters | None = None, weights: ArrayLike | None = None,
+                  treatment: str = DEFAULT_TREATMENT) -> "pd.DataFrame | list[dict[str, Any]]":
     """The :func:`margins` of one controller over a list of erection angles.
 
     Parameters
@@ -610,9 +629,14 @@ class BodeData:
     curves: tuple
 
 
-def bode_data(controller, angles=DEFAULT_ANGLES_DEG, params=None, *,
-              loops=("common", "differential"), omega=None, gains=None, nominal=None,
-              weights=None, treatment=DEFAULT_TREATMENT):
+def bode_data(controller: str | Controller | None,
+              angles: Sequence[float] = DEFAULT_ANGLES_DEG,
+              params: Parameters | None = None, *,
+              loops: Sequence[str] = ("common", "differential"),
+              omega: ArrayLike | None = None,
+              gains: Gains | PIDGains | GainSet | Mapping[str, object] | None = None,
+              nominal: Parameters | None = None, weights: ArrayLike | None = None,
+              treatment: str = DEFAULT_TREATMENT) -> BodeData:
     """Frequency responses of the loops of ``controller`` at several holds.
 
     Parameters
@@ -641,7 +665,7 @@ def bode_data(controller, angles=DEFAULT_ANGLES_DEG, params=None, *,
     check_treatment(treatment)
     omega = np.logspace(-3.0, 4.0, 1401) if omega is None else np.asarray(omega, float)
     if controller is None:
-        panels = ("u_c -> theta [rad/V]", "u_d -> sync_error [m/V]")
+        panels: tuple[str, ...] = ("u_c -> theta [rad/V]", "u_d -> sync_error [m/V]")
     else:
         unknown = [lp for lp in loops if lp not in LOOPS]
         if unknown:
@@ -661,15 +685,23 @@ def bode_data(controller, angles=DEFAULT_ANGLES_DEG, params=None, *,
             _lin, G, _n = _loop_matrices(theta0, controller, params, gains, nominal, weights,
                                          treatment)
             sis = siso_loops(G)
-            curves.append(tuple(_response(*sis[lp], omega)[0, 0] for lp in loops))
+            # mypy takes the unpacked (A, B, C, D) for every parameter, omega too many
+            curves.append(tuple(_response(*sis[lp], omega)[0, 0]  # type: ignore[call-arg]
+                                for lp in loops))
     return BodeData(controller=None if controller is None else controller_name(controller),
                     treatment=treatment, omega=omega, angles=tuple(float(a) for a in angles),
                     panels=panels, curves=tuple(curves))
 
 
-def bode_by_angle(controller, angles=DEFAULT_ANGLES_DEG, path=None, *, params=None,
-                  loops=("common", "differential"), omega=None, gains=None, nominal=None,
-                  weights=None, treatment=DEFAULT_TREATMENT):
+def bode_by_angle(controller: str | Controller | None,
+                  angles: Sequence[float] = DEFAULT_ANGLES_DEG,
+                  path: str | os.PathLike[str] | None = None, *,
+                  params: Parameters | None = None,
+                  loops: Sequence[str] = ("common", "differential"),
+                  omega: ArrayLike | None = None,
+                  gains: Gains | PIDGains | GainSet | Mapping[str, object] | None = None,
+                  nominal: Parameters | None = None, weights: ArrayLike | None = None,
+                  treatment: str = DEFAULT_TREATMENT) -> "Figure":
     """Bode diagrams of the loops of ``controller`` at several holds.
 
     :func:`bode_data` drawn by :func:`erectctl.figures.bode_figure`; the

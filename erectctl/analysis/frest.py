@@ -26,17 +26,24 @@ import time
 import warnings
 from dataclasses import dataclass, field
 
+from collections.abc import Mapping
+from typing import Any
+
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .._io import json_safe
 from .._jit import njit
 from .._lazy import control
 from .._validate import check_bool, check_choice, check_int, check_real
+from ..controllers.gainfile import GainSet
+from ..controllers.gains import Gains, PIDGains
 from ..controllers.nominal import resolve_models
 from ..controllers.protocol import Controller
 from ..controllers.trajectory import TrajectorySpec, build_trajectory
 from ..errors import ParameterError
 from ..model.equilibrium import rest_state
+from ..model.parameters import Parameters
 from ..simulation.closed_loop import resolve_controller, simulate
 from .frequency import LOOPS, bode_data, margins
 
@@ -159,7 +166,7 @@ def _multisine(t, head, lines):
     return r
 
 
-_WRAPPED = {}
+_WRAPPED: dict[object, Any] = {}
 
 
 def _wrapped_law(inner):
@@ -341,16 +348,16 @@ class FrequencyResponseEstimate:
             object.__setattr__(self, name, value)
 
     @property
-    def gain_error_db(self):
+    def gain_error_db(self) -> np.ndarray:
         """Estimated minus linear gain [dB]."""
         return self.gain_db - self.linear_gain_db
 
     @property
-    def phase_error_deg(self):
+    def phase_error_deg(self) -> np.ndarray:
         """Estimated minus linear phase, wrapped into (-180, 180] [deg]."""
         return np.degrees(np.angle(self.response / self.linear_response))
 
-    def as_dict(self):
+    def as_dict(self) -> dict[str, object]:
         """A JSON-able dict: arrays as lists, non-finite floats as None.
 
         None stands for an infinite margin or a crossover outside the lines,
@@ -541,11 +548,18 @@ def _timeline(traj, angle, params, *, motion, period, periods, transient, settle
     return None, t_on, t_final
 
 
-def estimate_frequency_response(controller, *, angle, loop="common", motion=False,
-                                amplitude=1e-2, frequencies=None, resolution=None,
-                                periods=None, transient=None, settle=3.0, baseline=True,
-                                coherence_min=0.9, params=None, nominal=None, gains=None,
-                                rtol=1e-8, seed=0):
+def estimate_frequency_response(controller: str | Controller, *, angle: float,
+                                loop: str = "common", motion: bool = False,
+                                amplitude: float = 1e-2,
+                                frequencies: ArrayLike | None = None,
+                                resolution: float | None = None, periods: int | None = None,
+                                transient: int | None = None, settle: float = 3.0,
+                                baseline: bool = True, coherence_min: float = 0.9,
+                                params: Parameters | None = None,
+                                nominal: Parameters | None = None,
+                                gains: (Gains | PIDGains | GainSet | Mapping[str, object]
+                                        | None) = None,
+                                rtol: float = 1e-8, seed: int = 0) -> FrequencyResponseEstimate:
     """The loop transfer function L(jw) measured on the compiled nonlinear closed loop.
 
     A periodic multisine r(t) is added at the plant input, at the break

@@ -26,18 +26,26 @@ Layer: analysis.  Imports the model, controllers and blocks layers.
 """
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
-from .._lazy import control
+if TYPE_CHECKING:
+    import control
+else:
+    from .._lazy import control
 from .._validate import check_real
-from ..controllers.gains import check_controller
+from ..controllers.gainfile import GainSet
+from ..controllers.gains import Gains, PIDGains, check_controller
 from ..controllers.nominal import resolve_models
 from ..controllers.protocol import Controller
 from ..errors import OperatingPointError, ParameterError
 from ..model.dynamics import (OUTPUT_NAMES, cylinder_offset,
                               plant_outputs, plant_rhs)
+from ..model.parameters import Parameters
 from ..model.sensors import N_MEASUREMENTS, true_measurements
 from ..simulation.closed_loop import resolve_controller
 from ..simulation.limits import check_parameters
@@ -86,8 +94,8 @@ class LinearModel:
     u_scale: np.ndarray
     y_scale: np.ndarray
     op: OperatingPoint
-    u_ctrl: np.ndarray = None
-    xc: np.ndarray = None
+    u_ctrl: np.ndarray | None = None
+    xc: np.ndarray | None = None
     nonsmooth: NonSmooth = AT_REST
 
     def statespace(self, scaled=False, name=None):
@@ -186,7 +194,7 @@ class _HeldController:
     all_scales: np.ndarray
     law: object = None
     measurements: tuple = ()
-    meas0: np.ndarray = None
+    meas0: np.ndarray | None = None
 
 
 def _least_squares_hold(op, evaluate, n_states, scales):
@@ -369,8 +377,11 @@ def linear_model(theta0, controller=None, params=None, *, gains=None, nominal=No
     return replace(lin, op=op, nonsmooth=ns)
 
 
-def linearize(theta0, controller=None, params=None, *, gains=None, nominal=None,
-              weights=None, treatment="at_rest"):
+def linearize(theta0: float, controller: str | Controller | None = None,
+              params: Parameters | None = None, *,
+              gains: Gains | PIDGains | GainSet | Mapping[str, object] | None = None,
+              nominal: Parameters | None = None, weights: ArrayLike | None = None,
+              treatment: str = "at_rest") -> "control.StateSpace":
     """Linear model at the hold of angle ``theta0``: the plant, or a loop opened at u.
 
     Parameters

@@ -7,13 +7,20 @@ Layer: analysis.  Imports nothing of the package but the errors and
 :mod:`erectctl.figures`.
 """
 
+import os
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .._validate import check_real
 from ..errors import ParameterError
 from ..figures import feasibility_figure
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 __all__ = ["LambdaCheck", "lyapunov_matrix", "feasibility_map", "plot_feasibility",
            "LAMBDA_GAINS", "PAPER_LAMBDA_GAINS"]
@@ -66,7 +73,8 @@ def _lambda_matrices(k1, k2, k3, k4, kr, sign):
     return M
 
 
-def lyapunov_matrix(*, k1, k2, k3, k4, kr, coupling_sign=1):
+def lyapunov_matrix(*, k1: float, k2: float, k3: float, k4: float, kr: float,
+                    coupling_sign: float = 1) -> LambdaCheck:
     """The matrix Lambda of Eq. 60 for the given gains, and whether it is positive definite.
 
     With z = (z1, z2, r, z3, z4), Eq. 59 reads V_dot = -z^T Lambda z
@@ -121,7 +129,8 @@ def lyapunov_matrix(*, k1, k2, k3, k4, kr, coupling_sign=1):
              for name, v in zip(LAMBDA_GAINS, (k1, k2, k3, k4, kr))}
     if coupling_sign not in (1, -1):
         raise ParameterError(f"coupling_sign = {coupling_sign!r} must be +1 or -1")
-    M = _lambda_matrices(*(gains[g] for g in LAMBDA_GAINS), coupling_sign)
+    # mypy takes the unpacked generator for all six arguments (it has five items)
+    M = _lambda_matrices(*(gains[g] for g in LAMBDA_GAINS), coupling_sign)  # type: ignore[call-arg]
     eig = np.linalg.eigvalsh(M)
     M.setflags(write=False)
     eig.setflags(write=False)
@@ -136,7 +145,9 @@ def _check_gain_name(name):
                              f"{', '.join(LAMBDA_GAINS)}")
 
 
-def feasibility_map(gain_x, gain_y, *, x_values, y_values, gains=None, coupling_sign=1):
+def feasibility_map(gain_x: str, gain_y: str, *, x_values: ArrayLike, y_values: ArrayLike,
+                    gains: Mapping[str, float] | None = None, coupling_sign: float = 1
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """kappa_min(Lambda) over a grid of two gains, the others fixed.
 
     Parameters
@@ -177,12 +188,15 @@ def feasibility_map(gain_x, gain_y, *, x_values, y_values, gains=None, coupling_
     X, Y = np.meshgrid(xv, yv)
     args = {k: np.full(X.shape, v) for k, v in fixed.items()}
     args[gain_x], args[gain_y] = X, Y
-    M = _lambda_matrices(*(args[g] for g in LAMBDA_GAINS), coupling_sign)
+    # as in lyapunov_matrix: five unpacked gains, then the sign
+    M = _lambda_matrices(*(args[g] for g in LAMBDA_GAINS), coupling_sign)  # type: ignore[call-arg]
     return X, Y, np.linalg.eigvalsh(M)[..., 0]
 
 
-def plot_feasibility(gain_x="kr", gain_y="k3", *, x_values=None, y_values=None, gains=None,
-                     path=None):
+def plot_feasibility(gain_x: str = "kr", gain_y: str = "k3", *,
+                     x_values: ArrayLike | None = None, y_values: ArrayLike | None = None,
+                     gains: Mapping[str, float] | None = None,
+                     path: str | os.PathLike[str] | None = None) -> "Figure":
     """Figure of where Lambda > 0 over two gains of the user's choice.
 
     :func:`feasibility_map` drawn by :func:`erectctl.figures.feasibility_figure`:

@@ -17,16 +17,21 @@ references or closed-loop runs:
 Layer: analysis.  Imports the model, controllers and simulation layers.
 """
 
+from collections.abc import Sequence
+from typing import Any
+
 import numpy as np
 
 from ..controllers.gainfile import coerce_gains
 from ..controllers.gains import Gains
-from ..controllers.network_design import design_network, matched_rise_gains, network_diagnostic
-from ..controllers.nn import paper_network
+from ..controllers.network_design import (NetworkDesign, NetworkDiagnostic, design_network,
+                                          matched_rise_gains, network_diagnostic)
+from ..controllers.nn import RBFNetwork, paper_network
 from ..controllers.nominal import resolve_models
 from ..controllers.trajectory import TrajectorySpec, build_trajectory
 from ..simulation.closed_loop import DT_OUT, SETTLE, simulate
 from ..errors import ParameterError
+from ..model.parameters import Parameters
 from .uncertainty import residual_series
 
 __all__ = ["reference_inputs", "reference_samples", "diagnose", "gain_matched_gains",
@@ -61,7 +66,9 @@ def reference_samples(cases=CASES, params=None, nominal=None):
     return np.concatenate([reference_inputs(c, params, nominal)[1] for c in cases], axis=1)
 
 
-def diagnose(network=None, cases=CASES, *, gains=None, params=None, nominal=None):
+def diagnose(network: RBFNetwork | None = None, cases: Sequence[int] = CASES, *,
+             gains: Gains | None = None, params: Parameters | None = None,
+             nominal: Parameters | None = None) -> NetworkDiagnostic:
     """Feature diagnostic of ``network`` along the references of ``cases``.
 
     Parameters
@@ -79,8 +86,9 @@ def diagnose(network=None, cases=CASES, *, gains=None, params=None, nominal=None
     return network_diagnostic(network, reference_samples(cases, params, nominal), gains)
 
 
-def gain_matched_gains(network=None, gains=None, *, cases=CASES, params=None, nominal=None,
-                       which="mean"):
+def gain_matched_gains(network: RBFNetwork | None = None, gains: Gains | None = None, *,
+                       cases: Sequence[int] = CASES, params: Parameters | None = None,
+                       nominal: Parameters | None = None, which: str = "mean") -> Gains:
     """RISE-TAS gains with k2 raised so that its integral matches ``network``'s.
 
     See :func:`erectctl.controllers.network_design.matched_rise_gains`; the equivalent
@@ -117,11 +125,13 @@ def uncertainty_samples(cases=CASES, controller="RISE-TAS", *, params=None, nomi
     return out
 
 
-_DESIGNS = {}
+_DESIGNS: dict[tuple[object, ...], NetworkDesign] = {}
 
 
-def designed_network(cases=CASES, *, params=None, nominal=None, gains=None, samples=None,
-                     **options):
+def designed_network(cases: Sequence[int] = CASES, *, params: Parameters | None = None,
+                     nominal: Parameters | None = None, gains: object = None,
+                     samples: Sequence[tuple[Any, ...]] | None = None,
+                     **options: float) -> NetworkDesign:
     """The Section 3.3 design of the hidden layer on the references of ``cases``.
 
     :func:`erectctl.controllers.network_design.design_network` on

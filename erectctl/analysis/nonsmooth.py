@@ -50,6 +50,8 @@ import math
 from dataclasses import dataclass, replace
 
 from ..controllers.gains import Gains
+from ..controllers.protocol import Controller
+from ..model.parameters import Parameters
 from ..controllers.trajectory import TrajectorySpec, build_trajectory
 from ..errors import ParameterError
 from ..model.kinematics import lever_arm
@@ -133,7 +135,7 @@ class NonSmooth:
     sign_factor: float
 
     @property
-    def label(self):
+    def label(self) -> str:
         """One line naming the model, for tables and system names."""
         if self.treatment == "at_rest":
             return "at rest (smoothed Coulomb and sign slopes at zero velocity)"
@@ -143,7 +145,7 @@ class NonSmooth:
                 f"{1e3 * self.rod_speed:.4g} mm/s: Coulomb slopes x{self.seal_factor:.3g} "
                 f"seal, x{self.load_factor:.3g} load, sign term x{self.sign_factor:.3g})")
 
-    def as_dict(self):
+    def as_dict(self) -> dict[str, object]:
         """JSON-safe fields and the label."""
         return {"treatment": self.treatment, "label": self.label,
                 "theta_dot": self.theta_dot, "rod_speed": self.rod_speed,
@@ -151,7 +153,7 @@ class NonSmooth:
                 "load_factor": self.load_factor, "seal_factor": self.seal_factor,
                 "sign_factor": self.sign_factor}
 
-    def scaled_parameters(self, params):
+    def scaled_parameters(self, params: Parameters) -> Parameters:
         """``params`` with the Coulomb amplitudes times their factors (itself at rest)."""
         if self.treatment == "at_rest":
             return params
@@ -160,7 +162,7 @@ class NonSmooth:
                               cylinder={"Fc1": cyl.Fc1 * self.seal_factor,
                                         "Fc2": cyl.Fc2 * self.seal_factor})
 
-    def scaled_gains(self, controller, gains):
+    def scaled_gains(self, controller: str | Controller, gains: object) -> object:
         """The gains of a paper RISE law with beta times the sign factor (itself otherwise).
 
         A :class:`~erectctl.controllers.protocol.Controller` object or PID

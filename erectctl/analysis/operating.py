@@ -12,17 +12,22 @@ Layer: analysis.  Imports the model, controllers and blocks layers.
 import math
 import re
 import warnings
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
-from .._lazy import control   # the analysis layer imports python-control
+if TYPE_CHECKING:
+    import control
+else:
+    from .._lazy import control   # the analysis layer imports python-control
 from ..blocks import plant as plant_block
 from ..errors import OperatingPointError
 from ..model.dynamics import (INPUT_NAMES, N_STATES, OUTPUT_NAMES, STATE_NAMES,
                               cylinder_offset,
                               plant_outputs, plant_rhs)
 from ..model.kinematics import cylinder_extension, lever_arm
-from ..model.parameters import resolve_parameters
+from ..model.parameters import Parameters, resolve_parameters
 
 __all__ = ["OperatingPoint", "NamedVector", "operating_point", "REDUCED_STATE_NAMES",
            "DEFAULT_ANGLES_DEG", "STATE_SCALE", "INPUT_SCALE", "OUTPUT_SCALE", "REL_STEP",
@@ -172,7 +177,8 @@ class OperatingPoint(control.OperatingPoint):
         :data:`erectctl.INPUT_NAMES` and :data:`erectctl.OUTPUT_NAMES`.
     """
 
-    def __init__(self, theta0, x, u, *, d, y, stage, residual, params):
+    def __init__(self, theta0: float, x: ArrayLike, u: ArrayLike, *, d: float, y: ArrayLike,
+                 stage: int, residual: float, params: Parameters) -> None:
         x = NamedVector(x, STATE_NAMES)
         u = np.array(u, dtype=float)
         u.setflags(write=False)
@@ -186,12 +192,12 @@ class OperatingPoint(control.OperatingPoint):
         self.params = params
 
     @property
-    def x(self):
+    def x(self) -> np.ndarray:
         """The plant state (the same array as ``states``)."""
         return self.states
 
     @property
-    def y(self):
+    def y(self) -> np.ndarray:
         """The plant outputs (the same array as ``outputs``)."""
         return self.outputs
 
@@ -295,7 +301,7 @@ def _check_angle(theta0):
     return theta0
 
 
-def operating_point(theta0, params=None):
+def operating_point(theta0: float, params: Parameters | None = None) -> "OperatingPoint":
     """The hold of the plant at erection angle ``theta0``.
 
     The load rests at theta0 with zero erection rate, no twist

@@ -9,14 +9,17 @@ Layer: analysis.  Imports the model, controllers and simulation layers.
 """
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .._jit import njit
 from ..controllers.gains import (C_BETA, C_CENTRES, C_EPS_STAGE, C_K2, C_NN_N, C_NN_OFFSET,
                                  C_NN_SCALE, C_NN_WIDTH, C_NOMINAL)
-from ..controllers.gainfile import coerce_gains
+from ..controllers.gainfile import GainSet, coerce_gains
+from ..controllers.gains import Gains, PIDGains
 from ..controllers.nn import (N_INPUT, network_input, network_input_rate, rbf_features,
                               rbf_features_rate)
 from ..controllers.nominal import (nominal_acceleration, nominal_stop_force, nominal_thrust,
@@ -25,7 +28,7 @@ from ..errors import ParameterError
 from ..model import packing as L
 from ..model.dynamics import N_STATES, OUTPUT_NAMES, cylinder_offset, plant_rhs
 from ..model.kinematics import cylinder_extension
-from ..model.parameters import resolve_parameters
+from ..model.parameters import Parameters, resolve_parameters
 from ..simulation.closed_loop import closed_loop_problem
 from ..simulation.fused import signal_names
 from .linear import MEAS_INDEX
@@ -37,7 +40,9 @@ _PZ1, _PF1, _PZ2, _PF2 = (int(i) for i in MEAS_INDEX[2:])
 
 
 @njit
-def acceleration_residual(t, x, u1, u2, d, v0_end, v0_base, pp, pn, eps_stage):
+def acceleration_residual(t: float, x: np.ndarray, u1: float, u2: float, d: float,
+                          v0_end: float, v0_base: float, pp: np.ndarray, pn: np.ndarray,
+                          eps_stage: float) -> float:
     """What the nominal model does not explain of the erection acceleration [rad/s^2].
 
     ``theta_ddot`` of the true plant (:func:`erectctl.model.dynamics.plant_rhs`)
@@ -179,7 +184,9 @@ def _savgol_derivative(y, dt, window):
     return savgol_filter(y, n, 3, deriv=1, delta=dt, mode="interp")
 
 
-def bound_estimates(t, n_d, n_b=None, *, mask=None, window=0.05):
+def bound_estimates(t: ArrayLike, n_d: ArrayLike, n_b: ArrayLike | None = None, *,
+                    mask: ArrayLike | None = None,
+                    window: float = 0.05) -> tuple[float, float, float, float]:
     """Estimates of the bounds sigma_1..sigma_4 of Property 1 (Eq. 44) from signals.
 
     Parameters
@@ -273,7 +280,7 @@ class RiseBoundCheck:
     n_b: np.ndarray = field(repr=False)
     mask_smooth: np.ndarray = field(repr=False)
     events: dict = field(default_factory=dict)
-    ideal_weights: np.ndarray = None
+    ideal_weights: np.ndarray | None = None
 
 
 def _first_time(t, cond):
@@ -281,8 +288,11 @@ def _first_time(t, cond):
     return float(t[idx[0]]) if idx.size else math.nan
 
 
-def rise_bound_check(controller="RISE-NN-TAS", case=1, gains=None, *, params=None,
-                     nominal=None, disturbance=True, exclude=2.0, window=0.05, dt=1e-3):
+def rise_bound_check(controller: str = "RISE-NN-TAS", case: int = 1,
+                     gains: Gains | PIDGains | GainSet | Mapping[str, object] | None = None, *,
+                     params: Parameters | None = None, nominal: Parameters | None = None,
+                     disturbance: bool = True, exclude: float = 2.0, window: float = 0.05,
+                     dt: float = 1e-3) -> RiseBoundCheck:
     """Estimate sigma_1..sigma_4 from a closed-loop erection and test Eq. 53.
 
     The closed loop is simulated from rest along the reference of ``case``
