@@ -22,20 +22,26 @@ Layer: campaign, above reports and below the command line.
 
 import json
 import math
+import os
 import pathlib
 import sys
 import time
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..errors import ParameterError
 from .executors import make_executor
 from .sampling import sample_values
-from .spec import load_spec
+from .spec import CampaignSpec, load_spec
 from .store import CampaignStore, atomic_write
 from .summary import summarize
 from .worker import METRIC_COLUMNS, columns
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 __all__ = ["run", "CampaignResult", "build_table", "write_report", "SUMMARY", "REPORT_HTML",
            "REPORT_MD", "FIGURE_DIR"]
@@ -72,17 +78,17 @@ class CampaignResult:
         capped, chunks recomputed), one line each.
     """
 
-    table: object
-    summary: dict
+    table: "pd.DataFrame"
+    summary: dict[str, object]
     out: pathlib.Path
     computed: int
     wall_s: float
     executor: str
-    recomputed: tuple = ()
-    notes: tuple = ()
+    recomputed: tuple[tuple[int, str], ...] = ()
+    notes: tuple[str, ...] = ()
 
     @property
-    def paths(self):
+    def paths(self) -> dict[str, pathlib.Path]:
         return {"results": self.out / "results.parquet", "summary": self.out / SUMMARY,
                 "report": self.out / REPORT_HTML, "markdown": self.out / REPORT_MD}
 
@@ -150,8 +156,12 @@ def write_report(table, summary, spec_dict, out):
             stale.unlink()
 
 
-def run(spec, out, *, workers=None, scheduler=None, resume=False, progress=True, report=True,
-        on_chunk=None, force=False, on_note=None, command=None):
+def run(spec: str | os.PathLike[str] | Mapping[str, object] | CampaignSpec,
+        out: str | os.PathLike[str], *, workers: int | None = None,
+        scheduler: object = None, resume: bool = False, progress: bool = True,
+        report: bool = True, on_chunk: Callable[[int, list[dict[str, object]]], None] | None = None,
+        force: bool = False, on_note: Callable[[str], None] | None = None,
+        command: str | None = None) -> CampaignResult:
     """Run a robustness campaign and write its table, summary and report.
 
     Parameters

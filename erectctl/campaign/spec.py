@@ -59,6 +59,7 @@ import math
 import os
 import pathlib
 import stat
+from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 
 from .._validate import check_bool, check_duration, check_int, check_real, check_str
@@ -182,9 +183,9 @@ class Variant:
     """
 
     name: str
-    kwargs: tuple = ()
-    gains: GainSet = None
-    controllers: tuple = None
+    kwargs: tuple[tuple[str, object], ...] = ()
+    gains: GainSet | None = None
+    controllers: tuple[str, ...] | None = None
 
     def runs(self, campaign_controllers):
         """The controllers of ``campaign_controllers`` that this variant runs, in their order."""
@@ -243,11 +244,11 @@ class Thresholds:
     chamber at the relief-valve cracking pressure.
     """
 
-    tracking_Me_deg: float = None
-    sync_Me_mm: float = None
-    peak_pressure_MPa: float = None
-    relief_open: bool = None
-    pump_saturation_s: float = None
+    tracking_Me_deg: float | None = None
+    sync_Me_mm: float | None = None
+    peak_pressure_MPa: float | None = None
+    relief_open: bool | None = None
+    pump_saturation_s: float | None = None
 
     def as_dict(self):
         return {f.name: getattr(self, f.name) for f in fields(self)
@@ -486,57 +487,57 @@ class CampaignSpec:
     """
 
     name: str
-    controllers: tuple
-    cases: tuple
+    controllers: tuple[str, ...]
+    cases: tuple[int, ...]
     samples: int
     seed: int
     nominal: str = "fixed"
     base: Parameters = field(default_factory=Parameters)
-    t_final: float = None
-    sample_time: float = None
-    delay: float = None
-    chunk: int = None
-    uncertain: tuple = ()
-    correlation: tuple = ()
-    scenarios: tuple = (Scenario(DEFAULT_SCENARIO, ()),)
-    variants: tuple = (Variant(DEFAULT_VARIANT),)
+    t_final: float | None = None
+    sample_time: float | None = None
+    delay: float | None = None
+    chunk: int | None = None
+    uncertain: tuple[Uncertain, ...] = ()
+    correlation: tuple[tuple[float, ...], ...] = ()
+    scenarios: tuple[Scenario, ...] = (Scenario(DEFAULT_SCENARIO, ()),)
+    variants: tuple[Variant, ...] = (Variant(DEFAULT_VARIANT),)
     thresholds: Thresholds = field(default_factory=Thresholds)
     beta_check: bool = False
-    gains: GainSet = None
-    source: str = None
+    gains: GainSet | None = None
+    source: str | None = None
 
     @property
-    def parameter_names(self):
+    def parameter_names(self) -> tuple[str, ...]:
         return tuple(u.name for u in self.uncertain)
 
     @property
-    def n_runs(self):
+    def n_runs(self) -> int:
         per_sample = sum(len(v.runs(self.controllers)) for v in self.variants)
         return self.samples * len(self.scenarios) * per_sample * len(self.cases)
 
-    def variant_controllers(self, name):
+    def variant_controllers(self, name: str) -> tuple[str, ...]:
         """The controllers that the variant ``name`` runs, in the campaign's order."""
         return self.variant(name).runs(self.controllers)
 
     @property
-    def sampled(self):
+    def sampled(self) -> bool:
         """True when the runs use a sampled controller (sensor faults, sample time, delay)."""
         return self.sample_time is not None
 
-    def tasks(self):
+    def tasks(self) -> list[Task]:
         """Every run, in the table's order: sample, scenario, variant, controller, case
         (the controllers of each variant only)."""
         return [Task(i, s.name, v.name, c, k) for i in range(self.samples)
                 for s in self.scenarios for v in self.variants
                 for c in v.runs(self.controllers) for k in self.cases]
 
-    def scenario(self, name):
+    def scenario(self, name: str) -> Scenario:
         return next(s for s in self.scenarios if s.name == name)
 
-    def variant(self, name):
+    def variant(self, name: str) -> Variant:
         return next(v for v in self.variants if v.name == name)
 
-    def as_dict(self):
+    def as_dict(self) -> dict[str, object]:
         """A JSON-ready description (the report's and summary's copy of the spec)."""
         return {
             "name": self.name, "controllers": list(self.controllers),
@@ -556,14 +557,14 @@ class CampaignSpec:
             **({} if self.gains is None else {"gains": self.gains.to_dict()}),
         }
 
-    def with_gains(self, gains):
+    def with_gains(self, gains: GainSet) -> "CampaignSpec":
         """This spec with the campaign's gains replaced (``erectctl campaign --gains``)."""
         if gains is not None and not isinstance(gains, GainSet):
             raise ParameterError(f"gains must be an erectctl.GainSet, got "
                                  f"{type(gains).__name__}")
         return _replace(self, gains=gains)
 
-    def fingerprint(self):
+    def fingerprint(self) -> str:
         """SHA-256 of everything that decides the results (not the name, file or path)."""
         data = self.as_dict()
         del data["name"]
@@ -677,7 +678,8 @@ def _campaign(data, folder, where):
     return out
 
 
-def load_spec(source):
+def load_spec(source: str | os.PathLike[str] | Mapping[str, object] | CampaignSpec
+              ) -> CampaignSpec:
     """Read and validate a campaign spec.
 
     Parameters

@@ -35,10 +35,15 @@ Layer: campaign.  Imports the reports layer (the paper's tables).
 """
 
 import math
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..reports.tables import PAPER_TABLES
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 __all__ = ["summarize", "paper_order", "percentiles", "rank_stability", "STATS"]
 
@@ -172,7 +177,7 @@ def _group(sub):
     return out
 
 
-def summarize(table, spec):
+def summarize(table: "pd.DataFrame", spec: Mapping[str, Any]) -> dict[str, object]:
     """The summary dict of a campaign (see the module docstring).
 
     Parameters

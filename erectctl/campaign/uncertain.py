@@ -66,12 +66,12 @@ class Distribution:
 
     kind: str
     relative: bool = False
-    low: float = None
-    high: float = None
-    mean: float = None
-    sd: float = None
-    sigma: float = None
-    median: float = None
+    low: float | None = None
+    high: float | None = None
+    mean: float | None = None
+    sd: float | None = None
+    sigma: float | None = None
+    median: float | None = None
 
     def frozen(self, nominal):
         """The scipy.stats frozen distribution of the parameter's value.
