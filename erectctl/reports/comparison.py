@@ -43,8 +43,11 @@ Examples
 
 
 import math
+import os
 import pathlib
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 from .._io import OutputSet, check_output_dir
 from .._version import __version__
@@ -71,6 +74,7 @@ from .runs import (
     run_case,
     transient_ratios,
 )
+from .runs import CaseRuns
 from .studies import (COLLISION_CONTROLLERS, DIVERGED_DEG, antiwindup_study, collision_study,
                       energy_audit, network_study, sampled_study)
 from .study_sections import (antiwindup_lines, collision_lines, energy_lines, network_lines,
@@ -85,7 +89,7 @@ REPORT_NAME = "paper_comparison.md"
 FIGURE_DIR = "figures"
 
 
-def format_tables(runs):
+def format_tables(runs: CaseRuns) -> str:
     """The tables of a case like the paper's Tables 2-5, as plain text.
 
     Parameters
@@ -120,7 +124,7 @@ def format_tables(runs):
     return "\n".join(lines).rstrip() + "\n"
 
 
-def summary_json(runs):
+def summary_json(runs: CaseRuns) -> dict[str, object]:
     """The JSON object of ``erectctl simulate --json`` for one case.
 
     Returns
@@ -138,8 +142,9 @@ def summary_json(runs):
     results = [res.summary() for res in runs.results.values()]
     out = {"case": runs.case, "engine": runs.engine,
            "ok": all(r["ok"] for r in results), "results": results}
-    if getattr(runs, "gains", None) is not None:
-        out["gains"] = runs.gains.to_dict()
+    gains = getattr(runs, "gains", None)
+    if gains is not None:
+        out["gains"] = gains.to_dict()
     if getattr(runs, "sampling", None) is not None:
         out["sampling"] = _sampling_json(runs.sampling)
     return out
@@ -189,12 +194,12 @@ class Claim:
     evidence: str
 
     @property
-    def verdict(self):
+    def verdict(self) -> str:
         """``"PASS"`` or ``"FAIL"``."""
         return "PASS" if self.passed else "FAIL"
 
 
-def check_claims(runs):
+def check_claims(runs: CaseRuns) -> list[Claim]:
     """Check the paper's claims of Section 4 on the runs of one case.
 
     The claims (each only when the controllers it names were run):
@@ -370,7 +375,9 @@ def _diagnostics_section(runs):
     return out + [""]
 
 
-def build_report(all_runs, figures, command="erectctl compare", studies=None):
+def build_report(all_runs: Sequence[CaseRuns], figures: Mapping[int | str, Any],
+                 command: str = "erectctl compare",
+                 studies: Mapping[str, object] | None = None) -> str:
     """The Markdown text of ``reports/paper_comparison.md``.
 
     Parameters
@@ -488,8 +495,11 @@ def build_report(all_runs, figures, command="erectctl compare", studies=None):
     return "\n".join(out)
 
 
-def write_comparison(out_dir="reports", cases=(1, 2), *, engine="compiled", t_final=None,
-                     progress=None, command="erectctl compare", runs=None, studies=True):
+def write_comparison(out_dir: str | os.PathLike[str] = "reports", cases: Sequence[int] = (1, 2),
+                     *, engine: str = "compiled", t_final: float | None = None,
+                     progress: Callable[[str], None] | None = None,
+                     command: str = "erectctl compare", runs: Sequence[CaseRuns] | None = None,
+                     studies: bool = True) -> pathlib.Path:
     """Run both cases, write the figures and ``paper_comparison.md``.
 
     Parameters
@@ -551,10 +561,10 @@ def write_comparison(out_dir="reports", cases=(1, 2), *, engine="compiled", t_fi
         found["sampled"] = sampled_study(all_runs, progress=progress)
         found["antiwindup"] = antiwindup_study(all_runs, progress=progress)
     with OutputSet(out) as output:
-        figures = {}
-        for runs in all_runs:
-            paths = write_figures(runs, fig_dir, output=output)
-            figures[runs.case] = {name: p.relative_to(out) for name, p in paths.items()}
+        figures: dict[int | str, Any] = {}
+        for case_runs in all_runs:
+            paths = write_figures(case_runs, fig_dir, output=output)
+            figures[case_runs.case] = {name: p.relative_to(out) for name, p in paths.items()}
         key = (all_runs[0].case, "RISE-NN-TAS")
         if studies and key in found["energy"].balances:
             path = write_energy_figure(found["energy"].balances[key], fig_dir,

@@ -4,13 +4,19 @@ Layer: reports.  Imports :mod:`erectctl.reports.runs`.
 """
 
 import math
+import os
 import pathlib
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .._io import OutputSet, check_output_dir, save_figure
 from ..figures import agg_figure
 from .format import ERROR_UNITS, KN, sig4
+from .runs import CaseRuns
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 from .runs import (
     FIGURE_NAMES,
     NN_SKIP,
@@ -75,7 +81,7 @@ def _whole_and_stage_change(fig, t, ev, draw, ylabel):
     return axes[0], axes[1]
 
 
-def plot_tracking(runs, controller=None):
+def plot_tracking(runs: CaseRuns, controller: str | None = None) -> "Figure":
     """Reference and erection angle under one controller (paper Figs. 10, 15).
 
     Returns
@@ -110,7 +116,7 @@ def plot_tracking(runs, controller=None):
     return fig
 
 
-def plot_errors(runs, kind):
+def plot_errors(runs: CaseRuns, kind: str) -> "Figure":
     """Tracking or synchronisation errors of every controller (paper Figs. 11-12, 16-17).
 
     Parameters
@@ -153,7 +159,7 @@ def plot_errors(runs, kind):
     return fig
 
 
-def plot_nn_estimate(runs):
+def plot_nn_estimate(runs: CaseRuns) -> "Figure":
     """The network's thrust against the lumped uncertainty it learns (paper Fig. 13).
 
     Returns
@@ -189,7 +195,7 @@ def plot_nn_estimate(runs):
     return fig
 
 
-def plot_inputs(runs, controller=None):
+def plot_inputs(runs: CaseRuns, controller: str | None = None) -> "Figure":
     """The pump commands u1, u2 of one controller (paper Fig. 14).
 
     Returns
@@ -235,7 +241,8 @@ def figure_files(case, names=FIGURE_NAMES):
     return [f"case{case}_{name}.png" for name in names]
 
 
-def write_figures(runs, out_dir, dpi=110, output=None):
+def write_figures(runs: CaseRuns, out_dir: str | os.PathLike[str], dpi: int = 110,
+                  output: OutputSet | None = None) -> dict[str, pathlib.Path]:
     """Draw the figures of one case and save them as PNG files, all or none.
 
     Figures needing a controller that was not run are skipped: the NN
@@ -272,6 +279,7 @@ def write_figures(runs, out_dir, dpi=110, output=None):
     if own:
         check_output_dir(out, figure_files(runs.case, names))
         output = OutputSet(out)
+    assert output is not None                  # given, or made just above
     paths = {}
     try:
         for name, file in zip(names, figure_files(runs.case, names)):

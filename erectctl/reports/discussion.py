@@ -11,6 +11,7 @@ Layer: reports.  Imports the model, controllers and analysis layers and
 """
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -35,6 +36,7 @@ from .runs import (
     transient_ratios,
     window_mask,
 )
+from .runs import CaseRuns
 from .studies import diverged, end_stop_reach
 
 __all__ = ["discussion"]
@@ -350,7 +352,7 @@ def _case_items(runs):
     return items
 
 
-def discussion(all_runs):
+def discussion(all_runs: Sequence[CaseRuns]) -> dict[int, list[str]]:
     """Measured facts on where and why the runs differ from the paper.
 
     Parameters

@@ -11,17 +11,22 @@ Layer: reports.  Imports the simulation and analysis layers.
 """
 
 import math
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..analysis.uncertainty import residual_series, run_states
 from ..controllers.gainfile import GainSet
 from ..errors import ParameterError
-from ..controllers.gains import CONTROLLER_NAMES
+from ..controllers.gains import CONTROLLER_NAMES, Gains, PIDGains
+from ..controllers.nn import RBFNetwork
 from ..controllers.nominal import nominal_inertia, resolve_models
-from ..model.parameters import resolve_parameters
-from ..simulation import OpenLoopEvents, simulate
+from ..model.parameters import Parameters, resolve_parameters
+from ..model.sensors import Sensors
+from ..simulation import OpenLoopEvents, SimulationResult, simulate
 from .tables import PAPER_TABLE_NUMBERS, PAPER_TABLES
 
 __all__ = [
@@ -106,17 +111,21 @@ class CaseRuns:
     """
 
     case: int
-    results: dict
-    params: object
-    nominal: object
+    results: dict[str, SimulationResult]
+    params: Parameters
+    nominal: Parameters
     engine: str
-    gains: object = None
-    sampling: object = None
+    gains: GainSet | None = None
+    sampling: dict[str, Any] | None = None
 
 
-def run_case(case, controllers=CONTROLLER_NAMES, *, params=None, nominal=None,
-             engine="compiled", t_final=None, progress=None, gains=None, centres=None,
-             sample_time=None, delay=0.0, sensors=None):
+def run_case(case: int, controllers: Sequence[str] = CONTROLLER_NAMES, *,
+             params: Parameters | None = None, nominal: Parameters | None = None,
+             engine: str = "compiled", t_final: float | None = None,
+             progress: Callable[[str], None] | None = None,
+             gains: Gains | PIDGains | GainSet | Mapping[str, object] | None = None,
+             centres: RBFNetwork | ArrayLike | None = None, sample_time: float | None = None,
+             delay: float = 0.0, sensors: Sensors | None = None) -> CaseRuns:
     """Simulate controllers on one erection case.
 
     Parameters
@@ -193,7 +202,7 @@ class Events:
     in_position: float
 
 
-def event_times(result, params=None):
+def event_times(result: SimulationResult, params: Parameters | None = None) -> Events:
     """The stage-change and in-position instants of a run (see the module docstring).
 
     Parameters
@@ -239,12 +248,13 @@ class Transient:
     ratio: float
 
     @property
-    def visible(self):
+    def visible(self) -> bool:
         """True if the ratio is at least :data:`TRANSIENT_FACTOR`."""
         return math.isfinite(self.ratio) and self.ratio >= TRANSIENT_FACTOR
 
 
-def transient_ratios(result, params=None, window=TRANSIENT_WINDOW):
+def transient_ratios(result: SimulationResult, params: Parameters | None = None,
+                     window: float = TRANSIENT_WINDOW) -> dict[str, Transient]:
     """Transient ratios of the tracking error at the stage change and in position.
 
     Parameters
@@ -280,7 +290,10 @@ def transient_ratios(result, params=None, window=TRANSIENT_WINDOW):
     return out
 
 
-def lumped_uncertainty(result, params=None, nominal=None, *, gains=None, disturbance=True):
+def lumped_uncertainty(result: SimulationResult, params: Parameters | None = None,
+                       nominal: Parameters | None = None, *,
+                       gains: Gains | PIDGains | GainSet | Mapping[str, object] | None = None,
+                       disturbance: bool = True) -> np.ndarray:
     """The lumped uncertainty Delta_d (Eq. 27) the network is meant to learn [N].
 
     Evaluated along a model-based run as the thrust-equivalent of the
@@ -333,7 +346,8 @@ def lumped_uncertainty(result, params=None, nominal=None, *, gains=None, disturb
     return np.array([nominal_inertia(th, pn)[0] for th in theta]) * residual
 
 
-def rise_integral_thrust(result, params=None, nominal=None):
+def rise_integral_thrust(result: SimulationResult, params: Parameters | None = None,
+                         nominal: Parameters | None = None) -> np.ndarray:
     """Jbar0(x1) times the RISE integral I of a model-based run [N].
 
     The other integral-like compensation in F_t (Eq. 36): F_t contains
@@ -346,7 +360,8 @@ def rise_integral_thrust(result, params=None, nominal=None):
     return np.array([nominal_inertia(th, pn)[0] for th in plant[:, 0]]) * ctrl[:, 0]
 
 
-def nn_correlation(result, actual, skip=NN_SKIP):
+def nn_correlation(result: SimulationResult, actual: np.ndarray,
+                   skip: float = NN_SKIP) -> float:
     """Correlation of the network's thrust with ``actual`` over skip <= t <= t_end.
 
     Parameters
