@@ -81,9 +81,9 @@ _OPTIONS = {"fastmath": False, "error_model": "numpy"}
 NOTE_PREFIX = "erectctl: note:"
 
 #: Every live cached dispatcher made by :func:`njit` (weak: closures come and go).
-_DISPATCHERS = weakref.WeakSet()
+_DISPATCHERS: weakref.WeakSet[Any] = weakref.WeakSet()
 #: Every live cached C callback made by :func:`cfunc`.
-_CFUNCS = weakref.WeakSet()
+_CFUNCS: weakref.WeakSet[Any] = weakref.WeakSet()
 
 
 # the dispatcher is numba's (an untyped library), the decorator form returns a decorator
@@ -174,7 +174,7 @@ def _attach_cache(obj, py_func):
 
 
 _NOTE_LOCK = threading.Lock()
-_NOTED = []
+_NOTED: list[str] = []
 
 
 def _note(message):
@@ -470,7 +470,7 @@ def _candidates(source_dir, create=False):
         yield os.path.join(root, __version__, sub)
 
 
-_WRITE_DIRS = {}
+_WRITE_DIRS: dict[str, str | None] = {}
 _WRITE_LOCK = threading.Lock()
 
 

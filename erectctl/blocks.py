@@ -20,30 +20,39 @@ controllers layers and python-control; nothing here integrates or analyses.
 """
 
 import math
+from collections.abc import Mapping
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
-from ._lazy import control
+if TYPE_CHECKING:
+    import control
+else:
+    from ._lazy import control
+from .controllers.gainfile import GainSet
 from .controllers.allocation import allocation_law
 from .controllers.flow import flow_law
 from .controllers.gains import (C_EPS_STAGE, C_K3, C_K4, C_NN_N, C_NOMINAL, check_controller,
                                 paper_controller_vector)
+from .controllers.gains import Gains, PIDGains
+from .controllers.nn import RBFNetwork
 from .controllers.nominal import resolve_models
 from .controllers.paper import RISE_TAS_MEASUREMENTS, paper_controller
 from .controllers.protocol import REFERENCE_NAMES, Controller
 from .controllers.rise import rise_law
 from .controllers.trajectory import OUTPUTS as _TRAJECTORY_OUTPUTS
-from .controllers.trajectory import TrajectorySpec, build_trajectory, reference_from
+from .controllers.trajectory import Trajectory, TrajectorySpec, build_trajectory, reference_from
 from .errors import ParameterError
 from .model.dynamics import INPUT_NAMES, OUTPUT_NAMES, STATE_NAMES, plant_outputs, plant_rhs
 from .model.equilibrium import packed_parameters, rest_state
-from .model.parameters import resolve_parameters
+from .model.parameters import Parameters, resolve_parameters
 
 __all__ = ["plant", "disturbance", "trajectory", "controller", "backstepping", "allocation",
            "flow", "closed_loop", "closed_loop_initial_state"]
 
 
-def plant(params=None, name="plant"):
+def plant(params: Parameters | None = None, name: str = "plant") -> "control.NonlinearIOSystem":
     """The nonlinear plant as a :class:`control.NonlinearIOSystem`.
 
     Parameters
@@ -84,7 +93,8 @@ def plant(params=None, name="plant"):
                          states=list(STATE_NAMES), name=name, params={name: params})
 
 
-def disturbance(params=None, name="dist"):
+def disturbance(params: Parameters | None = None,
+                name: str = "dist") -> "control.NonlinearIOSystem":
     """The external moment d(t) = amplitude sin(omega t) of Section 4 as a block.
 
     Returns
@@ -102,7 +112,8 @@ def disturbance(params=None, name="dist"):
                          params={name: dist})
 
 
-def trajectory(case=1, params=None, name="traj", theta0=0.0):
+def trajectory(case: int = 1, params: Parameters | None = None, name: str = "traj",
+               theta0: float = 0.0) -> "control.NonlinearIOSystem":
     """Reference trajectory of an erection case as a python-control block.
 
     The block has no inputs and no states; its outputs are ``x1d`` [rad],
@@ -148,7 +159,11 @@ def trajectory(case=1, params=None, name="traj", theta0=0.0):
 # Controllers (paper Sections 3-4) as blocks.
 # ---------------------------------------------------------------------------
 
-def controller(controller, gains=None, nominal=None, *, centres=None, name="ctrl", traj=None):
+def controller(controller: str | Controller,
+               gains: Gains | PIDGains | GainSet | Mapping[str, object] | None = None,
+               nominal: Parameters | None = None, *,
+               centres: RBFNetwork | ArrayLike | None = None, name: str = "ctrl",
+               traj: Trajectory | None = None) -> "control.NonlinearIOSystem":
     """A controller as a :class:`control.NonlinearIOSystem`.
 
     The block of any :class:`~erectctl.controllers.protocol.Controller`: its
@@ -226,7 +241,10 @@ def _controller_block(ctrl, name):
                          name=name, params={name: np.array(ctrl.parameters)})
 
 
-def backstepping(kind, gains=None, nominal=None, *, centres=None, name="ctrl"):
+def backstepping(kind: str, gains: Gains | None = None,
+                 nominal: Parameters | None = None, *,
+                 centres: RBFNetwork | ArrayLike | None = None,
+                 name: str = "ctrl") -> "control.NonlinearIOSystem":
     """The backstepping thrust of a model-based controller (Eqs. 21-36) as a block.
 
     The first of the paper's three blocks of Fig. 9, for users who wire the
@@ -267,7 +285,8 @@ def backstepping(kind, gains=None, nominal=None, *, centres=None, name="ctrl"):
                          name=name, params={name: cp})
 
 
-def allocation(nominal=None, name="alloc"):
+def allocation(nominal: Parameters | None = None,
+               name: str = "alloc") -> "control.NonlinearIOSystem":
     """The thrust-allocation law of Eq. 37 as a block.
 
     Inputs F_t [N], F_t_dot [N/s]; outputs alpha3, alpha4 [N], alpha3_dot,
@@ -286,7 +305,8 @@ def allocation(nominal=None, name="alloc"):
                          name=name, params={name: arms})
 
 
-def flow(gains=None, nominal=None, name="flow"):
+def flow(gains: Gains | None = None, nominal: Parameters | None = None,
+         name: str = "flow") -> "control.NonlinearIOSystem":
     """Flows and pump commands of Eqs. 46-49 for both cylinders as a block.
 
     Inputs alpha3, alpha4, alpha3_dot, alpha4_dot, theta, theta_dot, P_Z1,
@@ -308,8 +328,11 @@ def flow(gains=None, nominal=None, name="flow"):
                          params={name: cp})
 
 
-def closed_loop(controller, case=1, *, params=None, nominal=None, gains=None, centres=None,
-                disturbance_on=True, name="loop"):
+def closed_loop(controller: str | Controller, case: int = 1, *,
+                params: Parameters | None = None, nominal: Parameters | None = None,
+                gains: Gains | PIDGains | GainSet | Mapping[str, object] | None = None,
+                centres: RBFNetwork | ArrayLike | None = None, disturbance_on: bool = True,
+                name: str = "loop") -> "control.InterconnectedSystem":
     """The closed loop of Figure 9 built with :func:`control.interconnect`.
 
     Block diagram::
@@ -371,7 +394,9 @@ def closed_loop(controller, case=1, *, params=None, nominal=None, gains=None, ce
                                 name=name, ignore_inputs=ignore_inputs)
 
 
-def closed_loop_initial_state(sys, params=None, controller=None):
+def closed_loop_initial_state(sys: "control.InterconnectedSystem",
+                              params: Parameters | None = None,
+                              controller: Controller | None = None) -> np.ndarray:
     """Initial state of :func:`closed_loop`: the plant at rest, the controller at its ``x0``.
 
     Parameters
@@ -389,6 +414,6 @@ def closed_loop_initial_state(sys, params=None, controller=None):
     for i, state in enumerate(STATE_NAMES):
         x0[sys.state_index[f"plant_{state}"]] = x_plant[i]
     if controller is not None:
-        for state, value in zip(controller.states, controller.x0):
+        for state, value in zip(controller.states, np.asarray(controller.x0)):
             x0[sys.state_index[f"ctrl_{state}"]] = value
     return x0

@@ -18,10 +18,16 @@ may use it.
 """
 
 import math
+import os
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ._io import save_figure
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 __all__ = ["agg_figure", "NOTEBOOK_DPI", "open_loop_figure", "plot_margins", "bode_figure",
            "feasibility_figure", "energy_flow_figure", "sampled_margins_figure",
@@ -58,7 +64,7 @@ def _figure_class():
     return _FIGURE_CLASS
 
 
-def agg_figure(**kwargs):
+def agg_figure(**kwargs: Any) -> "Figure":
     """A :class:`matplotlib.figure.Figure` on the Agg canvas, constrained layout.
 
     Keyword arguments go to :class:`~matplotlib.figure.Figure` (e.g.
@@ -117,7 +123,7 @@ def _mark(ax, times, style):
             ax.axvline(tc, **style)
 
 
-def open_loop_figure(res, path=None):
+def open_loop_figure(res: Any, path: str | os.PathLike[str] | None = None) -> "Figure":
     """The summary figure of an open-loop run (:class:`erectctl.simulation.OpenLoopResult`).
 
     Six panels over the whole run -- erection angle [deg], erection rate
@@ -143,7 +149,7 @@ def open_loop_figure(res, path=None):
     grid = fig.add_gridspec(5, 1, height_ratios=[1.0, 1.0, 1.0, 1.1, 1.1])
     top = grid[0:3].subgridspec(3, 2)
     panels = _panels()
-    axes = []
+    axes: list[Any] = []
     for i, (title, ylabel, curves) in enumerate(panels):
         ax = fig.add_subplot(top[i // 2, i % 2], sharex=axes[0] if axes else None)
         _draw(ax, t, out, curves)
@@ -218,7 +224,7 @@ _LOOP_STYLE = {"u1": dict(color="C0", marker="o"), "u2": dict(color="C1", marker
                "differential": dict(color="C3", marker="v")}
 
 
-def plot_margins(table, path=None):
+def plot_margins(table: Any, path: str | os.PathLike[str] | None = None) -> "Figure":
     """Draw a margins table (:func:`erectctl.analysis.margins_table`) against the erection angle.
 
     Four panels: disk margin alpha [-], classical phase margin [deg],
@@ -296,7 +302,8 @@ def _plot_sampled_case(row, rows, label, i):
                     color=style["color"])
 
 
-def sampled_margins_figure(cases, path=None):
+def sampled_margins_figure(cases: Mapping[str, Any],
+                           path: str | os.PathLike[str] | None = None) -> "Figure":
     """Margins of continuous and sampled loops against the erection angle.
 
     One row of two panels per controller: the smallest disk margin alpha
@@ -340,7 +347,7 @@ def sampled_margins_figure(cases, path=None):
     return fig
 
 
-def bode_figure(data, path=None):
+def bode_figure(data: Any, path: str | os.PathLike[str] | None = None) -> "Figure":
     """Bode diagrams by erection angle from :func:`erectctl.analysis.bode_data`.
 
     One column per panel of ``data`` (magnitude [dB] above, phase [deg]
@@ -388,7 +395,9 @@ def bode_figure(data, path=None):
 # Feasibility of Lambda
 # ---------------------------------------------------------------------------
 
-def feasibility_figure(X, Y, kappa, *, gain_x, gain_y, fixed, kappa_fixed, path=None):
+def feasibility_figure(X: np.ndarray, Y: np.ndarray, kappa: np.ndarray, *, gain_x: str,
+                       gain_y: str, fixed: Mapping[str, float], kappa_fixed: float,
+                       path: str | os.PathLike[str] | None = None) -> "Figure":
     """Figure of where Lambda of Eq. 60 is positive definite over two gains.
 
     Filled contours of kappa_min(Lambda) [1/s], the boundary kappa_min = 0
@@ -438,7 +447,9 @@ def feasibility_figure(X, Y, kappa, *, gain_x, gain_y, fixed, kappa_fixed, path=
 # Energy flow of a run (power audit)
 # ---------------------------------------------------------------------------
 
-def energy_flow_figure(t, grouped, stored, *, pump_work, residual, path=None, title=""):
+def energy_flow_figure(t: np.ndarray, grouped: Mapping[str, np.ndarray], stored: np.ndarray, *,
+                       pump_work: float, residual: float,
+                       path: str | os.PathLike[str] | None = None, title: str = "") -> "Figure":
     """Energy flow of a run: cumulative work of each group of elements and the
     stored energy (top), the work of each group over the run (bottom).
 
@@ -492,7 +503,8 @@ def energy_flow_figure(t, grouped, stored, *, pump_work, residual, path=None, ti
 # Describing function: H(jw) against -1/N(A)
 # ---------------------------------------------------------------------------
 
-def describing_function_figure(panels, path=None):
+def describing_function_figure(panels: Mapping[str, Mapping[str, Any]],
+                               path: str | os.PathLike[str] | None = None) -> "Figure":
     """The harmonic balance drawn: the linear part H(jw) and the locus -1/N(A).
 
     One panel per locus of :func:`erectctl.analysis.describing_locus`: H(jw)
