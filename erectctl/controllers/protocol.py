@@ -52,7 +52,7 @@ Layer: controllers.
 
 import math
 import re
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 import numba
@@ -252,15 +252,15 @@ class Controller:
     name: str
     law: Callable[..., None]
     parameters: Mapping[str, float] | ArrayLike = field(default_factory=dict)
-    measurements: Sequence[str] = ("theta", "theta_dot")
-    states: Sequence[str] = ()
-    outputs: Sequence[str] = ("u1", "u2")
+    measurements: tuple[str, ...] = ("theta", "theta_dot")
+    states: tuple[str, ...] = ()
+    outputs: tuple[str, ...] = ("u1", "u2")
     x0: ArrayLike | None = None
     # parameter_names and linear_states: None is replaced in __post_init__ (the
     # parameters' names, all states), so they are tuples once constructed
-    parameter_names: Sequence[str] = None  # type: ignore[assignment]
+    parameter_names: tuple[str, ...] = None  # type: ignore[assignment]
     state_scales: ArrayLike | None = None
-    linear_states: Sequence[str] = None  # type: ignore[assignment]
+    linear_states: tuple[str, ...] = None  # type: ignore[assignment]
     hold_state: Callable[..., ArrayLike] | None = field(default=None, repr=False)
     info: dict[str, object] = field(default_factory=dict, repr=False)
 
