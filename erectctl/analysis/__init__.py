@@ -75,6 +75,27 @@ True
 """
 
 import importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    # what the lazy __getattr__ below returns, for type checkers (never run)
+    from ..figures import plot_margins
+    from .describing import (LimitCycle, describing_locus, limit_cycle_table, limit_cycles,
+                             loop_mode, oscillation)
+    from .discrete import (LoopParts, discrete_margins, discrete_margins_table, linearize_parts,
+                           loop_margins, measurement_noise, sampled_loop, stability_limit)
+    from .discretize import discretize_loop, rate_estimate, sample_with_delay
+    from .linear import linearize
+    from .lyapunov import (LAMBDA_GAINS, PAPER_LAMBDA_GAINS, LambdaCheck, feasibility_map,
+                           lyapunov_matrix, plot_feasibility)
+    from .frequency import LOOPS, BodeData, bode_by_angle, bode_data, margins, margins_table
+    from .operating import DEFAULT_ANGLES_DEG, REDUCED_STATE_NAMES, OperatingPoint, operating_point
+    from .frest import FrequencyResponseEstimate, estimate_frequency_response
+    from .nonsmooth import NonSmooth, TREATMENTS
+    from .energy import PowerBalance, plot_power_balance, power_balance
+    from .network import designed_network, diagnose, gain_matched_gains
+    from .uncertainty import (RiseBoundCheck, acceleration_residual, bound_estimates,
+                              rise_bound_check)
 
 #: Where each name of :data:`__all__` is defined (module of this package, or
 #: ``..figures``).  A module is imported the first time one of its names is
@@ -119,7 +140,7 @@ __all__ = [
 ]
 
 
-def __getattr__(name):
+def __getattr__(name: str) -> Any:
     module = _MODULE_OF.get(name)
     if module is None:
         raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
@@ -128,5 +149,5 @@ def __getattr__(name):
     return value
 
 
-def __dir__():
+def __dir__() -> list[str]:
     return sorted(set(globals()) | set(__all__))
