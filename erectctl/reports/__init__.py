@@ -37,6 +37,19 @@ figures, simulation, analysis), never the command line.
 """
 
 import importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    # what the lazy __getattr__ below returns, for type checkers (never run)
+    from .comparison import (Claim, build_report, check_claims, discussion, format_tables,
+                             summary_json, write_comparison)
+    from .comparison_figures import (plot_errors, plot_inputs, plot_nn_estimate, plot_tracking,
+                                     write_figures)
+    from .runs import (FIGURE_NAMES, NN_CORRELATION_MIN, NN_SKIP, PAPER_FIGURES, SATURATION_WINDOW,
+                       TRANSIENT_FACTOR, TRANSIENT_WINDOW, CaseRuns, Events, Transient, event_times,
+                       lumped_uncertainty, nn_correlation, rise_integral_thrust, run_case,
+                       transient_ratios)
+    from .tables import PAPER_TABLE_NUMBERS, PAPER_TABLES
 
 #: Where each name of :data:`__all__` is defined.  The package imports a
 #: module the first time one of its names is looked up (PEP 562), so that a
@@ -66,7 +79,7 @@ __all__ = [
 ]
 
 
-def __getattr__(name):
+def __getattr__(name: str) -> Any:
     module = _MODULE_OF.get(name)
     if module is None:
         raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
@@ -75,5 +88,5 @@ def __getattr__(name):
     return value
 
 
-def __dir__():
+def __dir__() -> list[str]:
     return sorted(set(globals()) | set(__all__))
