@@ -24,6 +24,29 @@ This module re-exports the public API (each name is imported on first use).
 import importlib
 
 from ._version import __version__
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    # what the lazy __getattr__ below returns, for type checkers (never run)
+    from .errors import ParameterError, OperatingPointError
+    from ._jit import njit
+    from .model.sensors import MEASUREMENT_NAMES, Sensor, Sensors, encoder, realistic_sensors
+    from .controllers.protocol import Controller
+    from .controllers.paper import paper_controller
+    from .model.parameters import (Parameters, Mechanism, Load, Cylinder, Pump, Fluid, Collision,
+                                   Twist, Disturbance, Faults)
+    from .model.dynamics import STATE_NAMES, OUTPUT_NAMES, INPUT_NAMES
+    from .model.equilibrium import rest_state
+    from .controllers.gains import CONTROLLER_NAMES, Gains, PIDGains
+    from .controllers.gainfile import GainSet
+    from .controllers.adaptive_allocation import AllocationAdaptation
+    from .controllers.nominal import nominal_parameters
+    from .controllers.trajectory import reference
+    from .blocks import (plant, disturbance, trajectory, controller, backstepping, allocation, flow,
+                         closed_loop, closed_loop_initial_state)
+    from .simulation import simulate, SimulationResult, Metrics
+    from .analysis import (OperatingPoint, operating_point, linearize, margins, margins_table,
+                           lyapunov_matrix, feasibility_map, rise_bound_check)
 
 #: Where each public name lives: {module: names}.  The names are imported on
 #: first use (PEP 562), so that ``import erectctl.model`` loads the model
@@ -70,7 +93,7 @@ __all__ = [
 ]
 
 
-def __getattr__(name):
+def __getattr__(name: str) -> Any:
     if name in _WHERE:
         value = getattr(importlib.import_module(_WHERE[name]), name)
         globals()[name] = value
@@ -80,5 +103,5 @@ def __getattr__(name):
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-def __dir__():
+def __dir__() -> list[str]:
     return sorted(set(globals()) | set(__all__) | set(_SUBMODULES))

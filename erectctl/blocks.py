@@ -21,7 +21,7 @@ controllers layers and python-control; nothing here integrates or analyses.
 
 import math
 from collections.abc import Mapping
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -81,11 +81,11 @@ def plant(params: Parameters | None = None, name: str = "plant") -> "control.Non
     """
     params = resolve_parameters(params)
 
-    def updfcn(t, x, u, blockparams):
+    def updfcn(t: float, x: np.ndarray, u: np.ndarray, blockparams: dict[str, Any]) -> np.ndarray:
         p = packed_parameters(blockparams.get(name), name)
         return plant_rhs(t, x, u[0], u[1], u[2], p)
 
-    def outfcn(t, x, u, blockparams):
+    def outfcn(t: float, x: np.ndarray, u: np.ndarray, blockparams: dict[str, Any]) -> np.ndarray:
         p = packed_parameters(blockparams.get(name), name)
         return plant_outputs(x, p)
 
@@ -104,7 +104,7 @@ def disturbance(params: Parameters | None = None,
     """
     dist = resolve_parameters(params).disturbance
 
-    def outfcn(t, x, u, blockparams):
+    def outfcn(t: float, x: np.ndarray, u: np.ndarray, blockparams: dict[str, Any]) -> np.ndarray:
         dp = blockparams.get(name, dist)
         return np.array([dp.amplitude * math.sin(dp.omega * t)])
 
@@ -149,7 +149,7 @@ def trajectory(case: int = 1, params: Parameters | None = None, name: str = "tra
     knots, coeffs, theta_end = plan.knots, plan.coeffs, plan.spec.theta_end
     theta0 = float(theta0)
 
-    def outfcn(t, x, u, blockparams):
+    def outfcn(t: float, x: np.ndarray, u: np.ndarray, blockparams: dict[str, Any]) -> np.ndarray:
         return reference_from(float(t), knots, coeffs, theta0, theta_end)
 
     return control.nlsys(None, outfcn, inputs=0, outputs=list(_TRAJECTORY_OUTPUTS), name=name)
@@ -217,22 +217,23 @@ def controller(controller: str | Controller,
     return _controller_block(ctrl, name)
 
 
-def _controller_block(ctrl, name):
+def _controller_block(ctrl: Controller, name: str) -> "control.NonlinearIOSystem":
     """The python-control block of the :class:`Controller` ``ctrl``."""
     law, n_out, n_states = ctrl.law, ctrl.n_outputs, ctrl.n_states
     n_ref = len(REFERENCE_NAMES)
 
-    def evaluate(t, x, u, params):
+    def evaluate(t: float, x: np.ndarray, u: np.ndarray,
+                 params: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
         y = np.empty(n_out)
         dxc = np.empty(n_states)
         law(float(t), np.array(x, dtype=float), np.array(u[:n_ref], dtype=float),
             np.array(u[n_ref:], dtype=float), np.array(params[name], dtype=float), y, dxc)
         return y, dxc
 
-    def upd(t, x, u, params):
+    def upd(t: float, x: np.ndarray, u: np.ndarray, params: dict[str, Any]) -> np.ndarray:
         return evaluate(t, x, u, params)[1]
 
-    def out(t, x, u, params):
+    def out(t: float, x: np.ndarray, u: np.ndarray, params: dict[str, Any]) -> np.ndarray:
         return evaluate(t, x, u, params)[0]
 
     return control.nlsys(upd if n_states else None, out,
@@ -274,10 +275,10 @@ def backstepping(kind: str, gains: Gains | None = None,
     n = int(cp[C_NN_N])
     states = ["rise_integral", "v0_end", "v0_base"] + [f"W{j + 1}" for j in range(n)]
 
-    def upd(t, x, u, params):
+    def upd(t: float, x: np.ndarray, u: np.ndarray, params: dict[str, Any]) -> np.ndarray:
         return rise_law(x, u[0:4], u[4:10], params[name])[1]
 
-    def out(t, x, u, params):
+    def out(t: float, x: np.ndarray, u: np.ndarray, params: dict[str, Any]) -> np.ndarray:
         return rise_law(x, u[0:4], u[4:10], params[name])[0]
 
     return control.nlsys(upd, out, inputs=list(REFERENCE_NAMES + RISE_TAS_MEASUREMENTS),
@@ -296,7 +297,7 @@ def allocation(nominal: Parameters | None = None,
     nominal = resolve_models(None, nominal)[1]
     arms = np.array([nominal.twist.l1, nominal.twist.l2])
 
-    def out(t, x, u, params):
+    def out(t: float, x: np.ndarray, u: np.ndarray, params: dict[str, Any]) -> np.ndarray:
         l1, l2 = params[name]
         return allocation_law(u[0], u[1], l1, l2)
 
@@ -315,7 +316,7 @@ def flow(gains: Gains | None = None, nominal: Parameters | None = None,
     nominal = resolve_models(None, nominal)[1]
     cp = paper_controller_vector("RISE-TAS", gains, nominal)
 
-    def out(t, x, u, params):
+    def out(t: float, x: np.ndarray, u: np.ndarray, params: dict[str, Any]) -> np.ndarray:
         c = params[name]
         pn = c[C_NOMINAL:]
         u1, z3 = flow_law(u[0], u[2], c[C_K3], u[4], u[5], u[6], u[7], pn, c[C_EPS_STAGE])

@@ -19,7 +19,7 @@ may use it.
 
 import math
 import os
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -39,7 +39,7 @@ _FIGURE_CLASS = None
 NOTEBOOK_DPI = 90
 
 
-def _figure_class():
+def _figure_class() -> type:
     """A :class:`matplotlib.figure.Figure` that shows itself as a PNG in a notebook.
 
     The package's figures are not managed by pyplot, so Jupyter's inline
@@ -55,7 +55,7 @@ def _figure_class():
         class DisplayFigure(Figure):
             """A Figure on the Agg canvas that renders as PNG in IPython."""
 
-            def _repr_png_(self):
+            def _repr_png_(self) -> bytes:
                 buf = io.BytesIO()
                 self.savefig(buf, format="png", dpi=NOTEBOOK_DPI)
                 return buf.getvalue()
@@ -85,7 +85,7 @@ _MPA, _KN, _MM = 1e-6, 1e-3, 1e3
 _ZOOM = 1.0   # half width of the stage-change zoom [s]
 
 
-def _panels():
+def _panels() -> list[tuple[str, str, list[tuple[str, float, str]]]]:
     """(title, y label, [(output, scale, label)]) of each panel of the figure."""
     deg = math.degrees(1.0)
     return [
@@ -107,7 +107,8 @@ _STAGE_STYLE = dict(color="crimson", linestyle="--", linewidth=1.0)
 _POSITION_STYLE = dict(color="darkviolet", linestyle=":", linewidth=1.3)
 
 
-def _draw(ax, t, outputs, curves, mask=None):
+def _draw(ax: Any, t: np.ndarray, outputs: Mapping[str, np.ndarray],
+          curves: list[tuple[str, float, str]], mask: np.ndarray | None = None) -> None:
     sel = slice(None) if mask is None else mask
     for name, scale, label in curves:
         ax.plot(t[sel], outputs[name][sel] * scale, label=label,
@@ -117,7 +118,7 @@ def _draw(ax, t, outputs, curves, mask=None):
     ax.grid(True, alpha=0.3)
 
 
-def _mark(ax, times, style):
+def _mark(ax: Any, times: Sequence[float], style: Mapping[str, Any]) -> None:
     for tc in times:
         if math.isfinite(tc):
             ax.axvline(tc, **style)
@@ -213,7 +214,7 @@ def open_loop_figure(res: Any, path: str | os.PathLike[str] | None = None) -> "F
 # Margins and Bode diagrams by erection angle
 # ---------------------------------------------------------------------------
 
-def _rows_of(table):
+def _rows_of(table: Any) -> list[dict[str, Any]]:
     if hasattr(table, "to_dict"):
         return table.to_dict("records")
     return list(table)
@@ -279,7 +280,8 @@ def plot_margins(table: Any, path: str | os.PathLike[str] | None = None) -> "Fig
     return fig
 
 
-def _sampled_margins_by_angle(rows):
+def _sampled_margins_by_angle(rows: Sequence[Mapping[str, Any]]
+                              ) -> tuple[list[float], np.ndarray, np.ndarray, np.ndarray]:
     """(angles, smallest alpha, common-mode PM, closed loop stable) of one controller's rows."""
     angles = sorted({r["angle_deg"] for r in rows})
     at = {a: [r for r in rows if r["angle_deg"] == a] for a in angles}
@@ -290,7 +292,8 @@ def _sampled_margins_by_angle(rows):
     return angles, alpha, pm, ok
 
 
-def _plot_sampled_case(row, rows, label, i):
+def _plot_sampled_case(row: Sequence[Any], rows: Sequence[Mapping[str, Any]], label: str,
+                       i: int) -> None:
     """One case's lines (hollow markers where unstable) on a controller's two panels."""
     angles, alpha, pm, ok = _sampled_margins_by_angle(rows)
     style = dict(color=f"C{i}", marker="osd^v"[i % 5])
