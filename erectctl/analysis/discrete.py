@@ -121,11 +121,11 @@ class LoopParts:
         The plant's hold commands and the controller's output there [V].
     """
 
-    plant: object
-    controller: object
+    plant: "control.StateSpace"
+    controller: "control.StateSpace"
     angle_deg: float
-    u_hold: tuple
-    u_ctrl_at_hold: tuple
+    u_hold: tuple[float, ...]
+    u_ctrl_at_hold: tuple[float, ...]
 
 
 def _measurement_linear(op, measurements):

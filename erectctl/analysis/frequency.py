@@ -621,7 +621,7 @@ class BodeData:
         ``curves[i][j]``: the complex response of panel j at angle i.
     """
 
-    controller: object
+    controller: str | None
     treatment: str
     omega: np.ndarray
     angles: tuple
