@@ -194,11 +194,20 @@ Promise.all(srcs.map(src => new Promise(done => {
 </script></body></html>"""
 
 
-@pytest.mark.parametrize("page", ["index.html", "api/generated/erectctl.simulate.html"])
+def _stored_figures(notebook):
+    """The number of PNG outputs stored in the notebook file ``notebook``."""
+    nb = json.loads((REPO / "notebooks" / notebook).read_text(encoding="utf-8"))
+    return sum("image/png" in o.get("data", {}) for c in nb["cells"]
+               for o in c.get("outputs", []))
+
+
+@pytest.mark.parametrize("page", ["index.html", "api/generated/erectctl.simulate.html",
+                                  "notebooks/plant.html"])
 def test_page_renders_with_its_images_in_chromium(site, page, tmp_path):
     """Chromium loads the page (its DOM after scripts have run holds the
     content), and every image the page shows decodes to a picture with a
-    size (a probe page loads each ``<img>`` of it); a screenshot is not blank."""
+    size (a probe page loads each ``<img>`` of it); a screenshot is not blank.
+    A notebook's page shows the figures stored in the notebook, each one."""
     proc, html = site
     assert (html / "index.html").is_file(), proc.stderr[-4000:]
     chromium = _chromium()
@@ -208,10 +217,16 @@ def test_page_renders_with_its_images_in_chromium(site, page, tmp_path):
     assert "bd-main" in dom.stdout                      # the theme's layout rendered
     if page == "index.html":
         assert "Getting started" in dom.stdout
+    elif page.startswith("notebooks/"):
+        assert "cell_output" in dom.stdout              # myst-nb rendered the stored outputs
     else:
         assert 'id="erectctl.simulate"' in dom.stdout
     srcs = re.findall(r'<img[^>]*\ssrc="([^"]+)"', dom.stdout)
     assert srcs, "the page shows no image"
+    if page.startswith("notebooks/"):
+        # myst-nb writes each stored PNG output to _images/ (the notebook's text has none)
+        shown = [s for s in srcs if "_images/" in s]
+        assert len(shown) == _stored_figures(pathlib.Path(page).with_suffix(".ipynb").name)
     uris = [(target.parent / s).resolve().as_uri() for s in srcs if "://" not in s]
     probe = tmp_path / "probe.html"
     probe.write_text(_PROBE % json.dumps(uris), encoding="utf-8")
