@@ -8,8 +8,9 @@ Build (offline, warnings as errors, every cross-reference resolved)::
 The intersphinx inventories are files in ``docs/_inventories`` (their
 provenance: ``docs/_inventories/README.md``), so the build never uses the
 network.  The notebooks of ``notebooks/`` are rendered by myst-nb with the
-outputs stored in them; they are never executed here (the test suite runs
-them, ``tests/test_notebooks.py``).
+outputs stored in them (``python notebooks/execute.py`` writes those, and
+``tests/test_notebooks.py`` refuses outputs older than the code cells); they
+are never executed here (the test suite runs them too).
 """
 
 import inspect
