@@ -20,30 +20,39 @@ controllers layers and python-control; nothing here integrates or analyses.
 """
 
 import math
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
-from ._lazy import control
+if TYPE_CHECKING:
+    import control
+else:
+    from ._lazy import control
+from .controllers.gainfile import GainSet
 from .controllers.allocation import allocation_law
 from .controllers.flow import flow_law
 from .controllers.gains import (C_EPS_STAGE, C_K3, C_K4, C_NN_N, C_NOMINAL, check_controller,
                                 paper_controller_vector)
+from .controllers.gains import Gains, PIDGains
+from .controllers.nn import RBFNetwork
 from .controllers.nominal import resolve_models
 from .controllers.paper import RISE_TAS_MEASUREMENTS, paper_controller
 from .controllers.protocol import REFERENCE_NAMES, Controller
 from .controllers.rise import rise_law
 from .controllers.trajectory import OUTPUTS as _TRAJECTORY_OUTPUTS
-from .controllers.trajectory import TrajectorySpec, build_trajectory, reference_from
+from .controllers.trajectory import Trajectory, TrajectorySpec, build_trajectory, reference_from
 from .errors import ParameterError
 from .model.dynamics import INPUT_NAMES, OUTPUT_NAMES, STATE_NAMES, plant_outputs, plant_rhs
 from .model.equilibrium import packed_parameters, rest_state
-from .model.parameters import resolve_parameters
+from .model.parameters import Parameters, resolve_parameters
 
 __all__ = ["plant", "disturbance", "trajectory", "controller", "backstepping", "allocation",
            "flow", "closed_loop", "closed_loop_initial_state"]
 
 
-def plant(params=None, name="plant"):
+def plant(params: Parameters | None = None, name: str = "plant") -> "control.NonlinearIOSystem":
     """The nonlinear plant as a :class:`control.NonlinearIOSystem`.
 
     Parameters
@@ -72,11 +81,11 @@ def plant(params=None, name="plant"):
     """
     params = resolve_parameters(params)
 
-    def updfcn(t, x, u, blockparams):
+    def updfcn(t: float, x: np.ndarray, u: np.ndarray, blockparams: dict[str, Any]) -> np.ndarray:
         p = packed_parameters(blockparams.get(name), name)
         return plant_rhs(t, x, u[0], u[1], u[2], p)
 
-    def outfcn(t, x, u, blockparams):
+    def outfcn(t: float, x: np.ndarray, u: np.ndarray, blockparams: dict[str, Any]) -> np.ndarray:
         p = packed_parameters(blockparams.get(name), name)
         return plant_outputs(x, p)
 
@@ -84,7 +93,8 @@ def plant(params=None, name="plant"):
                          states=list(STATE_NAMES), name=name, params={name: params})
 
 
-def disturbance(params=None, name="dist"):
+def disturbance(params: Parameters | None = None,
+                name: str = "dist") -> "control.NonlinearIOSystem":
     """The external moment d(t) = amplitude sin(omega t) of Section 4 as a block.
 
     Returns
@@ -94,7 +104,7 @@ def disturbance(params=None, name="dist"):
     """
     dist = resolve_parameters(params).disturbance
 
-    def outfcn(t, x, u, blockparams):
+    def outfcn(t: float, x: np.ndarray, u: np.ndarray, blockparams: dict[str, Any]) -> np.ndarray:
         dp = blockparams.get(name, dist)
         return np.array([dp.amplitude * math.sin(dp.omega * t)])
 
@@ -102,7 +112,8 @@ def disturbance(params=None, name="dist"):
                          params={name: dist})
 
 
-def trajectory(case=1, params=None, name="traj", theta0=0.0):
+def trajectory(case: int = 1, params: Parameters | None = None, name: str = "traj",
+               theta0: float = 0.0) -> "control.NonlinearIOSystem":
     """Reference trajectory of an erection case as a python-control block.
 
     The block has no inputs and no states; its outputs are ``x1d`` [rad],
@@ -138,7 +149,7 @@ def trajectory(case=1, params=None, name="traj", theta0=0.0):
     knots, coeffs, theta_end = plan.knots, plan.coeffs, plan.spec.theta_end
     theta0 = float(theta0)
 
-    def outfcn(t, x, u, blockparams):
+    def outfcn(t: float, x: np.ndarray, u: np.ndarray, blockparams: dict[str, Any]) -> np.ndarray:
         return reference_from(float(t), knots, coeffs, theta0, theta_end)
 
     return control.nlsys(None, outfcn, inputs=0, outputs=list(_TRAJECTORY_OUTPUTS), name=name)
@@ -148,7 +159,11 @@ def trajectory(case=1, params=None, name="traj", theta0=0.0):
 # Controllers (paper Sections 3-4) as blocks.
 # ---------------------------------------------------------------------------
 
-def controller(controller, gains=None, nominal=None, *, centres=None, name="ctrl", traj=None):
+def controller(controller: str | Controller,
+               gains: Gains | PIDGains | GainSet | Mapping[str, object] | None = None,
+               nominal: Parameters | None = None, *,
+               centres: RBFNetwork | ArrayLike | None = None, name: str = "ctrl",
+               traj: Trajectory | None = None) -> "control.NonlinearIOSystem":
     """A controller as a :class:`control.NonlinearIOSystem`.
 
     The block of any :class:`~erectctl.controllers.protocol.Controller`: its
@@ -202,22 +217,23 @@ def controller(controller, gains=None, nominal=None, *, centres=None, name="ctrl
     return _controller_block(ctrl, name)
 
 
-def _controller_block(ctrl, name):
+def _controller_block(ctrl: Controller, name: str) -> "control.NonlinearIOSystem":
     """The python-control block of the :class:`Controller` ``ctrl``."""
     law, n_out, n_states = ctrl.law, ctrl.n_outputs, ctrl.n_states
     n_ref = len(REFERENCE_NAMES)
 
-    def evaluate(t, x, u, params):
+    def evaluate(t: float, x: np.ndarray, u: np.ndarray,
+                 params: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
         y = np.empty(n_out)
         dxc = np.empty(n_states)
         law(float(t), np.array(x, dtype=float), np.array(u[:n_ref], dtype=float),
             np.array(u[n_ref:], dtype=float), np.array(params[name], dtype=float), y, dxc)
         return y, dxc
 
-    def upd(t, x, u, params):
+    def upd(t: float, x: np.ndarray, u: np.ndarray, params: dict[str, Any]) -> np.ndarray:
         return evaluate(t, x, u, params)[1]
 
-    def out(t, x, u, params):
+    def out(t: float, x: np.ndarray, u: np.ndarray, params: dict[str, Any]) -> np.ndarray:
         return evaluate(t, x, u, params)[0]
 
     return control.nlsys(upd if n_states else None, out,
@@ -226,7 +242,10 @@ def _controller_block(ctrl, name):
                          name=name, params={name: np.array(ctrl.parameters)})
 
 
-def backstepping(kind, gains=None, nominal=None, *, centres=None, name="ctrl"):
+def backstepping(kind: str, gains: Gains | None = None,
+                 nominal: Parameters | None = None, *,
+                 centres: RBFNetwork | ArrayLike | None = None,
+                 name: str = "ctrl") -> "control.NonlinearIOSystem":
     """The backstepping thrust of a model-based controller (Eqs. 21-36) as a block.
 
     The first of the paper's three blocks of Fig. 9, for users who wire the
@@ -256,10 +275,10 @@ def backstepping(kind, gains=None, nominal=None, *, centres=None, name="ctrl"):
     n = int(cp[C_NN_N])
     states = ["rise_integral", "v0_end", "v0_base"] + [f"W{j + 1}" for j in range(n)]
 
-    def upd(t, x, u, params):
+    def upd(t: float, x: np.ndarray, u: np.ndarray, params: dict[str, Any]) -> np.ndarray:
         return rise_law(x, u[0:4], u[4:10], params[name])[1]
 
-    def out(t, x, u, params):
+    def out(t: float, x: np.ndarray, u: np.ndarray, params: dict[str, Any]) -> np.ndarray:
         return rise_law(x, u[0:4], u[4:10], params[name])[0]
 
     return control.nlsys(upd, out, inputs=list(REFERENCE_NAMES + RISE_TAS_MEASUREMENTS),
@@ -267,7 +286,8 @@ def backstepping(kind, gains=None, nominal=None, *, centres=None, name="ctrl"):
                          name=name, params={name: cp})
 
 
-def allocation(nominal=None, name="alloc"):
+def allocation(nominal: Parameters | None = None,
+               name: str = "alloc") -> "control.NonlinearIOSystem":
     """The thrust-allocation law of Eq. 37 as a block.
 
     Inputs F_t [N], F_t_dot [N/s]; outputs alpha3, alpha4 [N], alpha3_dot,
@@ -277,7 +297,7 @@ def allocation(nominal=None, name="alloc"):
     nominal = resolve_models(None, nominal)[1]
     arms = np.array([nominal.twist.l1, nominal.twist.l2])
 
-    def out(t, x, u, params):
+    def out(t: float, x: np.ndarray, u: np.ndarray, params: dict[str, Any]) -> np.ndarray:
         l1, l2 = params[name]
         return allocation_law(u[0], u[1], l1, l2)
 
@@ -286,7 +306,8 @@ def allocation(nominal=None, name="alloc"):
                          name=name, params={name: arms})
 
 
-def flow(gains=None, nominal=None, name="flow"):
+def flow(gains: Gains | None = None, nominal: Parameters | None = None,
+         name: str = "flow") -> "control.NonlinearIOSystem":
     """Flows and pump commands of Eqs. 46-49 for both cylinders as a block.
 
     Inputs alpha3, alpha4, alpha3_dot, alpha4_dot, theta, theta_dot, P_Z1,
@@ -295,7 +316,7 @@ def flow(gains=None, nominal=None, name="flow"):
     nominal = resolve_models(None, nominal)[1]
     cp = paper_controller_vector("RISE-TAS", gains, nominal)
 
-    def out(t, x, u, params):
+    def out(t: float, x: np.ndarray, u: np.ndarray, params: dict[str, Any]) -> np.ndarray:
         c = params[name]
         pn = c[C_NOMINAL:]
         u1, z3 = flow_law(u[0], u[2], c[C_K3], u[4], u[5], u[6], u[7], pn, c[C_EPS_STAGE])
@@ -308,8 +329,11 @@ def flow(gains=None, nominal=None, name="flow"):
                          params={name: cp})
 
 
-def closed_loop(controller, case=1, *, params=None, nominal=None, gains=None, centres=None,
-                disturbance_on=True, name="loop"):
+def closed_loop(controller: str | Controller, case: int = 1, *,
+                params: Parameters | None = None, nominal: Parameters | None = None,
+                gains: Gains | PIDGains | GainSet | Mapping[str, object] | None = None,
+                centres: RBFNetwork | ArrayLike | None = None, disturbance_on: bool = True,
+                name: str = "loop") -> "control.InterconnectedSystem":
     """The closed loop of Figure 9 built with :func:`control.interconnect`.
 
     Block diagram::
@@ -371,7 +395,9 @@ def closed_loop(controller, case=1, *, params=None, nominal=None, gains=None, ce
                                 name=name, ignore_inputs=ignore_inputs)
 
 
-def closed_loop_initial_state(sys, params=None, controller=None):
+def closed_loop_initial_state(sys: "control.InterconnectedSystem",
+                              params: Parameters | None = None,
+                              controller: Controller | None = None) -> np.ndarray:
     """Initial state of :func:`closed_loop`: the plant at rest, the controller at its ``x0``.
 
     Parameters
@@ -389,6 +415,6 @@ def closed_loop_initial_state(sys, params=None, controller=None):
     for i, state in enumerate(STATE_NAMES):
         x0[sys.state_index[f"plant_{state}"]] = x_plant[i]
     if controller is not None:
-        for state, value in zip(controller.states, controller.x0):
+        for state, value in zip(controller.states, np.asarray(controller.x0)):
             x0[sys.state_index[f"ctrl_{state}"]] = value
     return x0

@@ -18,10 +18,16 @@ may use it.
 """
 
 import math
+import os
+from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ._io import save_figure
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 __all__ = ["agg_figure", "NOTEBOOK_DPI", "open_loop_figure", "plot_margins", "bode_figure",
            "feasibility_figure", "energy_flow_figure", "sampled_margins_figure",
@@ -33,7 +39,7 @@ _FIGURE_CLASS = None
 NOTEBOOK_DPI = 90
 
 
-def _figure_class():
+def _figure_class() -> type:
     """A :class:`matplotlib.figure.Figure` that shows itself as a PNG in a notebook.
 
     The package's figures are not managed by pyplot, so Jupyter's inline
@@ -49,7 +55,7 @@ def _figure_class():
         class DisplayFigure(Figure):
             """A Figure on the Agg canvas that renders as PNG in IPython."""
 
-            def _repr_png_(self):
+            def _repr_png_(self) -> bytes:
                 buf = io.BytesIO()
                 self.savefig(buf, format="png", dpi=NOTEBOOK_DPI)
                 return buf.getvalue()
@@ -58,7 +64,7 @@ def _figure_class():
     return _FIGURE_CLASS
 
 
-def agg_figure(**kwargs):
+def agg_figure(**kwargs: Any) -> "Figure":
     """A :class:`matplotlib.figure.Figure` on the Agg canvas, constrained layout.
 
     Keyword arguments go to :class:`~matplotlib.figure.Figure` (e.g.
@@ -79,7 +85,7 @@ _MPA, _KN, _MM = 1e-6, 1e-3, 1e3
 _ZOOM = 1.0   # half width of the stage-change zoom [s]
 
 
-def _panels():
+def _panels() -> list[tuple[str, str, list[tuple[str, float, str]]]]:
     """(title, y label, [(output, scale, label)]) of each panel of the figure."""
     deg = math.degrees(1.0)
     return [
@@ -101,7 +107,8 @@ _STAGE_STYLE = dict(color="crimson", linestyle="--", linewidth=1.0)
 _POSITION_STYLE = dict(color="darkviolet", linestyle=":", linewidth=1.3)
 
 
-def _draw(ax, t, outputs, curves, mask=None):
+def _draw(ax: Any, t: np.ndarray, outputs: Mapping[str, np.ndarray],
+          curves: list[tuple[str, float, str]], mask: np.ndarray | None = None) -> None:
     sel = slice(None) if mask is None else mask
     for name, scale, label in curves:
         ax.plot(t[sel], outputs[name][sel] * scale, label=label,
@@ -111,13 +118,13 @@ def _draw(ax, t, outputs, curves, mask=None):
     ax.grid(True, alpha=0.3)
 
 
-def _mark(ax, times, style):
+def _mark(ax: Any, times: Sequence[float], style: Mapping[str, Any]) -> None:
     for tc in times:
         if math.isfinite(tc):
             ax.axvline(tc, **style)
 
 
-def open_loop_figure(res, path=None):
+def open_loop_figure(res: Any, path: str | os.PathLike[str] | None = None) -> "Figure":
     """The summary figure of an open-loop run (:class:`erectctl.simulation.OpenLoopResult`).
 
     Six panels over the whole run -- erection angle [deg], erection rate
@@ -143,7 +150,7 @@ def open_loop_figure(res, path=None):
     grid = fig.add_gridspec(5, 1, height_ratios=[1.0, 1.0, 1.0, 1.1, 1.1])
     top = grid[0:3].subgridspec(3, 2)
     panels = _panels()
-    axes = []
+    axes: list[Any] = []
     for i, (title, ylabel, curves) in enumerate(panels):
         ax = fig.add_subplot(top[i // 2, i % 2], sharex=axes[0] if axes else None)
         _draw(ax, t, out, curves)
@@ -207,7 +214,7 @@ def open_loop_figure(res, path=None):
 # Margins and Bode diagrams by erection angle
 # ---------------------------------------------------------------------------
 
-def _rows_of(table):
+def _rows_of(table: Any) -> list[dict[str, Any]]:
     if hasattr(table, "to_dict"):
         return table.to_dict("records")
     return list(table)
@@ -218,7 +225,7 @@ _LOOP_STYLE = {"u1": dict(color="C0", marker="o"), "u2": dict(color="C1", marker
                "differential": dict(color="C3", marker="v")}
 
 
-def plot_margins(table, path=None):
+def plot_margins(table: Any, path: str | os.PathLike[str] | None = None) -> "Figure":
     """Draw a margins table (:func:`erectctl.analysis.margins_table`) against the erection angle.
 
     Four panels: disk margin alpha [-], classical phase margin [deg],
@@ -273,7 +280,8 @@ def plot_margins(table, path=None):
     return fig
 
 
-def _sampled_margins_by_angle(rows):
+def _sampled_margins_by_angle(rows: Sequence[Mapping[str, Any]]
+                              ) -> tuple[list[float], np.ndarray, np.ndarray, np.ndarray]:
     """(angles, smallest alpha, common-mode PM, closed loop stable) of one controller's rows."""
     angles = sorted({r["angle_deg"] for r in rows})
     at = {a: [r for r in rows if r["angle_deg"] == a] for a in angles}
@@ -284,7 +292,8 @@ def _sampled_margins_by_angle(rows):
     return angles, alpha, pm, ok
 
 
-def _plot_sampled_case(row, rows, label, i):
+def _plot_sampled_case(row: Sequence[Any], rows: Sequence[Mapping[str, Any]], label: str,
+                       i: int) -> None:
     """One case's lines (hollow markers where unstable) on a controller's two panels."""
     angles, alpha, pm, ok = _sampled_margins_by_angle(rows)
     style = dict(color=f"C{i}", marker="osd^v"[i % 5])
@@ -296,7 +305,8 @@ def _plot_sampled_case(row, rows, label, i):
                     color=style["color"])
 
 
-def sampled_margins_figure(cases, path=None):
+def sampled_margins_figure(cases: Mapping[str, Any],
+                           path: str | os.PathLike[str] | None = None) -> "Figure":
     """Margins of continuous and sampled loops against the erection angle.
 
     One row of two panels per controller: the smallest disk margin alpha
@@ -340,7 +350,7 @@ def sampled_margins_figure(cases, path=None):
     return fig
 
 
-def bode_figure(data, path=None):
+def bode_figure(data: Any, path: str | os.PathLike[str] | None = None) -> "Figure":
     """Bode diagrams by erection angle from :func:`erectctl.analysis.bode_data`.
 
     One column per panel of ``data`` (magnitude [dB] above, phase [deg]
@@ -388,7 +398,9 @@ def bode_figure(data, path=None):
 # Feasibility of Lambda
 # ---------------------------------------------------------------------------
 
-def feasibility_figure(X, Y, kappa, *, gain_x, gain_y, fixed, kappa_fixed, path=None):
+def feasibility_figure(X: np.ndarray, Y: np.ndarray, kappa: np.ndarray, *, gain_x: str,
+                       gain_y: str, fixed: Mapping[str, float], kappa_fixed: float,
+                       path: str | os.PathLike[str] | None = None) -> "Figure":
     """Figure of where Lambda of Eq. 60 is positive definite over two gains.
 
     Filled contours of kappa_min(Lambda) [1/s], the boundary kappa_min = 0
@@ -438,7 +450,9 @@ def feasibility_figure(X, Y, kappa, *, gain_x, gain_y, fixed, kappa_fixed, path=
 # Energy flow of a run (power audit)
 # ---------------------------------------------------------------------------
 
-def energy_flow_figure(t, grouped, stored, *, pump_work, residual, path=None, title=""):
+def energy_flow_figure(t: np.ndarray, grouped: Mapping[str, np.ndarray], stored: np.ndarray, *,
+                       pump_work: float, residual: float,
+                       path: str | os.PathLike[str] | None = None, title: str = "") -> "Figure":
     """Energy flow of a run: cumulative work of each group of elements and the
     stored energy (top), the work of each group over the run (bottom).
 
@@ -492,7 +506,8 @@ def energy_flow_figure(t, grouped, stored, *, pump_work, residual, path=None, ti
 # Describing function: H(jw) against -1/N(A)
 # ---------------------------------------------------------------------------
 
-def describing_function_figure(panels, path=None):
+def describing_function_figure(panels: Mapping[str, Mapping[str, Any]],
+                               path: str | os.PathLike[str] | None = None) -> "Figure":
     """The harmonic balance drawn: the linear part H(jw) and the locus -1/N(A).
 
     One panel per locus of :func:`erectctl.analysis.describing_locus`: H(jw)
