@@ -17,12 +17,15 @@ its :class:`~erectctl.controllers.protocol.Controller` and need nothing
 from here.
 
 :func:`loop_functions` gives them for a controller: from this registry for a
-registered law, else closures over the generic functions, built once per
-law and process (numba cannot keep a closure over a dispatcher on disk, so
-they compile anew in each process).  :func:`register_law` registers a law,
-optionally with module-level specialisations, which numba caches on disk
-like every compiled function of the package; the paper's three laws are
-registered that way at the end of this module, one block each.
+registered law; for any other law, the functions of a module generated for
+it (:mod:`erectctl.simulation.userlaws`), which numba keeps on disk, so a
+user's law compiles once per machine; closures over the generic functions,
+built once per law and process, only where no such module can be had (a law
+without a source file, nothing writable: numba cannot keep a closure over a
+dispatcher on disk).  :func:`register_law` registers a law, optionally with
+module-level specialisations, which numba caches on disk like every compiled
+function of the package; the paper's three laws are registered that way at
+the end of this module, one block each.
 
 Adding a built-in law (``docs/architecture.md``): write the law in its
 module of :mod:`erectctl.controllers`, then copy one block of the end of
@@ -40,7 +43,7 @@ from .._jit import njit
 from ..controllers import paper as _paper
 from ..controllers.protocol import is_law
 from ..errors import ParameterError
-from . import fused
+from . import fused, userlaws
 from .cvcall import jac_into, rhs_into
 from .cvode import register_callbacks
 from .sampled import sampled_loop
@@ -175,14 +178,22 @@ def register_law(law, *, rhs=None, series=None, sampled=None, rhs_callback=None,
 def loop_functions(controller):
     """The compiled closed-loop functions of ``controller``'s law (:class:`LoopFunctions`).
 
-    From the registry; an unregistered law is registered with closures on
-    first use (compiled the first time they are called in a process and
-    kept for the process; the law itself and everything it calls still come
-    from the disk cache where they were compiled with ``cache=True``).
+    From the registry; an unregistered law is registered on first use with
+    the functions of its generated module (:func:`erectctl.simulation.userlaws.loop_module`:
+    compiled once and kept on disk like the paper's laws), or, for a law
+    without a source file or where nothing can be written, with closures
+    (compiled the first time they are called in a process and kept for the
+    process).
     """
     law = controller.law
     fns = _REGISTRY.get(law)
-    return fns if fns is not None else register_law(law)
+    if fns is not None:
+        return fns
+    module = userlaws.loop_module(law)
+    if module is None:
+        return register_law(law)
+    return register_law(law, rhs=module.rhs, series=module.series, sampled=module.sampled,
+                        rhs_callback=module.rhs_c, jac_callback=module.jac_c)
 
 
 def registered_laws():
