@@ -22,7 +22,11 @@ Block diagram::
   the user's own simplification of the linkage).
 
 Run ``python examples/pi_cross_coupling.py`` to erect the load on case 1 with
-both engines and print M_e, mu, sigma of each.
+both engines and print M_e, mu, sigma of each.  On the command line the
+controller is ``examples/pi_cross_coupling.py:PI_CC``::
+
+    erectctl simulate --controller examples/pi_cross_coupling.py:PI_CC --case 1 --json
+    erectctl linearize --angle 30 --controller examples/pi_cross_coupling.py:PI_CC
 """
 
 import argparse
@@ -30,7 +34,7 @@ import argparse
 import erectctl
 from erectctl import njit
 
-__all__ = ["pi_cc_law", "pi_cross_coupling"]
+__all__ = ["pi_cc_law", "pi_cross_coupling", "PI_CC"]
 
 
 @njit
@@ -59,11 +63,16 @@ def pi_cross_coupling(kP=40.0, kI=80.0, kC=1.5, tau=2.6):
         outputs=("u1", "u2", "e", "e_sync"), state_scales=(1e-2, 1e-2))
 
 
+#: The controller with its default gains: what ``--controller
+#: examples/pi_cross_coupling.py:PI_CC`` names on the command line.
+PI_CC = pi_cross_coupling()
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--case", type=int, choices=(1, 2), default=1)
     args = parser.parse_args(argv)
-    ctrl = pi_cross_coupling()
+    ctrl = PI_CC
     for engine in ("compiled", "control"):
         res = erectctl.simulate(ctrl, case=args.case, engine=engine)
         print(f"{engine:9s} tracking M_e {res.tracking.Me:.4f} deg, mu {res.tracking.mu:.4f}, "

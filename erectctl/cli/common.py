@@ -27,7 +27,8 @@ __all__ = ["PROG", "Command", "ArgumentParser", "UsageError", "one_line", "finit
            "set_interrupted",
            "CONTROLLER_CHOICES", "CENTRES_CHOICES", "ENGINE_CHOICES", "T_FINAL_MAX", "U_LIMIT",
            "DEFAULT_ANGLES", "PAPER_LAMBDA_GAINS", "DEFAULT_OUTPUT_DIR", "print_diagnostics",
-           "matplotlib_config_dir"]
+           "matplotlib_config_dir", "controller_argument", "load_controller_option",
+           "CONTROLLER_METAVAR", "CONTROLLER_HELP"]
 
 PROG = "erectctl"
 
@@ -164,6 +165,45 @@ def volts(text):
     if not -U_LIMIT <= value <= U_LIMIT:
         raise argparse.ArgumentTypeError(f"{text!r} must lie in [{-U_LIMIT:g}, {U_LIMIT:g}] [V]")
     return value
+
+
+#: The metavar of every ``--controller`` option.
+CONTROLLER_METAVAR = "NAME|FILE.py:OBJ|module:OBJ"
+#: What every ``--controller`` option accepts (appended to its help).
+CONTROLLER_HELP = (f"a paper controller ({', '.join(CONTROLLER_CHOICES)}) or your own "
+                   "erectctl.Controller as FILE.py:OBJ (path relative to the working "
+                   "directory) or package.module:OBJ")
+
+
+def controller_argument(text):
+    """A ``--controller`` value: a paper name, or a reference ``target:OBJ`` (checked when
+    the command runs: loading it imports the user's code, which parsing never does)."""
+    if text in CONTROLLER_CHOICES or ":" in text:
+        return text
+    raise argparse.ArgumentTypeError(
+        f"unknown controller {text!r}; choose from {', '.join(CONTROLLER_CHOICES)}, or give "
+        f"your own as FILE.py:OBJ or package.module:OBJ")
+
+
+def load_controller_option(text, option="--controller"):
+    """The paper name or the :class:`erectctl.Controller` that ``text`` names.
+
+    Through :func:`erectctl.controllers.reference.load_controller`, the one
+    resolver of controller references.
+
+    Raises
+    ------
+    UsageError
+        One line naming ``option``, the reference and what is wrong (a file
+        that fails to import, a missing name, an object that is not a
+        Controller).
+    """
+    from ..controllers.reference import load_controller
+    from ..errors import ParameterError
+    try:
+        return load_controller(text)
+    except ParameterError as exc:
+        raise UsageError(f"{option}: {exc}") from None
 
 
 def add_params_option(parser):

@@ -16,6 +16,7 @@ Shell::
     erectctl simulate --case 1 --gains my_gains.toml   # gains from 'erectctl gains --write'
     erectctl simulate --case 1 --controller RISE-NN-TAS --centres designed
     erectctl simulate --case 1 --sample-time 1e-3 --delay 5e-4 --sensors realistic
+    erectctl simulate --case 1 --controller examples/pi_cross_coupling.py:PI_CC --json
     erectctl compare --out reports/                    # reports/paper_comparison.md
     erectctl compare --strict                          # status 3 if one of its runs is not ok
 """
@@ -25,10 +26,11 @@ import json
 import pathlib
 import sys
 
-from .common import (CENTRES_CHOICES, CONTROLLER_CHOICES, DEFAULT_OUTPUT_DIR, ENGINE_CHOICES,
-                     EXIT_NOT_ERECTED, EXIT_OK, Command, UsageError, add_gains_option,
-                     check_interrupt, check_out, duration, finite_float, load_gains,
-                     load_params, print_diagnostics)
+from .common import (CENTRES_CHOICES, CONTROLLER_CHOICES, CONTROLLER_HELP, CONTROLLER_METAVAR,
+                     DEFAULT_OUTPUT_DIR, ENGINE_CHOICES, EXIT_NOT_ERECTED, EXIT_OK, Command,
+                     UsageError, add_gains_option, check_interrupt, check_out,
+                     controller_argument, duration, finite_float, load_controller_option,
+                     load_gains, load_params, print_diagnostics)
 
 __all__ = ["commands", "compare_status", "DEFAULT_FIGURE_DIR", "DEFAULT_REPORT_DIR"]
 
@@ -64,9 +66,11 @@ def _add_common(parser):
 def _simulate_arguments(parser):
     parser.add_argument("--case", type=int, choices=(1, 2), default=1,
                         help="erection case of Section 4: 1 slow, 2 fast (default: %(default)s)")
-    parser.add_argument("--controller", choices=CONTROLLER_CHOICES + (_ALL,), default=_ALL,
-                        help="controller to run, or 'all' for the four of the paper "
-                             "(default: %(default)s)")
+    parser.add_argument("--controller", type=_controller_or_all, default=_ALL,
+                        metavar=CONTROLLER_METAVAR,
+                        help=f"controller to run, or 'all' for the four of the paper "
+                             f"(default: %(default)s): {CONTROLLER_HELP}; --gains and "
+                             f"--centres are for the paper's controllers")
     parser.add_argument("--params", metavar="FILE.toml", type=pathlib.Path,
                         help="true plant parameters in TOML (missing fields take the "
                              "defaults); the controllers keep their nominal model")
@@ -103,6 +107,25 @@ def _simulate_arguments(parser):
     parser.add_argument("--out", type=pathlib.Path, default=None, metavar="DIR",
                         help=f"directory for the figures case<N>_*.png (created if missing; "
                              f"default: {DEFAULT_FIGURE_DIR}/)")
+
+
+def _controller_or_all(text):
+    return text if text == _ALL else controller_argument(text)
+
+
+def _controllers(args):
+    """The controllers of ``--controller``: paper names, or the one user Controller."""
+    if args.controller == _ALL:
+        return CONTROLLER_CHOICES
+    ctrl = load_controller_option(args.controller)
+    if not isinstance(ctrl, str):
+        for option, given in (("--gains", args.gains is not None),
+                              ("--centres", args.centres != "paper")):
+            if given:
+                raise UsageError(f"{option} is for the paper's controllers; controller "
+                                 f"{ctrl.name!r} of {args.controller} carries its own "
+                                 f"parameters")
+    return (ctrl,)
 
 
 def _load_models(args):
@@ -157,9 +180,9 @@ def _run_simulate(args):
     params, nominal = _load_models(args)
     gains = load_gains(args.gains)
     sample_time, delay, sensors = _sampling(args)
+    names = _controllers(args)
     from ..analysis.network import network_choice
     from ..reports import format_tables, run_case, summary_json, write_figures
-    names = CONTROLLER_CHOICES if args.controller == _ALL else (args.controller,)
     centres = None
     if args.centres != "paper" and "RISE-NN-TAS" in names:
         import dataclasses
@@ -272,10 +295,12 @@ def commands():
     return [
         Command(
             name="simulate",
-            help="run the paper's controllers on an erection case",
+            help="run the paper's controllers (or your own) on an erection case",
             description="Simulate RISE-NN-TAS, RISE-TAS, RFC-TAS and PID-CC (or one of "
-                        "them) on case 1 or 2 of Section 4.  Prints the tracking [deg] and "
-                        "synchronisation [mm] indexes M_e, mu, sigma like the paper's "
+                        "them, or your own erectctl.Controller given as --controller "
+                        "FILE.py:OBJ or package.module:OBJ) on case 1 or 2 of Section 4.  "
+                        "Prints the tracking [deg] and synchronisation [mm] indexes M_e, "
+                        "mu, sigma like the paper's "
                         "Tables 2-5 and writes figures like its Figures 10-17 to DIR "
                         "(default: erectctl-output/); --json prints one JSON object "
                         "instead.  Progress and the warnings of each run (relief valve, "

@@ -20,6 +20,7 @@ from ..controllers.gainfile import GainSet
 from ..errors import ParameterError
 from ..controllers.gains import CONTROLLER_NAMES
 from ..controllers.nominal import nominal_inertia, resolve_models
+from ..controllers.protocol import Controller
 from ..model.parameters import resolve_parameters
 from ..simulation import OpenLoopEvents, simulate
 from .tables import PAPER_TABLE_NUMBERS, PAPER_TABLES
@@ -122,8 +123,10 @@ def run_case(case, controllers=CONTROLLER_NAMES, *, params=None, nominal=None,
     Parameters
     ----------
     case : {1, 2}
-    controllers : sequence of str
-        Names from :data:`erectctl.CONTROLLER_NAMES`.
+    controllers : sequence of str or Controller
+        Names from :data:`erectctl.CONTROLLER_NAMES`, or a user's
+        :class:`erectctl.Controller` (run with its own parameters: ``gains``
+        and ``centres`` are for the paper's; results under its name).
     params : Parameters, optional
         True plant (default: :class:`erectctl.Parameters`).
     nominal : Parameters, optional
@@ -156,12 +159,16 @@ def run_case(case, controllers=CONTROLLER_NAMES, *, params=None, nominal=None,
                              f"controller), got {type(gains).__name__}")
     params, nominal = resolve_models(params, nominal)
     results = {}
-    for name in controllers:
+    for ctrl in controllers:
+        own = isinstance(ctrl, Controller)
+        name = ctrl.name if own else ctrl
+        if name in results:
+            raise ParameterError(f"two controllers named {name!r}; the runs are kept by name")
         if progress is not None:
             progress(f"case {case}: {name} started")
-        res = simulate(name, case, engine=engine, params=params, nominal=nominal,
-                       gains=gains, t_final=t_final,
-                       centres=centres if name == "RISE-NN-TAS" else None,
+        res = simulate(ctrl, case, engine=engine, params=params, nominal=nominal,
+                       gains=None if own else gains, t_final=t_final,
+                       centres=centres if name == "RISE-NN-TAS" and not own else None,
                        sample_time=sample_time, delay=delay, sensors=sensors)
         results[name] = res
         if progress is not None:
