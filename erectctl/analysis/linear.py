@@ -213,7 +213,9 @@ def _least_squares_hold(op, evaluate, n_states, scales):
         raise OperatingPointError(
             f"the controller has no state at which it holds theta0 = "
             f"{math.degrees(op.theta0):.3f} deg with the hold's commands {target} V "
-            f"(residual {np.max(np.abs(res)):.3g})")
+            f"(residual {np.max(np.abs(res)):.3g} of the least-squares hold); give the "
+            f"Controller hold_state=f, f(op, evaluate, meas0, weights=None) -> its state "
+            f"at the hold op (evaluate(xc) gives (u, dxc) there; see erectctl.Controller)")
     return sol.x * scales
 
 

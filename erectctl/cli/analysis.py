@@ -10,6 +10,7 @@ Shell::
 
     erectctl linearize --angle 30
     erectctl linearize --angle 30 --controller RISE-NN-TAS --json
+    erectctl linearize --angle 30 --controller examples/pi_cross_coupling.py:PI_CC
     erectctl check-gains --k1 0.1 --k2 0.1      # exit status 1: not positive definite
 """
 
@@ -18,16 +19,22 @@ import json
 import math
 
 from .._io import json_safe
-from .common import (CONTROLLER_CHOICES, PAPER_LAMBDA_GAINS, Command, UsageError,
-                     add_gains_option, add_params_option, finite_float, load_gains,
-                     load_params, positive_float)
+from .common import (CONTROLLER_HELP, CONTROLLER_METAVAR, PAPER_LAMBDA_GAINS, Command,
+                     UsageError, add_gains_option, add_params_option, controller_argument,
+                     finite_float, load_controller_option, load_gains, load_params,
+                     positive_float)
 
-__all__ = ["commands", "linearize_report", "check_gains_report", "TREATMENT_CHOICES"]
+__all__ = ["commands", "linearize_report", "check_gains_report", "TREATMENT_CHOICES",
+           "LAMBDA_CHOICES"]
 
 #: The choices of --treatment: :data:`erectctl.analysis.nonsmooth.TREATMENTS`,
 #: spelled here so that the command line starts without the analysis layer
 #: (tests/test_motion.py checks that they agree).
 TREATMENT_CHOICES = ("in_motion", "at_rest", "excluded")
+#: The controllers whose stability proof has the matrix Lambda of Eq. 60 (those of
+#: ``check-gains``): :data:`erectctl.campaign.worker.LAMBDA_CONTROLLERS`, spelled here
+#: for the same reason (tests/test_cli.py checks that they agree).
+LAMBDA_CHOICES = ("RISE-NN-TAS", "RISE-TAS", "RFC-TAS")
 
 
 # -- argument types ----------------------------------------------------------------
@@ -52,12 +59,19 @@ def linearize_report(angle_deg, controller=None, params=None, *, gains=None,
                      treatment="in_motion"):
     """Poles, zeros and margins at a hold: :func:`erectctl.analysis.frequency.hold_summary`.
 
-    ``treatment`` names the linear model's treatment of the Coulomb and sign
-    terms (:mod:`erectctl.analysis.nonsmooth`; default in motion); the
-    report's ``treatment`` and ``model`` entries say which it used.
+    ``controller`` is None (the plant alone), a paper name or an
+    :class:`erectctl.Controller` (the report's ``controller`` entry is then
+    its name).  ``treatment`` names the linear model's treatment of the
+    Coulomb and sign terms (:mod:`erectctl.analysis.nonsmooth`; default in
+    motion); the report's ``treatment`` and ``model`` entries say which it
+    used.
     """
     from ..analysis.frequency import hold_summary
-    return hold_summary(angle_deg, controller, params, gains=gains, treatment=treatment)
+    from ..controllers.protocol import Controller
+    rep = hold_summary(angle_deg, controller, params, gains=gains, treatment=treatment)
+    if isinstance(controller, Controller):
+        rep["controller"] = controller.name
+    return rep
 
 
 def _fmt_complex(pair):
@@ -111,9 +125,12 @@ def _print_linearize(rep):
 def _linearize_arguments(parser):
     parser.add_argument("--angle", type=angle_deg, required=True, metavar="DEG",
                         help="erection angle of the hold [deg], in (0, 90)")
-    parser.add_argument("--controller", choices=CONTROLLER_CHOICES, default=None,
-                        help="open this controller's loop at the plant input "
-                             "(default: the plant alone)")
+    parser.add_argument("--controller", type=controller_argument, default=None,
+                        metavar=CONTROLLER_METAVAR,
+                        help=f"open this controller's loop at the plant input (default: the "
+                             f"plant alone): {CONTROLLER_HELP}; a Controller without "
+                             f"hold_state is held at the least-squares state that gives the "
+                             f"hold's commands")
     parser.add_argument("--treatment", choices=TREATMENT_CHOICES, default="in_motion",
                         help="the Coulomb frictions and the RISE sign term: their slopes at "
                              "the speed the case-1 reference has at the angle (in_motion, "
@@ -129,7 +146,12 @@ def _run_linearize(args):
     gains = load_gains(args.gains)
     if gains is not None and args.controller is None:
         raise UsageError("--gains needs --controller (the plant alone has no gains)")
-    rep = linearize_report(args.angle, args.controller, params, gains=gains,
+    controller = None if args.controller is None else load_controller_option(args.controller)
+    if gains is not None and not isinstance(controller, str):
+        raise UsageError(f"--gains is for the paper's controllers; controller "
+                         f"{controller.name!r} of {args.controller} carries its own "
+                         f"parameters")
+    rep = linearize_report(args.angle, controller, params, gains=gains,
                            treatment=args.treatment)
     if args.json:
         print(json.dumps(json_safe(rep), allow_nan=False))
@@ -157,9 +179,27 @@ def _check_gains_arguments(parser):
     parser.add_argument("--kr", type=_nonnegative_float, metavar="1/s", default=None,
                         help=f"robust gain k_r [1/s] (default: the gain file's, else the "
                              f"paper's {PAPER_LAMBDA_GAINS['kr']:g})")
+    parser.add_argument("--controller", type=controller_argument, default=None,
+                        metavar=CONTROLLER_METAVAR,
+                        help=f"the controller whose gains are checked: one of "
+                             f"{', '.join(LAMBDA_CHOICES)} (they share Lambda); the check "
+                             f"does not apply to PID-CC nor to your own controller (status "
+                             f"2, pointing to 'erectctl linearize')")
     add_gains_option(parser)
     parser.add_argument("--json", action="store_true",
                         help="print one JSON object instead of text")
+
+
+def _check_applies(text):
+    """Refuse ``--controller`` values whose stability proof has no Lambda (Eq. 60)."""
+    if text is None or text in LAMBDA_CHOICES:
+        return
+    ctrl = load_controller_option(text)
+    what = (f"controller {ctrl.name!r} of {text}" if not isinstance(ctrl, str) else ctrl)
+    raise UsageError(f"check-gains does not apply to {what}: Lambda of Eq. 60 is the "
+                     f"stability condition of the RISE controllers "
+                     f"({', '.join(LAMBDA_CHOICES)}); for its loop's margins use "
+                     f"'erectctl linearize --angle DEG --controller {text}'")
 
 
 def _lambda_gains(args):
@@ -176,6 +216,7 @@ def _lambda_gains(args):
 
 
 def _run_check_gains(args):
+    _check_applies(args.controller)
     g = _lambda_gains(args)
     rep = check_gains_report(**{k: g[k] for k in ("k1", "k2", "k3", "k4", "kr")})
     if args.json:
@@ -212,7 +253,10 @@ def commands():
             help="the Lambda condition of Eq. 60 for a set of gains",
             description="Build the matrix Lambda of Eq. 60 from k1, k2, k3, k4, k_r "
                         "(defaults: the paper's) and print it, its eigenvalues and whether "
-                        "it is positive definite.  Exit status 0 if it is, 1 if not.",
+                        "it is positive definite.  Exit status 0 if it is, 1 if not.  The "
+                        "condition belongs to the RISE controllers (RISE-NN-TAS, RISE-TAS, "
+                        "RFC-TAS): --controller PID-CC or your own controller is refused "
+                        "(status 2); 'erectctl linearize --controller' gives their margins.",
             add_arguments=_check_gains_arguments,
             run=_run_check_gains),
     ]

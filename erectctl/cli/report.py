@@ -19,8 +19,9 @@ import pathlib
 import sys
 
 from .analysis import angle_deg
-from .common import (CONTROLLER_CHOICES, DEFAULT_ANGLES, EXIT_OK, Command, add_gains_option,
-                     check_interrupt, check_out, duration, load_gains, load_params)
+from .common import (CONTROLLER_CHOICES, DEFAULT_ANGLES, EXIT_OK, Command, UsageError,
+                     add_gains_option, check_interrupt, check_out, controller_argument,
+                     duration, load_controller_option, load_gains, load_params)
 
 __all__ = ["commands", "DEFAULT_REPORT_DIR"]
 
@@ -41,11 +42,25 @@ def _angle_list(text):
 
 def _controller_list(text):
     items = [s.strip() for s in text.split(",")]
-    bad = [s for s in items if s not in CONTROLLER_CHOICES]
+    bad = [s for s in items if s not in CONTROLLER_CHOICES and ":" not in s]
     if bad:
         raise argparse.ArgumentTypeError(f"unknown controller(s) {', '.join(bad) or repr(text)}; "
                                          f"choose from {', '.join(CONTROLLER_CHOICES)}")
-    return tuple(items)
+    return tuple(controller_argument(s) for s in items)
+
+
+def _paper_only(items):
+    """The controllers of ``--controllers``, refusing a user's (the report is the paper's)."""
+    for text in items:
+        ctrl = load_controller_option(text, "--controllers")
+        if not isinstance(ctrl, str):
+            raise UsageError(
+                f"--controllers: the frequency report is built for the paper's controllers "
+                f"({', '.join(CONTROLLER_CHOICES)}): its sections use their gains, Lambda "
+                f"and sign term; for controller {ctrl.name!r} of {text} use 'erectctl "
+                f"linearize --angle DEG --controller {text}' (poles, zeros, margins) and "
+                f"'erectctl simulate --controller {text}'")
+    return items
 
 
 def _report_arguments(parser):
@@ -59,7 +74,10 @@ def _report_arguments(parser):
                              f"(default: {','.join(str(a) for a in DEFAULT_ANGLES)})")
     parser.add_argument("--controllers", type=_controller_list, default=None,
                         metavar="NAME[,NAME...]",
-                        help="controllers to analyse and run (default: all four)")
+                        help="controllers to analyse and run (default: all four); the "
+                             "report is for the paper's controllers: your own (FILE.py:OBJ, "
+                             "module:OBJ) is refused with status 2, pointing to 'erectctl "
+                             "linearize' and 'erectctl simulate', which take it")
     parser.add_argument("--no-time-domain", action="store_true",
                         help="leave out the closed-loop runs of the erection cases")
     parser.add_argument("--params", metavar="FILE.toml", type=pathlib.Path,
@@ -75,7 +93,8 @@ def _run_report(args):
     check_out(args.out, [HTML_NAME, MARKDOWN_NAME, f"{FIGURE_DIR}/bode_plant.png"])
     params = load_params(args.params)
     gains = load_gains(args.gains)
-    controllers = CONTROLLER_CHOICES if args.controllers is None else args.controllers
+    controllers = CONTROLLER_CHOICES if args.controllers is None else _paper_only(
+        args.controllers)
     from ..reports.frequency import build_frequency_report
     rep = build_frequency_report(args.out, angles=args.angles, controllers=controllers,
                                  include_time_domain=not args.no_time_domain,

@@ -231,10 +231,15 @@ class Controller:
         memories, which do not act at a hold, are dropped by the paper's
         controllers.
     hold_state : callable, optional
-        ``hold_state(op, evaluate) -> xc0``: the controller state at the
-        hold ``op`` of :func:`erectctl.analysis.operating_point`, where
-        ``evaluate(xc)`` gives (u, dxc) with the reference held.  Default:
-        least squares of (u - op.u, dxc) over the states.
+        ``hold_state(op, evaluate, meas0, weights=None) -> xc0``: the
+        controller state at the hold ``op`` of
+        :func:`erectctl.analysis.operating_point`, where ``evaluate(xc)``
+        gives (u, dxc) with the reference held and ``meas0`` are the declared
+        measurements at the hold (``weights``: a network's, else None).
+        Default: least squares of (u - op.u, dxc) over the states; the linear
+        analysis (:func:`erectctl.analysis.linearize`, ``margins_table``,
+        ``erectctl linearize``) refuses a controller with no such state and
+        says so.
     info : dict, optional
         Anything else the controller's author wants to keep with it (the
         paper's controllers keep their ``kind``, ``gains`` and ``nominal``).
