@@ -8,7 +8,9 @@ naming the key and the reason, before any run.  ``docs/campaigns.md`` is the
 reference of the format; in short::
 
     [campaign]
-    controllers = ["RISE-NN-TAS", "PID-CC"]   # or "all"
+    controllers = ["RISE-NN-TAS", "PID-CC"]   # or "all"; or your own Controller as
+                              # "my_law.py:OBJ" (relative to the spec's folder) or
+                              # "package.module:OBJ"
     cases = [1]
     samples = 200
     seed = 7
@@ -64,6 +66,8 @@ from dataclasses import dataclass, field, fields
 from .._validate import check_bool, check_duration, check_int, check_real, check_str
 from ..controllers.gainfile import GainSet
 from ..controllers.gains import CONTROLLER_NAMES
+from ..controllers.reference import (absolute_reference, describe_controller, is_reference,
+                                     load_controller)
 from ..errors import ParameterError
 from ..model.parameters import (
     MAX_TOML_BYTES,
@@ -483,6 +487,12 @@ class CampaignSpec:
         paper's); a variant's own ``gains`` file takes its place there.
     source : str or None
         The file the spec was read from.
+    user_controllers : tuple of (str, str, dict)
+        For each user controller of ``controllers`` (a reference
+        ``FILE.py:OBJ`` or ``module:OBJ``, :mod:`erectctl.controllers.reference`):
+        the reference as written (its label in the results), the reference
+        each worker imports (the file made absolute) and its
+        :func:`~erectctl.controllers.reference.describe_controller`.
     """
 
     name: str
@@ -504,6 +514,16 @@ class CampaignSpec:
     beta_check: bool = False
     gains: GainSet = None
     source: str = None
+    user_controllers: tuple = ()
+
+    def controller(self, label):
+        """What a run of the controller ``label`` simulates: the paper name, or the user's
+        :class:`~erectctl.controllers.protocol.Controller` imported in this process (by
+        reference, never pickled: a worker imports the file itself, once)."""
+        for text, ref, _description in self.user_controllers:
+            if text == label:
+                return load_controller(ref)
+        return label
 
     @property
     def parameter_names(self):
@@ -554,6 +574,9 @@ class CampaignSpec:
             "base": self.base.as_dict(),
             # only when given, so that the fingerprints of specs without gains stay
             **({} if self.gains is None else {"gains": self.gains.to_dict()}),
+            # likewise for user controllers (their parameters and law source decide runs)
+            **({} if not self.user_controllers else {"user_controllers": {
+                text: description for text, _ref, description in self.user_controllers}}),
         }
 
     def with_gains(self, gains):
@@ -626,6 +649,16 @@ def _base_parameters(value, folder):
         key_fail("campaign.params", f"{path}: {exc}")
 
 
+def _user_controller(key, text, folder):
+    """(reference, absolute reference, description) of a user controller of the spec."""
+    try:
+        ctrl = load_controller(text, base=folder)
+        ref = absolute_reference(text, base=folder)
+    except ParameterError as exc:
+        key_fail(key, str(exc))
+    return text, ref, describe_controller(ctrl)
+
+
 def _campaign(data, folder, where):
     if "campaign" not in data:
         key_fail("campaign", "required: the [campaign] table (controllers, cases, samples, seed)")
@@ -640,8 +673,12 @@ def _campaign(data, folder, where):
     if not isinstance(ctl, list) or not ctl:
         key_fail("campaign.controllers", f"expected a non-empty array of controller names or "
                                       f"\"all\", got {ctl!r}")
+    users = []
     for c in ctl:
-        key_string("campaign.controllers", c, CONTROLLER_NAMES)
+        if is_reference(c):
+            users.append(_user_controller("campaign.controllers", c, folder))
+        else:
+            key_string("campaign.controllers", c, CONTROLLER_NAMES)
     if len(set(ctl)) != len(ctl):
         key_fail("campaign.controllers", "a controller is listed twice")
     cases = table["cases"]
@@ -662,6 +699,7 @@ def _campaign(data, folder, where):
         seed=key_integer("campaign.seed", table["seed"], lo=0),
         nominal=key_string("campaign.nominal", table.get("nominal", "fixed"), NOMINAL_MODES),
         base=_base_parameters(table.get("params"), folder),
+        user_controllers=tuple(users),
     )
     if "gains" in table:
         out["gains"] = _gain_file("campaign.gains", table["gains"], folder)

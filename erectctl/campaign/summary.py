@@ -96,8 +96,9 @@ def rank_stability(table, controllers, cases, variants=None):
     dict or None
         ``{kind: {"order", "samples", "holds", "fraction", "groups",
         "variants"}}`` for kind in tracking, sync; None when no variant runs
-        two controllers or more.  The order is that of the first case for
-        all the campaign's controllers; the totals are over the variants
+        two of the paper's controllers or more (user controllers are left
+        out).  The order is that of the first case for all the campaign's
+        controllers; the totals are over the variants
         that run all of them; each group and each row of ``"variants"``
         (``{"variant", "controllers", "order", "samples", "holds",
         "fraction"}``) gives its own.
@@ -106,12 +107,16 @@ def rank_stability(table, controllers, cases, variants=None):
     done = table[table["error"] == ""]
     names = list(dict.fromkeys(done["variant"].tolist() + list(variants)))
 
+    def paper(names):
+        # a user's controller has no place in the paper's order
+        return [c for c in names if c in PAPER_TABLES[(1, "tracking")]]
+
     def runs(variant):
-        return list(variants.get(variant, controllers))
+        return paper(variants.get(variant, controllers))
 
     if max((len(runs(v)) for v in names), default=len(controllers)) < 2:
         return None
-    full = list(controllers)
+    full = paper(controllers)
     out = {}
     for kind in _KINDS:
         metric = f"{kind}_Me"

@@ -155,7 +155,8 @@ def run_task(spec, task, values, run_index):
         nominal = _faults.apply_model_faults(nominal, true, scenario.faults)
         settings = _faults.sensor_settings(scenario.faults, spec.sample_time, spec.delay)
         kwargs = _faults.engine_kwargs(settings, noise_seed(spec.seed, task.sample))
-        ctrl, extra = variant.simulate_arguments(task.controller, nominal, gains)
+        ctrl, extra = variant.simulate_arguments(spec.controller(task.controller), nominal,
+                                                 gains)
         kwargs.update(extra)
         result = simulate(ctrl, task.case, params=true, nominal=nominal, t_final=spec.t_final,
                           **kwargs)

@@ -30,6 +30,7 @@ Layer: controllers.
 import hashlib
 import importlib
 import importlib.util
+import inspect
 import os
 import pathlib
 import re
@@ -40,7 +41,8 @@ from ..errors import ParameterError
 from .gains import CONTROLLER_NAMES
 from .protocol import Controller
 
-__all__ = ["load_controller", "is_reference", "absolute_reference", "split_reference"]
+__all__ = ["load_controller", "is_reference", "absolute_reference", "split_reference",
+           "describe_controller"]
 
 _IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*$")
 _MODULES = {}
@@ -206,3 +208,27 @@ def load_controller(text, *, base=None):
         raise ParameterError(f"controller reference {text!r}: {name!r} in {where} is "
                              f"{_kind(obj)}, not an erectctl.Controller")
     return obj
+
+
+def describe_controller(ctrl):
+    """What decides a user controller's runs, JSON-ready (a campaign's fingerprint holds it).
+
+    Returns
+    -------
+    dict
+        ``name``, ``parameters`` ({name: value}), ``measurements``,
+        ``states``, ``outputs`` and ``law_source_sha256`` (the SHA-256 of the
+        file the law is defined in; None where it has none), so that a
+        campaign resumed after the controller was edited is recognised as
+        another one.
+    """
+    py_func = getattr(ctrl.law, "py_func", ctrl.law)
+    try:
+        with open(inspect.getfile(py_func), "rb") as f:
+            digest = hashlib.sha256(f.read()).hexdigest()
+    except (TypeError, OSError):
+        digest = None
+    return {"name": ctrl.name,
+            "parameters": {k: float(v) for k, v in zip(ctrl.parameter_names, ctrl.parameters)},
+            "measurements": list(ctrl.measurements), "states": list(ctrl.states),
+            "outputs": list(ctrl.outputs), "law_source_sha256": digest}
