@@ -310,6 +310,60 @@ def test_missing_code_goes_to_a_private_temporary_folder(install, runs):
     _unchanged(install)
 
 
+# -- a user's controller: the same layering for its generated loop module --------------
+
+def _user_law_runs(install, nobody):
+    """Runs as nobody of a user's controller in a read-only folder of its own.
+
+    ``prepared``: the folder's loop prepared by a first run of its owner (who
+    could write there), then made read-only, then run without HOME;
+    ``private``: the same controller copied to a read-only folder that was
+    never prepared, run twice without HOME (the loop goes to the private
+    temporary folder).
+    """
+    out = {}
+    for name in ("prepared", "private"):
+        folder = _user_dir(install, f"law-{name}")
+        shutil.copy(REPO / "examples" / "pi_cross_coupling.py", folder / "pi_cc.py")
+        os.chown(folder / "pi_cc.py", NOBODY, NOBODY)
+        argv = ["simulate", "--case", "1", "--controller", f"{folder / 'pi_cc.py'}:PI_CC",
+                "--t-final", "1", "--json"]
+        if name == "prepared":
+            prep = _run(argv, install["warm"], _user_dir(install, "home"),
+                        _user_dir(install, "tmp"), install["base"], user=nobody)
+            assert prep[0] == 0, prep[2]
+            assert _cache_files(folder / "__pycache__" / "erectctl_loops"), _tree(folder)
+        _chmod_tree(folder, writable=False)
+        tree = _tree(folder)
+        tmp = _user_dir(install, "tmp")
+        runs = [_run(argv, install["warm"], install["nohome"], tmp, install["base"],
+                     user=nobody) for _ in range(1 if name == "prepared" else 2)]
+        out[name] = {"folder": folder, "tree": tree, "tmp": tmp, "runs": runs}
+    return out
+
+
+def test_user_controller_loop_uses_the_read_only_layering(install, nobody):
+    runs = _user_law_runs(install, nobody)
+    prepared = runs["prepared"]
+    [(status, out, err, stats)] = prepared["runs"]
+    assert status == 0, err
+    _clean(err)
+    assert _notes(err) == []
+    assert [r["controller"] for r in json.loads(out)["results"]] == ["PI-CC"]
+    assert stats["compiled"] == 0 and stats["loaded"] > 0, stats
+    assert _tree(prepared["folder"]) == prepared["tree"]       # read, nothing written
+    assert _cache_files(prepared["tmp"]) == []
+    private = runs["private"]
+    (s1, _o1, e1, first), (s2, _o2, e2, second) = private["runs"]
+    assert s1 == 0 and s2 == 0, (e1, e2)
+    assert _notes(e1) == [] and _notes(e2) == []
+    assert first["compiled"] > 0 and second["compiled"] == 0, (first, second)
+    kept = private["tmp"] / f"erectctl-{NOBODY}" / __version__
+    assert list(kept.rglob("erectctl_loops/law_*.py")), _tree(private["tmp"])
+    assert _tree(private["folder"]) == private["tree"]
+    _unchanged(install)
+
+
 # -- without switching users ------------------------------------------------------------
 
 def test_njit_refuses_signatures():
