@@ -659,15 +659,8 @@ def _user_controller(key, text, folder):
     return text, ref, describe_controller(ctrl)
 
 
-def _campaign(data, folder, where):
-    if "campaign" not in data:
-        key_fail("campaign", "required: the [campaign] table (controllers, cases, samples, seed)")
-    table = key_table("campaign", data["campaign"])
-    key_known("campaign", table, _CAMPAIGN_KEYS)
-    for key in ("controllers", "cases", "samples", "seed"):
-        if key not in table:
-            key_fail(f"campaign.{key}", "required")
-    ctl = table["controllers"]
+def _controller_list(ctl, folder):
+    """(labels, user controllers) of ``campaign.controllers``: paper names or references."""
     if ctl == "all":
         ctl = list(CONTROLLER_NAMES)
     if not isinstance(ctl, list) or not ctl:
@@ -681,6 +674,18 @@ def _campaign(data, folder, where):
             key_string("campaign.controllers", c, CONTROLLER_NAMES)
     if len(set(ctl)) != len(ctl):
         key_fail("campaign.controllers", "a controller is listed twice")
+    return tuple(ctl), tuple(users)
+
+
+def _campaign(data, folder, where):
+    if "campaign" not in data:
+        key_fail("campaign", "required: the [campaign] table (controllers, cases, samples, seed)")
+    table = key_table("campaign", data["campaign"])
+    key_known("campaign", table, _CAMPAIGN_KEYS)
+    for key in ("controllers", "cases", "samples", "seed"):
+        if key not in table:
+            key_fail(f"campaign.{key}", "required")
+    ctl, users = _controller_list(table["controllers"], folder)
     cases = table["cases"]
     if not isinstance(cases, list) or not cases:
         key_fail("campaign.cases", f"expected a non-empty array of cases (1, 2), got {cases!r}")
@@ -694,12 +699,12 @@ def _campaign(data, folder, where):
         name = pathlib.Path(where).stem if where else "campaign"
     out = dict(
         name=key_name("campaign.name", key_string("campaign.name", name)),
-        controllers=tuple(ctl), cases=tuple(cases),
+        controllers=ctl, cases=tuple(cases),
         samples=key_checked(check_int, "campaign.samples", table["samples"], 1, MAX_SAMPLES),
         seed=key_integer("campaign.seed", table["seed"], lo=0),
         nominal=key_string("campaign.nominal", table.get("nominal", "fixed"), NOMINAL_MODES),
         base=_base_parameters(table.get("params"), folder),
-        user_controllers=tuple(users),
+        user_controllers=users,
     )
     if "gains" in table:
         out["gains"] = _gain_file("campaign.gains", table["gains"], folder)
