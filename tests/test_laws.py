@@ -15,7 +15,7 @@ import pytest
 import erectctl
 from erectctl import ParameterError
 from erectctl._jit import njit
-from erectctl.simulation import fused, laws
+from erectctl.simulation import fused, laws, userlaws
 from erectctl.simulation.cvcall import jac_into, rhs_into
 from erectctl.simulation.cvode import rhs_cfunc
 from erectctl.simulation.sampled import sampled_loop
@@ -116,7 +116,7 @@ def test_the_engines_agree_on_the_toy_law(runs):
     assert compiled.sync.Me < 0.2 * unsynced.sync.Me
 
 
-def test_an_unregistered_law_gets_closures_once_per_process():
+def test_an_unregistered_law_gets_its_cached_loop_module_once_per_process():
     @njit
     def p_law(t, xc, ref, meas, cp, y, dxc):
         y[0] = cp[0] * (ref[0] - meas[0])
@@ -124,8 +124,22 @@ def test_an_unregistered_law_gets_closures_once_per_process():
 
     ctrl = erectctl.Controller("P", p_law, {"kp": 50.0}, measurements=("theta",))
     fns = laws.loop_functions(ctrl)
-    assert not fns.cached and laws.loop_functions(ctrl) is fns
+    # the generated module of erectctl.simulation.userlaws: kept on disk like the paper's
+    assert fns.cached and laws.loop_functions(ctrl) is fns
     assert laws.register_law(p_law) is fns                 # registering again: the same
+    module = userlaws.loop_module(p_law)
+    assert (fns.rhs, fns.series, fns.sampled) == (module.rhs, module.series, module.sampled)
+    assert module._holder.law is p_law
+
+
+def test_a_law_without_a_source_file_gets_closures_once_per_process():
+    scope = {"njit": njit}
+    exec("@njit\ndef p_law(t, xc, ref, meas, cp, y, dxc):\n"     # a prompt's law: no file
+         "    y[0] = cp[0] * (ref[0] - meas[0])\n    y[1] = y[0]\n", scope)
+    ctrl = erectctl.Controller("P", scope["p_law"], {"kp": 50.0}, measurements=("theta",))
+    assert userlaws.loop_module(ctrl.law) is None
+    fns = laws.loop_functions(ctrl)
+    assert not fns.cached and laws.loop_functions(ctrl) is fns
 
 
 def test_registration_refuses_what_it_cannot_use():

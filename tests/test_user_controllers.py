@@ -310,9 +310,21 @@ def test_second_process_compiles_nothing_for_a_user_controller(tmp_path):
     assert min(second["loop"].values()) >= 1 and second["rhs_cfunc_hits"] >= 1, second
     assert second["module"] == first["module"] and second["Me"] == first["Me"]
     assert str(cache) in first["module"]                       # NUMBA_CACHE_DIR's layering
-    # an edit of the law's file is a new key: a new loop module, compiled afresh
-    law.write_text(law.read_text().replace("y[3] = meas[1] - meas[2]",
-                                           "y[3] = 1.0 * (meas[1] - meas[2])"))
-    third = _child(f"{law}:PI_CC", cache, tmp_path)
-    assert third["module"] != first["module"] and third["compiled"] > 0
-    assert third["Me"] == first["Me"]                          # the same law, written anew
+
+
+def test_an_edit_of_the_law_file_is_a_new_loop_key(tmp_path):
+    """The generated loop module is keyed by the law's file: an edit never loads old code."""
+    from erectctl.simulation import userlaws
+    law = tmp_path / "pi_cc.py"
+    shutil.copy(EXAMPLE, law)
+    ctrl = load_controller(f"{law}:PI_CC")
+    key = userlaws.loop_key(ctrl.law)
+    assert key == userlaws.loop_key(ctrl.law)                 # stable for the same file
+    law.write_text(law.read_text() + "\n# an edit\n")
+    assert userlaws.loop_key(ctrl.law) != key
+
+
+def test_the_command_line_copy_of_the_lambda_controllers_is_the_campaigns():
+    from erectctl.campaign.worker import LAMBDA_CONTROLLERS
+    from erectctl.cli.analysis import LAMBDA_CHOICES
+    assert LAMBDA_CHOICES == LAMBDA_CONTROLLERS

@@ -33,7 +33,7 @@ __all__ = ["commands", "linearize_report", "check_gains_report", "TREATMENT_CHOI
 TREATMENT_CHOICES = ("in_motion", "at_rest", "excluded")
 #: The controllers whose stability proof has the matrix Lambda of Eq. 60 (those of
 #: ``check-gains``): :data:`erectctl.campaign.worker.LAMBDA_CONTROLLERS`, spelled here
-#: for the same reason (tests/test_cli.py checks that they agree).
+#: for the same reason (tests/test_user_controllers.py checks that they agree).
 LAMBDA_CHOICES = ("RISE-NN-TAS", "RISE-TAS", "RFC-TAS")
 
 
