@@ -29,6 +29,9 @@ pid
     PID with cross-coupling (PID-CC).
 gains
     Gains and the packed parameter vectors the laws read.
+reference
+    Controller references: a paper name, ``FILE.py:OBJ`` or
+    ``package.module:OBJ`` to a controller (``load_controller``).
 
 Layer: controllers.  May import :mod:`erectctl.model` and the package's
 base modules, nothing above.

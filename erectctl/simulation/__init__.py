@@ -9,6 +9,9 @@ sampled
 laws
     The law registry: each law's compiled functions for every engine
     (``register_law``, ``loop_functions``).
+userlaws
+    The generated, disk-cached loop module of a user's law (compiled once
+    per machine).
 cvode
     SUNDIALS CVODE driving numba right-hand sides (generic: knows no loop).
 cvcall
