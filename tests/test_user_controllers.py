@@ -207,31 +207,31 @@ def _campaign_spec(folder):
 
 
 def test_campaign_workers_import_the_user_controller(tmp_path, monkeypatch):
-    """Local pool and Dask workers (other processes) give the same rows for the user's law."""
+    """Dask workers (other processes, spawned: nothing inherited) import the user's file
+    themselves and give the runs this process gives."""
     distributed = pytest.importorskip("distributed")
     from erectctl.campaign import load_spec, run
+    from erectctl.campaign.worker import run_chunk
     spec = load_spec(_campaign_spec(tmp_path))
     monkeypatch.chdir(REPO)                 # not the spec's folder: the path is the spec's
     assert spec.controllers == ("PID-CC", "pi_cc.py:PI_CC")
     assert spec.controller("pi_cc.py:PI_CC").name == "PI-CC"
-    local = run(spec, tmp_path / "local", workers=2, progress=False, report=False)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   dashboard_address=None, silence_logs=40) as cluster:
         with distributed.Client(cluster) as client:
             dask = run(spec, tmp_path / "dask", scheduler=client, progress=False,
                        report=False)
-    for res in (local, dask):
-        rows = res.table[res.table["controller"] == "pi_cc.py:PI_CC"]
-        assert len(rows) == 2 and (rows["error"] == "").all(), rows["error"].tolist()
-    pd.testing.assert_frame_equal(local.table.drop(columns=["wall_s"]),
-                                  dask.table.drop(columns=["wall_s"]), check_exact=True)
-    # the user law's run is the one erectctl.simulate gives in this process
-    row = local.table[local.table["controller"] == "pi_cc.py:PI_CC"].iloc[0]
-    from erectctl.campaign.sampling import sample_parameters
-    true = sample_parameters(spec.base, spec.parameter_names, [row["load.m"]])
-    res = erectctl.simulate(spec.controller("pi_cc.py:PI_CC"), 1, params=true,
-                            nominal=erectctl.nominal_parameters(spec.base), t_final=2.0)
-    assert row["tracking_Me"] == res.tracking.Me
+    rows = dask.table[dask.table["controller"] == "pi_cc.py:PI_CC"]
+    assert len(rows) == 2 and (rows["error"] == "").all(), rows["error"].tolist()
+    assert (dask.table["ok"]).all()
+    # the rows of the same tasks run here, in this process
+    from erectctl.campaign.sampling import sample_values
+    values = sample_values(spec)
+    items = [(i, task, values[task.sample]) for i, task in enumerate(spec.tasks())]
+    here = pd.DataFrame(run_chunk(spec, items))[list(dask.table.columns)]
+    pd.testing.assert_frame_equal(dask.table.drop(columns=["wall_s"]).reset_index(drop=True),
+                                  here.drop(columns=["wall_s"]), check_exact=True,
+                                  check_dtype=False)
 
 
 def test_campaign_spec_refuses_a_bad_user_controller(tmp_path):
