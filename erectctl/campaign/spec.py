@@ -8,7 +8,9 @@ naming the key and the reason, before any run.  ``docs/campaigns.md`` is the
 reference of the format; in short::
 
     [campaign]
-    controllers = ["RISE-NN-TAS", "PID-CC"]   # or "all"
+    controllers = ["RISE-NN-TAS", "PID-CC"]   # or "all"; or your own Controller as
+                              # "my_law.py:OBJ" (relative to the spec's folder) or
+                              # "package.module:OBJ"
     cases = [1]
     samples = 200
     seed = 7
@@ -69,6 +71,9 @@ from dataclasses import dataclass, field, fields
 from .._validate import check_bool, check_duration, check_int, check_real, check_str
 from ..controllers.gainfile import GAIN_TABLES, GainSet
 from ..controllers.gains import CONTROLLER_NAMES
+from ..controllers.protocol import Controller
+from ..controllers.reference import (absolute_reference, describe_controller, is_reference,
+                                     load_controller)
 from ..errors import ParameterError
 from ..model.parameters import (
     MAX_TOML_BYTES,
@@ -600,6 +605,12 @@ class CampaignSpec:
         paper's); a variant's own ``gains`` file takes its place there.
     source : str or None
         The file the spec was read from.
+    user_controllers : tuple of (str, str, dict)
+        For each user controller of ``controllers`` (a reference
+        ``FILE.py:OBJ`` or ``module:OBJ``, :mod:`erectctl.controllers.reference`):
+        the reference as written (its label in the results), the reference
+        each worker imports (the file made absolute) and its
+        :func:`~erectctl.controllers.reference.describe_controller`.
     """
 
     name: str
@@ -621,6 +632,16 @@ class CampaignSpec:
     beta_check: bool = False
     gains: GainSet | None = None
     source: str | None = None
+    user_controllers: tuple[tuple[str, str, str], ...] = ()
+
+    def controller(self, label: str) -> str | Controller:
+        """What a run of the controller ``label`` simulates: the paper name, or the user's
+        :class:`~erectctl.controllers.protocol.Controller` imported in this process (by
+        reference, never pickled: a worker imports the file itself, once)."""
+        for text, ref, _description in self.user_controllers:
+            if text == label:
+                return load_controller(ref)
+        return label
 
     @property
     def parameter_names(self) -> tuple[str, ...]:
@@ -670,6 +691,9 @@ class CampaignSpec:
             "base": self.base.as_dict(),
             # only when given, so that the fingerprints of specs without gains stay
             **({} if self.gains is None else {"gains": self.gains.to_dict()}),
+            # likewise for user controllers (their parameters and law source decide runs)
+            **({} if not self.user_controllers else {"user_controllers": {
+                text: description for text, _ref, description in self.user_controllers}}),
         }
 
     def with_gains(self, gains: GainSet) -> "CampaignSpec":
@@ -742,6 +766,34 @@ def _base_parameters(value, folder):
         key_fail("campaign.params", f"{path}: {exc}")
 
 
+def _user_controller(key, text, folder):
+    """(reference, absolute reference, description) of a user controller of the spec."""
+    try:
+        ctrl = load_controller(text, base=folder)
+        ref = absolute_reference(text, base=folder)
+    except ParameterError as exc:
+        key_fail(key, str(exc))
+    return text, ref, describe_controller(ctrl)
+
+
+def _controller_list(ctl, folder):
+    """(labels, user controllers) of ``campaign.controllers``: paper names or references."""
+    if ctl == "all":
+        ctl = list(CONTROLLER_NAMES)
+    if not isinstance(ctl, list) or not ctl:
+        key_fail("campaign.controllers", f"expected a non-empty array of controller names or "
+                                      f"\"all\", got {ctl!r}")
+    users = []
+    for c in ctl:
+        if is_reference(c):
+            users.append(_user_controller("campaign.controllers", c, folder))
+        else:
+            key_string("campaign.controllers", c, CONTROLLER_NAMES)
+    if len(set(ctl)) != len(ctl):
+        key_fail("campaign.controllers", "a controller is listed twice")
+    return tuple(ctl), tuple(users)
+
+
 def _campaign(data, folder, where):
     if "campaign" not in data:
         key_fail("campaign", "required: the [campaign] table (controllers, cases, samples, seed)")
@@ -750,16 +802,7 @@ def _campaign(data, folder, where):
     for key in ("controllers", "cases", "samples", "seed"):
         if key not in table:
             key_fail(f"campaign.{key}", "required")
-    ctl = table["controllers"]
-    if ctl == "all":
-        ctl = list(CONTROLLER_NAMES)
-    if not isinstance(ctl, list) or not ctl:
-        key_fail("campaign.controllers", f"expected a non-empty array of controller names or "
-                                      f"\"all\", got {ctl!r}")
-    for c in ctl:
-        key_string("campaign.controllers", c, CONTROLLER_NAMES)
-    if len(set(ctl)) != len(ctl):
-        key_fail("campaign.controllers", "a controller is listed twice")
+    ctl, users = _controller_list(table["controllers"], folder)
     cases = table["cases"]
     if not isinstance(cases, list) or not cases:
         key_fail("campaign.cases", f"expected a non-empty array of cases (1, 2), got {cases!r}")
@@ -773,11 +816,12 @@ def _campaign(data, folder, where):
         name = pathlib.Path(where).stem if where else "campaign"
     out = dict(
         name=key_name("campaign.name", key_string("campaign.name", name)),
-        controllers=tuple(ctl), cases=tuple(cases),
+        controllers=ctl, cases=tuple(cases),
         samples=key_checked(check_int, "campaign.samples", table["samples"], 1, MAX_SAMPLES),
         seed=key_integer("campaign.seed", table["seed"], lo=0),
         nominal=key_string("campaign.nominal", table.get("nominal", "fixed"), NOMINAL_MODES),
         base=_base_parameters(table.get("params"), folder),
+        user_controllers=users,
     )
     if "gains" in table:
         out["gains"] = _gain_file("campaign.gains", table["gains"], folder)

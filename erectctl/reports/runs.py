@@ -24,6 +24,7 @@ from ..errors import ParameterError
 from ..controllers.gains import CONTROLLER_NAMES, Gains, PIDGains
 from ..controllers.nn import RBFNetwork
 from ..controllers.nominal import nominal_inertia, resolve_models
+from ..controllers.protocol import Controller
 from ..model.parameters import Parameters, resolve_parameters
 from ..model.sensors import Sensors
 from ..simulation import OpenLoopEvents, SimulationResult, simulate
@@ -119,7 +120,7 @@ class CaseRuns:
     sampling: dict[str, Any] | None = None
 
 
-def run_case(case: int, controllers: Sequence[str] = CONTROLLER_NAMES, *,
+def run_case(case: int, controllers: Sequence[str | Controller] = CONTROLLER_NAMES, *,
              params: Parameters | None = None, nominal: Parameters | None = None,
              engine: str = "compiled", t_final: float | None = None,
              progress: Callable[[str], None] | None = None,
@@ -131,8 +132,10 @@ def run_case(case: int, controllers: Sequence[str] = CONTROLLER_NAMES, *,
     Parameters
     ----------
     case : {1, 2}
-    controllers : sequence of str
-        Names from :data:`erectctl.CONTROLLER_NAMES`.
+    controllers : sequence of str or Controller
+        Names from :data:`erectctl.CONTROLLER_NAMES`, or a user's
+        :class:`erectctl.Controller` (run with its own parameters: ``gains``
+        and ``centres`` are for the paper's; results under its name).
     params : Parameters, optional
         True plant (default: :class:`erectctl.Parameters`).
     nominal : Parameters, optional
@@ -164,13 +167,17 @@ def run_case(case: int, controllers: Sequence[str] = CONTROLLER_NAMES, *,
         raise ParameterError(f"gains must be an erectctl.GainSet (one set for every "
                              f"controller), got {type(gains).__name__}")
     params, nominal = resolve_models(params, nominal)
-    results = {}
-    for name in controllers:
+    results: dict[str, SimulationResult] = {}
+    for ctrl in controllers:
+        own = isinstance(ctrl, Controller)
+        name = ctrl.name if isinstance(ctrl, Controller) else ctrl
+        if name in results:
+            raise ParameterError(f"two controllers named {name!r}; the runs are kept by name")
         if progress is not None:
             progress(f"case {case}: {name} started")
-        res = simulate(name, case, engine=engine, params=params, nominal=nominal,
-                       gains=gains, t_final=t_final,
-                       centres=centres if name == "RISE-NN-TAS" else None,
+        res = simulate(ctrl, case, engine=engine, params=params, nominal=nominal,
+                       gains=None if own else gains, t_final=t_final,
+                       centres=centres if name == "RISE-NN-TAS" and not own else None,
                        sample_time=sample_time, delay=delay, sensors=sensors)
         results[name] = res
         if progress is not None:
