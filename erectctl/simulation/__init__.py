@@ -28,13 +28,21 @@ limits
 open_loop
     :func:`simulate_open_loop`: the plant under constant pump commands.
 closed_loop
-    :func:`simulate`: the paper's comparison runs, on either engine.
+    :func:`simulate`: the paper's comparison runs, on either engine;
+    :func:`reference_solution` (the same run at tight tolerances) and
+    :func:`solver_options` (the solver of the control engine, for
+    :func:`control.input_output_response`).
+reference
+    :func:`deviation`: a run judged against its reference solution.
 
 Layer: simulation.  May import the model, controllers and blocks layers,
 never analysis, reports or the command line.
 """
 
-from .closed_loop import DT_OUT, ENGINES, SETTLE, ClosedLoopProblem, closed_loop_problem, simulate
+from .closed_loop import (CONTROL_METHOD, CONTROL_RTOL, DT_OUT, ENGINES, SETTLE,
+                          ClosedLoopProblem, closed_loop_problem, reference_solution, simulate,
+                          solver_options)
+from .reference import Deviation, ErrorDeviation, deviation
 from .open_loop import EVENT_MARGIN, OpenLoopEvents, OpenLoopResult, simulate_open_loop
 from .diagnostics import RunEvent, RunWarning
 from .limits import DT_MAX, DT_MIN, N_SAMPLES_MAX, T_FINAL_MAX
@@ -44,4 +52,6 @@ from .tolerances import plant_atol
 __all__ = ["simulate_open_loop", "OpenLoopResult", "OpenLoopEvents", "plant_atol",
            "EVENT_MARGIN", "simulate", "SimulationResult", "Metrics", "RESULT_SIGNALS",
            "ENGINES", "DT_OUT", "SETTLE", "closed_loop_problem", "ClosedLoopProblem",
-           "RunEvent", "RunWarning", "T_FINAL_MAX", "DT_MIN", "DT_MAX", "N_SAMPLES_MAX"]
+           "RunEvent", "RunWarning", "T_FINAL_MAX", "DT_MIN", "DT_MAX", "N_SAMPLES_MAX",
+           "reference_solution", "solver_options", "CONTROL_METHOD", "CONTROL_RTOL",
+           "deviation", "Deviation", "ErrorDeviation"]

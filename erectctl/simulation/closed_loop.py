@@ -31,12 +31,14 @@ from .laws import loop_functions
 from .cvode import STATUS_MESSAGES, integrate, rhs_cfunc
 from .limits import (DT_MAX, DT_MIN, T_FINAL_MAX,
                      check_grid, check_parameters, check_rtol)
+from .reference import REFERENCE_ATOL_FACTOR, REFERENCE_RTOL
 from .results import RESULT_SIGNALS, make_result
 from .sampled import check_sampling, run_sampled
 from .tolerances import atol_for, loop_atol, plant_atol
 
 __all__ = ["simulate", "ENGINES", "DT_OUT", "SETTLE", "SCIPY_METHODS", "closed_loop_problem",
-           "ClosedLoopProblem", "resolve_controller"]
+           "ClosedLoopProblem", "resolve_controller", "solver_options", "CONTROL_METHOD",
+           "CONTROL_RTOL", "COMPILED_RTOL", "reference_solution"]
 
 #: Default sampling interval of the recorded series [s].
 DT_OUT = 5e-3
@@ -49,6 +51,13 @@ SCIPY_METHODS = ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA")
 COMPILED_SOLVERS = ("cvode",)
 #: The hand-written methods the compiled engine had before CVODE replaced them.
 RETIRED_SOLVERS = ("bdf", "dopri5", "rodas4")
+#: Default relative tolerance of the compiled engine [-].
+COMPILED_RTOL = 1e-6
+#: Default :func:`scipy.integrate.solve_ivp` method of the control engine and of
+#: :func:`solver_options` (chosen by benchmarks/bench_solvers.py, see :func:`solver_options`).
+CONTROL_METHOD = "LSODA"
+#: Default relative tolerance of the control engine and of :func:`solver_options` [-].
+CONTROL_RTOL = 1e-6
 
 
 def _check_case(case):
@@ -69,9 +78,11 @@ def _check_arguments(controller, case, engine, params, nominal, gains, t_final, 
     dt = check_step("dt", dt, DT_MIN, DT_MAX)
     if t_final is not None:
         check_grid(t_final, dt)
-    rtol = check_rtol(rtol)
     disturbance = check_bool("disturbance", disturbance)
     check_str("solver", solver, allow_none=True)
+    if rtol is None:
+        rtol = COMPILED_RTOL if engine == "compiled" else CONTROL_RTOL
+    rtol = check_rtol(rtol)
     if engine == "compiled":
         solver = "cvode" if solver is None else solver
         if solver in RETIRED_SOLVERS:
@@ -83,7 +94,7 @@ def _check_arguments(controller, case, engine, params, nominal, gains, t_final, 
                                  f"({', '.join(COMPILED_SOLVERS)}); scipy's methods go with "
                                  f"engine='control'")
     else:
-        solver = "LSODA" if solver is None else solver
+        solver = CONTROL_METHOD if solver is None else solver
         if solver not in SCIPY_METHODS:
             raise ParameterError(f"solver = {solver!r} is not a method of the control engine "
                                  f"({', '.join(SCIPY_METHODS)})")
@@ -203,14 +214,15 @@ def _signals(series, ctrl, t):
 
 
 def _simulate_compiled(controller, case, params, nominal, gains, centres, t_final, rtol, dt,
-                       disturbance, solver):
+                       disturbance, solver, atol_factor=1.0):
     prob = closed_loop_problem(controller, case, params=params, nominal=nominal, gains=gains,
                                centres=centres, disturbance=disturbance)
     x0, p, names, traj, ctrl = prob.x0, prob.p, prob.names, prob.traj, prob.controller
     t = _grid(traj, t_final, dt)
     rhs_cfunc(prob.functions.rhs)        # compile (or load) before the clock starts
     start = time.perf_counter()
-    res = integrate(prob.functions.rhs, x0, p, t, rtol=rtol, atol=loop_atol(ctrl))
+    res = integrate(prob.functions.rhs, x0, p, t, rtol=rtol,
+                    atol=atol_factor * loop_atol(ctrl))
     wall = time.perf_counter() - start
     X, failure = res.x, None
     if not res.success:
@@ -257,6 +269,60 @@ def _simulate_sampled(controller, case, params, nominal, gains, centres, t_final
                        theta_end=traj.spec.theta_end, failure=failure)
 
 
+def solver_options(sys, controller=None, *, method=None, rtol=None):
+    """The solver arguments of :func:`control.input_output_response` for an erectctl system.
+
+    Pass them on: ``control.input_output_response(sys, T, U, x0,
+    **solver_options(sys, ctrl))``.  Without them python-control integrates
+    with scipy's default RK45, an explicit method that this stiff model
+    (hydraulic and contact modes up to ~1e4 rad/s) drives to tiny steps,
+    with one absolute tolerance for states eleven decades apart.
+
+    Parameters
+    ----------
+    sys : control.InputOutputSystem
+        :func:`erectctl.closed_loop` or :func:`erectctl.plant` (states
+        labelled ``plant_<name>``/``ctrl_<name>`` or by their bare names).
+    controller : str or Controller, optional
+        The loop's controller (its states' absolute tolerances); needed when
+        ``sys`` has controller states.  A name builds the paper's
+        controller with its default gains.
+    method : str, optional
+        A :func:`scipy.integrate.solve_ivp` method (:data:`SCIPY_METHODS`);
+        default :data:`CONTROL_METHOD`.
+    rtol : float, optional
+        Relative tolerance [-], default :data:`CONTROL_RTOL`.
+
+    Returns
+    -------
+    dict
+        ``solve_ivp_method`` and ``solve_ivp_kwargs`` (``rtol`` and the
+        per-state ``atol`` of :mod:`erectctl.simulation.tolerances`).
+
+    Raises
+    ------
+    ParameterError
+        For an unknown method, an ``rtol`` out of bounds, or a system with
+        controller states and no ``controller``.
+    """
+    method = CONTROL_METHOD if method is None else method
+    check_str("method", method)
+    if method not in SCIPY_METHODS:
+        raise ParameterError(f"method = {method!r} is not a solve_ivp method "
+                             f"({', '.join(SCIPY_METHODS)})")
+    rtol = check_rtol(CONTROL_RTOL if rtol is None else rtol)
+    labels = list(sys.state_labels)
+    has_ctrl = any(name.startswith("ctrl_") for name in labels)
+    if controller is None:
+        if has_ctrl:
+            raise ParameterError(f"system {sys.name!r} has controller states; pass its "
+                                 f"controller (a name or a Controller) for their tolerances")
+        atol = atol_for(labels)
+    else:
+        atol = atol_for(labels, resolve_controller(controller))
+    return {"solve_ivp_method": method, "solve_ivp_kwargs": {"rtol": rtol, "atol": atol}}
+
+
 def _count_rhs_calls(sys):
     """Count the right-hand-side evaluations of ``sys``: a one-element list, updated.
 
@@ -288,8 +354,8 @@ def _simulate_control(controller, case, params, nominal, gains, centres, t_final
     calls = _count_rhs_calls(sys)
     start = time.perf_counter()
     resp = control.input_output_response(
-        sys, t, 0, x0, solve_ivp_method=solver, ignore_errors=True,
-        solve_ivp_kwargs={"rtol": rtol, "atol": atol_for(sys.state_labels, ctrl)})
+        sys, t, 0, x0, ignore_errors=True,
+        **solver_options(sys, ctrl, method=solver, rtol=rtol))
     wall = time.perf_counter() - start
     failure = None
     if not resp.success:
@@ -308,7 +374,7 @@ def _simulate_control(controller, case, params, nominal, gains, centres, t_final
 
 
 def simulate(controller, case=1, *, engine="compiled", params=None, nominal=None, gains=None,
-             centres=None, t_final=None, rtol=1e-6, dt=DT_OUT, disturbance=True, solver=None,
+             centres=None, t_final=None, rtol=None, dt=DT_OUT, disturbance=True, solver=None,
              sample_time=None, delay=0.0, sensors=None):
     """Simulate one controller on one erection case of Section 4.
 
@@ -337,8 +403,10 @@ def simulate(controller, case=1, *, engine="compiled", params=None, nominal=None
     t_final : float, optional
         Horizon [s], in (0, :data:`T_FINAL_MAX`]; default: end of the
         reference plus :data:`SETTLE`.
-    rtol : float
-        Relative tolerance, in [:data:`RTOL_MIN`, :data:`RTOL_MAX`].
+    rtol : float, optional
+        Relative tolerance, in [:data:`RTOL_MIN`, :data:`RTOL_MAX`]; default
+        :data:`COMPILED_RTOL` on the compiled engine and :data:`CONTROL_RTOL`
+        on the control engine.
     dt : float
         Sampling interval of the series and of the metrics [s], in
         [:data:`DT_MIN`, :data:`DT_MAX`], at most :data:`N_SAMPLES_MAX` samples.
@@ -394,3 +462,31 @@ def simulate(controller, case=1, *, engine="compiled", params=None, nominal=None
     return run(controller, case, params, nominal, gains, centres, t_final, rtol, dt,
                disturbance, solver)
 
+
+def reference_solution(controller, case=1, *, params=None, nominal=None, gains=None,
+                       centres=None, t_final=None, dt=DT_OUT, disturbance=True):
+    """The run of :func:`erectctl.simulate` at the tolerances of the reference.
+
+    The compiled engine (SUNDIALS CVODE) on the fused closed loop at
+    ``rtol`` = :data:`REFERENCE_RTOL` and the per-state absolute
+    tolerances times :data:`REFERENCE_ATOL_FACTOR`; the arguments are those of
+    :func:`erectctl.simulate`.  Tightening both by a further factor of 10
+    moves the M_e of the eight paper runs and of the user controllers of
+    the tests by less than 0.01 % (benchmarks/bench_solvers.py, its
+    ``--converge`` table).
+
+    Returns
+    -------
+    SimulationResult
+        ``engine`` is ``"compiled"``.
+
+    Raises
+    ------
+    ParameterError
+        As :func:`erectctl.simulate`.
+    """
+    case, _, t_final, rtol, dt, disturbance, solver = _check_arguments(
+        controller, case, "compiled", params, nominal, gains, t_final, REFERENCE_RTOL, dt,
+        disturbance, None)
+    return _simulate_compiled(controller, case, params, nominal, gains, centres, t_final, rtol,
+                              dt, disturbance, solver, atol_factor=REFERENCE_ATOL_FACTOR)

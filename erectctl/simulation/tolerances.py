@@ -121,13 +121,15 @@ def loop_atol(controller):
     return np.concatenate([plant_atol(), controller_atol(controller)])
 
 
-def atol_for(state_names, controller):
-    """Absolute tolerances for python-control's state labels of a closed loop.
+def atol_for(state_names, controller=None):
+    """Absolute tolerances for python-control's state labels of a closed loop or a plant.
 
-    ``plant_<name>`` states get :func:`plant_atol`, ``ctrl_<name>`` states
-    :func:`controller_atol` of ``controller``.
+    ``plant_<name>`` states (and bare plant names) get :func:`plant_atol`,
+    ``ctrl_<name>`` states :func:`controller_atol` of ``controller`` (None:
+    a system without controller states).
     """
-    catol = dict(zip(controller.states, controller_atol(controller)))
+    catol = {} if controller is None else dict(zip(controller.states,
+                                                   controller_atol(controller)))
     out = np.empty(len(state_names))
     for i, name in enumerate(state_names):
         if name.startswith("ctrl_") and name[len("ctrl_"):] in catol:
