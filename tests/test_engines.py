@@ -1,36 +1,185 @@
-"""The compiled engine and the python-control block path give the same results.
+"""Both engines against the reference solution, and the compiled engine's CVODE.
 
-Both run the same equation functions; they differ in how the loop is wired
-(one fused numba right-hand side against control.interconnect of the named
-blocks) and in the integrator (SUNDIALS CVODE against scipy's LSODA), so
-agreement to the solvers' tolerance checks the wiring of both paths.  The
-control path is slow, so the horizon is shortened to 3 s (start-up from the
-stops, lift-off and the first acceleration of the reference); the full
-comparison is in benchmarks/bench_engines.py.
+The compiled engine and the python-control block path run the same equation
+functions; they differ in how the loop is wired (one fused numba right-hand
+side against control.interconnect of the named blocks) and in the
+integrator (SUNDIALS CVODE against scipy's ``solve_ivp`` with the method
+and tolerances of :func:`erectctl.simulation.solver_options`).  Each is judged
+against :func:`erectctl.simulation.reference_solution` of the same run
+(CVODE at rtol 1e-10, atol x 1e-2; ten times tighter moves no M_e by more
+than 0.04 %, ``benchmarks/bench_solvers.py --converge``) on the whole run:
+M_e, mu and sigma of the tracking error theta - x1d and of the
+synchronisation error x_p1 - x_p2, and both series sample by sample.  The
+runs are the paper's eight (4 controllers x 2 cases) and a user's
+sliding-mode controller with a sync term (examples/sliding_mode_sync.py),
+whose sync error is the one an unsuitable solver gets wrong (issue 19,
+part 2).  The control path is slow (about 10-30 s per whole run), so the
+nine runs of each engine are made once per module and the test is marked
+slow.
 """
+
+import dataclasses
+import importlib.util
+import sys
 
 import numpy as np
 import pytest
 
 import erectctl
+from erectctl.simulation import (CONTROL_METHOD, CONTROL_RTOL, ENGINES, deviation,
+                                 reference_solution, solver_options)
+from helpers import REPO
 
-HORIZON = 3.0
+#: The bound of issue 19: each engine's M_e within 2 % of the reference's.
+BOUND = 0.02
 
 
-@pytest.mark.parametrize("case", [1, 2])
-@pytest.mark.parametrize("kind", erectctl.CONTROLLER_NAMES)
-def test_engines_agree(kind, case):
-    fast = erectctl.simulate(kind, case, engine="compiled", t_final=HORIZON)
-    slow = erectctl.simulate(kind, case, engine="control", t_final=HORIZON)
-    assert type(fast) is type(slow)
-    np.testing.assert_array_equal(fast.t, slow.t)
-    for name, metric in (("tracking_error", "tracking"), ("sync_error", "sync")):
-        a, b = fast.signals[name], slow.signals[name]
-        scale = np.max(np.abs(b))
-        assert np.max(np.abs(a - b)) < 0.01 * scale, name
-        ma, mb = getattr(fast, metric), getattr(slow, metric)
-        for field in ("Me", "mu", "sigma"):
-            assert getattr(ma, field) == pytest.approx(getattr(mb, field), rel=0.02), field
+def _load(path, name):
+    spec = importlib.util.spec_from_file_location(name, REPO / path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="module")
+def smc_example():
+    return _load("examples/sliding_mode_sync.py", "example_sliding_mode_sync")
+
+
+RUNS = [(kind, case) for kind in erectctl.CONTROLLER_NAMES for case in (1, 2)] + [
+    ("SMC-sync", 1)]
+
+
+def _controller(kind, smc_example):
+    return smc_example.sliding_mode_sync() if kind == "SMC-sync" else kind
+
+
+@pytest.fixture(scope="module")
+def judged(smc_example):
+    """(kind, case) -> {engine: Deviation} for the nine whole runs, each engine at its
+    defaults, and the reference itself."""
+    out = {}
+    for kind, case in RUNS:
+        ctrl = _controller(kind, smc_example)
+        ref = reference_solution(ctrl, case)
+        runs = {engine: erectctl.simulate(ctrl, case, engine=engine)
+                for engine in ENGINES}
+        out[kind, case] = ({engine: deviation(run, ref) for engine, run in runs.items()},
+                           ref, runs)
+    return out
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("engine", ["compiled", "control"])
+@pytest.mark.parametrize("kind, case", RUNS)
+def test_engine_is_within_two_percent_of_the_reference(judged, kind, case, engine):
+    """Tracking and sync M_e of each engine at its defaults within 2 % of the
+    reference's, on every whole run; mu and sigma as well."""
+    devs, ref, runs = judged[kind, case]
+    run, dev = runs[engine], devs[engine]
+    assert run.t[-1] == ref.t[-1]                     # the whole run, to the end
+    for name in ("tracking", "sync"):
+        part = getattr(dev, name)
+        assert part.Me < BOUND, (name, part)
+        assert part.mu < BOUND and part.sigma < BOUND, (name, part)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kind, case", RUNS)
+def test_error_series_follow_the_reference(judged, kind, case):
+    """The error series themselves, sample by sample, not only their peaks: within 2 %
+    of the reference's M_e on both engines (the sync series of the sliding-mode
+    controller, which chatters, within 5 %)."""
+    devs, _, _ = judged[kind, case]
+    bound = 0.05 if kind == "SMC-sync" else BOUND
+    for engine, dev in devs.items():
+        assert dev.tracking.signal < bound, (engine, dev.tracking)
+        assert dev.sync.signal < bound, (engine, dev.sync)
+
+
+def test_reference_is_tighter_than_either_engine():
+    """The reference is CVODE at rtol 1e-10 and a hundredth of the per-state atol:
+    it differs from the default run (rtol 1e-6) by more than its own gap to a run ten
+    times tighter still."""
+    from erectctl.simulation.closed_loop import DT_OUT, _simulate_compiled
+    ref = reference_solution("RISE-TAS", 2, t_final=16.0)
+    default = erectctl.simulate("RISE-TAS", 2, t_final=16.0)
+    tighter = _simulate_compiled("RISE-TAS", 2, None, None, None, None, 16.0, 1e-11, DT_OUT,
+                                 True, "cvode", atol_factor=1e-3)
+    assert ref.engine == "compiled" and ref.ok
+    assert deviation(ref, tighter).sync.signal < 0.1 * deviation(default, tighter).sync.signal
+
+
+def test_deviation_refuses_runs_on_other_grids():
+    a = erectctl.simulate("PID-CC", 1, t_final=0.5)
+    b = erectctl.simulate("PID-CC", 1, t_final=0.6)
+    with pytest.raises(erectctl.ParameterError, match="different time grids"):
+        deviation(a, b)
+    with pytest.raises(erectctl.ParameterError, match="SimulationResult"):
+        deviation(a, {"t": a.t})
+
+
+def test_deviation_is_zero_against_itself_and_sees_a_shifted_series():
+    a = erectctl.simulate("PID-CC", 1, t_final=2.0)
+    assert deviation(a, a).worst == 0.0
+    signals = dict(a.signals)
+    signals["sync_error"] = signals["sync_error"] + 0.01 * np.max(np.abs(a.signals["sync_error"]))
+    shifted = dataclasses.replace(a, signals=signals)
+    d = deviation(shifted, a)
+    assert d.sync.signal == pytest.approx(0.01, rel=1e-9)
+    assert d.tracking.worst == 0.0
+
+
+def test_solver_options_are_what_the_control_engine_uses(monkeypatch):
+    """simulate(engine="control") passes solver_options' method, rtol and per-state atol to
+    control.input_output_response, and a block-path user gets the same from it."""
+    from erectctl._lazy import control
+    from erectctl.simulation.tolerances import atol_for
+    seen = {}
+    real = control.input_output_response
+
+    def spy(sys, T, U, x0, **kwargs):
+        seen.update(kwargs, labels=list(sys.state_labels))
+        return real(sys, T, U, x0, **kwargs)
+
+    monkeypatch.setattr(control, "input_output_response", spy)
+    erectctl.simulate("PID-CC", 1, engine="control", t_final=0.05)
+    assert seen["solve_ivp_method"] == CONTROL_METHOD
+    assert seen["solve_ivp_kwargs"]["rtol"] == CONTROL_RTOL
+    ctrl = erectctl.paper_controller("PID-CC")
+    np.testing.assert_array_equal(seen["solve_ivp_kwargs"]["atol"],
+                                  atol_for(seen["labels"], ctrl))
+    loop = erectctl.closed_loop("PID-CC", 1)
+    opts = solver_options(loop, "PID-CC")
+    assert opts["solve_ivp_method"] == CONTROL_METHOD
+    np.testing.assert_array_equal(opts["solve_ivp_kwargs"]["atol"],
+                                  seen["solve_ivp_kwargs"]["atol"])
+
+
+def test_solver_options_of_the_plant_alone():
+    plant = erectctl.plant()
+    opts = solver_options(plant, rtol=1e-8, method="Radau")
+    assert opts["solve_ivp_method"] == "Radau"
+    assert opts["solve_ivp_kwargs"]["rtol"] == 1e-8
+    atol = opts["solve_ivp_kwargs"]["atol"]
+    assert atol.shape == (plant.nstates,)
+    assert atol[list(plant.state_labels).index("P_Z1")] == 0.1       # [Pa]
+    assert atol[list(plant.state_labels).index("theta")] == 1e-9     # [rad]
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(method="RK4"), "method = 'RK4'"),
+    (dict(rtol=1.0), "rtol"),
+])
+def test_solver_options_refuse_bad_arguments(kwargs, match):
+    with pytest.raises(erectctl.ParameterError, match=match):
+        solver_options(erectctl.plant(), **kwargs)
+
+
+def test_solver_options_need_the_controller_of_a_loop():
+    with pytest.raises(erectctl.ParameterError, match="controller states"):
+        solver_options(erectctl.closed_loop("PID-CC", 1))
 
 
 @pytest.fixture(scope="module")

@@ -10,8 +10,7 @@ independent computations:
 * the thrust-allocation controllers synchronise better than PID-CC (what
   the model gives; see reports/paper_comparison.md, "Discussion");
 * the allocation of Eq. 37 holds at every sample of a closed-loop run;
-* the python-control block path (``engine="control"``) agrees with the
-  compiled engine;
+* (the two engines against the reference solution: tests/test_engines.py);
 * the smoothed sign's width eps_sign is a regularisation, not a gain.
 """
 
@@ -150,19 +149,6 @@ def test_to_pandas_has_every_signal(full_runs):
 
 
 # -- shortened horizons ----------------------------------------------------------------
-
-def test_control_engine_agrees_with_compiled_engine():
-    """erectctl.closed_loop + control.input_output_response (LSODA) against the fused
-    compiled loop (RODAS4) over the first 3 s of case 1."""
-    compiled = erectctl.simulate("RISE-TAS", 1, engine="compiled", t_final=3.0)
-    blocks = erectctl.simulate("RISE-TAS", 1, engine="control", t_final=3.0)
-    np.testing.assert_array_equal(compiled.t, blocks.t)
-    diff = np.max(np.abs(np.degrees(compiled.signals["tracking_error"]
-                                    - blocks.signals["tracking_error"])))
-    assert diff < 0.01 * compiled.tracking.Me          # measured: ~1e-5 of M_e
-    sync = np.max(np.abs(compiled.signals["sync_error"] - blocks.signals["sync_error"]))
-    assert sync * 1e3 < 0.01 * compiled.sync.Me
-
 
 @pytest.fixture(scope="module")
 def eps_runs():
