@@ -8,6 +8,7 @@ Run from the repository root::
     python benchmarks/bench_solvers.py --runs all --methods LSODA --rtols 1e-6
     python benchmarks/bench_solvers.py --converge           # the reference's own convergence
     python benchmarks/bench_solvers.py --marginal           # a sync loop near its limit
+    python benchmarks/bench_solvers.py --plant              # the README's open-loop example
 
 For each run (a paper controller or a user's controller on one case, whole
 runs) and each :func:`scipy.integrate.solve_ivp` method and ``rtol`` it runs
@@ -191,6 +192,25 @@ def write_readme():
     print(f"wrote the solver table of {README.relative_to(REPO)}")
 
 
+def plant_alone():
+    """The README's open-loop example: 1 s of the plant at 5 V, python-control's default
+    solver (RK45, scalar tolerances) against solver_options."""
+    import control
+    import numpy as np
+
+    from erectctl.simulation import solver_options
+    plant = erectctl.plant()
+    T = np.linspace(0.0, 1.0, 11)
+    x0 = erectctl.rest_state()
+    print(f"1 s of erectctl.plant() at u1 = u2 = 5 V (load {os.getloadavg()[0]:.1f})")
+    for label, kwargs in (("RK45 (python-control's default)", {}),
+                          ("solver_options(plant)", solver_options(plant))):
+        start = time.perf_counter()
+        resp = control.input_output_response(plant, T, [5.0, 5.0, 0.0], x0, **kwargs)
+        print(f"  {label:<32} {time.perf_counter() - start:6.1f} s, theta(1 s) = "
+              f"{resp.outputs[0][-1]:.6f} rad", flush=True)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", nargs="+", default=list(DEFAULT_RUNS),
@@ -201,6 +221,7 @@ def main(argv=None):
     ap.add_argument("--write", action="store_true", help=f"write {OUT.relative_to(REPO)}")
     ap.add_argument("--converge", action="store_true")
     ap.add_argument("--marginal", action="store_true")
+    ap.add_argument("--plant", action="store_true", help="the open-loop plant example")
     ap.add_argument("--readme", action="store_true",
                     help=f"only rewrite the README's table from {OUT.relative_to(REPO)}")
     args = ap.parse_args(argv)
@@ -213,6 +234,9 @@ def main(argv=None):
         return
     if args.marginal:
         marginal()
+        return
+    if args.plant:
+        plant_alone()
         return
     rows, refs = table(runs, args.methods, args.rtols)
     if args.write:

@@ -16,11 +16,10 @@ synchronisation error is what the engines are judged on
   ks [V/m].
 
 The synchronisation loop closes through the pumps and the two cylinders'
-oil columns; with the default gains ks = 30 V/m it is well damped (sync M_e
-1.85 mm on case 1).  At ks = 100 V/m it is close to its stability limit
-(unstable at 200 V/m): its sync M_e then moves by 5-10 % with perturbations
-of the state of the size of the default absolute tolerances, and only a
-tight integration resolves it (benchmarks/bench_solvers.py ``--marginal``).
+oil columns.  With the default ks = 30 V/m its error x_p1 - x_p2 oscillates
+from about 10 s on; at ks = 100 V/m the loop is nearer its stability limit
+and its sync M_e depends on how tightly it is integrated (the SMC-sync and
+SMC-ks100 rows of the README's solver table, benchmarks/bench_solvers.py).
 
 Run ``python examples/sliding_mode_sync.py`` to erect the load on case 1 with
 both engines and print M_e, mu, sigma of each.

@@ -3,7 +3,10 @@
 Two engines run the same equations: ``"compiled"`` integrates the fused
 closed loop of :mod:`erectctl.simulation.fused` with SUNDIALS CVODE
 (:mod:`erectctl.simulation.cvode`); ``"control"`` integrates
-:func:`erectctl.closed_loop` with :func:`control.input_output_response`.
+:func:`erectctl.closed_loop` with :func:`control.input_output_response` and
+the solver of :func:`solver_options`.  :func:`reference_solution` is the run
+at tight tolerances both are judged against
+(:func:`erectctl.simulation.reference.deviation`).
 
 Layer: simulation.  Imports the model, controllers and blocks layers.
 """
@@ -54,8 +57,9 @@ RETIRED_SOLVERS = ("bdf", "dopri5", "rodas4")
 #: Default relative tolerance of the compiled engine [-].
 COMPILED_RTOL = 1e-6
 #: Default :func:`scipy.integrate.solve_ivp` method of the control engine and of
-#: :func:`solver_options` (chosen by benchmarks/bench_solvers.py, see :func:`solver_options`).
-CONTROL_METHOD = "LSODA"
+#: :func:`solver_options`: Radau IIA, order 5, L-stable (chosen by
+#: benchmarks/bench_solvers.py; see :func:`solver_options`).
+CONTROL_METHOD = "Radau"
 #: Default relative tolerance of the control engine and of :func:`solver_options` [-].
 CONTROL_RTOL = 1e-6
 
@@ -274,9 +278,23 @@ def solver_options(sys, controller=None, *, method=None, rtol=None):
 
     Pass them on: ``control.input_output_response(sys, T, U, x0,
     **solver_options(sys, ctrl))``.  Without them python-control integrates
-    with scipy's default RK45, an explicit method that this stiff model
-    (hydraulic and contact modes up to ~1e4 rad/s) drives to tiny steps,
-    with one absolute tolerance for states eleven decades apart.
+    with scipy's default RK45, an explicit method whose step the stiff
+    pressure and contact modes limit, with one absolute tolerance for states
+    eleven decades apart.
+
+    The default is scipy's Radau (implicit Runge-Kutta, order 5, L-stable)
+    at rtol 1e-6 with the per-state absolute tolerances of the compiled
+    engine.  Judged against :func:`reference_solution` on whole runs
+    (``python benchmarks/bench_solvers.py``, the README's solver table), it
+    is the most accurate of LSODA, BDF and Radau at rtol 1e-6 and 1e-8 on
+    every run measured, and the only one that follows the oscillating
+    synchronisation error of a user's sliding-mode controller with a sync
+    term (examples/sliding_mode_sync.py) sample by sample.  LSODA (when it
+    switches to BDF) and BDF use variable-order BDF, which is not A-stable
+    above order 2 and distorts lightly damped oscillations: the likely
+    reason they do worse there.  Its wall time is of the order of LSODA's
+    (the table gives both).  tests/test_engines.py checks that these
+    defaults keep tracking and sync M_e within 2 % of the reference's.
 
     Parameters
     ----------
@@ -389,8 +407,10 @@ def simulate(controller, case=1, *, engine="compiled", params=None, nominal=None
         ``"compiled"``: the fused closed loop (:mod:`erectctl.simulation.fused`)
         integrated by SUNDIALS CVODE (:mod:`erectctl.simulation.cvode`);
         ``"control"``: :func:`control.input_output_response` on
-        :func:`erectctl.closed_loop` with a scipy solver.  Both use the same
-        equation functions, ``rtol`` and per-state ``atol``.
+        :func:`erectctl.closed_loop` with a scipy solver
+        (:func:`solver_options`).  Both use the same equation functions and
+        per-state ``atol``; both are judged against
+        :func:`reference_solution` by tests/test_engines.py.
     params : Parameters, optional
         True plant.
     nominal : Parameters, optional
@@ -417,8 +437,11 @@ def simulate(controller, case=1, *, engine="compiled", params=None, nominal=None
         SUNDIALS CVODE, variable-order BDF with dense LU and its
         difference-quotient Jacobian; the retired ``"bdf"``, ``"dopri5"`` and
         ``"rodas4"`` raise :class:`~erectctl.ParameterError`); control engine: a
-        :func:`scipy.integrate.solve_ivp` method, default ``"LSODA"``
-        (stiff-capable, switching between Adams and BDF).
+        :func:`scipy.integrate.solve_ivp` method, default
+        :data:`CONTROL_METHOD` (``"Radau"``, chosen against
+        :func:`reference_solution`, see :func:`solver_options`, which gives
+        a block-path user the same arguments for
+        :func:`control.input_output_response`).
     sample_time : float, optional
         T [s]: run the controller as a digital one, sampling its measurements
         and updating its commands every T with a zero-order hold, the plant
@@ -468,12 +491,14 @@ def reference_solution(controller, case=1, *, params=None, nominal=None, gains=N
     """The run of :func:`erectctl.simulate` at the tolerances of the reference.
 
     The compiled engine (SUNDIALS CVODE) on the fused closed loop at
-    ``rtol`` = :data:`REFERENCE_RTOL` and the per-state absolute
-    tolerances times :data:`REFERENCE_ATOL_FACTOR`; the arguments are those of
-    :func:`erectctl.simulate`.  Tightening both by a further factor of 10
-    moves the M_e of the eight paper runs and of the user controllers of
-    the tests by less than 0.01 % (benchmarks/bench_solvers.py, its
-    ``--converge`` table).
+    ``rtol`` = :data:`~erectctl.simulation.reference.REFERENCE_RTOL` (1e-10)
+    and the per-state absolute tolerances times
+    :data:`~erectctl.simulation.reference.REFERENCE_ATOL_FACTOR` (1e-2); the
+    arguments are those of :func:`erectctl.simulate`.  Tightening both by a further factor of 10
+    moves no tracking or sync M_e of the eight paper runs and of the
+    examples' user controllers by more than 0.1 % of itself
+    (``python benchmarks/bench_solvers.py --runs all --converge``;
+    tests/test_engines.py checks one run).
 
     Returns
     -------
