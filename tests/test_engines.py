@@ -367,8 +367,10 @@ def test_readme_claims_on_cost_and_the_marginal_loop_are_the_table_s():
              if r["engine"] == "control" and r["rtol"] == 1e-6}
     ratios = [walls[run, "Radau"] / walls[run, "LSODA"] for run, method in walls
               if method == "LSODA"]
-    lo, hi = re.search(r"is ([\d.]+)-([\d.]+) times LSODA's", text).groups()
-    assert (float(lo), float(hi)) == (round(min(ratios), 2), round(max(ratios), 2))
+    quoted = re.findall(r"([\d.]+)-([\d.]+)\s+times LSODA's", text)
+    assert len(quoted) == 2                       # the solver paragraph and the features
+    for lo, hi in quoted:
+        assert (float(lo), float(hi)) == (round(min(ratios), 2), round(max(ratios), 2))
     miss = [r["deviation"]["sync"]["Me"] for r in data["rows"]
             if r["run"] == "SMC-ks100/1" and r["engine"] == "compiled"]
     quoted = re.search(r"misses the sync M_e of SMC-ks100, the loop near\s+its limit, "
