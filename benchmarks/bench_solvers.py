@@ -36,7 +36,6 @@ from pathlib import Path
 
 import erectctl
 from erectctl.simulation import deviation, reference_solution
-from erectctl.simulation import closed_loop as cl
 from erectctl.simulation.closed_loop import COMPILED_RTOL
 
 REPO = Path(__file__).resolve().parents[1]
@@ -125,8 +124,7 @@ def converge(runs):
     print("reference (rtol 1e-10, atol x 1e-2) against rtol 1e-11, atol x 1e-3 [% of M_e]")
     for label, ctrl, case in runs:
         ref = reference_solution(ctrl, case)
-        tight = cl._simulate_compiled(ctrl, case, None, None, None, None, None, 1e-11,
-                                      cl.DT_OUT, True, "cvode", atol_factor=1e-3)
+        tight = reference_solution(ctrl, case, rtol=1e-11, atol_factor=1e-3)
         d = deviation(ref, tight)
         print(f"{label:<14} tracking M_e {100 * d.tracking.Me:.4f} series "
               f"{100 * d.tracking.signal:.4f}; sync M_e {100 * d.sync.Me:.4f} series "
@@ -142,8 +140,7 @@ def marginal():
     print(f"SMC-sync ks = 100 V/m, case 1: reference sync M_e {ref.sync.Me:.4f} mm")
     for rtol in (1e-6, 1e-8, 1e-10):
         for factor in (1.0, 1e-2):
-            run = cl._simulate_compiled(ctrl, 1, None, None, None, None, None, rtol, cl.DT_OUT,
-                                        True, "cvode", atol_factor=factor)
+            run = reference_solution(ctrl, 1, rtol=rtol, atol_factor=factor)
             d = deviation(run, ref)
             print(f"  compiled rtol {rtol:.0e} atol x {factor:g}: sync M_e {run.sync.Me:.4f} mm "
                   f"({100 * d.sync.Me:.2f} % off)", flush=True)

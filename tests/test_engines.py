@@ -111,11 +111,9 @@ def test_reference_is_converged():
     """The reference (CVODE at rtol 1e-10 and a hundredth of the per-state atol) moves
     by less than 0.1 % of M_e when both tolerances shrink tenfold, and its gap to that
     tighter run is a tenth of the default run's (rtol 1e-6): it is the better answer."""
-    from erectctl.simulation.closed_loop import DT_OUT, _simulate_compiled
     ref = reference_solution("RISE-TAS", 2, t_final=16.0)
     default = erectctl.simulate("RISE-TAS", 2, t_final=16.0)
-    tighter = _simulate_compiled("RISE-TAS", 2, None, None, None, None, 16.0, 1e-11, DT_OUT,
-                                 True, "cvode", atol_factor=1e-3)
+    tighter = reference_solution("RISE-TAS", 2, t_final=16.0, rtol=1e-11, atol_factor=1e-3)
     assert ref.engine == "compiled" and ref.ok
     gap = deviation(ref, tighter)
     assert gap.tracking.Me < 1e-3 and gap.sync.Me < 1e-3

@@ -23,8 +23,8 @@ from ..controllers.paper import paper_controller
 from ..controllers.protocol import Controller
 from ..controllers.nominal import resolve_models
 from ..controllers.trajectory import TrajectorySpec, build_trajectory
-from .._validate import check_bool, check_choice, check_duration, check_int, check_step, \
-    check_str
+from .._validate import check_bool, check_choice, check_duration, check_int, check_real, \
+    check_step, check_str
 from ..errors import ParameterError
 from ..model.dynamics import OUTPUT_NAMES, STATE_NAMES
 from ..model.equilibrium import rest_state
@@ -487,7 +487,8 @@ def simulate(controller, case=1, *, engine="compiled", params=None, nominal=None
 
 
 def reference_solution(controller, case=1, *, params=None, nominal=None, gains=None,
-                       centres=None, t_final=None, dt=DT_OUT, disturbance=True):
+                       centres=None, t_final=None, dt=DT_OUT, disturbance=True,
+                       rtol=REFERENCE_RTOL, atol_factor=REFERENCE_ATOL_FACTOR):
     """The run of :func:`erectctl.simulate` at the tolerances of the reference.
 
     The compiled engine (SUNDIALS CVODE) on the fused closed loop at
@@ -500,6 +501,15 @@ def reference_solution(controller, case=1, *, params=None, nominal=None, gains=N
     (``python benchmarks/bench_solvers.py --runs all --converge``;
     tests/test_engines.py checks one run).
 
+    Parameters
+    ----------
+    rtol : float
+        Relative tolerance [-], in [:data:`RTOL_MIN`, :data:`RTOL_MAX`].
+    atol_factor : float
+        Factor on the per-state absolute tolerances [-], in (0, 1].
+    controller, case, params, nominal, gains, centres, t_final, dt, disturbance
+        As :func:`erectctl.simulate`.
+
     Returns
     -------
     SimulationResult
@@ -511,7 +521,8 @@ def reference_solution(controller, case=1, *, params=None, nominal=None, gains=N
         As :func:`erectctl.simulate`.
     """
     case, _, t_final, rtol, dt, disturbance, solver = _check_arguments(
-        controller, case, "compiled", params, nominal, gains, t_final, REFERENCE_RTOL, dt,
+        controller, case, "compiled", params, nominal, gains, t_final, rtol, dt,
         disturbance, None)
+    atol_factor = check_real("atol_factor", atol_factor, lo=0.0, hi=1.0, lo_open=True)
     return _simulate_compiled(controller, case, params, nominal, gains, centres, t_final, rtol,
-                              dt, disturbance, solver, atol_factor=REFERENCE_ATOL_FACTOR)
+                              dt, disturbance, solver, atol_factor=atol_factor)
