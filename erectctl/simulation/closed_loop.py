@@ -3,7 +3,10 @@
 Two engines run the same equations: ``"compiled"`` integrates the fused
 closed loop of :mod:`erectctl.simulation.fused` with SUNDIALS CVODE
 (:mod:`erectctl.simulation.cvode`); ``"control"`` integrates
-:func:`erectctl.closed_loop` with :func:`control.input_output_response`.
+:func:`erectctl.closed_loop` with :func:`control.input_output_response` and
+the solver of :func:`solver_options`.  :func:`reference_solution` is the run
+at tight tolerances both are judged against
+(:func:`erectctl.simulation.reference.deviation`).
 
 Layer: simulation.  Imports the model, controllers and blocks layers.
 """
@@ -24,8 +27,8 @@ from ..controllers.paper import paper_controller
 from ..controllers.protocol import Controller
 from ..controllers.nominal import resolve_models
 from ..controllers.trajectory import Trajectory, TrajectorySpec, build_trajectory
-from .._validate import check_bool, check_choice, check_duration, check_int, check_step, \
-    check_str
+from .._validate import check_bool, check_choice, check_duration, check_int, check_real, \
+    check_step, check_str
 from ..errors import ParameterError
 from ..model.dynamics import OUTPUT_NAMES, STATE_NAMES
 from ..model.equilibrium import rest_state
@@ -36,12 +39,14 @@ from .laws import LoopFunctions, loop_functions
 from .cvode import STATUS_MESSAGES, integrate, rhs_cfunc
 from .limits import (DT_MAX, DT_MIN, T_FINAL_MAX,
                      check_grid, check_parameters, check_rtol)
+from .reference import REFERENCE_ATOL_FACTOR, REFERENCE_RTOL
 from .results import RESULT_SIGNALS, SimulationResult, make_result
 from .sampled import check_sampling, run_sampled
 from .tolerances import atol_for, loop_atol, plant_atol
 
 __all__ = ["simulate", "ENGINES", "DT_OUT", "SETTLE", "SCIPY_METHODS", "closed_loop_problem",
-           "ClosedLoopProblem", "resolve_controller"]
+           "ClosedLoopProblem", "resolve_controller", "solver_options", "CONTROL_METHOD",
+           "CONTROL_RTOL", "COMPILED_RTOL", "reference_solution"]
 
 #: Default sampling interval of the recorded series [s].
 DT_OUT = 5e-3
@@ -54,6 +59,14 @@ SCIPY_METHODS = ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA")
 COMPILED_SOLVERS = ("cvode",)
 #: The hand-written methods the compiled engine had before CVODE replaced them.
 RETIRED_SOLVERS = ("bdf", "dopri5", "rodas4")
+#: Default relative tolerance of the compiled engine [-].
+COMPILED_RTOL = 1e-6
+#: Default :func:`scipy.integrate.solve_ivp` method of the control engine and of
+#: :func:`solver_options`: Radau IIA, order 5, L-stable (chosen by
+#: benchmarks/bench_solvers.py; see :func:`solver_options`).
+CONTROL_METHOD = "Radau"
+#: Default relative tolerance of the control engine and of :func:`solver_options` [-].
+CONTROL_RTOL = 1e-6
 
 
 def _check_case(case):
@@ -74,9 +87,11 @@ def _check_arguments(controller, case, engine, params, nominal, gains, t_final, 
     dt = check_step("dt", dt, DT_MIN, DT_MAX)
     if t_final is not None:
         check_grid(t_final, dt)
-    rtol = check_rtol(rtol)
     disturbance = check_bool("disturbance", disturbance)
     check_str("solver", solver, allow_none=True)
+    if rtol is None:
+        rtol = COMPILED_RTOL if engine == "compiled" else CONTROL_RTOL
+    rtol = check_rtol(rtol)
     if engine == "compiled":
         solver = "cvode" if solver is None else solver
         if solver in RETIRED_SOLVERS:
@@ -88,7 +103,7 @@ def _check_arguments(controller, case, engine, params, nominal, gains, t_final, 
                                  f"({', '.join(COMPILED_SOLVERS)}); scipy's methods go with "
                                  f"engine='control'")
     else:
-        solver = "LSODA" if solver is None else solver
+        solver = CONTROL_METHOD if solver is None else solver
         if solver not in SCIPY_METHODS:
             raise ParameterError(f"solver = {solver!r} is not a method of the control engine "
                                  f"({', '.join(SCIPY_METHODS)})")
@@ -211,14 +226,15 @@ def _signals(series, ctrl, t):
 
 
 def _simulate_compiled(controller, case, params, nominal, gains, centres, t_final, rtol, dt,
-                       disturbance, solver):
+                       disturbance, solver, atol_factor=1.0):
     prob = closed_loop_problem(controller, case, params=params, nominal=nominal, gains=gains,
                                centres=centres, disturbance=disturbance)
     x0, p, names, traj, ctrl = prob.x0, prob.p, prob.names, prob.traj, prob.controller
     t = _grid(traj, t_final, dt)
     rhs_cfunc(prob.functions.rhs)        # compile (or load) before the clock starts
     start = time.perf_counter()
-    res = integrate(prob.functions.rhs, x0, p, t, rtol=rtol, atol=loop_atol(ctrl))
+    res = integrate(prob.functions.rhs, x0, p, t, rtol=rtol,
+                    atol=atol_factor * loop_atol(ctrl))
     wall = time.perf_counter() - start
     X, failure = res.x, None
     if not res.success:
@@ -265,6 +281,74 @@ def _simulate_sampled(controller, case, params, nominal, gains, centres, t_final
                        theta_end=traj.spec.theta_end, failure=failure)
 
 
+def solver_options(sys, controller=None, *, method=None, rtol=None):
+    """The solver arguments of :func:`control.input_output_response` for an erectctl system.
+
+    Pass them on: ``control.input_output_response(sys, T, U, x0,
+    **solver_options(sys, ctrl))``.  Without them python-control integrates
+    with scipy's default RK45, an explicit method whose step the stiff
+    pressure and contact modes limit, with one absolute tolerance for states
+    eleven decades apart.
+
+    The default is scipy's Radau (implicit Runge-Kutta, order 5, L-stable)
+    at rtol 1e-6 with the per-state absolute tolerances of the compiled
+    engine.  Judged against :func:`reference_solution` on whole runs
+    (``python benchmarks/bench_solvers.py``, the README's solver table), it
+    is the most accurate of LSODA, BDF and Radau at rtol 1e-6 and 1e-8 on
+    every run measured, and the only one that follows the oscillating
+    synchronisation error of a user's sliding-mode controller with a sync
+    term (examples/sliding_mode_sync.py) sample by sample.  LSODA (when it
+    switches to BDF) and BDF use variable-order BDF, which is not A-stable
+    above order 2 and distorts lightly damped oscillations: the likely
+    reason they do worse there.  Its wall time is of the order of LSODA's
+    (the table gives both).  tests/test_engines.py checks that these
+    defaults keep tracking and sync M_e within 2 % of the reference's.
+
+    Parameters
+    ----------
+    sys : control.InputOutputSystem
+        :func:`erectctl.closed_loop` or :func:`erectctl.plant` (states
+        labelled ``plant_<name>``/``ctrl_<name>`` or by their bare names).
+    controller : str or Controller, optional
+        The loop's controller (its states' absolute tolerances); needed when
+        ``sys`` has controller states.  A name builds the paper's
+        controller with its default gains.
+    method : str, optional
+        A :func:`scipy.integrate.solve_ivp` method (:data:`SCIPY_METHODS`);
+        default :data:`CONTROL_METHOD`.
+    rtol : float, optional
+        Relative tolerance [-], default :data:`CONTROL_RTOL`.
+
+    Returns
+    -------
+    dict
+        ``solve_ivp_method`` and ``solve_ivp_kwargs`` (``rtol`` and the
+        per-state ``atol`` of :mod:`erectctl.simulation.tolerances`).
+
+    Raises
+    ------
+    ParameterError
+        For an unknown method, an ``rtol`` out of bounds, or a system with
+        controller states and no ``controller``.
+    """
+    method = CONTROL_METHOD if method is None else method
+    check_str("method", method)
+    if method not in SCIPY_METHODS:
+        raise ParameterError(f"method = {method!r} is not a solve_ivp method "
+                             f"({', '.join(SCIPY_METHODS)})")
+    rtol = check_rtol(CONTROL_RTOL if rtol is None else rtol)
+    labels = list(sys.state_labels)
+    has_ctrl = any(name.startswith("ctrl_") for name in labels)
+    if controller is None:
+        if has_ctrl:
+            raise ParameterError(f"system {sys.name!r} has controller states; pass its "
+                                 f"controller (a name or a Controller) for their tolerances")
+        atol = atol_for(labels)
+    else:
+        atol = atol_for(labels, resolve_controller(controller))
+    return {"solve_ivp_method": method, "solve_ivp_kwargs": {"rtol": rtol, "atol": atol}}
+
+
 def _count_rhs_calls(sys):
     """Count the right-hand-side evaluations of ``sys``: a one-element list, updated.
 
@@ -296,8 +380,8 @@ def _simulate_control(controller, case, params, nominal, gains, centres, t_final
     calls = _count_rhs_calls(sys)
     start = time.perf_counter()
     resp = control.input_output_response(
-        sys, t, 0, x0, solve_ivp_method=solver, ignore_errors=True,
-        solve_ivp_kwargs={"rtol": rtol, "atol": atol_for(sys.state_labels, ctrl)})
+        sys, t, 0, x0, ignore_errors=True,
+        **solver_options(sys, ctrl, method=solver, rtol=rtol))
     wall = time.perf_counter() - start
     failure = None
     if not resp.success:
@@ -319,7 +403,7 @@ def simulate(controller: str | Controller, case: int = 1, *, engine: str = "comp
              params: Parameters | None = None, nominal: Parameters | None = None,
              gains: Gains | PIDGains | GainSet | Mapping[str, object] | None = None,
              centres: RBFNetwork | ArrayLike | None = None, t_final: float | None = None,
-             rtol: float = 1e-6, dt: float = DT_OUT, disturbance: bool = True,
+             rtol: float | None = None, dt: float = DT_OUT, disturbance: bool = True,
              solver: str | None = None, sample_time: float | None = None, delay: float = 0.0,
              sensors: Sensors | None = None) -> SimulationResult:
     """Simulate one controller on one erection case of Section 4.
@@ -335,8 +419,10 @@ def simulate(controller: str | Controller, case: int = 1, *, engine: str = "comp
         ``"compiled"``: the fused closed loop (:mod:`erectctl.simulation.fused`)
         integrated by SUNDIALS CVODE (:mod:`erectctl.simulation.cvode`);
         ``"control"``: :func:`control.input_output_response` on
-        :func:`erectctl.closed_loop` with a scipy solver.  Both use the same
-        equation functions, ``rtol`` and per-state ``atol``.
+        :func:`erectctl.closed_loop` with a scipy solver
+        (:func:`solver_options`).  Both use the same equation functions and
+        per-state ``atol``; both are judged against
+        :func:`reference_solution` by tests/test_engines.py.
     params : Parameters, optional
         True plant.
     nominal : Parameters, optional
@@ -349,8 +435,10 @@ def simulate(controller: str | Controller, case: int = 1, *, engine: str = "comp
     t_final : float, optional
         Horizon [s], in (0, :data:`T_FINAL_MAX`]; default: end of the
         reference plus :data:`SETTLE`.
-    rtol : float
-        Relative tolerance, in [:data:`RTOL_MIN`, :data:`RTOL_MAX`].
+    rtol : float, optional
+        Relative tolerance, in [:data:`RTOL_MIN`, :data:`RTOL_MAX`]; default
+        :data:`COMPILED_RTOL` on the compiled engine and :data:`CONTROL_RTOL`
+        on the control engine.
     dt : float
         Sampling interval of the series and of the metrics [s], in
         [:data:`DT_MIN`, :data:`DT_MAX`], at most :data:`N_SAMPLES_MAX` samples.
@@ -361,8 +449,11 @@ def simulate(controller: str | Controller, case: int = 1, *, engine: str = "comp
         SUNDIALS CVODE, variable-order BDF with dense LU and its
         difference-quotient Jacobian; the retired ``"bdf"``, ``"dopri5"`` and
         ``"rodas4"`` raise :class:`~erectctl.ParameterError`); control engine: a
-        :func:`scipy.integrate.solve_ivp` method, default ``"LSODA"``
-        (stiff-capable, switching between Adams and BDF).
+        :func:`scipy.integrate.solve_ivp` method, default
+        :data:`CONTROL_METHOD` (``"Radau"``, chosen against
+        :func:`reference_solution`, see :func:`solver_options`, which gives
+        a block-path user the same arguments for
+        :func:`control.input_output_response`).
     sample_time : float, optional
         T [s]: run the controller as a digital one, sampling its measurements
         and updating its commands every T with a zero-order hold, the plant
@@ -406,3 +497,44 @@ def simulate(controller: str | Controller, case: int = 1, *, engine: str = "comp
     return run(controller, case, params, nominal, gains, centres, t_final, rtol, dt,
                disturbance, solver)
 
+
+def reference_solution(controller, case=1, *, params=None, nominal=None, gains=None,
+                       centres=None, t_final=None, dt=DT_OUT, disturbance=True,
+                       rtol=REFERENCE_RTOL, atol_factor=REFERENCE_ATOL_FACTOR):
+    """The run of :func:`erectctl.simulate` at the tolerances of the reference.
+
+    The compiled engine (SUNDIALS CVODE) on the fused closed loop at
+    ``rtol`` = :data:`~erectctl.simulation.reference.REFERENCE_RTOL` (1e-10)
+    and the per-state absolute tolerances times
+    :data:`~erectctl.simulation.reference.REFERENCE_ATOL_FACTOR` (1e-2); the
+    arguments are those of :func:`erectctl.simulate`.  Tightening both by a further factor of 10
+    moves no tracking or sync M_e of the eight paper runs and of the
+    examples' user controllers by more than 0.1 % of itself
+    (``python benchmarks/bench_solvers.py --runs all --converge``;
+    tests/test_engines.py checks one run).
+
+    Parameters
+    ----------
+    rtol : float
+        Relative tolerance [-], in [:data:`RTOL_MIN`, :data:`RTOL_MAX`].
+    atol_factor : float
+        Factor on the per-state absolute tolerances [-], in (0, 1].
+    controller, case, params, nominal, gains, centres, t_final, dt, disturbance
+        As :func:`erectctl.simulate`.
+
+    Returns
+    -------
+    SimulationResult
+        ``engine`` is ``"compiled"``.
+
+    Raises
+    ------
+    ParameterError
+        As :func:`erectctl.simulate`.
+    """
+    case, _, t_final, rtol, dt, disturbance, solver = _check_arguments(
+        controller, case, "compiled", params, nominal, gains, t_final, rtol, dt,
+        disturbance, None)
+    atol_factor = check_real("atol_factor", atol_factor, lo=0.0, hi=1.0, lo_open=True)
+    return _simulate_compiled(controller, case, params, nominal, gains, centres, t_final, rtol,
+                              dt, disturbance, solver, atol_factor=atol_factor)
