@@ -14,11 +14,15 @@ Layer: simulation.  Imports the model, controllers and blocks layers.
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._lazy import control
+if TYPE_CHECKING:
+    import control
+else:
+    from .._lazy import control
 from ..blocks import closed_loop, closed_loop_initial_state
 from ..controllers.gainfile import GainSet
 from ..controllers.gains import Gains, PIDGains, check_controller
@@ -281,7 +285,8 @@ def _simulate_sampled(controller, case, params, nominal, gains, centres, t_final
                        theta_end=traj.spec.theta_end, failure=failure)
 
 
-def solver_options(sys, controller=None, *, method=None, rtol=None):
+def solver_options(sys: "control.InputOutputSystem", controller: Controller | None = None, *,
+                   method: str | None = None, rtol: float | None = None) -> dict[str, Any]:
     """The solver arguments of :func:`control.input_output_response` for an erectctl system.
 
     Pass them on: ``control.input_output_response(sys, T, U, x0,
@@ -498,9 +503,13 @@ def simulate(controller: str | Controller, case: int = 1, *, engine: str = "comp
                disturbance, solver)
 
 
-def reference_solution(controller, case=1, *, params=None, nominal=None, gains=None,
-                       centres=None, t_final=None, dt=DT_OUT, disturbance=True,
-                       rtol=REFERENCE_RTOL, atol_factor=REFERENCE_ATOL_FACTOR):
+def reference_solution(controller: str | Controller, case: int = 1, *,
+                       params: Parameters | None = None, nominal: Parameters | None = None,
+                       gains: Gains | PIDGains | GainSet | Mapping[str, object] | None = None,
+                       centres: RBFNetwork | ArrayLike | None = None,
+                       t_final: float | None = None, dt: float = DT_OUT,
+                       disturbance: bool = True, rtol: float = REFERENCE_RTOL,
+                       atol_factor: float = REFERENCE_ATOL_FACTOR) -> SimulationResult:
     """The run of :func:`erectctl.simulate` at the tolerances of the reference.
 
     The compiled engine (SUNDIALS CVODE) on the fused closed loop at

@@ -54,11 +54,11 @@ class ErrorDeviation:
     signal: float
 
     @property
-    def worst(self):
+    def worst(self) -> float:
         """The largest of the four [-]."""
         return max(self.Me, self.mu, self.sigma, self.signal)
 
-    def as_dict(self):
+    def as_dict(self) -> dict[str, float]:
         return {"Me": self.Me, "mu": self.mu, "sigma": self.sigma, "signal": self.signal}
 
 
@@ -76,15 +76,15 @@ class Deviation:
     sync: ErrorDeviation
 
     @property
-    def worst(self):
+    def worst(self) -> float:
         """The largest relative deviation of both errors [-]."""
         return max(self.tracking.worst, self.sync.worst)
 
-    def as_dict(self):
+    def as_dict(self) -> dict[str, dict[str, float]]:
         return {"tracking": self.tracking.as_dict(), "sync": self.sync.as_dict()}
 
 
-def deviation(result, reference):
+def deviation(result: SimulationResult, reference: SimulationResult) -> "Deviation":
     """Judge ``result`` against ``reference``, the reference solution of the same run.
 
     ``reference`` is :func:`~.closed_loop.reference_solution` of the run.
