@@ -44,7 +44,7 @@ def test_signal_names(plant):
     assert plant.input_labels == ["u1", "u2", "d"]
     assert plant.ninputs == 3
     assert plant.state_labels == list(dyn.STATE_NAMES)
-    assert plant.nstates == dyn.N_STATES == 22   # 6 load/twist + 8 per cylinder
+    assert plant.nstates == dyn.N_STATES == 24   # 6 load/twist + 8 per cylinder + 2 charge
     for name in REQUIRED_OUTPUTS:
         assert name in plant.output_labels, name
     assert plant.output_labels == list(dyn.OUTPUT_NAMES)
@@ -202,11 +202,12 @@ def test_linearization_at_a_hold(plant):
         x[o + 2] = (F * share + cyl.A1F * x[o + 3]) / cyl.A1Z
         sleeve = (cyl.A1Z - cyl.A2Z) * x[o + 2] - (cyl.A1F - cyl.A2F) * x[o + 3]
         x[o] = xp + (sleeve / p.collision.K_a) ** (1 / p.collision.n)
+    x[[dyn.charge_offset(0), dyn.charge_offset(1)]] = p.fluid.P_charge
     lin = control.linearize(plant, x, [0.0, 0.0, 0.0])
     # (1e-6 Pa steps on ~MPa pressures: ~1e-3 rounding, hence the loose rel below)
     A, B, C, D = lin.A, lin.B, lin.C, lin.D
-    assert A.shape == (22, 22) and B.shape == (22, 3)
-    assert C.shape == (plant.noutputs, 22)
+    assert A.shape == (24, 24) and B.shape == (24, 3)
+    assert C.shape == (plant.noutputs, 24)
     assert np.all(D == 0.0)                      # no feedthrough
     assert A[1, O1 + 2] == pytest.approx(tau * cyl.A2Z / p.load.J, rel=1e-2)
     assert A[1, O2 + 2] == pytest.approx(tau * cyl.A2Z / p.load.J, rel=1e-2)

@@ -88,6 +88,7 @@ def hold_state(params, theta):
         else:        # the seated second stage holds it back: q = xp - s = -penetration
             s = xp + (sleeve / col.K_a) ** (1.0 / col.n)
         x[o + S], x[o + PZ], x[o + PF] = s, Pz, Pc
+        x[dyn.charge_offset(k)] = Pc          # the charge circuits at P_charge
     return x
 
 
@@ -110,12 +111,13 @@ def perturbed(x, **values):
 def test_state_names():
     per_cyl = ("s", "s_dot", "P_Z", "P_F", "v0_base", "v0_stage", "v0_seat", "v0_end")
     expected = ("theta", "theta_dot", "omega1", "omega1_dot", "omega2", "omega2_dot") + tuple(
-        f"{n}{k}" for k in (1, 2) for n in per_cyl)
+        f"{n}{k}" for k in (1, 2) for n in per_cyl) + ("P_c1", "P_c2")
     assert dyn.STATE_NAMES == expected
-    assert dyn.N_STATES == len(expected) == 22
+    assert dyn.N_STATES == len(expected) == 24
+    assert (dyn.charge_offset(0), dyn.charge_offset(1)) == (idx("P_c1"), idx("P_c2"))
     assert (O1, O2) == (idx("s1"), idx("s2"))
     assert dyn.INPUT_NAMES == ("u1", "u2", "d")
-    assert dyn.plant_rhs(0.0, erectctl.rest_state(), 0.0, 0.0, 0.0, DEFAULT.packed()).shape == (22,)
+    assert dyn.plant_rhs(0.0, erectctl.rest_state(), 0.0, 0.0, 0.0, DEFAULT.packed()).shape == (24,)
 
 
 # -- energy ------------------------------------------------------------------------------
@@ -440,7 +442,10 @@ def test_find_operating_point_hold(deg):
     for o in (O1, O2):
         assert abs(dx[o + SD]) < 1e-3
         assert abs(dx[o + PZ]) < 1.0 and abs(dx[o + PF]) < 1.0     # Pa/s
-    others = [i for i in range(dyn.N_STATES) if i not in derivs and i != idx("omega2_dot")]
+    charge = [idx("P_c1"), idx("P_c2")]
+    assert np.all(np.abs(dx[charge]) < 1.0)     # Pa/s: the relief passes the charge flow
+    others = [i for i in range(dyn.N_STATES)
+              if i not in derivs and i != idx("omega2_dot") and i not in charge]
     assert np.all(dx[others] == 0.0)   # positions and impact memories at rest
     # it is the hold built by hand from the force balance
     for o in (O1, O2):

@@ -20,7 +20,7 @@ from erectctl.model.collision import hysteresis_coefficient
 #: Prefix of the module constants for each group.
 PREFIX = {"MECH": "mechanism", "LOAD": "load", "CYL": "cylinder", "PUMP": "pump",
           "FLUID": "fluid", "COL": "collision", "TW": "twist", "DIST": "disturbance",
-          "FAULT": "faults"}
+          "FAULT": "faults", "CHG": "charge"}
 
 DEFAULT = Parameters()
 
@@ -93,6 +93,9 @@ def _distinct_parameters():
                "K_w1": 2.01e7, "K_w2": 3.01e7, "c_w1": 2.51e4, "c_w2": 3.11e4},
         disturbance={"amplitude": 5.01e4, "omega": 1.01},
         faults={"leak1": 1.5, "leak2": 2.5, "pump1": 0.9, "pump2": 0.8},
+        charge={"supply": "unlimited", "displacement": 2.8e-5, "speed": 3001.0,
+                "G_relief": 1.1e-8, "volume": 1.1e-3, "acc_volume": 1e-2,
+                "acc_precharge": 7.1e5, "acc_exponent": 1.3},
     )
 
 
@@ -107,6 +110,8 @@ def test_pack_puts_each_value_at_its_index(params):
             expected = hysteresis_coefficient(grp.C_r, grp.n, grp.law)
         elif name == "circuit":
             expected = layout.CIRCUIT_CODES[grp.circuit]
+        elif name == "supply":
+            expected = layout.SUPPLY_CODES[grp.supply]
         else:
             expected = getattr(grp, name)
         assert v[i] == expected, (group, name)

@@ -39,6 +39,8 @@ POSITIVE = [
     ("collision", f) for f in ("K_a", "K_b", "v0_min", "tau_v0", "eps_d")
 ] + [
     ("twist", f) for f in ("l1", "l2", "l", "J1", "J2", "K_w1", "K_w2")
+] + [
+    ("charge", f) for f in ("displacement", "speed", "G_relief", "volume", "acc_precharge")
 ]
 
 #: Dissipation / leakage / valve / disturbance coefficients: zero allowed.
@@ -52,6 +54,7 @@ NONNEGATIVE = [
     ("twist", "c_w1"), ("twist", "c_w2"),
     ("disturbance", "amplitude"), ("disturbance", "omega"),
     ("faults", "leak1"), ("faults", "leak2"),       # 0 = a leak-free cylinder
+    ("charge", "acc_volume"),                       # 0 = no accumulator
 ]
 
 #: Bounded angles and dimensionless numbers: (group, field, range text, bad values).
@@ -65,6 +68,7 @@ BOUNDED = [
     ("fluid", "replenish", "[0, 1]", [-0.01, 1.01]),
     ("faults", "pump1", "[0, 1]", [-0.01, 1.01]),   # 0 = a stuck pump
     ("faults", "pump2", "[0, 1]", [-0.01, 1.01]),
+    ("charge", "acc_exponent", "[1, 1.66667]", [0.99, 1.7, 0.0]),
 ]
 
 NON_FINITE = [math.nan, math.inf, -math.inf, np.float64(math.nan)]
@@ -95,7 +99,7 @@ def test_field_lists_cover_every_numeric_field():
     listed = set(POSITIVE) | set(NONNEGATIVE) | {(g, f) for g, f, _r, _b in BOUNDED}
     assert len(POSITIVE) + len(NONNEGATIVE) == len(set(POSITIVE) | set(NONNEGATIVE))
     numeric = [(g, f.name) for g in DEFAULT.as_dict()
-               for f in dataclasses.fields(getattr(DEFAULT, g)) if f.name not in ("law", "circuit")]
+               for f in dataclasses.fields(getattr(DEFAULT, g)) if f.name not in ("law", "circuit", "supply")]
     assert sorted(listed) == sorted(numeric)
 
 

@@ -15,12 +15,18 @@ then checks
 
 Sources: the main pumps (hydraulic power (h(P_Z) - h(P_F)) Q_disp, with
 h(P) = beta expm1(P/beta) the power per unit flow of :func:`oil_potential
-<erectctl.model.hydraulics.oil_potential>`), the charge circuit
-(h(P_charge) times the net flow it gives the lines: the charge pump minus
-the charge relief), the tank (make-up in minus relief out, at h(P_min)) and
-the disturbance (-d theta_dot).  Their negative parts are energy the sources
-take back: the pump motoring (regenerated to the shaft), the charge relief
-passing drained oil to tank, the disturbance doing negative work.
+<erectctl.model.hydraulics.oil_potential>`), the charge pumps of the limited
+supply (charge.supply = "limited": (h(P_c) - h(P_min)) Q_charge_pump, the
+input power of each charge pump, lossless), the charge supply of the
+unlimited idealisation (h(P_charge) times the net flow it gives the lines;
+negative into its implicit relief), the tank (make-up and charge-pump
+suction in, relief flows out, at h(P_min)) and the disturbance
+(-d theta_dot).  Their negative parts are energy the sources take back: the
+pump motoring (regenerated to the shaft), the unlimited charge supply taking
+drained oil, the disturbance doing negative work.  The limited supply's
+charge relief (-(h(P_c) - h(P_min)) Q_relief) is a passive element, and its
+charge circuits (node oil and accumulator gas) a stored energy
+(``charge_circuit``).
 
 Layer: analysis.  Imports the model layer and :mod:`erectctl.figures`.
 """
@@ -38,8 +44,8 @@ __all__ = ["PowerBalance", "power_balance", "power_series", "SOURCES", "PASSIVE"
            "ROUNDING", "ENERGY_GROUPS", "plot_power_balance"]
 
 #: Elements that may supply energy.
-SOURCES = ("pump1", "pump2", "charge_supply1", "charge_supply2", "tank1", "tank2",
-           "disturbance")
+SOURCES = ("pump1", "pump2", "charge_supply1", "charge_supply2", "charge_pump1",
+           "charge_pump2", "tank1", "tank2", "disturbance")
 #: The ideal three-way valve of Eq. 15 (fluid.circuit = "ideal"), audited as a
 #: valve from the charge circuit: it is a flow source and is not passive.
 NOT_PASSIVE = ("ideal_valve1", "ideal_valve2")
@@ -52,12 +58,12 @@ ROUNDING = 1e-9
 #: Groups of elements of the energy-flow figure and of :meth:`PowerBalance.grouped`.
 ENERGY_GROUPS = {
     "main pumps": ("pump1", "pump2"),
-    "charge circuit": ("charge_supply1", "charge_supply2"),
+    "charge circuit": ("charge_supply1", "charge_supply2", "charge_pump1", "charge_pump2"),
     "disturbance": ("disturbance",),
     "ideal valve (Eq. 15)": NOT_PASSIVE,
-    "valves (checks, shuttle, relief, make-up) and tank": (
+    "valves (checks, shuttle, reliefs, make-up) and tank": (
         "charge_check1", "charge_check2", "shuttle1", "shuttle2", "relief1", "relief2",
-        "makeup1", "makeup2", "tank1", "tank2"),
+        "makeup1", "makeup2", "tank1", "tank2", "charge_relief1", "charge_relief2"),
     "leakage (pump, cylinder)": ("pump_leak1", "pump_leak2", "cyl_leak1", "cyl_leak2"),
     "seal friction": ("seal1", "seal2"),
     "load friction": ("load_friction",),
@@ -71,7 +77,7 @@ def power_series(X, U1, U2, D, p):
 
     Parameters
     ----------
-    X : ndarray (n, >= 22)
+    X : ndarray (n, >= 24)
         Plant states first (the controller states after them are ignored).
     U1, U2 : ndarray (n,)
         Pump commands [V] (the plant saturates them).

@@ -19,7 +19,7 @@ from .._lazy import control   # the analysis layer imports python-control
 from ..blocks import plant as plant_block
 from ..errors import OperatingPointError
 from ..model.dynamics import (INPUT_NAMES, N_STATES, OUTPUT_NAMES, STATE_NAMES,
-                              cylinder_offset,
+                              charge_offset, cylinder_offset,
                               plant_outputs, plant_rhs)
 from ..model.kinematics import cylinder_extension, lever_arm
 from ..model.parameters import resolve_parameters
@@ -43,7 +43,7 @@ STATE_SCALE = {
     "theta": 1e-3, "theta_dot": 1e-3,                  # [rad], [rad/s]
     "omega": 1e-4, "omega_dot": 1e-3,                  # [rad], [rad/s]
     "s": 1e-3, "s_dot": 1e-3,                          # [m], [m/s]
-    "P_Z": 1e7, "P_F": 1e7,                            # [Pa]
+    "P_Z": 1e7, "P_F": 1e7, "P_c": 1e6,                # [Pa]
     "v0_base": 0.1, "v0_stage": 0.1, "v0_seat": 0.1, "v0_end": 0.1,   # [m/s]
     "rise_integral": 1.0,                              # [rad/s^2]
     "W": 1.0,                                          # [rad/s^2]
@@ -247,6 +247,7 @@ def _static_hold(theta0, params):
         delta = (max(sleeve, 0.0) / K) ** (1.0 / col.n)
         x[o] = xp + delta if stage == 1 else cyl.stroke1 + delta
         x[o + 2], x[o + 3] = PZ, fl.P_charge
+        x[charge_offset(k)] = fl.P_charge
         u[k] = (fl.C_t + params.pump.C_p) * (PZ - fl.P_charge) / gain
         pz.append(PZ)
     return x, u, stage, np.array(forces), np.array(pz)
@@ -279,6 +280,7 @@ def _rate_scales(x, params):
         scale[o + 2] = fl.beta_e * q1v / VZ
         scale[o + 3] = fl.beta_e * q1v / VF
         scale[o + 4:o + 8] = col.v0_min / col.tau_v0
+        scale[charge_offset(k)] = fl.beta_e * q1v / params.charge.volume
     return scale
 
 

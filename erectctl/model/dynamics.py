@@ -1,6 +1,6 @@
 """Equations of motion of the whole plant (paper Eqs. 3, 5, 9, 12-18), written once.
 
-State vector (22 entries, names in :data:`STATE_NAMES`):
+State vector (24 entries, names in :data:`STATE_NAMES`):
 
 ===== ============== =========================================================
  0    theta           erection angle [rad]
@@ -15,7 +15,12 @@ State vector (22 entries, names in :data:`STATE_NAMES`):
 11+8k v0_stage        ... first stage on its extended stop (the stage change) [m/s]
 12+8k v0_seat         ... second stage on its seat in the first stage [m/s]
 13+8k v0_end          ... second stage on its extended stop (in position) [m/s]
+22+k  P_c             pressure (absolute) of cylinder k+1's charge circuit [Pa]
 ===== ============== =========================================================
+
+The charge pressures P_c1, P_c2 are states of the limited supply
+(charge.supply = "limited"); with the "unlimited" idealisation their rates are
+zero and the circuit uses fluid.P_charge instead.
 
 Each cylinder k has its own extension x_pk = x_p(theta) -/+ l_k xi with the
 twist xi = omega1 cos(psi) + omega2 sin(psi) (Eq. 7 projected on the thrust
@@ -31,8 +36,10 @@ import numpy as np
 from . import packing as L
 from .._jit import njit
 from .collision import contact_energy, contact_force, impact_memory_rate
-from .hydraulics import (chamber_volumes, charge_flows, displaced_flows, fluid_energy,
-                         oil_potential, pressure_rates, pump_displacement_flow,
+from .hydraulics import (accumulator_energy, accumulator_volume, chamber_volumes,
+                         charge_flows, charge_pressure_rate, charge_pump_flow,
+                         charge_relief_crack, charge_relief_flow, displaced_flows,
+                         fluid_energy, oil_potential, pressure_rates, pump_displacement_flow,
                          replenish_flows, tank_flows)
 from .kinematics import extension_and_lever_arm
 from .smoothing import smooth_sign
@@ -40,13 +47,14 @@ from .smoothing import smooth_sign
 __all__ = ["STATE_NAMES", "OUTPUT_NAMES", "INPUT_NAMES", "N_STATES", "N_OUTPUTS",
            "plant_rhs", "plant_rhs_at", "plant_outputs", "plant_outputs_at", "plant_energy",
            "cylinder_kinematics",
-           "gravity_moment", "cylinder_offset", "cylinder_flows", "plant_powers",
+           "gravity_moment", "cylinder_offset", "charge_offset", "charge_pressure",
+           "charge_node_energy", "cylinder_flows", "plant_powers",
            "plant_storage_rates", "POWER_NAMES", "STORAGE_NAMES", "N_POWERS", "N_STORAGE"]
 
 INPUT_NAMES = ("u1", "u2", "d")
 _CYL_STATES = ("s", "s_dot", "P_Z", "P_F", "v0_base", "v0_stage", "v0_seat", "v0_end")
 STATE_NAMES = ("theta", "theta_dot", "omega1", "omega1_dot", "omega2", "omega2_dot") + tuple(
-    f"{name}{k}" for k in (1, 2) for name in _CYL_STATES)
+    f"{name}{k}" for k in (1, 2) for name in _CYL_STATES) + ("P_c1", "P_c2")
 OUTPUT_NAMES = ("theta", "theta_dot", "xp1", "xp2", "xp1_dot", "xp2_dot",
                 "P_Z1", "P_F1", "P_Z2", "P_F2", "F1", "F2", "sync_error", "twist",
                 "internal_moment", "s1", "s2", "F_N1", "F_N2")
@@ -56,12 +64,51 @@ N_OUTPUTS = len(OUTPUT_NAMES)
 #: Index of the first state of cylinder k (k = 0, 1).
 _CYL0 = 6
 _NCYL = 8
+#: Index of the charge pressure of cylinder 1 (cylinder 2's follows it).
+_CHG0 = _CYL0 + 2 * _NCYL
 
 
 @njit
 def cylinder_offset(k):
     """Index in the state vector of the first state of cylinder k (0 or 1)."""
     return _CYL0 + _NCYL * k
+
+
+@njit
+def charge_offset(k):
+    """Index in the state vector of the charge pressure P_c of cylinder k (0 or 1)."""
+    return _CHG0 + k
+
+
+@njit
+def charge_pressure(k, x, p):
+    """Pressure [Pa] of cylinder k's charge circuit that the valves see.
+
+    The state P_c of the limited supply, or fluid.P_charge with the
+    "unlimited" idealisation (charge.supply).
+    """
+    if p[L.CHG_supply] == L.SUPPLY_UNLIMITED:
+        return p[L.FLUID_P_charge]
+    return x[_CHG0 + k]
+
+
+@njit
+def _charge_relief_crack(p):
+    """Opening pressure [Pa] of the charge relief (:func:`charge_relief_crack`)."""
+    return charge_relief_crack(charge_pump_flow(p[L.CHG_displacement], p[L.CHG_speed]),
+                               p[L.CHG_G_relief], p[L.FLUID_P_charge], p[L.FLUID_P_min],
+                               p[L.FLUID_eps_p])
+
+
+@njit
+def charge_node_energy(Pc, p):
+    """Energy stored in one charge circuit at pressure ``Pc`` [J]: its oil
+    (node volume plus the accumulator's oil) and the accumulator's gas."""
+    V0, P0, n, w = (p[L.CHG_acc_volume], p[L.CHG_acc_precharge], p[L.CHG_acc_exponent],
+                    p[L.FLUID_eps_p])
+    va = accumulator_volume(Pc, V0, P0, n, w)[0]
+    return (fluid_energy(Pc, p[L.CHG_volume] + va, p[L.FLUID_beta_e])
+            + accumulator_energy(Pc, V0, P0, n, w))
 
 
 @njit
@@ -129,19 +176,23 @@ def _seal_friction(k, xp_dot, p):
 #: volumes [m^3]).
 F_PUMP, F_PUMP_LEAK, F_LEAK, F_CHK_Z, F_CHK_F, F_SH_Z, F_SH_F = 0, 1, 2, 3, 4, 5, 6
 F_REL_Z, F_REL_F, F_MK_Z, F_MK_F, F_QC1, F_QC2, F_QD_Z, F_QD_F, F_VZ, F_VF = range(7, 17)
-N_FLOWS = 17
+F_CPUMP, F_CRELIEF = 17, 18
+N_FLOWS = 19
 
 
 @njit
-def cylinder_flows(k, s, q, s_dot, q_dot, xp_dot, PZ, PF, u, p):
+def cylinder_flows(k, s, q, s_dot, q_dot, xp_dot, PZ, PF, Pc, u, p):
     """Every flow of cylinder ``k``'s circuit (0 or 1), from the element functions [m^3/s].
 
+    ``Pc`` is the pressure of its charge circuit (:func:`charge_pressure`).
     Returns an array indexed by the ``F_*`` constants: pump displacement flow
     (F to Z), pump leakage and cylinder leakage (Z to F), charge checks and
-    shuttle (into Z, F), reliefs (out of Z, F), anti-cavitation checks (into
-    Z, F), the ideal valve's Q_c1, Q_c2 (Eq. 15, zero in the charged
-    circuit), the displaced flows A s_dot (into Z, out of F) and the chamber
-    volumes V_Z, V_F [m^3].  :func:`_cylinder` and :func:`plant_powers` both
+    shuttle (into Z, F, from the charge circuit), reliefs (out of Z, F),
+    anti-cavitation checks (into Z, F), the ideal valve's Q_c1, Q_c2 (Eq. 15,
+    zero in the charged circuit), the displaced flows A s_dot (into Z, out of
+    F), the chamber volumes V_Z, V_F [m^3], the charge pump's flow (tank to
+    the charge circuit) and the charge relief's (charge circuit to tank),
+    both zero with the unlimited supply.  :func:`_cylinder` and :func:`plant_powers` both
     read it, so the power audit uses the very flows the pressures integrate.
     """
     A1Z, A1F, A2Z, A2F = p[L.CYL_A1Z], p[L.CYL_A1F], p[L.CYL_A2Z], p[L.CYL_A2F]
@@ -158,8 +209,14 @@ def cylinder_flows(k, s, q, s_dot, q_dot, xp_dot, PZ, PF, u, p):
     f[F_PUMP_LEAK] = p[L.PUMP_C_p] * dP
     f[F_LEAK] = p[L.FLUID_C_t] * p[L.FAULT_leak1 + k] * dP
     f[F_CHK_Z], f[F_CHK_F], f[F_SH_Z], f[F_SH_F] = charge_flows(
-        PZ, PF, p[L.FLUID_P_charge], p[L.FLUID_G_charge], p[L.FLUID_G_shuttle],
+        PZ, PF, Pc, p[L.FLUID_G_charge], p[L.FLUID_G_shuttle],
         p[L.FLUID_P_shift], p[L.FLUID_eps_p])
+    if p[L.CHG_supply] == L.SUPPLY_UNLIMITED:
+        f[F_CPUMP] = f[F_CRELIEF] = 0.0
+    else:
+        f[F_CPUMP] = charge_pump_flow(p[L.CHG_displacement], p[L.CHG_speed])
+        f[F_CRELIEF] = charge_relief_flow(Pc, p[L.FLUID_P_min], p[L.CHG_G_relief],
+                                          _charge_relief_crack(p), p[L.FLUID_eps_p])
     f[F_REL_Z], f[F_REL_F], f[F_MK_Z], f[F_MK_F] = tank_flows(
         PZ, PF, p[L.FLUID_P_relief], p[L.FLUID_G_relief], p[L.FLUID_P_min], p[L.FLUID_G_makeup],
         p[L.FLUID_eps_p])
@@ -179,7 +236,8 @@ def _cylinder(k, x, xp, xp_dot, u, p, dx):
         s, s_dot, q, q_dot, x[o + 4], x[o + 5], x[o + 6], x[o + 7], p)
     thrust = A2Z * PZ - A2F * PF + n_seat - n_end
     sleeve = (A1Z - A2Z) * PZ - (A1F - A2F) * PF + n_base - n_stage - n_seat + n_end
-    f = cylinder_flows(k, s, q, s_dot, q_dot, xp_dot, PZ, PF, u, p)
+    Pc = charge_pressure(k, x, p)
+    f = cylinder_flows(k, s, q, s_dot, q_dot, xp_dot, PZ, PF, Pc, u, p)
     Q = f[F_PUMP] - f[F_PUMP_LEAK]
     QvZ = f[F_CHK_Z] + f[F_SH_Z] - f[F_REL_Z] + f[F_MK_Z]
     QvF = f[F_CHK_F] + f[F_SH_F] - f[F_REL_F] + f[F_MK_F]
@@ -193,6 +251,14 @@ def _cylinder(k, x, xp, xp_dot, u, p, dx):
     dx[o + 5] = r_s
     dx[o + 6] = r_q
     dx[o + 7] = r_e
+    if p[L.CHG_supply] == L.SUPPLY_UNLIMITED:
+        dx[_CHG0 + k] = 0.0
+    else:
+        q_node = (f[F_CPUMP] - f[F_CRELIEF] - f[F_CHK_Z] - f[F_CHK_F] - f[F_SH_Z]
+                  - f[F_SH_F])
+        dx[_CHG0 + k] = charge_pressure_rate(
+            q_node, Pc, p[L.CHG_volume], p[L.CHG_acc_volume], p[L.CHG_acc_precharge],
+            p[L.CHG_acc_exponent], p[L.FLUID_eps_p], p[L.FLUID_beta_e])
     return thrust, _seal_friction(k, xp_dot, p), n_stage + n_end
 
 
@@ -220,7 +286,7 @@ def plant_rhs(t, x, u1, u2, d, p):
     ----------
     t : float
         Time [s] (the plant is time invariant; kept for the (t, x, u) convention).
-    x : ndarray, shape (22,)
+    x : ndarray, shape (24,)
         State, see :data:`STATE_NAMES`.
     u1, u2 : float
         Pump commands [V].
@@ -231,7 +297,7 @@ def plant_rhs(t, x, u1, u2, d, p):
 
     Returns
     -------
-    ndarray, shape (22,)
+    ndarray, shape (24,)
     """
     return plant_rhs_at(t, x, u1, u2, d, p, cylinder_kinematics(x, p))
 
@@ -291,7 +357,8 @@ def plant_outputs_at(x, p, kin):
 
 @njit
 def plant_energy(x, p):
-    """Total stored energy [J]: kinetic, gravity, twist springs, contacts and oil.
+    """Total stored energy [J]: kinetic, gravity, twist springs, contacts, oil and
+    the charge circuits (their oil and accumulator gas, :func:`charge_node_energy`).
 
     Conserved by :func:`plant_rhs` when friction, damping, leakage, valves,
     replenishment, pumps and the disturbance are off (the energy-balance test).
@@ -314,6 +381,7 @@ def plant_energy(x, p):
                                  p[L.CYL_V0F] + p[L.CYL_V_line])
         e += fluid_energy(x[o + 2], VZ, p[L.FLUID_beta_e])
         e += fluid_energy(x[o + 3], VF, p[L.FLUID_beta_e])
+        e += charge_node_energy(x[_CHG0 + k], p)
     return e
 
 
@@ -323,12 +391,14 @@ def plant_energy(x, p):
 
 #: Per-cylinder elements of :func:`plant_powers` (suffix 1, 2), then the global ones.
 _CYL_POWERS = ("pump", "pump_leak", "cyl_leak", "charge_check", "shuttle", "relief",
-               "makeup", "ideal_valve", "charge_supply", "tank", "seal", "contact")
+               "makeup", "ideal_valve", "charge_supply", "tank", "seal", "contact",
+               "charge_pump", "charge_relief")
 POWER_NAMES = tuple(f"{n}{k}" for n in _CYL_POWERS for k in (1, 2)) + (
     "load_friction", "twist_damping", "disturbance")
 N_POWERS = len(POWER_NAMES)
 #: Stored energies whose rates :func:`plant_storage_rates` returns.
-STORAGE_NAMES = ("kinetic", "gravity", "twist_spring", "contact_elastic", "oil")
+STORAGE_NAMES = ("kinetic", "gravity", "twist_spring", "contact_elastic", "oil",
+                 "charge_circuit")
 N_STORAGE = len(STORAGE_NAMES)
 
 
@@ -354,14 +424,20 @@ def plant_powers(t, x, u1, u2, d, p):
     """Power [W] that each element of the plant delivers to the stored energy.
 
     Indexed as :data:`POWER_NAMES`.  Passive elements (leakage, valves,
-    friction, contact damping, twist damping) are <= 0; the sources are the
-    pumps (hydraulic power (h(P_Z) - h(P_F)) Q_disp, negative while the load
-    drives them), the charge circuit (h(P_charge) times the net flow it gives
-    the lines: positive from the charge pump, negative into the charge
-    relief), the tank (h(P_min) times make-up in minus relief out) and the
-    disturbance (-d theta_dot).  ``ideal_valve`` is the Eq. 15 flow source
-    taken as a valve from the charge circuit: -(h(P_charge) - h(P)) Q_c, which
-    is positive (not passive) whenever it feeds a chamber above P_charge.
+    friction, contact damping, twist damping, the charge relief) are <= 0;
+    the sources are the pumps (hydraulic power (h(P_Z) - h(P_F)) Q_disp,
+    negative while the load drives them), the charge pumps ((h(P_c) -
+    h(P_min)) Q_charge_pump, limited supply), the charge supply (the
+    unlimited idealisation: h(P_charge) times the net flow it gives the
+    lines, negative into its relief; with the limited supply only the Eq. 15
+    flows, which stay an ideal source), the tank (h(P_min) times what it
+    gives: make-up and charge-pump suction in, relief flows out) and the
+    disturbance (-d theta_dot).  The charge circuits' oil and gas are a
+    stored energy (``charge_circuit`` of :func:`plant_storage_rates`), from
+    which the charge checks and the shuttle feed the lines.  ``ideal_valve``
+    is the Eq. 15 flow source taken as a valve from the charge circuit:
+    -(h(P_c) - h(P)) Q_c, which is positive (not passive) whenever it feeds a
+    chamber above the charge pressure.
     The sum equals the sum of :func:`plant_storage_rates` (the balance).
     Flows and forces come from the functions plant_rhs uses
     (:func:`cylinder_flows`, the contact and friction laws).
@@ -369,16 +445,17 @@ def plant_powers(t, x, u1, u2, d, p):
     out = np.zeros(N_POWERS)
     xp1, xp2, xp1_dot, xp2_dot, _tau, _dtau, _xi, _xid = cylinder_kinematics(x, p)
     beta = p[L.FLUID_beta_e]
-    hc = oil_potential(p[L.FLUID_P_charge], beta)
     ht = oil_potential(p[L.FLUID_P_min], beta)
+    unlimited = p[L.CHG_supply] == L.SUPPLY_UNLIMITED
     u = (float(u1), float(u2))
     xps, xpds = (xp1, xp2), (xp1_dot, xp2_dot)
     for k in range(2):
         o = _CYL0 + _NCYL * k
         s, s_dot, PZ, PF = x[o], x[o + 1], x[o + 2], x[o + 3]
         q, q_dot = xps[k] - s, xpds[k] - s_dot
-        f = cylinder_flows(k, s, q, s_dot, q_dot, xpds[k], PZ, PF, u[k], p)
-        hz, hf = oil_potential(PZ, beta), oil_potential(PF, beta)
+        Pc = charge_pressure(k, x, p)
+        f = cylinder_flows(k, s, q, s_dot, q_dot, xpds[k], PZ, PF, Pc, u[k], p)
+        hz, hf, hc = oil_potential(PZ, beta), oil_potential(PF, beta), oil_potential(Pc, beta)
         c = (hc - hz, hc - hf)
         out[0 + k] = (hz - hf) * f[F_PUMP]
         out[2 + k] = -(hz - hf) * f[F_PUMP_LEAK]
@@ -388,9 +465,13 @@ def plant_powers(t, x, u1, u2, d, p):
         out[10 + k] = -(hz - ht) * f[F_REL_Z] - (hf - ht) * f[F_REL_F]
         out[12 + k] = -(ht - hz) * f[F_MK_Z] - (ht - hf) * f[F_MK_F]
         out[14 + k] = -c[0] * f[F_QC1] - c[1] * f[F_QC2]
-        out[16 + k] = hc * (f[F_CHK_Z] + f[F_CHK_F] + f[F_SH_Z] + f[F_SH_F] + f[F_QC1]
-                            + f[F_QC2])
-        out[18 + k] = ht * (f[F_MK_Z] + f[F_MK_F] - f[F_REL_Z] - f[F_REL_F])
+        if unlimited:
+            out[16 + k] = hc * (f[F_CHK_Z] + f[F_CHK_F] + f[F_SH_Z] + f[F_SH_F] + f[F_QC1]
+                                + f[F_QC2])
+        else:
+            out[16 + k] = hc * (f[F_QC1] + f[F_QC2])
+        out[18 + k] = ht * (f[F_MK_Z] + f[F_MK_F] - f[F_REL_Z] - f[F_REL_F] + f[F_CPUMP]
+                            - f[F_CRELIEF])
         out[20 + k] = -_seal_friction(k, xpds[k], p) * xpds[k]
         forces = _contacts(s, s_dot, q, q_dot, x[o + 4], x[o + 5], x[o + 6], x[o + 7], p)
         elastic, rates = _contact_elastic(s, s_dot, q, q_dot, p)
@@ -398,11 +479,13 @@ def plant_powers(t, x, u1, u2, d, p):
         for j in range(4):
             diss -= (forces[j] - elastic[j]) * rates[j]
         out[22 + k] = diss
+        out[24 + k] = (hc - ht) * f[F_CPUMP]
+        out[26 + k] = -(hc - ht) * f[F_CRELIEF]
     theta_dot = x[1]
-    out[24] = -(p[L.LOAD_B] * theta_dot
+    out[28] = -(p[L.LOAD_B] * theta_dot
                 + p[L.LOAD_A_f] * smooth_sign(theta_dot, p[L.LOAD_eps_f])) * theta_dot
-    out[25] = -p[L.TW_c_w1] * x[3] ** 2 - p[L.TW_c_w2] * x[5] ** 2
-    out[26] = -d * theta_dot
+    out[29] = -p[L.TW_c_w1] * x[3] ** 2 - p[L.TW_c_w2] * x[5] ** 2
+    out[30] = -d * theta_dot
     return out
 
 
@@ -411,7 +494,8 @@ def plant_storage_rates(x, dx, p):
     """Rates [W] of the stored energies of :func:`plant_energy` along ``dx``.
 
     Indexed as :data:`STORAGE_NAMES`: kinetic, gravity, twist springs,
-    contact springs and oil, each the chain rule of its term of plant_energy
+    contact springs, oil of the chambers and the charge circuits (their oil
+    and accumulator gas, :func:`charge_node_energy`), each the chain rule of its term of plant_energy
     with the state rate dx (plant_rhs), so that
     sum(plant_powers) - sum(plant_storage_rates) = 0 checks the audit.
     """
@@ -437,4 +521,10 @@ def plant_storage_rates(x, dx, p):
         for P, V, V_dot, P_dot in ((x[o + 2], VZ, QdZ, dx[o + 2]), (x[o + 3], VF, -QdF, dx[o + 3])):
             # d/dt [V e(P)] with e(P) = fluid_energy(P, 1, beta), e'(P) = expm1(P / beta)
             out[4] += V_dot * fluid_energy(P, 1.0, beta) + V * math.expm1(P / beta) * P_dot
+        Pc, Pc_dot = x[_CHG0 + k], dx[_CHG0 + k]
+        va, slope = accumulator_volume(Pc, p[L.CHG_acc_volume], p[L.CHG_acc_precharge],
+                                       p[L.CHG_acc_exponent], p[L.FLUID_eps_p])
+        # oil: d/dt [(V_c + V_a) e(P_c)]; gas: P_c dV_a/dt (accumulator_energy)
+        out[5] += (slope * fluid_energy(Pc, 1.0, beta)
+                   + (p[L.CHG_volume] + va) * math.expm1(Pc / beta) + Pc * slope) * Pc_dot
     return out

@@ -8,7 +8,7 @@ import numpy as np
 
 from ..errors import ParameterError
 from . import packing as L
-from .dynamics import N_STATES, cylinder_offset, plant_rhs
+from .dynamics import N_STATES, charge_offset, cylinder_offset, plant_rhs
 from .parameters import Parameters, resolve_parameters
 
 __all__ = ["packed_parameters", "rest_state", "static_balance"]
@@ -41,7 +41,8 @@ def rest_state(params=None):
     The pump commands are zero and the circuit has settled: both chambers of
     each cylinder sit at the charge pressure (the shuttle and make-up valves
     hold them there, leakage has equalised them), all velocities are zero,
-    and the load rests on the first stages' retracted stops, which carry
+    the charge circuits are at P_charge (their relief passes the whole
+    charge flow there), and the load rests on the first stages' retracted stops, which carry
     what the charge pressure does not; the second stages sit on their seats.
     The static balance of the erection, the two twists and the two sleeves is
     solved for theta, omega1, omega2, s1, s2 (theta comes out a few 1e-4 rad
@@ -54,7 +55,7 @@ def rest_state(params=None):
 
     Returns
     -------
-    ndarray, shape (22,)
+    ndarray, shape (24,)
     """
     params = resolve_parameters(params)
     P = params.fluid.P_charge
@@ -68,7 +69,9 @@ def rest_state(params=None):
 def static_balance(params, P_Z, P_F, *, theta_guess, s_guess):
     """The mechanical equilibrium of the plant at given chamber pressures.
 
-    Zero velocities and impact-speed memories; the erection angle, the two
+    Zero velocities and impact-speed memories, the charge circuits at
+    fluid.P_charge (where the limited supply's relief holds them when the
+    lines draw nothing); the erection angle, the two
     twists and the two first-stage positions are solved (MINPACK ``hybr`` on
     the accelerations weighted by their inertias) so that every acceleration
     vanishes.  Used by :func:`rest_state` (charge pressure, retracted stops)
@@ -86,7 +89,7 @@ def static_balance(params, P_Z, P_F, *, theta_guess, s_guess):
 
     Returns
     -------
-    ndarray, shape (22,)
+    ndarray, shape (24,)
 
     Raises
     ------
@@ -100,6 +103,7 @@ def static_balance(params, P_Z, P_F, *, theta_guess, s_guess):
     for k in range(2):
         o = cylinder_offset(k)
         base[o + 2], base[o + 3] = P_Z, P_F
+        base[charge_offset(k)] = p[L.FLUID_P_charge]
     free = [0, 2, 4, cylinder_offset(0), cylinder_offset(1)]
     accel = [1, 3, 5, cylinder_offset(0) + 1, cylinder_offset(1) + 1]
     offset = np.array([theta_guess, 0.0, 0.0, s_guess, s_guess])

@@ -23,6 +23,15 @@ or the paper's ideal three-way valve of Eq. 15 (``replenish_flows``, a flow
 source that is not passive) with a weak shuttle ("ideal").  docs/model.md,
 Section 4, says which valve does what.
 
+The charge circuit of each cylinder (charge.supply) is either "limited" (the
+default): a node of oil volume V_c at the pressure state P_c, fed by a
+constant-speed charge pump (:func:`charge_pump_flow`), drained by its relief
+to tank (:func:`charge_relief_flow`, set by :func:`charge_relief_crack` so
+that it passes the whole charge flow at P_charge) and optionally buffered by
+a gas accumulator (:func:`accumulator_volume`, :func:`accumulator_energy`;
+the node's pressure rate is :func:`charge_pressure_rate`); or "unlimited",
+the earlier idealisation: a stiff source at P_charge that delivers any flow.
+
 Energy bookkeeping: with the constant-bulk-modulus pressure equation the
 stored oil energy is V e(P), e(P) = beta (exp(P/beta) - 1) - P
 (:func:`fluid_energy`), and a flow Q entering a chamber at pressure P brings
@@ -39,7 +48,9 @@ from .smoothing import smooth_clip, smooth_pos, smooth_step
 
 __all__ = ["pump_flow", "pump_displacement_flow", "pump_speed_gain", "chamber_volumes",
            "displaced_flows", "replenish_flows", "check_valve_flow", "charge_flows",
-           "tank_flows", "valve_flows", "pressure_rates", "fluid_energy", "oil_potential"]
+           "tank_flows", "valve_flows", "pressure_rates", "fluid_energy", "oil_potential",
+           "charge_pump_flow", "charge_relief_crack", "charge_relief_flow",
+           "accumulator_volume", "accumulator_energy", "charge_pressure_rate"]
 
 
 @njit
@@ -204,3 +215,109 @@ def oil_potential(P, beta_e):
     exactly along :func:`pressure_rates` (h ~ P (1 + P / (2 beta))).
     """
     return beta_e * math.expm1(P / beta_e)
+
+
+# ---------------------------------------------------------------------------
+# The charge circuit with a flow limit (charge.supply = "limited")
+# ---------------------------------------------------------------------------
+
+@njit
+def charge_pump_flow(displacement, speed):
+    """Flow of the constant-speed charge pump, tank to the charge node [m^3/s].
+
+    displacement [m^3/rev] times speed [rpm] / 60.
+    """
+    return displacement * speed / 60.0
+
+
+@njit
+def charge_relief_crack(Q_pump, G, P_charge, P_tank, width):
+    """Opening pressure [Pa] of the charge relief that passes ``Q_pump`` at ``P_charge``.
+
+    A relief setting is quoted at a flow: this one is set so that, with the
+    opening of :func:`charge_relief_flow`, G (P_charge - P_tank)
+    sm((P_charge - P_crack)/width) = Q_pump, i.e. the node sits exactly at
+    P_charge when the whole charge flow goes to tank (at a hold).  Needs
+    G (P_charge - P_tank) > Q_pump (checked by the parameters).
+    """
+    y = Q_pump / (G * (P_charge - P_tank))
+    return P_charge - width * math.atanh(2.0 * y - 1.0)
+
+
+@njit
+def charge_relief_flow(P, P_tank, G, P_crack, width):
+    """Flow of the charge relief from the node at ``P`` to tank [m^3/s].
+
+    Q = G (P - P_tank) sm((P - P_crack)/width): a pressure-opened valve of
+    full-open conductance G [m^3/(s Pa)] whose opening rises from 0 to 1
+    around P_crack.  Q has the sign of P - P_tank, so it is passive.
+    """
+    return G * (P - P_tank) * smooth_step(P - P_crack, width)
+
+
+@njit
+def _power_primitive(P, a):
+    """A primitive of P^a [Pa^(a+1)] (log P for a = -1)."""
+    if abs(a + 1.0) < 1e-12:
+        return math.log(P)
+    return P ** (a + 1.0) / (a + 1.0)
+
+
+@njit
+def accumulator_volume(P, V0, P0, n, width):
+    """Oil volume in the gas accumulator [m^3] and its slope dV/dP [m^3/Pa].
+
+    Polytropic gas P V_g^n = P0 V0^n (precharge P0 [Pa], gas volume V0 [m^3]
+    at precharge, exponent n): above the precharge the oil volume is
+    V0 - V_g, whose slope (V0/n) P0^(1/n) P^(-1/n-1) is ramped in linearly
+    over ``width`` [Pa] above P0 so that it is continuous (the bladder
+    lifting off its poppet); below P0 the accumulator is empty (0, 0).
+    V0 = 0 is no accumulator.
+    """
+    if V0 <= 0.0 or P <= P0:
+        return 0.0, 0.0
+    m = 1.0 / n
+    k = V0 * P0 ** m / n
+    P1 = P0 + width
+    Pb = min(P, P1)
+    vol = k / width * (_power_primitive(Pb, -m) - _power_primitive(P0, -m)
+                       - P0 * (_power_primitive(Pb, -m - 1.0) - _power_primitive(P0, -m - 1.0)))
+    slope = k * P ** (-m - 1.0) * min((P - P0) / width, 1.0)
+    if P > P1:
+        vol += k * (_power_primitive(P, -m - 1.0) - _power_primitive(P1, -m - 1.0))
+    return vol, slope
+
+
+@njit
+def accumulator_energy(P, V0, P0, n, width):
+    """Energy stored in the accumulator's gas at node pressure ``P`` [J].
+
+    The integral of P dV_oil along :func:`accumulator_volume` from the
+    precharge, in closed form: (P V_g - P0 V0)/(n - 1) of the polytropic gas
+    but for the ramp; its rate is P dV/dP P_dot exactly.
+    """
+    if V0 <= 0.0 or P <= P0:
+        return 0.0
+    m = 1.0 / n
+    k = V0 * P0 ** m / n
+    P1 = P0 + width
+    Pb = min(P, P1)
+    e = k / width * (_power_primitive(Pb, 1.0 - m) - _power_primitive(P0, 1.0 - m)
+                     - P0 * (_power_primitive(Pb, -m) - _power_primitive(P0, -m)))
+    if P > P1:
+        e += k * (_power_primitive(P, -m) - _power_primitive(P1, -m))
+    return e
+
+
+@njit
+def charge_pressure_rate(Q_in, P, V_node, V0, P0, n, width, beta_e):
+    """Pressure rate of the charge node [Pa/s] for the net inflow ``Q_in`` [m^3/s].
+
+    (V_node + V_a)/beta P_dot + dV_a/dP P_dot = Q_in: the oil of the node
+    (V_node, the accumulator's oil V_a) compresses with the bulk modulus and
+    the accumulator's gas gives way (:func:`accumulator_volume`), so that the
+    stored energy (V_node + V_a) e(P) + :func:`accumulator_energy` changes at
+    h(P) Q_in exactly.
+    """
+    va, slope = accumulator_volume(P, V0, P0, n, width)
+    return Q_in / ((V_node + va) / beta_e + slope)

@@ -13,12 +13,16 @@ import numpy as np
 from .collision import hysteresis_coefficient
 
 __all__ = ["PLANT_FIELDS", "N_PARAMS", "pack", "index", "CIRCUIT_CODES", "CIRCUIT_CHARGED",
-           "CIRCUIT_IDEAL"]
+           "CIRCUIT_IDEAL", "SUPPLY_CODES", "SUPPLY_LIMITED", "SUPPLY_UNLIMITED"]
 
 #: Packed value of fluid.circuit.
 CIRCUIT_CHARGED = 0.0
 CIRCUIT_IDEAL = 1.0
 CIRCUIT_CODES = {"charged": CIRCUIT_CHARGED, "ideal": CIRCUIT_IDEAL}
+#: Packed value of charge.supply.
+SUPPLY_LIMITED = 0.0
+SUPPLY_UNLIMITED = 1.0
+SUPPLY_CODES = {"limited": SUPPLY_LIMITED, "unlimited": SUPPLY_UNLIMITED}
 
 #: (group, field) of every entry of the packed vector, in order.
 PLANT_FIELDS = (
@@ -96,6 +100,14 @@ PLANT_FIELDS = (
     ("faults", "leak2"),
     ("faults", "pump1"),
     ("faults", "pump2"),
+    ("charge", "supply"),
+    ("charge", "displacement"),
+    ("charge", "speed"),
+    ("charge", "G_relief"),
+    ("charge", "volume"),
+    ("charge", "acc_volume"),
+    ("charge", "acc_precharge"),
+    ("charge", "acc_exponent"),
 )
 N_PARAMS = len(PLANT_FIELDS)
 
@@ -173,6 +185,14 @@ FAULT_leak1 = 70
 FAULT_leak2 = 71
 FAULT_pump1 = 72
 FAULT_pump2 = 73
+CHG_supply = 74
+CHG_displacement = 75
+CHG_speed = 76
+CHG_G_relief = 77
+CHG_volume = 78
+CHG_acc_volume = 79
+CHG_acc_precharge = 80
+CHG_acc_exponent = 81
 
 
 def index(group, name):
@@ -189,6 +209,8 @@ def pack(params):
             out[i] = hysteresis_coefficient(grp.C_r, grp.n, grp.law)
         elif name == "circuit":
             out[i] = CIRCUIT_CODES[grp.circuit]
+        elif name == "supply":
+            out[i] = SUPPLY_CODES[grp.supply]
         else:
             out[i] = float(getattr(grp, name))
     return out

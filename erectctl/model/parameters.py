@@ -34,7 +34,7 @@ from .._validate import check_field, interval_text
 from ..errors import ParameterError
 
 __all__ = [
-    "Mechanism", "Load", "Cylinder", "Pump", "Fluid", "Collision", "Twist",
+    "Mechanism", "Load", "Cylinder", "Pump", "Fluid", "Charge", "Collision", "Twist",
     "Disturbance", "Faults", "Parameters", "describe", "read_text_file", "parse_toml",
     "MAX_TOML_BYTES", "CIRCUIT_PRESETS", "check_parameters", "resolve_parameters", "GROUPS",
 ]
@@ -290,6 +290,50 @@ class Fluid(_Group):
 
 
 @dataclass(frozen=True)
+class Charge(_Group):
+    """The charge supply of each cylinder's closed circuit (docs/model.md, Section 4).
+
+    ``supply = "limited"`` (default): each circuit has its own fixed-displacement
+    charge pump on a constant-speed motor, delivering displacement x speed / 60
+    from tank into a charge node of oil volume ``volume`` whose pressure P_c is
+    a state (P_c1, P_c2); the charge relief to tank is set so that it passes
+    the whole charge flow at fluid.P_charge, and an optional gas accumulator
+    (``acc_volume`` > 0) buffers the node.  The charge check valves and the
+    shuttle of fluid.circuit = "charged" draw on P_c, so the flow they give
+    the lines is limited by what the pump and the accumulator supply; below
+    that the anti-cavitation checks feed the lines from tank.
+    ``supply = "unlimited"``: the earlier idealisation, a stiff source at
+    fluid.P_charge that delivers any flow (P_c is held at P_charge and the
+    other fields are not used).
+    """
+
+    _group = "charge"
+    supply: str = field(default="limited", metadata=dict(
+        doc="charge supply: 'limited' (charge pump, relief, optional accumulator; P_c a "
+        "state) or 'unlimited' (the earlier stiff source at P_charge, any flow)",
+        choices=("limited", "unlimited")))
+    displacement: float = _p(2.7e-5, "m^3/rev", "displacement of each charge pump "
+                             "(15 % of pump.D_p)")
+    speed: float = _p(3000.0, "rpm", "constant speed of the charge pump's motor")
+    G_relief: float = _p(1e-8, "m^3/(s Pa)", "full-open conductance of the charge relief "
+                         "to tank (set to pass the charge flow at fluid.P_charge)")
+    volume: float = _p(1e-3, "m^3", "oil volume of each charge circuit (lines, filter, "
+                       "manifold) besides the accumulator")
+    acc_volume: float = _nonneg(0.0, "m^3", "gas volume of each charge accumulator at its "
+                                "precharge (0 = no accumulator)")
+    acc_precharge: float = _p(0.7e6, "Pa", "precharge pressure (absolute) of the accumulator "
+                              "gas (below fluid.P_charge)")
+    acc_exponent: float = _p(1.4, "-", "polytropic exponent of the accumulator gas "
+                             "(1 isothermal, 1.4 adiabatic nitrogen)", lo=1.0, hi=5.0 / 3.0,
+                             lo_open=False, hi_open=False)
+
+    @property
+    def flow(self):
+        """Flow of each charge pump [m^3/s] (limited supply)."""
+        return self.displacement * self.speed / 60.0
+
+
+@dataclass(frozen=True)
 class Collision(_Group):
     """Inter-stage Hertz contact with hysteresis damping (Eqs. 4-6)."""
 
@@ -364,7 +408,7 @@ class Faults(_Group):
 #: The parameter groups by name: the fields of :class:`Parameters` and their classes.
 GROUPS = {"mechanism": Mechanism, "load": Load, "cylinder": Cylinder, "pump": Pump,
            "fluid": Fluid, "collision": Collision, "twist": Twist,
-           "disturbance": Disturbance, "faults": Faults}
+           "disturbance": Disturbance, "faults": Faults, "charge": Charge}
 
 
 def _make_group(name, cls, value):
@@ -387,7 +431,7 @@ class Parameters:
 
     Parameters
     ----------
-    mechanism, load, cylinder, pump, fluid, collision, twist, disturbance, faults
+    mechanism, load, cylinder, pump, fluid, collision, twist, disturbance, faults, charge
         The groups; each may be given as an instance or as a dict of fields.
 
     Raises
@@ -406,6 +450,7 @@ class Parameters:
     twist: Twist = field(default_factory=Twist)
     disturbance: Disturbance = field(default_factory=Disturbance)
     faults: Faults = field(default_factory=Faults)
+    charge: Charge = field(default_factory=Charge)
 
     def __post_init__(self):
         for name, cls in GROUPS.items():
@@ -443,6 +488,22 @@ class Parameters:
                 f"reach {vf_end:.3g} m^3 at full stroke (must stay positive)")
         if self.fluid.P_relief * cyl.A2Z < 1.0:
             raise ParameterError("fluid.P_relief is too low to produce any thrust")
+        self._check_charge()
+
+    def _check_charge(self):
+        ch, fl = self.charge, self.fluid
+        if ch.supply != "limited":
+            return
+        full = ch.G_relief * (fl.P_charge - fl.P_min)
+        if not full > ch.flow:
+            raise ParameterError(
+                f"charge.G_relief = {ch.G_relief!r} m^3/(s Pa): the charge relief fully open "
+                f"passes {full:.4g} m^3/s at fluid.P_charge, must exceed the charge pump's "
+                f"flow charge.displacement x charge.speed / 60 = {ch.flow:.4g} m^3/s")
+        if ch.acc_volume > 0.0 and not fl.P_min < ch.acc_precharge < fl.P_charge:
+            raise ParameterError(
+                f"charge.acc_precharge = {ch.acc_precharge!r} Pa: need fluid.P_min "
+                f"({fl.P_min!r}) < acc_precharge < fluid.P_charge ({fl.P_charge!r})")
 
     # -- construction helpers --------------------------------------------
     def replace(self, **groups):

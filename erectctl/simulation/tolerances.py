@@ -33,6 +33,7 @@ _ATOL = {
     "v0_stage": 1e-8,       # [m/s]
     "v0_seat": 1e-8,        # [m/s]
     "v0_end": 1e-8,         # [m/s]
+    "P_c": 0.1,             # [Pa]
 }
 
 #: Relative tolerance of the open-loop runs [-].
@@ -48,7 +49,7 @@ def plant_atol(state_names=STATE_NAMES):
     chosen so that the absolute error is negligible against what each state
     does in the model:
 
-    * pressures ``P_Z``, ``P_F``: 0.1 [Pa].  They never fall below the
+    * pressures ``P_Z``, ``P_F``, ``P_c``: 0.1 [Pa].  They never fall below the
       anti-cavitation pressure (1e5 Pa), where ``rtol = 1e-7`` alone already
       gives 0.01 Pa; 0.1 Pa on the largest area (2.7e-2 m^2) is a force error
       of 3 mN against thrusts of 1e5 N.
@@ -94,7 +95,7 @@ _W_ATOL = 1e-8
 #: Typical magnitudes for the Jacobian increments of the compiled engine.
 _TYP = {"theta": 1.0, "theta_dot": 0.1, "omega1": 1e-3, "omega1_dot": 1e-2,
         "omega2": 1e-3, "omega2_dot": 1e-2, "s": 1.0, "s_dot": 0.1, "P_Z": 1e7,
-        "P_F": 1e7, "v0_base": 0.1, "v0_stage": 0.1, "v0_seat": 0.1, "v0_end": 0.1,
+        "P_F": 1e7, "P_c": 1e7, "v0_base": 0.1, "v0_stage": 0.1, "v0_seat": 0.1, "v0_end": 0.1,
         "rise_integral": 1.0, "int_e1": 0.1, "int_e2": 0.1}
 
 def controller_atol(controller):

@@ -1,0 +1,101 @@
+"""What the limited charge supply changes in the eight paper runs.
+
+For the four paper controllers on both erection cases (compiled engine, the
+defaults of :func:`erectctl.simulate`) this prints, for the limited charge
+supply (the default, ``charge.supply = "limited"``) and for the unlimited
+idealisation (``"unlimited"``, the earlier model), the tracking M_e [deg]
+and sync M_e [mm], and the charge flow of each cylinder's circuit (charge
+checks plus shuttle, into the lines [L/min]): its peak in motion (outside
++-0.5 s of the stage change) and at the stage change (within it), beside
+the charge pump's flow.  With ``--baseline FILE.npz`` (a file of
+``benchmarks/paper_runs_identity.py --save``) it also prints the M_e of the
+saved runs, the "before" of a change::
+
+    PYTHONPATH=$PWD python benchmarks/charge_supply.py --baseline /work/baseline/ref-ef02a1f.npz
+
+The stage change is the first time the first stage of cylinder 1 reaches
+its stroke (``s1 >= cylinder.stroke1``).
+"""
+
+import argparse
+import sys
+
+import numpy as np
+
+import erectctl
+from erectctl.model import dynamics as dyn
+
+CONTROLLERS = ("RISE-NN-TAS", "RISE-TAS", "RFC-TAS", "PID-CC")
+#: Half width of the stage-change window [s].
+WINDOW = 0.5
+#: m^3/s -> L/min.
+LPM = 6e4
+
+
+def charge_flows(result, params):
+    """Flow of each cylinder's charge circuit into its lines at every sample [m^3/s].
+
+    Returns an array (n, 2): charge checks plus shuttle of cylinders 1, 2,
+    from :func:`erectctl.model.dynamics.cylinder_flows` at the recorded
+    states (the flows the pressures integrated).
+    """
+    p = params.packed()
+    out = np.empty((len(result.t), 2))
+    for i, x in enumerate(np.asarray(result.states)[:, :dyn.N_STATES]):
+        xp1, xp2, v1, v2, *_ = dyn.cylinder_kinematics(x, p)
+        for k, (xp, v) in enumerate(((xp1, v1), (xp2, v2))):
+            o = dyn.cylinder_offset(k)
+            s, s_dot = x[o], x[o + 1]
+            f = dyn.cylinder_flows(k, s, xp - s, s_dot, v - s_dot, v, x[o + 2], x[o + 3],
+                                   dyn.charge_pressure(k, x, p), 0.0, p)
+            out[i, k] = f[dyn.F_CHK_Z] + f[dyn.F_CHK_F] + f[dyn.F_SH_Z] + f[dyn.F_SH_F]
+    return out
+
+
+def peaks(result, params):
+    """(peak in motion, peak at the stage change) of the charge flow [L/min]."""
+    q = charge_flows(result, params).max(axis=1) * LPM
+    t = np.asarray(result.t)
+    hit = np.flatnonzero(np.asarray(result.signals["s1"]) >= params.cylinder.stroke1)
+    near = np.abs(t - t[hit[0]]) <= WINDOW if hit.size else np.zeros(t.size, bool)
+    return float(q[~near].max()), float(q[near].max()) if near.any() else float("nan")
+
+
+def baseline_me(path):
+    """{(case, controller): (tracking M_e [deg], sync M_e [mm])} of a saved file."""
+    ref = np.load(path)
+    return {(case, name): (float(np.max(np.abs(np.degrees(
+        ref[f"case{case}/{name}/signal/tracking_error"])))),
+        float(np.max(np.abs(ref[f"case{case}/{name}/signal/sync_error"]))) * 1e3)
+        for case in (1, 2) for name in CONTROLLERS}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--baseline", metavar="FILE.npz")
+    args = ap.parse_args(argv)
+    before = baseline_me(args.baseline) if args.baseline else {}
+    limited = erectctl.Parameters()
+    unlimited = limited.replace(charge={"supply": "unlimited"})
+    print(f"charge pump: {limited.charge.flow * LPM:.1f} L/min per circuit "
+          f"(displacement {limited.charge.displacement:g} m^3/rev at {limited.charge.speed:g} "
+          f"rpm), accumulator gas volume {limited.charge.acc_volume:g} m^3")
+    head = ("case | controller | supply | tracking M_e [deg] | sync M_e [mm] | "
+            "charge flow peak in motion [L/min] | at the stage change [L/min]")
+    print(head)
+    print("|".join(["---"] * 7))
+    for case in (1, 2):
+        for name in CONTROLLERS:
+            if (case, name) in before:
+                tr, sy = before[(case, name)]
+                print(f"{case} | {name} | baseline file | {tr:.5g} | {sy:.5g} | | ")
+            for label, params in (("unlimited", unlimited), ("limited", limited)):
+                r = erectctl.simulate(name, case=case, params=params)
+                motion, stage = peaks(r, params)
+                print(f"{case} | {name} | {label} | {r.tracking.Me:.5g} | {r.sync.Me:.5g} | "
+                      f"{motion:.1f} | {stage:.1f}", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
