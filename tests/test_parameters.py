@@ -99,7 +99,8 @@ def test_field_lists_cover_every_numeric_field():
     listed = set(POSITIVE) | set(NONNEGATIVE) | {(g, f) for g, f, _r, _b in BOUNDED}
     assert len(POSITIVE) + len(NONNEGATIVE) == len(set(POSITIVE) | set(NONNEGATIVE))
     numeric = [(g, f.name) for g in DEFAULT.as_dict()
-               for f in dataclasses.fields(getattr(DEFAULT, g)) if f.name not in ("law", "circuit", "supply")]
+               for f in dataclasses.fields(getattr(DEFAULT, g))
+               if f.name not in ("law", "circuit", "supply")]
     assert sorted(listed) == sorted(numeric)
 
 

@@ -495,8 +495,8 @@ def plant_storage_rates(x, dx, p):
 
     Indexed as :data:`STORAGE_NAMES`: kinetic, gravity, twist springs,
     contact springs, oil of the chambers and the charge circuits (their oil
-    and accumulator gas, :func:`charge_node_energy`), each the chain rule of its term of plant_energy
-    with the state rate dx (plant_rhs), so that
+    and accumulator gas, :func:`charge_node_energy`), each the chain rule of
+    its term of plant_energy with the state rate dx (plant_rhs), so that
     sum(plant_powers) - sum(plant_storage_rates) = 0 checks the audit.
     """
     out = np.zeros(N_STORAGE)
