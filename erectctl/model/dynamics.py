@@ -19,8 +19,9 @@ State vector (24 entries, names in :data:`STATE_NAMES`):
 ===== ============== =========================================================
 
 The charge pressures P_c1, P_c2 are states of the limited supply
-(charge.supply = "limited"); with the "unlimited" idealisation their rates are
-zero and the circuit uses fluid.P_charge instead.
+(charge.supply = "limited"); with the "unlimited" idealisation the circuit
+uses fluid.P_charge instead, and the unused state relaxes to P_charge (it
+starts there, so its rate is zero) and stores no energy.
 
 Each cylinder k has its own extension x_pk = x_p(theta) -/+ l_k xi with the
 twist xi = omega1 cos(psi) + omega2 sin(psi) (Eq. 7 projected on the thrust
@@ -252,7 +253,10 @@ def _cylinder(k, x, xp, xp_dot, u, p, dx):
     dx[o + 6] = r_q
     dx[o + 7] = r_e
     if p[L.CHG_supply] == L.SUPPLY_UNLIMITED:
-        dx[_CHG0 + k] = 0.0
+        # not used by the valves: relaxes to P_charge at the node's relief rate, so
+        # that the linear models carry no spurious integrator (it starts there)
+        dx[_CHG0 + k] = (p[L.FLUID_P_charge] - x[_CHG0 + k]) * p[L.FLUID_beta_e] \
+            * p[L.CHG_G_relief] / p[L.CHG_volume]
     else:
         q_node = (f[F_CPUMP] - f[F_CRELIEF] - f[F_CHK_Z] - f[F_CHK_F] - f[F_SH_Z]
                   - f[F_SH_F])
@@ -358,7 +362,8 @@ def plant_outputs_at(x, p, kin):
 @njit
 def plant_energy(x, p):
     """Total stored energy [J]: kinetic, gravity, twist springs, contacts, oil and
-    the charge circuits (their oil and accumulator gas, :func:`charge_node_energy`).
+    the charge circuits of the limited supply (their oil and accumulator gas,
+    :func:`charge_node_energy`).
 
     Conserved by :func:`plant_rhs` when friction, damping, leakage, valves,
     replenishment, pumps and the disturbance are off (the energy-balance test).
@@ -381,7 +386,8 @@ def plant_energy(x, p):
                                  p[L.CYL_V0F] + p[L.CYL_V_line])
         e += fluid_energy(x[o + 2], VZ, p[L.FLUID_beta_e])
         e += fluid_energy(x[o + 3], VF, p[L.FLUID_beta_e])
-        e += charge_node_energy(x[_CHG0 + k], p)
+        if p[L.CHG_supply] != L.SUPPLY_UNLIMITED:
+            e += charge_node_energy(x[_CHG0 + k], p)
     return e
 
 
@@ -521,6 +527,8 @@ def plant_storage_rates(x, dx, p):
         for P, V, V_dot, P_dot in ((x[o + 2], VZ, QdZ, dx[o + 2]), (x[o + 3], VF, -QdF, dx[o + 3])):
             # d/dt [V e(P)] with e(P) = fluid_energy(P, 1, beta), e'(P) = expm1(P / beta)
             out[4] += V_dot * fluid_energy(P, 1.0, beta) + V * math.expm1(P / beta) * P_dot
+        if p[L.CHG_supply] == L.SUPPLY_UNLIMITED:
+            continue
         Pc, Pc_dot = x[_CHG0 + k], dx[_CHG0 + k]
         va, slope = accumulator_volume(Pc, p[L.CHG_acc_volume], p[L.CHG_acc_precharge],
                                        p[L.CHG_acc_exponent], p[L.FLUID_eps_p])

@@ -303,8 +303,9 @@ class Charge(_Group):
     the lines is limited by what the pump and the accumulator supply; below
     that the anti-cavitation checks feed the lines from tank.
     ``supply = "unlimited"``: the earlier idealisation, a stiff source at
-    fluid.P_charge that delivers any flow (P_c is held at P_charge and the
-    other fields are not used).
+    fluid.P_charge that delivers any flow (the valves see P_charge; the unused
+    states P_c relax to it at the rate beta_e G_relief / volume, so that the
+    linear models carry no spurious integrator, and store no energy).
     """
 
     _group = "charge"
