@@ -435,7 +435,7 @@ def test_cli_linearize_plant_json(capsys):
     rep = json.loads(out)
     assert rep["angle_deg"] == 30.0 and rep["controller"] is None
     poles = np.array(rep["poles"])
-    assert poles.shape == (14, 2)
+    assert poles.shape == (16, 2)                 # 14 + the two charge pressures
     assert rep["treatment"] == "in_motion"        # the command line's default
     sys = an.linearize(math.radians(30.0), treatment="in_motion")
     np.testing.assert_allclose(np.sort_complex(poles[:, 0] + 1j * poles[:, 1]),
@@ -505,7 +505,7 @@ def test_operating_point_is_a_python_control_operating_point(holds):
     assert op.outputs["P_Z1"] == op.y[OUTPUT_NAMES.index("P_Z1")]    # readable by name
     assert op.states["theta"] == op.theta0
     lin = control.linearize(erectctl.plant(), op)
-    assert (lin.nstates, lin.ninputs, lin.noutputs) == (22, 3, 19)
+    assert (lin.nstates, lin.ninputs, lin.noutputs) == (24, 3, 19)
     i = STATE_NAMES.index("theta")
     assert lin.A[i, STATE_NAMES.index("theta_dot")] == pytest.approx(1.0, rel=1e-6)
     assert np.all(lin.D == 0.0)                     # no feedthrough, at this point too

@@ -204,19 +204,20 @@ class OperatingPoint(control.OperatingPoint):
 # cylinder_offset: calling the dispatcher would compile it at import.
 _offset = getattr(cylinder_offset, "py_func", cylinder_offset)
 
-#: States fixed at a hold: theta, all velocities, twists and memories, and the
-#: charge pressures (at P_charge, where the charge relief holds them while the
-#: lines draw nothing: their rate there is ~1e-6 Pa/s).
+#: States fixed at a hold: theta, all velocities, twists and memories.
 _HOLD_FIXED = [0, 1, 2, 3, 4, 5] + [_offset(k) + j for k in (0, 1)
-                                    for j in (1, 4, 5, 6, 7)] + [
-    getattr(charge_offset, "py_func", charge_offset)(k) for k in (0, 1)]
+                                    for j in (1, 4, 5, 6, 7)]
+#: The charge pressures: solved with their rates (P_charge where the lines draw
+#: nothing from the charge circuits; below it where a valve tail does).
+_HOLD_CHARGE = [getattr(charge_offset, "py_func", charge_offset)(k) for k in (0, 1)]
 #: Derivatives solved for: erection and twist-1 accelerations, sleeve
-#: accelerations and the four pressure rates.  The twist-2 acceleration is the
-#: same unbalance as twist 1 (times sin psi instead of cos psi) and is checked
-#: afterwards; the remaining derivatives vanish identically at zero velocity.
-_HOLD_DERIVS = [1, 3] + [_offset(k) + j for k in (0, 1) for j in (1, 2, 3)]
-#: Free variables: stage positions and pressures (states), then u1, u2.
-_HOLD_FREE = [_offset(k) + j for k in (0, 1) for j in (0, 2, 3)]
+#: accelerations, the four pressure rates and the two charge-pressure rates.  The
+#: twist-2 acceleration is the same unbalance as twist 1 (times sin psi instead
+#: of cos psi) and is checked afterwards; the remaining derivatives vanish
+#: identically at zero velocity.
+_HOLD_DERIVS = [1, 3] + [_offset(k) + j for k in (0, 1) for j in (1, 2, 3)] + _HOLD_CHARGE
+#: Free variables: stage positions, pressures and charge pressures (states), then u1, u2.
+_HOLD_FREE = [_offset(k) + j for k in (0, 1) for j in (0, 2, 3)] + _HOLD_CHARGE
 
 
 def _static_hold(theta0, params):
