@@ -102,11 +102,21 @@ def _charge_relief_crack(p):
 
 
 @njit
+def _accumulator(p):
+    """(gas volume, precharge, exponent, ramp width) of a charge accumulator.
+
+    The ramp width is eps_p / 10, as for the anti-cavitation checks: the
+    accumulator's capacitance comes in over 10 kPa above its precharge.
+    """
+    return (p[L.CHG_acc_volume], p[L.CHG_acc_precharge], p[L.CHG_acc_exponent],
+            0.1 * p[L.FLUID_eps_p])
+
+
+@njit
 def charge_node_energy(Pc, p):
     """Energy stored in one charge circuit at pressure ``Pc`` [J]: its oil
     (node volume plus the accumulator's oil) and the accumulator's gas."""
-    V0, P0, n, w = (p[L.CHG_acc_volume], p[L.CHG_acc_precharge], p[L.CHG_acc_exponent],
-                    p[L.FLUID_eps_p])
+    V0, P0, n, w = _accumulator(p)
     va = accumulator_volume(Pc, V0, P0, n, w)[0]
     return (fluid_energy(Pc, p[L.CHG_volume] + va, p[L.FLUID_beta_e])
             + accumulator_energy(Pc, V0, P0, n, w))
@@ -260,9 +270,9 @@ def _cylinder(k, x, xp, xp_dot, u, p, dx):
     else:
         q_node = (f[F_CPUMP] - f[F_CRELIEF] - f[F_CHK_Z] - f[F_CHK_F] - f[F_SH_Z]
                   - f[F_SH_F])
-        dx[_CHG0 + k] = charge_pressure_rate(
-            q_node, Pc, p[L.CHG_volume], p[L.CHG_acc_volume], p[L.CHG_acc_precharge],
-            p[L.CHG_acc_exponent], p[L.FLUID_eps_p], p[L.FLUID_beta_e])
+        V0, P0, n, w = _accumulator(p)
+        dx[_CHG0 + k] = charge_pressure_rate(q_node, Pc, p[L.CHG_volume], V0, P0, n, w,
+                                             p[L.FLUID_beta_e])
     return thrust, _seal_friction(k, xp_dot, p), n_stage + n_end
 
 
@@ -530,8 +540,8 @@ def plant_storage_rates(x, dx, p):
         if p[L.CHG_supply] == L.SUPPLY_UNLIMITED:
             continue
         Pc, Pc_dot = x[_CHG0 + k], dx[_CHG0 + k]
-        va, slope = accumulator_volume(Pc, p[L.CHG_acc_volume], p[L.CHG_acc_precharge],
-                                       p[L.CHG_acc_exponent], p[L.FLUID_eps_p])
+        V0, P0, n, w = _accumulator(p)
+        va, slope = accumulator_volume(Pc, V0, P0, n, w)
         # oil: d/dt [(V_c + V_a) e(P_c)]; gas: P_c dV_a/dt (accumulator_energy)
         out[5] += (slope * fluid_energy(Pc, 1.0, beta)
                    + (p[L.CHG_volume] + va) * math.expm1(Pc / beta) + Pc * slope) * Pc_dot
