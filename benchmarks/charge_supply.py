@@ -7,7 +7,9 @@ idealisation (``"unlimited"``, the earlier model), the tracking M_e [deg]
 and sync M_e [mm], and the charge flow of each cylinder's circuit (charge
 checks plus shuttle, into the lines [L/min]): its peak in motion (outside
 +-0.5 s of the stage change) and at the stage change (within it), beside
-the charge pump's flow.  With ``--baseline FILE.npz`` (a file of
+the charge pump's flow; the peak make-up flow from tank through the
+anti-cavitation checks (what the charge circuit does not give) and the
+lowest chamber and charge pressures [MPa].  With ``--baseline FILE.npz`` (a file of
 ``benchmarks/paper_runs_identity.py --save``) it also prints the M_e of the
 saved runs, the "before" of a change::
 
@@ -32,10 +34,11 @@ WINDOW = 0.5
 LPM = 6e4
 
 
-def charge_flows(result, params):
+def charge_flows(result, params, makeup=False):
     """Flow of each cylinder's charge circuit into its lines at every sample [m^3/s].
 
-    Returns an array (n, 2): charge checks plus shuttle of cylinders 1, 2,
+    Returns an array (n, 2): charge checks plus shuttle of cylinders 1, 2
+    (with ``makeup``, the anti-cavitation checks' flow from tank instead),
     from :func:`erectctl.model.dynamics.cylinder_flows` at the recorded
     states (the flows the pressures integrated).
     """
@@ -48,7 +51,8 @@ def charge_flows(result, params):
             s, s_dot = x[o], x[o + 1]
             f = dyn.cylinder_flows(k, s, xp - s, s_dot, v - s_dot, v, x[o + 2], x[o + 3],
                                    dyn.charge_pressure(k, x, p), 0.0, p)
-            out[i, k] = f[dyn.F_CHK_Z] + f[dyn.F_CHK_F] + f[dyn.F_SH_Z] + f[dyn.F_SH_F]
+            out[i, k] = (f[dyn.F_MK_Z] + f[dyn.F_MK_F] if makeup else
+                         f[dyn.F_CHK_Z] + f[dyn.F_CHK_F] + f[dyn.F_SH_Z] + f[dyn.F_SH_F])
     return out
 
 
@@ -81,19 +85,25 @@ def main(argv=None):
           f"(displacement {limited.charge.displacement:g} m^3/rev at {limited.charge.speed:g} "
           f"rpm), accumulator gas volume {limited.charge.acc_volume:g} m^3")
     head = ("case | controller | supply | tracking M_e [deg] | sync M_e [mm] | "
-            "charge flow peak in motion [L/min] | at the stage change [L/min]")
+            "charge flow peak in motion [L/min] | at the stage change [L/min] | "
+            "make-up peak [L/min] | lowest chamber / charge pressure [MPa]")
     print(head)
-    print("|".join(["---"] * 7))
+    print("|".join(["---"] * 9))
     for case in (1, 2):
         for name in CONTROLLERS:
             if (case, name) in before:
                 tr, sy = before[(case, name)]
-                print(f"{case} | {name} | baseline file | {tr:.5g} | {sy:.5g} | | ")
+                print(f"{case} | {name} | baseline file | {tr:.5g} | {sy:.5g} | | | | ")
             for label, params in (("unlimited", unlimited), ("limited", limited)):
                 r = erectctl.simulate(name, case=case, params=params)
                 motion, stage = peaks(r, params)
+                mk = charge_flows(r, params, makeup=True).max() * LPM
+                X = np.asarray(r.states)
+                low = X[:, [dyn.cylinder_offset(k) + j for k in (0, 1) for j in (2, 3)]].min()
+                pc = X[:, [dyn.charge_offset(0), dyn.charge_offset(1)]].min()
                 print(f"{case} | {name} | {label} | {r.tracking.Me:.5g} | {r.sync.Me:.5g} | "
-                      f"{motion:.1f} | {stage:.1f}", flush=True)
+                      f"{motion:.1f} | {stage:.1f} | {mk:.1f} | {low * 1e-6:.3f} / "
+                      f"{pc * 1e-6:.3f}", flush=True)
     return 0
 
 

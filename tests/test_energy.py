@@ -1,13 +1,17 @@
 """Power audit (erectctl.analysis.energy, model.dynamics.plant_powers / plant_storage_rates).
 
 * pointwise: at random states and inputs the element powers sum to the rate of
-  the stored energy (both circuits);
+  the stored energy (both circuits; the limited charge supply with and without
+  an accumulator, and the unlimited idealisation);
 * along every closed-loop run of both cases and all controllers on the default
   (charged) circuit, every passive element's power is <= 0 at every sample (to
   rounding), and E(t) - E(0) equals the integrated power to < 1 % of the pump
   work;
 * the paper's ideal three-way valve of Eq. 15 (fluid.circuit = "ideal") fails
-  the passivity check: the check can fail.
+  the passivity check: the check can fail;
+* the limited charge supply's run: the charge pumps supply work, their reliefs
+  dissipate it, the charge circuits store and give back energy; with the
+  unlimited idealisation the charge source does the work instead.
 """
 
 import numpy as np
@@ -22,6 +26,8 @@ from erectctl.model.kinematics import cylinder_extension
 
 CHARGED = erectctl.Parameters()
 IDEAL = CHARGED.replace(fluid={"circuit": "ideal"})
+UNLIMITED = CHARGED.replace(charge={"supply": "unlimited"})
+ACCUMULATOR = CHARGED.replace(charge={"acc_volume": 0.02})
 
 
 def _random_state(rng, params):
@@ -37,10 +43,14 @@ def _random_state(rng, params):
         x[o + 2] = rng.uniform(0.05e6, 22e6)
         x[o + 3] = rng.uniform(0.05e6, 22e6)
         x[o + 4:o + 8] = rng.uniform(0, 0.3, 4)
+        if params.charge.supply == "limited":
+            # across the accumulator's precharge (0.7 MPa) and its ramp
+            x[dyn.charge_offset(k)] = rng.uniform(0.05e6, 1.5e6)
     return x
 
 
-@pytest.mark.parametrize("params", [CHARGED, IDEAL], ids=["charged", "ideal"])
+@pytest.mark.parametrize("params", [CHARGED, IDEAL, UNLIMITED, ACCUMULATOR],
+                         ids=["charged", "ideal", "unlimited", "accumulator"])
 def test_powers_sum_to_the_storage_rate(params):
     rng = np.random.default_rng(1)
     p = params.packed()
@@ -59,7 +69,7 @@ def test_passive_elements_at_random_states():
     idx = [dyn.POWER_NAMES.index(n) for n in PASSIVE if n not in NOT_PASSIVE]
     ideal = [dyn.POWER_NAMES.index(n) for n in NOT_PASSIVE]
     worst_ideal = 0.0
-    for params in (CHARGED, IDEAL):
+    for params in (CHARGED, IDEAL, ACCUMULATOR):
         p = params.packed()
         for _ in range(200):
             x = _random_state(rng, params)
@@ -107,3 +117,30 @@ def test_the_ideal_valve_fails_the_passivity_check(tmp_path):
     assert b.residual < 0.01                       # the audit still closes
     fig = plot_power_balance(b, tmp_path / "flow.png", "ideal")
     assert (tmp_path / "flow.png").stat().st_size > 0 and fig.axes
+
+
+def test_the_limited_supply_is_audited_element_by_element():
+    """RISE-TAS, case 1: on the limited supply the charge pumps do the charge work
+    ((h(P_c) - h(P_min)) Q_cp > 0), their reliefs dissipate part of it, the Eq. 15
+    source is absent, and the charge circuits' stored energy moves; on the unlimited
+    idealisation the stiff charge source does that work and no charge pump exists."""
+    lim = power_balance(erectctl.simulate("RISE-TAS", case=1), CHARGED)
+    unl = power_balance(erectctl.simulate("RISE-TAS", case=1, params=UNLIMITED), UNLIMITED)
+    for b in (lim, unl):
+        assert b.violations == {} and b.residual < 0.01 and b.rate_residual < 1e-12
+    for k in (1, 2):
+        assert lim.work[f"charge_pump{k}"] > 0.0 > lim.work[f"charge_relief{k}"]
+        assert np.all(lim.powers[f"charge_relief{k}"] <= 0.0)
+        assert lim.work[f"charge_supply{k}"] == 0.0
+        assert unl.work[f"charge_pump{k}"] == unl.work[f"charge_relief{k}"] == 0.0
+        assert unl.work[f"charge_supply{k}"] > 0.0
+    assert np.ptp(lim.storage["charge_circuit"]) > 0.0
+    assert np.all(unl.storage["charge_circuit"] == 0.0)
+    # the charge pumps' work is bounded by what they can give at P_charge + the relief's
+    # override: Q_cp h(P_c) over the run
+    t = lim.t
+    bound = 2 * CHARGED.charge.flow * hyd.oil_potential(CHARGED.fluid.P_charge + 0.1e6,
+                                                        CHARGED.fluid.beta_e) * (t[-1] - t[0])
+    assert lim.work["charge_pump1"] + lim.work["charge_pump2"] < bound
+    # the supply saturates: the tank's anti-cavitation checks feed the lines
+    assert lim.work["makeup1"] < 0.0 and unl.work["makeup1"] == 0.0
