@@ -72,22 +72,24 @@ def test_the_charge_relief_passes_the_pump_flow_at_the_charge_pressure():
     fl, ch = LIMITED.fluid, LIMITED.charge
     q = hyd.charge_pump_flow(ch.displacement, ch.speed)
     assert q == pytest.approx(ch.flow) and q * LPM == pytest.approx(81.0)
-    crack = hyd.charge_relief_crack(q, ch.G_relief, fl.P_charge, fl.P_min, fl.eps_p)
-    at_charge = hyd.charge_relief_flow(fl.P_charge, fl.P_min, ch.G_relief, crack, fl.eps_p)
+    G = hyd.charge_relief_conductance(q, ch.relief_ratio, fl.P_charge, fl.P_min)
+    assert G == pytest.approx(1e-8)                              # 540 L/min at 0.9 MPa
+    crack = hyd.charge_relief_crack(q, G, fl.P_charge, fl.P_min, fl.eps_p)
+    assert crack == pytest.approx(1.0867e6, abs=100.0)
+    at_charge = hyd.charge_relief_flow(fl.P_charge, fl.P_min, G, crack, fl.eps_p)
     assert at_charge == pytest.approx(q, rel=1e-12)
     P = np.linspace(0.0, 2e6, 401)
-    flows = np.array([hyd.charge_relief_flow(x, fl.P_min, ch.G_relief, crack, fl.eps_p)
+    flows = np.array([hyd.charge_relief_flow(x, fl.P_min, G, crack, fl.eps_p)
                       for x in P])
     assert np.all(flows * (P - fl.P_min) >= 0.0)                 # passive
     assert np.all(np.diff(flows[P > fl.P_min]) > 0.0)            # opens with pressure
     # 0.3 MPa below the charge pressure it is shut (< 1 % of the pump's flow)
-    assert hyd.charge_relief_flow(fl.P_charge - 3e5, fl.P_min, ch.G_relief, crack,
-                                  fl.eps_p) < 0.01 * q
+    assert hyd.charge_relief_flow(fl.P_charge - 3e5, fl.P_min, G, crack, fl.eps_p) < 0.01 * q
 
 
 def test_a_relief_too_small_for_the_pump_is_refused():
-    with pytest.raises(erectctl.ParameterError, match="charge.G_relief"):
-        LIMITED.replace(charge={"G_relief": 1e-9})               # 9e-4 < 1.35e-3 m^3/s
+    with pytest.raises(erectctl.ParameterError, match=r"charge.relief_ratio = 0.9.*\(1, inf\)"):
+        LIMITED.replace(charge={"relief_ratio": 0.9})            # cannot pass the pump's flow
     with pytest.raises(erectctl.ParameterError, match="charge.acc_precharge"):
         LIMITED.replace(charge={"acc_volume": 0.01, "acc_precharge": 1.2e6})
 
@@ -190,8 +192,7 @@ def test_pressures_stay_positive_and_bounded(case2):
 def case1_sizes():
     out = {"unlimited": erectctl.simulate("RISE-TAS", case=1, params=UNLIMITED)}
     for factor in (10, 20):
-        params = LIMITED.replace(charge={"displacement": factor * LIMITED.charge.displacement,
-                                         "G_relief": factor * LIMITED.charge.G_relief})
+        params = LIMITED.replace(charge={"displacement": factor * LIMITED.charge.displacement})
         out[factor] = (params, erectctl.simulate("RISE-TAS", case=1, params=params))
     return out
 

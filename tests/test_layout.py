@@ -94,7 +94,7 @@ def _distinct_parameters():
         disturbance={"amplitude": 5.01e4, "omega": 1.01},
         faults={"leak1": 1.5, "leak2": 2.5, "pump1": 0.9, "pump2": 0.8},
         charge={"supply": "unlimited", "displacement": 2.8e-5, "speed": 3001.0,
-                "G_relief": 1.1e-8, "volume": 1.1e-3, "acc_volume": 1e-2,
+                "relief_ratio": 6.5, "volume": 1.1e-3, "acc_volume": 1e-2,
                 "acc_precharge": 7.1e5, "acc_exponent": 1.3},
     )
 

@@ -40,7 +40,7 @@ POSITIVE = [
 ] + [
     ("twist", f) for f in ("l1", "l2", "l", "J1", "J2", "K_w1", "K_w2")
 ] + [
-    ("charge", f) for f in ("displacement", "speed", "G_relief", "volume", "acc_precharge")
+    ("charge", f) for f in ("displacement", "speed", "volume", "acc_precharge")
 ]
 
 #: Dissipation / leakage / valve / disturbance coefficients: zero allowed.
@@ -69,6 +69,7 @@ BOUNDED = [
     ("faults", "pump1", "[0, 1]", [-0.01, 1.01]),   # 0 = a stuck pump
     ("faults", "pump2", "[0, 1]", [-0.01, 1.01]),
     ("charge", "acc_exponent", "[1, 1.66667]", [0.99, 1.7, 0.0]),
+    ("charge", "relief_ratio", "(1, inf)", [1.0, 0.5, 0.0, -1.0]),
 ]
 
 NON_FINITE = [math.nan, math.inf, -math.inf, np.float64(math.nan)]

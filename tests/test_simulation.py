@@ -35,7 +35,8 @@ TAS = ("RISE-NN-TAS", "RISE-TAS", "RFC-TAS")
 #: Measured on the energy-consistent circuit (reports/paper_comparison.md, docs/model.md
 #: Section 9): RISE-NN-TAS loses the fast erection at the stage change.
 DIVERGED = ("measured (reports/paper_comparison.md): on the charged circuit RISE-NN-TAS loses "
-            "case 2 at the stage change (tracking M_e 12.9 deg, sync M_e 14 mm): the pumps "
+            "case 2 at the stage change (tracking M_e 8.7 deg, sync M_e 12.9 mm with the limited "
+            "charge supply; 12.9 deg, 14 mm with the unlimited one): the pumps "
             "saturate at the area switch, which needs ~2.8x the flow of the paper's ideal "
             "valve, and the network's integral action (Gamma |h|^2 ~ 4800 1/s^2, no "
             "anti-windup) winds up to commands of 1e5 V; RISE-TAS with k2 raised to the same "

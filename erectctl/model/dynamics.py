@@ -39,7 +39,8 @@ from .._jit import njit
 from .collision import contact_energy, contact_force, impact_memory_rate
 from .hydraulics import (accumulator_energy, accumulator_volume, chamber_volumes,
                          charge_flows, charge_pressure_rate, charge_pump_flow,
-                         charge_relief_crack, charge_relief_flow, displaced_flows,
+                         charge_relief_conductance, charge_relief_crack,
+                         charge_relief_flow, displaced_flows,
                          fluid_energy, oil_potential, pressure_rates, pump_displacement_flow,
                          replenish_flows, tank_flows)
 from .kinematics import extension_and_lever_arm
@@ -94,11 +95,14 @@ def charge_pressure(k, x, p):
 
 
 @njit
-def _charge_relief_crack(p):
-    """Opening pressure [Pa] of the charge relief (:func:`charge_relief_crack`)."""
-    return charge_relief_crack(charge_pump_flow(p[L.CHG_displacement], p[L.CHG_speed]),
-                               p[L.CHG_G_relief], p[L.FLUID_P_charge], p[L.FLUID_P_min],
-                               p[L.FLUID_eps_p])
+def _charge_relief(p):
+    """Full-open conductance [m^3/(s Pa)] and opening pressure [Pa] of the charge
+    relief (:func:`charge_relief_conductance`, :func:`charge_relief_crack`)."""
+    q = charge_pump_flow(p[L.CHG_displacement], p[L.CHG_speed])
+    G = charge_relief_conductance(q, p[L.CHG_relief_ratio], p[L.FLUID_P_charge],
+                                  p[L.FLUID_P_min])
+    return G, charge_relief_crack(q, G, p[L.FLUID_P_charge], p[L.FLUID_P_min],
+                                  p[L.FLUID_eps_p])
 
 
 @njit
@@ -226,8 +230,8 @@ def cylinder_flows(k, s, q, s_dot, q_dot, xp_dot, PZ, PF, Pc, u, p):
         f[F_CPUMP] = f[F_CRELIEF] = 0.0
     else:
         f[F_CPUMP] = charge_pump_flow(p[L.CHG_displacement], p[L.CHG_speed])
-        f[F_CRELIEF] = charge_relief_flow(Pc, p[L.FLUID_P_min], p[L.CHG_G_relief],
-                                          _charge_relief_crack(p), p[L.FLUID_eps_p])
+        G, crack = _charge_relief(p)
+        f[F_CRELIEF] = charge_relief_flow(Pc, p[L.FLUID_P_min], G, crack, p[L.FLUID_eps_p])
     f[F_REL_Z], f[F_REL_F], f[F_MK_Z], f[F_MK_F] = tank_flows(
         PZ, PF, p[L.FLUID_P_relief], p[L.FLUID_G_relief], p[L.FLUID_P_min], p[L.FLUID_G_makeup],
         p[L.FLUID_eps_p])
@@ -266,7 +270,7 @@ def _cylinder(k, x, xp, xp_dot, u, p, dx):
         # not used by the valves: relaxes to P_charge at the node's relief rate, so
         # that the linear models carry no spurious integrator (it starts there)
         dx[_CHG0 + k] = (p[L.FLUID_P_charge] - x[_CHG0 + k]) * p[L.FLUID_beta_e] \
-            * p[L.CHG_G_relief] / p[L.CHG_volume]
+            * _charge_relief(p)[0] / p[L.CHG_volume]
     else:
         q_node = (f[F_CPUMP] - f[F_CRELIEF] - f[F_CHK_Z] - f[F_CHK_F] - f[F_SH_Z]
                   - f[F_SH_F])

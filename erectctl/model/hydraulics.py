@@ -49,7 +49,8 @@ from .smoothing import smooth_clip, smooth_pos, smooth_step
 __all__ = ["pump_flow", "pump_displacement_flow", "pump_speed_gain", "chamber_volumes",
            "displaced_flows", "replenish_flows", "check_valve_flow", "charge_flows",
            "tank_flows", "valve_flows", "pressure_rates", "fluid_energy", "oil_potential",
-           "charge_pump_flow", "charge_relief_crack", "charge_relief_flow",
+           "charge_pump_flow", "charge_relief_conductance", "charge_relief_crack",
+           "charge_relief_flow",
            "accumulator_volume", "accumulator_energy", "charge_pressure_rate"]
 
 
@@ -228,6 +229,17 @@ def charge_pump_flow(displacement, speed):
     displacement [m^3/rev] times speed [rpm] / 60.
     """
     return displacement * speed / 60.0
+
+
+@njit
+def charge_relief_conductance(Q_pump, ratio, P_charge, P_tank):
+    """Full-open conductance [m^3/(s Pa)] of a charge relief sized to its pump.
+
+    Fully open at P_charge it passes ``ratio`` times the pump's flow:
+    G = ratio Q_pump / (P_charge - P_tank) (ratio > 1, so that it can pass the
+    whole charge flow there).
+    """
+    return ratio * Q_pump / (P_charge - P_tank)
 
 
 @njit

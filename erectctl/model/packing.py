@@ -103,7 +103,7 @@ PLANT_FIELDS = (
     ("charge", "supply"),
     ("charge", "displacement"),
     ("charge", "speed"),
-    ("charge", "G_relief"),
+    ("charge", "relief_ratio"),
     ("charge", "volume"),
     ("charge", "acc_volume"),
     ("charge", "acc_precharge"),
@@ -188,7 +188,7 @@ FAULT_pump2 = 73
 CHG_supply = 74
 CHG_displacement = 75
 CHG_speed = 76
-CHG_G_relief = 77
+CHG_relief_ratio = 77
 CHG_volume = 78
 CHG_acc_volume = 79
 CHG_acc_precharge = 80

@@ -304,7 +304,7 @@ class Charge(_Group):
     that the anti-cavitation checks feed the lines from tank.
     ``supply = "unlimited"``: the earlier idealisation, a stiff source at
     fluid.P_charge that delivers any flow (the valves see P_charge; the unused
-    states P_c relax to it at the rate beta_e G_relief / volume, so that the
+    states P_c relax to it at the rate beta_e G_cr / volume, so that the
     linear models carry no spurious integrator, and store no energy).
     """
 
@@ -316,8 +316,9 @@ class Charge(_Group):
     displacement: float = _p(2.7e-5, "m^3/rev", "displacement of each charge pump "
                              "(15 % of pump.D_p)")
     speed: float = _p(3000.0, "rpm", "constant speed of the charge pump's motor")
-    G_relief: float = _p(1e-8, "m^3/(s Pa)", "full-open conductance of the charge relief "
-                         "to tank (set to pass the charge flow at fluid.P_charge)")
+    relief_ratio: float = _p(1.0 / 0.15, "-", "flow of the fully open charge relief at "
+                             "fluid.P_charge, in charge-pump flows (its opening is set to "
+                             "pass the pump's flow there)", lo=1.0)
     volume: float = _p(1e-3, "m^3", "oil volume of each charge circuit (lines, filter, "
                        "manifold) besides the accumulator")
     acc_volume: float = _nonneg(0.0, "m^3", "gas volume of each charge accumulator at its "
@@ -495,12 +496,6 @@ class Parameters:
         ch, fl = self.charge, self.fluid
         if ch.supply != "limited":
             return
-        full = ch.G_relief * (fl.P_charge - fl.P_min)
-        if not full > ch.flow:
-            raise ParameterError(
-                f"charge.G_relief = {ch.G_relief!r} m^3/(s Pa): the charge relief fully open "
-                f"passes {full:.4g} m^3/s at fluid.P_charge, must exceed the charge pump's "
-                f"flow charge.displacement x charge.speed / 60 = {ch.flow:.4g} m^3/s")
         if ch.acc_volume > 0.0 and not fl.P_min < ch.acc_precharge < fl.P_charge:
             raise ParameterError(
                 f"charge.acc_precharge = {ch.acc_precharge!r} Pa: need fluid.P_min "
