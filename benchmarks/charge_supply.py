@@ -39,21 +39,13 @@ def charge_flows(result, params, makeup=False):
 
     Returns an array (n, 2): charge checks plus shuttle of cylinders 1, 2
     (with ``makeup``, the anti-cavitation checks' flow from tank instead),
-    from :func:`erectctl.model.dynamics.cylinder_flows` at the recorded
+    from :func:`erectctl.model.dynamics.charge_circuit_flows` at the recorded
     states (the flows the pressures integrated).
     """
     p = params.packed()
-    out = np.empty((len(result.t), 2))
-    for i, x in enumerate(np.asarray(result.states)[:, :dyn.N_STATES]):
-        xp1, xp2, v1, v2, *_ = dyn.cylinder_kinematics(x, p)
-        for k, (xp, v) in enumerate(((xp1, v1), (xp2, v2))):
-            o = dyn.cylinder_offset(k)
-            s, s_dot = x[o], x[o + 1]
-            f = dyn.cylinder_flows(k, s, xp - s, s_dot, v - s_dot, v, x[o + 2], x[o + 3],
-                                   dyn.charge_pressure(k, x, p), 0.0, p)
-            out[i, k] = (f[dyn.F_MK_Z] + f[dyn.F_MK_F] if makeup else
-                         f[dyn.F_CHK_Z] + f[dyn.F_CHK_F] + f[dyn.F_SH_Z] + f[dyn.F_SH_F])
-    return out
+    row = 3 if makeup else 0
+    return np.array([dyn.charge_circuit_flows(np.ascontiguousarray(x), p)[row]
+                     for x in np.asarray(result.states)[:, :dyn.N_STATES]])
 
 
 def peaks(result, params):

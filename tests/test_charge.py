@@ -36,22 +36,12 @@ def _flows(result, params):
     """(delivered, pump, relief) flows of each charge circuit at every sample [m^3/s].
 
     Delivered: charge checks plus shuttle into the lines, from the plant's own
-    :func:`erectctl.model.dynamics.cylinder_flows` at the recorded states.
+    :func:`erectctl.model.dynamics.charge_circuit_flows` at the recorded states.
     """
     p = params.packed()
-    n = len(result.t)
-    out = np.empty((3, n, 2))
-    for i, x in enumerate(np.asarray(result.states)[:, :dyn.N_STATES]):
-        xp1, xp2, v1, v2, *_ = dyn.cylinder_kinematics(x, p)
-        for k, (xp, v) in enumerate(((xp1, v1), (xp2, v2))):
-            o = dyn.cylinder_offset(k)
-            s, s_dot = x[o], x[o + 1]
-            f = dyn.cylinder_flows(k, s, xp - s, s_dot, v - s_dot, v, x[o + 2], x[o + 3],
-                                   dyn.charge_pressure(k, x, p), 0.0, p)
-            out[0, i, k] = f[dyn.F_CHK_Z] + f[dyn.F_CHK_F] + f[dyn.F_SH_Z] + f[dyn.F_SH_F]
-            out[1, i, k] = f[dyn.F_CPUMP]
-            out[2, i, k] = f[dyn.F_CRELIEF]
-    return out
+    flows = np.array([dyn.charge_circuit_flows(np.ascontiguousarray(x), p)
+                      for x in np.asarray(result.states)[:, :dyn.N_STATES]])
+    return flows[:, 0], flows[:, 1], flows[:, 2]
 
 
 def _moving_average(q, t, window):

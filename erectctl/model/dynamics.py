@@ -50,7 +50,7 @@ __all__ = ["STATE_NAMES", "OUTPUT_NAMES", "INPUT_NAMES", "N_STATES", "N_OUTPUTS"
            "plant_rhs", "plant_rhs_at", "plant_outputs", "plant_outputs_at", "plant_energy",
            "cylinder_kinematics",
            "gravity_moment", "cylinder_offset", "charge_offset", "charge_pressure",
-           "charge_node_energy", "cylinder_flows", "plant_powers",
+           "charge_node_energy", "charge_circuit_flows", "cylinder_flows", "plant_powers",
            "plant_storage_rates", "POWER_NAMES", "STORAGE_NAMES", "N_POWERS", "N_STORAGE"]
 
 INPUT_NAMES = ("u1", "u2", "d")
@@ -238,6 +238,31 @@ def cylinder_flows(k, s, q, s_dot, q_dot, xp_dot, PZ, PF, Pc, u, p):
     f[F_QC1], f[F_QC2] = replenish_flows(QdZ, QdF, xp_dot, p[L.FLUID_replenish],
                                          p[L.FLUID_eps_sm])
     return f
+
+
+@njit
+def charge_circuit_flows(x, p):
+    """Flows of both cylinders' charge circuits at state ``x`` [m^3/s].
+
+    Returns an array (4, 2), column k for cylinder k + 1: the flow the charge
+    circuit gives the lines (charge checks plus shuttle), its pump's, its
+    relief's (to tank) and the make-up the anti-cavitation checks take from
+    tank (what the charge circuit does not give), from :func:`cylinder_flows`
+    (the flows the pressures integrate; the pump command does not enter them).
+    """
+    out = np.empty((4, 2))
+    xp1, xp2, v1, v2, _tau, _dtau, _xi, _xid = cylinder_kinematics(x, p)
+    xps, vs = (xp1, xp2), (v1, v2)
+    for k in range(2):
+        o = _CYL0 + _NCYL * k
+        s, s_dot = x[o], x[o + 1]
+        f = cylinder_flows(k, s, xps[k] - s, s_dot, vs[k] - s_dot, vs[k], x[o + 2], x[o + 3],
+                           charge_pressure(k, x, p), 0.0, p)
+        out[0, k] = f[F_CHK_Z] + f[F_CHK_F] + f[F_SH_Z] + f[F_SH_F]
+        out[1, k] = f[F_CPUMP]
+        out[2, k] = f[F_CRELIEF]
+        out[3, k] = f[F_MK_Z] + f[F_MK_F]
+    return out
 
 
 @njit
