@@ -11,7 +11,7 @@ Plant block::
 
                  +-------------------------------+
     u1 [V]  ---->|                               |----> theta, theta_dot, xp1, xp2, ...
-    u2 [V]  ---->|  plant(params)  (22 states)   |----> P_Z1, P_F1, P_Z2, P_F2, F1, F2
+    u2 [V]  ---->|  plant(params)  (24 states)   |----> P_Z1, P_F1, P_Z2, P_F2, F1, F2
     d [N m] ---->|                               |----> sync_error, twist, ...
                  +-------------------------------+
 
@@ -57,7 +57,7 @@ def plant(params=None, name="plant"):
     Returns
     -------
     control.NonlinearIOSystem
-        Inputs ``u1``, ``u2`` [V] and ``d`` [N m]; the 22 states of
+        Inputs ``u1``, ``u2`` [V] and ``d`` [N m]; the 24 states of
         :data:`erectctl.model.dynamics.STATE_NAMES`; the outputs of
         :data:`erectctl.model.dynamics.OUTPUT_NAMES` (angles [rad], extensions [m],
         pressures [Pa], forces [N], moments [N m]).  No output depends on an

@@ -149,7 +149,7 @@ class OperatingPoint(control.OperatingPoint):
     ----------
     theta0 : float
         Erection angle of the hold [rad].
-    x : ndarray, shape (22,)
+    x : ndarray, shape (24,)
         Plant state (:data:`erectctl.STATE_NAMES`): theta = theta0, every
         velocity, both twists and every impact-speed memory zero; stage
         positions [m] and pressures [Pa] from the balance.

@@ -52,7 +52,7 @@ def acceleration_residual(t, x, u1, u2, d, v0_end, v0_base, pp, pn, eps_stage):
     ----------
     t : float
         Time [s].
-    x : ndarray, shape (22,)
+    x : ndarray, shape (24,)
         Plant state.
     u1, u2 : float
         Pump commands [V].

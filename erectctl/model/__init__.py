@@ -15,7 +15,7 @@ collision
 hydraulics
     Pump-controlled hydraulics of one cylinder (Eqs. 12-18).
 dynamics
-    Equations of motion of the whole plant (22 states).
+    Equations of motion of the whole plant (24 states).
 equilibrium
     The rest state and static balances.
 

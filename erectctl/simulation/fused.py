@@ -182,7 +182,7 @@ def _work_size(p):
 
 @njit(cache=False)
 def closed_loop_rhs(t, x, p, law):
-    """Derivative of the fused closed-loop state [plant (22) | controller].
+    """Derivative of the fused closed-loop state [plant (24) | controller].
 
     Parameters
     ----------
