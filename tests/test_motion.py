@@ -79,6 +79,10 @@ def test_in_motion_jacobian_is_that_of_the_plant_at_a_moving_state(plant_models)
     moving = _scaled(lin.A)[:, VELOCITIES]
     at_rest = _scaled(rest.A)[:, VELOCITIES]
     scale = np.max(np.abs(jac), axis=1)
+    # rows that no velocity enters (the charge pressures): zero in both
+    rows = scale > 0.0
+    assert np.all(moving[~rows] == 0.0)
+    jac, moving, at_rest, scale = jac[rows], moving[rows], at_rest[rows], scale[rows]
     assert np.max(np.abs(jac - moving) / scale[:, None]) < 1e-6
     # the at-rest model's friction slopes are not those of a moving load
     assert np.max(np.abs(jac - at_rest) / scale[:, None]) > 0.05
@@ -129,20 +133,32 @@ def test_at_rest_is_the_model_of_before(controller, monkeypatch):
             assert np.array_equal(getattr(m, name), getattr(before, name))
 
 
-def test_rise_tas_margins_in_motion_and_at_rest():
-    """Measured (not tuned): PM 13.99 deg in motion against 33.03 deg at rest."""
-    motion = margins(THETA, "RISE-TAS")
+#: Measured (not tuned), RISE-TAS common loop at 30 deg: (PM in motion, disk margin,
+#: GM, PM at rest, disk margin at rest) on the limited charge supply (the default) and on
+#: the unlimited idealisation (the plant before issue 19 part 3, where these were first
+#: measured): the charge node's relief ties the low line more softly than a stiff source.
+RISE_TAS_MARGINS = {"limited": (16.92, 0.288, 0.33, 35.16, 0.631),
+                    "unlimited": (13.99, 0.236, 0.41, 33.03, 0.589)}
+
+
+@pytest.mark.parametrize("supply", sorted(RISE_TAS_MARGINS))
+def test_rise_tas_margins_in_motion_and_at_rest(supply):
+    """Measured (not tuned): PM 16.92 deg in motion against 35.16 deg at rest (13.99
+    against 33.03 with the unlimited charge supply)."""
+    pm, disk, gm, pm_rest, disk_rest = RISE_TAS_MARGINS[supply]
+    params = Parameters().replace(charge={"supply": supply})
+    motion = margins(THETA, "RISE-TAS", params)
     assert motion["treatment"] == "in_motion"
     assert motion["model"]["label"].startswith("in motion")
     c = motion["loops"]["common"]
-    assert c["phase_margin_deg"] == pytest.approx(14.0, abs=0.5)
-    assert c["disk_margin"] == pytest.approx(0.236, abs=0.005)
-    assert c["gain_margin"] == pytest.approx(0.41, abs=0.02)   # gain may only drop
+    assert c["phase_margin_deg"] == pytest.approx(pm, abs=0.05)
+    assert c["disk_margin"] == pytest.approx(disk, abs=0.002)
+    assert c["gain_margin"] == pytest.approx(gm, abs=0.02)     # gain may only drop
     assert c["open_loop_unstable_poles"] == 2
     assert motion["closed_loop_stable"]
-    rest = margins(THETA, "RISE-TAS", treatment="at_rest")["loops"]["common"]
-    assert rest["phase_margin_deg"] == pytest.approx(33.03, abs=0.05)
-    assert rest["disk_margin"] == pytest.approx(0.589, abs=0.002)
+    rest = margins(THETA, "RISE-TAS", params, treatment="at_rest")["loops"]["common"]
+    assert rest["phase_margin_deg"] == pytest.approx(pm_rest, abs=0.05)
+    assert rest["disk_margin"] == pytest.approx(disk_rest, abs=0.002)
 
 
 def test_tables_and_systems_name_their_model():
@@ -163,30 +179,47 @@ def test_command_line_names_its_treatment(capsys):
     assert main(["linearize", "--angle", "30", "--controller", "RISE-TAS", "--json"]) == 0
     rep = json.loads(capsys.readouterr().out)
     assert rep["treatment"] == "in_motion" and rep["model"]["treatment"] == "in_motion"
-    assert rep["margins"]["loops"]["common"]["phase_margin_deg"] == pytest.approx(14.0, abs=0.5)
+    assert rep["margins"]["loops"]["common"]["phase_margin_deg"] == pytest.approx(
+        RISE_TAS_MARGINS["limited"][0], abs=0.05)
     assert main(["linearize", "--angle", "30", "--treatment", "at_rest", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["treatment"] == "at_rest"
 
 
-def test_motion_estimate_matches_the_in_motion_model():
+LIMITED_IN_MOTION = (
+    "measured: with the limited charge supply the charge circuit is saturated in motion "
+    "(P_c ~ 0.14 MPa, the low line fed from tank through the anti-cavitation checks), while "
+    "the in-motion linear model is linearised at a hold, where the supply is not saturated "
+    "and its relief ties the low line; the estimate departs from that model by up to 2.8 dB "
+    "in the band above 40 rad/s (RISE-TAS, 30 deg, common loop); a linear model of the "
+    "saturated supply in motion is not built")
+
+
+@pytest.mark.parametrize("supply", [
+    "unlimited", pytest.param("limited", marks=pytest.mark.xfail(strict=True,
+                                                                   reason=LIMITED_IN_MOTION))])
+def test_motion_estimate_matches_the_in_motion_model(supply):
     """The loop measured in motion (docs/frest.md) is the in-motion model, not the at-rest one.
 
-    Measured, RISE-TAS at 30 deg, common loop, default 10 mV probe: from 40 to
+    Measured, RISE-TAS at 30 deg, common loop, default 10 mV probe, on the
+    unlimited charge supply (the plant where this was measured): from 40 to
     1000 rad/s (the crossover near 220 rad/s included) the estimate is within
     0.6 dB and 3.2 deg of the in-motion model; below, the hydraulic mode and
-    the motion along the record (21-39 deg) part them.
+    the motion along the record (21-39 deg) part them.  With the limited
+    supply it is not (LIMITED_IN_MOTION).
     """
     from erectctl.analysis import bode_data, estimate_frequency_response
-    est = estimate_frequency_response("RISE-TAS", angle=THETA, loop="common", motion=True)
+    params = Parameters().replace(charge={"supply": supply})
+    est = estimate_frequency_response("RISE-TAS", angle=THETA, loop="common", motion=True,
+                                      params=params)
     assert est.linear_model.startswith("in motion")
     assert est.linear_margins["phase_margin_deg"] == pytest.approx(
-        margins(THETA, "RISE-TAS")["loops"]["common"]["phase_margin_deg"], rel=1e-12)
+        margins(THETA, "RISE-TAS", params)["loops"]["common"]["phase_margin_deg"], rel=1e-12)
     w = est.frequencies
     band = (est.coherence >= 0.9) & (w >= 40.0)
     assert band.sum() >= 8
     assert np.max(np.abs(est.gain_error_db[band])) < 1.0
     assert np.max(np.abs(est.phase_error_deg[band])) < 5.0
-    rest = bode_data("RISE-TAS", [30.0], loops=("common",), omega=w,
+    rest = bode_data("RISE-TAS", [30.0], params, loops=("common",), omega=w,
                      treatment="at_rest").curves[0][0]
     rest_db = 20.0 * np.log10(np.abs(est.response[band]) / np.abs(rest[band]))
     assert np.max(np.abs(rest_db)) > 3.0
