@@ -84,15 +84,29 @@ def _rfc_tas_run_and_prediction(case, params):
     return f_sim, a_sim, theta_mid, speed, cycles
 
 
+#: The unlimited charge supply (the plant where the cycle's prediction was measured).
+UNLIMITED = erectctl.Parameters().replace(charge={"supply": "unlimited"})
+LIMITED_CYCLE = (
+    "measured, case 2: with the limited charge supply the run still shows the cycle "
+    "(1.473 Hz, 0.153 deg) but the describing function finds no stable cycle: its "
+    "in-motion linear model is taken at a hold, where the charge supply is not "
+    "saturated, while in motion it is (P_c ~ 0.14 MPa, the low line fed from tank); "
+    "the same departure as the frequency estimate's (tests/test_motion.py)")
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("case", [1, 2])
-def test_rfc_tas_limit_cycle_is_predicted_where_the_run_shows_it(default_params, case):
+@pytest.mark.parametrize("case, supply", [
+    (1, "limited"), (1, "unlimited"), (2, "unlimited"),
+    pytest.param(2, "limited", marks=pytest.mark.xfail(strict=True, reason=LIMITED_CYCLE))])
+def test_rfc_tas_limit_cycle_is_predicted_where_the_run_shows_it(case, supply):
     """The 1.5 Hz cycle of RFC-TAS: the prediction in motion against the simulation.
 
-    On the charged circuit (docs/model.md) the run shows the cycle in case 2 only
-    (measured: 1.479 Hz, 0.16 deg); in case 1 its error follows d(t) (0.159 Hz) and the
-    describing function finds no stable cycle either (only an unstable one).  Where the
-    run shows it, the predicted frequency matches."""
+    On the charged circuit (docs/model.md) with the unlimited charge supply the run
+    shows the cycle in case 2 only (measured: 1.479 Hz, 0.16 deg); in case 1 its error
+    follows d(t) (0.159 Hz) and the describing function finds no stable cycle either
+    (only an unstable one).  Where the run shows it, the predicted frequency matches.
+    With the limited supply it does not in case 2 (LIMITED_CYCLE)."""
+    default_params = erectctl.Parameters().replace(charge={"supply": supply})
     f_sim, _a_sim, theta_mid, speed, cycles = _rfc_tas_run_and_prediction(case, default_params)
     shows = f_sim > 1.0                  # far above d(t)'s 0.16 Hz: the 1.5 Hz mode
     assert len(cycles) == (1 if shows else 0)
@@ -111,7 +125,8 @@ def test_rfc_tas_limit_cycle_is_predicted_where_the_run_shows_it(default_params,
     "(amplitude ratio 2.5, outside 0.5-2): the frequency holds, the amplitude does not, "
     "because in the run the rods never slow below 80 mm/s (40 times the seal friction's "
     "width), so the friction never switches and the oscillation is the loop's own "
-    "weakly damped mode (frequency report, Section 3c)"))
-def test_rfc_tas_limit_cycle_amplitude(default_params):
-    _f_sim, a_sim, _theta, _speed, cycles = _rfc_tas_run_and_prediction(2, default_params)
+    "weakly damped mode (frequency report, Section 3c); on the unlimited charge supply, "
+    "where it was measured"))
+def test_rfc_tas_limit_cycle_amplitude():
+    _f_sim, a_sim, _theta, _speed, cycles = _rfc_tas_run_and_prediction(2, UNLIMITED)
     assert 0.5 < cycles[0].angle_amplitude_deg / a_sim < 2.0
