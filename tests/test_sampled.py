@@ -90,15 +90,17 @@ def test_output_times_that_round_onto_a_switch_are_recorded_there():
     sample clock's 500 T round to neighbouring floats, a step CVODE refuses (it stopped
     there with CV_TOO_CLOSE).  The run completes and is continuous in the delay: a delay
     1e-9 s longer gives the same run to the integrator's error (CVODE is carried across the
-    switches, so its step sequence depends on where they are: 4e-8 m on xp1 ~ 8 mm, a few
-    rtol = 1e-6 of it; with a restart at every switch it was below 1e-8 m)."""
+    switches, so its step sequence depends on where they are: 1.02e-7 m on xp1 ~ 8 mm with
+    the limited charge supply, 13 rtol = 1e-6 of it (4e-8 m before its fast charge
+    pressures joined the step sequence); with a restart at every switch it was below
+    1e-8 m)."""
     T = 2e-3
     a = erectctl.simulate("PID-CC", CASE, t_final=1.5, sample_time=T, delay=1e-3)
     b = erectctl.simulate("PID-CC", CASE, t_final=1.5, sample_time=T, delay=1e-3 + 1e-9)
     assert not [w for w in a.warnings if w.kind == "integration_failed"]
     assert a.t_end == pytest.approx(1.5) or a.t[-1] == pytest.approx(1.5)
     assert a.tracking.Me == pytest.approx(b.tracking.Me, rel=1e-5)
-    assert np.max(np.abs(a.signals["xp1"] - b.signals["xp1"])) < 1e-7
+    assert np.max(np.abs(a.signals["xp1"] - b.signals["xp1"])) < 2e-7
 
 
 def test_a_one_sample_delay_shifts_the_commands_by_one_sample():
