@@ -24,7 +24,7 @@ else:
 from ..blocks import plant as plant_block
 from ..errors import OperatingPointError
 from ..model.dynamics import (INPUT_NAMES, N_STATES, OUTPUT_NAMES, STATE_NAMES,
-                              cylinder_offset,
+                              charge_offset, cylinder_offset,
                               plant_outputs, plant_rhs)
 from ..model.kinematics import cylinder_extension, lever_arm
 from ..model.parameters import Parameters, resolve_parameters
@@ -48,7 +48,7 @@ STATE_SCALE = {
     "theta": 1e-3, "theta_dot": 1e-3,                  # [rad], [rad/s]
     "omega": 1e-4, "omega_dot": 1e-3,                  # [rad], [rad/s]
     "s": 1e-3, "s_dot": 1e-3,                          # [m], [m/s]
-    "P_Z": 1e7, "P_F": 1e7,                            # [Pa]
+    "P_Z": 1e7, "P_F": 1e7, "P_c": 1e6,                # [Pa]
     "v0_base": 0.1, "v0_stage": 0.1, "v0_seat": 0.1, "v0_end": 0.1,   # [m/s]
     "rise_integral": 1.0,                              # [rad/s^2]
     "W": 1.0,                                          # [rad/s^2]
@@ -184,7 +184,7 @@ class OperatingPoint(control.OperatingPoint):
     ----------
     theta0 : float
         Erection angle of the hold [rad].
-    x : ndarray, shape (22,)
+    x : ndarray, shape (24,)
         Plant state (:data:`erectctl.STATE_NAMES`): theta = theta0, every
         velocity, both twists and every impact-speed memory zero; stage
         positions [m] and pressures [Pa] from the balance.
@@ -243,13 +243,17 @@ _offset = getattr(cylinder_offset, "py_func", cylinder_offset)
 #: States fixed at a hold: theta, all velocities, twists and memories.
 _HOLD_FIXED = [0, 1, 2, 3, 4, 5] + [_offset(k) + j for k in (0, 1)
                                     for j in (1, 4, 5, 6, 7)]
+#: The charge pressures: solved with their rates (P_charge where the lines draw
+#: nothing from the charge circuits; below it where a valve tail does).
+_HOLD_CHARGE = [getattr(charge_offset, "py_func", charge_offset)(k) for k in (0, 1)]
 #: Derivatives solved for: erection and twist-1 accelerations, sleeve
-#: accelerations and the four pressure rates.  The twist-2 acceleration is the
-#: same unbalance as twist 1 (times sin psi instead of cos psi) and is checked
-#: afterwards; the remaining derivatives vanish identically at zero velocity.
-_HOLD_DERIVS = [1, 3] + [_offset(k) + j for k in (0, 1) for j in (1, 2, 3)]
-#: Free variables: stage positions and pressures (states), then u1, u2.
-_HOLD_FREE = [_offset(k) + j for k in (0, 1) for j in (0, 2, 3)]
+#: accelerations, the four pressure rates and the two charge-pressure rates.  The
+#: twist-2 acceleration is the same unbalance as twist 1 (times sin psi instead
+#: of cos psi) and is checked afterwards; the remaining derivatives vanish
+#: identically at zero velocity.
+_HOLD_DERIVS = [1, 3] + [_offset(k) + j for k in (0, 1) for j in (1, 2, 3)] + _HOLD_CHARGE
+#: Free variables: stage positions, pressures and charge pressures (states), then u1, u2.
+_HOLD_FREE = [_offset(k) + j for k in (0, 1) for j in (0, 2, 3)] + _HOLD_CHARGE
 
 
 def _static_hold(theta0, params):
@@ -283,6 +287,7 @@ def _static_hold(theta0, params):
         delta = (max(sleeve, 0.0) / K) ** (1.0 / col.n)
         x[o] = xp + delta if stage == 1 else cyl.stroke1 + delta
         x[o + 2], x[o + 3] = PZ, fl.P_charge
+        x[charge_offset(k)] = fl.P_charge
         u[k] = (fl.C_t + params.pump.C_p) * (PZ - fl.P_charge) / gain
         pz.append(PZ)
     return x, u, stage, np.array(forces), np.array(pz)
@@ -315,6 +320,7 @@ def _rate_scales(x, params):
         scale[o + 2] = fl.beta_e * q1v / VZ
         scale[o + 3] = fl.beta_e * q1v / VF
         scale[o + 4:o + 8] = col.v0_min / col.tau_v0
+        scale[charge_offset(k)] = fl.beta_e * q1v / params.charge.volume
     return scale
 
 

@@ -57,7 +57,7 @@ def acceleration_residual(t: float, x: np.ndarray, u1: float, u2: float, d: floa
     ----------
     t : float
         Time [s].
-    x : ndarray, shape (22,)
+    x : ndarray, shape (24,)
         Plant state.
     u1, u2 : float
         Pump commands [V].
