@@ -24,8 +24,12 @@ It prints
 * for 1 and 2 local workers and for a Dask ``LocalCluster`` of 2 worker
   processes (one thread each): the wall time of :func:`erectctl.campaign.run`
   from the call to the written table (pool start and warm-up included;
-  the Dask cluster's start is printed apart), runs/s, and the mean time of
-  the same 30 runs inside a worker (their ``wall_s``) against simulate;
+  the Dask cluster's start is printed apart), runs/s, and the mean wall
+  time of the same 30 runs inside a worker (their ``wall_s``; each worker's
+  first runs, so on a loaded machine or a short campaign it includes the
+  worker's start) against simulate's CPU time; with ``--against``, also the
+  CPU time of the pool's worker processes per run, which depends little on
+  the load;
 * the command line end to end, ``erectctl campaign SPEC --workers 2`` in a
   fresh process with a warm numba cache (imports, pool, runs, table,
   summary, report);
@@ -45,6 +49,7 @@ import argparse
 import json
 import os
 import pathlib
+import resource
 import statistics
 import subprocess
 import sys
@@ -137,13 +142,21 @@ def _print_costs(c, label=""):
           f"{c['rhs_cost'] * 1e6:.2f} us -> limit {c['limit'] * 1e3:.1f} ms", flush=True)
 
 
+def _children_cpu():
+    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return ru.ru_utime + ru.ru_stime
+
+
 def _campaign(spec, out, workers, scheduler=None):
+    """Wall time [s], mean wall_s of the first runs [s], errors, and the CPU time [s] of
+    the worker processes that ended (the local pool's; not a Dask cluster's)."""
     from erectctl.campaign import run
-    start = time.perf_counter()
+    start, cpu0 = time.perf_counter(), _children_cpu()
     res = run(spec, out, workers=workers, scheduler=scheduler, progress=False, report=False)
     wall = time.perf_counter() - start
     same = res.table[res.table["sample"] < N_SAME]   # the runs of the cost table
-    return wall, float(same["wall_s"].mean()), int(res.summary["errors"])
+    return wall, float(same["wall_s"].mean()), int(res.summary["errors"]), \
+        _children_cpu() - cpu0
 
 
 def _line(label, runs, wall, per_run, errors, cpu_ref):
@@ -160,9 +173,9 @@ def _child(args):
         spec.write_text(spec_text(args.runs), encoding="utf-8")
         costs = cost_table(spec, args.same)
         load0 = os.getloadavg()[0]
-        wall, per_run, errors = _campaign(spec, tmp / "local", args.workers)
+        wall, per_run, errors, workers_cpu = _campaign(spec, tmp / "local", args.workers)
         out = dict(costs, wall=wall, per_run=per_run, errors=errors, runs=args.runs,
-                   load=(load0 + os.getloadavg()[0]) / 2)
+                   workers_cpu=workers_cpu / args.runs, load=(load0 + os.getloadavg()[0]) / 2)
     print(json.dumps(out), flush=True)
 
 
@@ -198,7 +211,8 @@ def _against(args):
             res = _run_child(trees[name], args)
             results[name].append(res)
             print(f"round {r + 1} {name:<10} {res['wall']:6.1f} s  "
-                  f"{res['runs'] / res['wall']:5.1f} runs/s   simulate CPU "
+                  f"{res['runs'] / res['wall']:5.1f} runs/s   workers' CPU per run "
+                  f"{res['workers_cpu'] * 1e3:5.1f} ms   simulate CPU "
                   f"{res['cpu'] * 1e3:5.1f} ms   RHS {res['n_rhs']:.0f}   load "
                   f"{res['load']:.1f}", flush=True)
     med = {name: {k: statistics.median(r[k] for r in rows) for k in rows[0]
@@ -206,6 +220,7 @@ def _against(args):
     print("\nmedians over the rounds                 this tree        other")
     fields = (("runs/s (local workers)", lambda m: m["runs"] / m["wall"], "{:.1f}"),
               ("one run in a worker [ms]", lambda m: m["per_run"] * 1e3, "{:.1f}"),
+              ("workers' CPU per run [ms]", lambda m: m["workers_cpu"] * 1e3, "{:.1f}"),
               ("simulate, CPU [ms]", lambda m: m["cpu"] * 1e3, "{:.1f}"),
               ("  integrate (CVODE) [ms]", lambda m: m["cpu_int"] * 1e3, "{:.1f}"),
               ("  output series [ms]", lambda m: m["cpu_series"] * 1e3, "{:.1f}"),
@@ -252,7 +267,7 @@ def main():
         costs = cost_table(spec)
         _print_costs(costs)
         for workers in (1, 2):
-            wall, per_run, errors = _campaign(spec, tmp / f"local{workers}", workers)
+            wall, per_run, errors, _cpu = _campaign(spec, tmp / f"local{workers}", workers)
             _line(f"local, {workers} worker{'s' if workers > 1 else ''}", args.runs, wall,
                   per_run, errors, costs["cpu"])
         if not args.skip_dask:
@@ -264,7 +279,7 @@ def main():
                     client.wait_for_workers(2)
                     print(f"Dask LocalCluster of 2 workers started in "
                           f"{time.perf_counter() - start:.1f} s", flush=True)
-                    wall, per_run, errors = _campaign(spec, tmp / "dask", None, client)
+                    wall, per_run, errors, _cpu = _campaign(spec, tmp / "dask", None, client)
                     _line("Dask LocalCluster, 2 workers", args.runs, wall, per_run, errors,
                           costs["cpu"])
         if not args.skip_cli:
