@@ -142,6 +142,28 @@ def test_a_law_without_a_source_file_gets_closures_once_per_process():
     assert not fns.cached and laws.loop_functions(ctrl) is fns
 
 
+def _gain_law(gain):
+    @njit
+    def law(t, xc, ref, meas, cp, y, dxc):
+        y[0] = gain * cp[0] * (ref[0] - meas[0])
+        y[1] = y[0]
+    return law
+
+
+def test_closures_of_one_factory_each_run_their_own_law():
+    """Two laws from one factory share file, name and line; a disk module keyed by
+    those would serve the first to both (the frequency-response probe of
+    analysis.frest wraps every controller's law in one such factory)."""
+    laws_ = [_gain_law(1.0), _gain_law(-1.0)]
+    assert all(userlaws.loop_key(law) is None for law in laws_)
+    runs = [erectctl.simulate(erectctl.Controller("P", law, {"kp": 50.0},
+                                                  measurements=("theta",)),
+                              CASE, t_final=0.05) for law in laws_]
+    u = [run.signals["u1"] for run in runs]
+    assert np.max(np.abs(u[0])) > 0.0
+    np.testing.assert_allclose(u[1][1:], -u[0][1:], rtol=0.2, atol=1e-3 * np.max(np.abs(u[0])))
+
+
 def test_registration_refuses_what_it_cannot_use():
     with pytest.raises(ParameterError, match="numba-compiled"):
         laws.register_law(lambda *a: None)

@@ -146,9 +146,17 @@ def _law_source(law):
 
 
 def loop_key(law):
-    """The key of ``law``'s generated loop module (hex SHA-256), or None without a source file."""
+    """The key of ``law``'s generated loop module (hex SHA-256), or None.
+
+    None for a law without a source file, and for a closure (a law defined
+    inside a function, over that function's variables): the key names the
+    law by its file, name and first line, which every law one factory makes
+    shares whatever it closed over (``analysis.frest`` wraps each controller's
+    law so), and numba would freeze the captured values into the cached code.
+    A closure gets the in-memory closures of :func:`erectctl.simulation.laws.register_law`.
+    """
     source, py_func = _law_source(law)
-    if source is None:
+    if source is None or py_func.__code__.co_freevars:
         return None
     h = hashlib.sha256()
     for part in (_jit._source_stamp(source), py_func.__qualname__.encode(),
