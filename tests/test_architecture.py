@@ -40,10 +40,11 @@ LAYERS = {
     "erectctl.analysis": 5,
     "erectctl.reports": 6,
     "erectctl.campaign": 7,
-    "erectctl.cli": 8, "erectctl.__main__": 8,
+    "erectctl.tune": 8,
+    "erectctl.cli": 9, "erectctl.__main__": 9,
 }
 LAYER_NAMES = ("base", "model", "controllers", "adapters", "simulation", "analysis", "reports",
-               "campaign", "cli")
+               "campaign", "tune", "cli")
 
 
 def _module_name(path):

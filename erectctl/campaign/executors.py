@@ -115,14 +115,14 @@ def _init_local_worker(parent):
                      name="erectctl-parent-watch").start()
 
 
-def _run_local_chunk(spec, chunk_id, items):
+def _run_local_chunk(spec, chunk_id, items, metrics=None):
     from .worker import run_chunk
-    return chunk_id, run_chunk(spec, items)
+    return chunk_id, run_chunk(spec, items, metrics)
 
 
-def _run_dask_chunk(spec, chunk_id, items):
+def _run_dask_chunk(spec, chunk_id, items, metrics=None):
     from .worker import run_chunk
-    return chunk_id, run_chunk(spec, items)
+    return chunk_id, run_chunk(spec, items, metrics)
 
 
 def start_method():
@@ -163,8 +163,9 @@ class LocalExecutor:
     def describe(self):
         return f"{self.workers} local worker process{'es' if self.workers > 1 else ''}"
 
-    def run(self, spec, chunks):
-        """Yield ``(chunk id, rows)`` as the chunks ``{id: items}`` complete."""
+    def run(self, spec, chunks, metrics=None):
+        """Yield ``(chunk id, rows)`` as the chunks ``{id: items}`` complete (``metrics``:
+        further metrics of each run, see :func:`erectctl.campaign.worker.run_task`)."""
         if not chunks:
             return
         workers = min(self.workers, len(chunks))
@@ -177,7 +178,7 @@ class LocalExecutor:
                                             initializer=_init_local_worker,
                                             initargs=(os.getpid(),))
         try:
-            futures = {self._pool.submit(_run_local_chunk, spec, cid, items)
+            futures = {self._pool.submit(_run_local_chunk, spec, cid, items, metrics)
                        for cid, items in sorted(chunks.items())}
             for fut in cf.as_completed(futures):
                 futures.discard(fut)
@@ -255,8 +256,9 @@ class DaskExecutor:
                 self._client = self.scheduler
         return self._client
 
-    def run(self, spec, chunks):
-        """Yield ``(chunk id, rows)`` as the chunks ``{id: items}`` complete."""
+    def run(self, spec, chunks, metrics=None):
+        """Yield ``(chunk id, rows)`` as the chunks ``{id: items}`` complete (``metrics``:
+        further metrics of each run, see :func:`erectctl.campaign.worker.run_task`)."""
         if not chunks:
             return
         from distributed import as_completed
@@ -267,7 +269,7 @@ class DaskExecutor:
             # dies with the worker holding it): any worker can rerun any task
             for cid, items in sorted(chunks.items()):
                 self._futures[cid] = client.submit(
-                    _run_dask_chunk, spec, cid, items,
+                    _run_dask_chunk, spec, cid, items, metrics,
                     key=f"erectctl-campaign-{token}-{cid:05d}", pure=False, retries=0)
             # results come to the client as they complete; a chunk in hand is released
             # at once, so that no worker keeps it, or computes it again when its

@@ -137,8 +137,14 @@ def _one_line(exc):
     return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
 
 
-def run_task(spec, task, values, run_index):
-    """Run one task and return its row (see :func:`columns`); never raises for a bad run."""
+def run_task(spec, task, values, run_index, *, metrics=None):
+    """Run one task and return its row (see :func:`columns`); never raises for a bad run.
+
+    ``metrics``, optional: a module-level function ``metrics(result, true)`` of
+    the run's :class:`~erectctl.SimulationResult` and true plant whose dict
+    of further metrics is added to the row (e.g. the pump metrics of
+    :mod:`erectctl.tune`); an exception it raises makes the run an error.
+    """
     start = time.perf_counter()
     row = _empty_row(spec, task, values, run_index)
     scenario = spec.scenario(task.scenario)
@@ -160,6 +166,8 @@ def run_task(spec, task, values, run_index):
         result = simulate(ctrl, task.case, params=true, nominal=nominal, t_final=spec.t_final,
                           **kwargs)
         row.update(run_metrics(result, true))
+        if metrics is not None:
+            row.update(metrics(result, true))
         warnings += [k for k in row["warnings"].split(";") if k]
         if spec.beta_check and task.controller in RISE_FAMILY:
             try:
@@ -189,13 +197,15 @@ def run_task(spec, task, values, run_index):
     return row
 
 
-def run_chunk(spec, items):
+def run_chunk(spec, items, metrics=None):
     """Run the tasks of one chunk.
 
     Parameters
     ----------
     spec : CampaignSpec
     items : list of (run index, Task, values)
+    metrics : callable, optional
+        Further metrics of each run (see :func:`run_task`).
 
     Returns
     -------
@@ -203,4 +213,5 @@ def run_chunk(spec, items):
         One row per task, in the order given.
     """
     warm_up()
-    return [run_task(spec, task, values, index) for index, task, values in items]
+    return [run_task(spec, task, values, index, metrics=metrics)
+            for index, task, values in items]

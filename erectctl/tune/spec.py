@@ -1,0 +1,562 @@
+"""The tuning spec: a TOML file parsed and validated into a frozen :class:`TuneSpec`.
+
+A tuning spec is a campaign spec (``[campaign]``, ``[uncertain.*]``,
+``[[correlation]]``, ``[faults.*]``, ``[scenarios.*]``, ``[thresholds]``:
+parsed by :func:`erectctl.campaign.load_spec` itself, so a design is judged
+on the machine as a campaign samples it) plus four tables of its own::
+
+    [tune]
+    controller = "RISE-TAS"    # a paper controller (resolve_controller)
+    trials = 200
+    seed = 2
+    sampler = "tpe"            # tpe | cmaes | nsga2 (default: tpe, nsga2 for several objectives)
+    # startup_trials = 10      # TPE's random trials before its model
+    # population = 24          # NSGA-II's population
+    # validation_seed = 5      # held-out samples (default: campaign.seed + 1)
+    # validation_factor = 5    # held-out samples = factor x campaign.samples
+
+    [design."k2"]              # a field of erectctl.Gains (PIDGains for PID-CC)
+    low = 5.0
+    high = 40.0
+    log = true
+
+    [objectives]               # each minimised over the runs of a trial
+    tracking_Me = "p95"        # p50 | p95 | max | mean (deg)
+    # sync_Me = "p95"          # (mm)
+    # pump_rms = "mean"        # RMS pump command (V)
+    # pump_energy = "mean"     # hydraulic work of the two pumps (J)
+
+    [constraints]
+    lambda_positive = true     # kappa_min(Lambda of Eq. 60) > 0 (RISE family)
+    # beta_bound = true        # beta >= the Eq. 53 bound of every sample (checks.beta)
+    # pump_saturation = 0.05   # largest share of a run's time a pump command is at u_max
+    # relief_open = false      # no run opens a relief valve
+    # run_ok = true            # every run completes without a fatal warning (default true)
+    # [constraints.margins]    # the in-motion margins of the loop (discrete if sampled)
+    # angles_deg = [20.0, 45.0, 70.0]
+    # gain_margin_db = 6.0
+    # phase_margin_deg = 30.0
+    # loops = ["common", "differential"]
+
+The campaign's ``controllers``, ``gains`` and ``[variants]`` are the
+tuning's to set and are refused in a tuning spec.  Every bad key, type or
+value is refused with :class:`erectctl.ParameterError` naming the key, the
+value and the bound, before any run.
+
+Layer: tune (above campaign).  Imports the campaign, controllers and model layers.
+"""
+
+import dataclasses
+import hashlib
+import json
+import math
+import os
+import pathlib
+from dataclasses import dataclass
+
+from ..campaign.keys import type_name
+from ..campaign.spec import CampaignSpec, load_spec
+from ..controllers.gains import CONTROLLER_NAMES, Gains, PIDGains
+from ..errors import ParameterError
+from ..model.parameters import parse_toml, read_text_file
+
+__all__ = ["TuneSpec", "DesignVariable", "Objective", "Constraints", "MarginConstraint",
+           "load_tune_spec", "resolve_controller", "design_fields", "SAMPLERS",
+           "OBJECTIVE_METRICS", "STATISTICS", "MAX_TRIALS", "TUNE_KEYS", "LAMBDA_FAMILY"]
+
+#: optuna samplers by name.
+SAMPLERS = ("tpe", "cmaes", "nsga2")
+#: Objective metrics: name -> (row column, unit, meaning).
+OBJECTIVE_METRICS = {
+    "tracking_Me": ("tracking_Me", "deg", "largest tracking error M_e of a run"),
+    "sync_Me": ("sync_Me", "mm", "largest synchronisation error M_e of a run"),
+    "pump_rms": ("pump_rms", "V", "RMS of the two pump commands over a run"),
+    "pump_energy": ("pump_energy", "J", "hydraulic work the two pumps deliver over a run"),
+}
+#: Statistics of an objective over the runs of a trial.
+STATISTICS = ("p50", "p95", "max", "mean")
+#: Most trials of one study.
+MAX_TRIALS = 100_000
+#: Keys of ``[tune]``.
+TUNE_KEYS = ("controller", "trials", "seed", "sampler", "startup_trials", "population",
+             "validation_seed", "validation_factor")
+#: Controllers whose gains enter Lambda of Eq. 60 (and, for the first two, Eq. 53's beta).
+LAMBDA_FAMILY = ("RISE-NN-TAS", "RISE-TAS", "RFC-TAS")
+_BETA_FAMILY = ("RISE-NN-TAS", "RISE-TAS")
+_OWN_TABLES = ("tune", "design", "objectives", "constraints")
+_CONSTRAINT_KEYS = ("lambda_positive", "beta_bound", "pump_saturation", "relief_open",
+                    "run_ok", "margins")
+_MARGIN_KEYS = ("angles_deg", "gain_margin_db", "phase_margin_deg", "loops")
+_MARGIN_LOOPS = ("u1", "u2", "common", "differential")
+#: Fields of the gain dataclasses that are not numbers to tune.
+_NOT_TUNABLE = ("collision", "stage_lambda", "anti_windup")
+
+
+def _fail(key, why):
+    raise ParameterError(f"tune spec: {key}: {why}")
+
+
+def _number(key, value, *, lo=-math.inf, lo_open=False):
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        _fail(key, f"expected a number, got {type_name(value)} ({value!r})")
+    value = float(value)
+    if not math.isfinite(value):
+        _fail(key, f"{value!r} is not finite")
+    if value <= lo if lo_open else value < lo:
+        _fail(key, f"{value!r} must be {'>' if lo_open else '>='} {lo:g}")
+    return value
+
+
+def _integer(key, value, lo, hi=None):
+    if isinstance(value, bool) or not isinstance(value, int):
+        _fail(key, f"expected an integer, got {type_name(value)} ({value!r})")
+    if value < lo or (hi is not None and value > hi):
+        _fail(key, f"{value!r} is outside [{lo}, {hi if hi is not None else 'inf'}]")
+    return value
+
+
+def _boolean(key, value):
+    if not isinstance(value, bool):
+        _fail(key, f"expected true or false, got {type_name(value)} ({value!r})")
+    return value
+
+
+def _table(key, value):
+    if not isinstance(value, dict):
+        _fail(key, f"expected a table, got {type_name(value)}")
+    return value
+
+
+def _known(key, table, known):
+    unknown = sorted(set(table) - set(known))
+    if unknown:
+        _fail(f"{key}.{unknown[0]}", f"unknown key; known here: {', '.join(known)}")
+
+
+def _choice(key, value, choices):
+    if not isinstance(value, str) or value not in choices:
+        _fail(key, f"{value!r} is not one of {', '.join(map(repr, choices))}")
+    return value
+
+
+@dataclass(frozen=True)
+class DesignVariable:
+    """One gain to tune: its name, bounds and scale.
+
+    Attributes
+    ----------
+    name : str
+        A field of :class:`erectctl.Gains` (RISE family) or
+        :class:`erectctl.PIDGains` (PID-CC).
+    low, high : float
+        Bounds, in the field's unit (low < high).
+    log : bool
+        Sampled on a log scale (low > 0).
+    """
+
+    name: str
+    low: float
+    high: float
+    log: bool = False
+
+    def as_dict(self):
+        return {"name": self.name, "low": self.low, "high": self.high, "log": self.log}
+
+
+@dataclass(frozen=True)
+class Objective:
+    """One objective: a statistic of a metric over the runs of a trial, minimised.
+
+    Attributes
+    ----------
+    metric : str
+        A key of :data:`OBJECTIVE_METRICS`.
+    statistic : str
+        One of :data:`STATISTICS`.
+    """
+
+    metric: str
+    statistic: str
+
+    @property
+    def label(self):
+        return f"{self.statistic} {self.metric} [{OBJECTIVE_METRICS[self.metric][1]}]"
+
+    def as_dict(self):
+        return {"metric": self.metric, "statistic": self.statistic,
+                "unit": OBJECTIVE_METRICS[self.metric][1]}
+
+
+@dataclass(frozen=True)
+class MarginConstraint:
+    """Margins of the loop at holds along the reference, at or above a bound.
+
+    Attributes
+    ----------
+    angles_deg : tuple of float
+        Erection angles of the holds [deg], each in (0, 90).
+    gain_margin_db, phase_margin_deg : float or None
+        Lower bounds [dB], [deg] (None: not checked).
+    loops : tuple of str
+        Loops of :func:`erectctl.analysis.margins` that must meet them.
+    """
+
+    angles_deg: tuple
+    gain_margin_db: float = None
+    phase_margin_deg: float = None
+    loops: tuple = ("common", "differential")
+
+    def as_dict(self):
+        return {"angles_deg": list(self.angles_deg), "gain_margin_db": self.gain_margin_db,
+                "phase_margin_deg": self.phase_margin_deg, "loops": list(self.loops)}
+
+
+@dataclass(frozen=True)
+class Constraints:
+    """The constraints of a design (each None or False: not checked).
+
+    Attributes
+    ----------
+    lambda_positive : bool
+        kappa_min of Lambda (Eq. 60) > 0; checked before the runs (a design
+        that fails it is not simulated).
+    beta_bound : bool
+        beta at or above the smoothed Eq. 53 bound of every sample
+        (:func:`erectctl.analysis.rise_bound_check`, the campaign's
+        ``checks.beta``).
+    pump_saturation : float or None
+        Largest share of a run's time that a pump command is at or beyond
+        ``pump.u_max`` [-].
+    relief_open : bool or None
+        False: no run may open a relief valve.
+    run_ok : bool
+        Every run completes without error or fatal warning.
+    margins : MarginConstraint or None
+    """
+
+    lambda_positive: bool = False
+    beta_bound: bool = False
+    pump_saturation: float = None
+    relief_open: bool = None
+    run_ok: bool = True
+    margins: MarginConstraint = None
+
+    def names(self):
+        """The names of the constraint values, in the order of the study's constraints."""
+        out = []
+        if self.lambda_positive:
+            out.append("lambda_positive")
+        if self.beta_bound:
+            out.append("beta_bound")
+        if self.margins is not None:
+            out.append("margins")
+        if self.pump_saturation is not None:
+            out.append("pump_saturation")
+        if self.relief_open is False:
+            out.append("relief_open")
+        if self.run_ok:
+            out.append("run_ok")
+        return tuple(out)
+
+    def as_dict(self):
+        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        out["margins"] = None if self.margins is None else self.margins.as_dict()
+        return out
+
+
+@dataclass(frozen=True)
+class TuneSpec:
+    """A validated tuning spec (see the module docstring).
+
+    Attributes
+    ----------
+    controller : str
+    trials : int
+    seed : int
+        The sampler's seed.
+    sampler : str
+    design : tuple of DesignVariable
+    objectives : tuple of Objective
+    constraints : Constraints
+    campaign : CampaignSpec
+        The scenario set of every trial (its one controller the tuned one).
+    startup_trials, population : int
+    validation_seed, validation_factor : int
+    source : str or None
+    """
+
+    controller: str
+    trials: int
+    seed: int
+    sampler: str
+    design: tuple
+    objectives: tuple
+    constraints: Constraints
+    campaign: CampaignSpec
+    startup_trials: int = 10
+    population: int = 24
+    validation_seed: int = None
+    validation_factor: int = 5
+    source: str = None
+
+    @property
+    def name(self):
+        return self.campaign.name
+
+    @property
+    def directions(self):
+        return ["minimize"] * len(self.objectives)
+
+    def as_dict(self):
+        """A JSON-ready description (summary.json's copy of the spec)."""
+        return {"controller": self.controller, "trials": self.trials, "seed": self.seed,
+                "sampler": self.sampler, "startup_trials": self.startup_trials,
+                "population": self.population, "validation_seed": self.validation_seed,
+                "validation_factor": self.validation_factor,
+                "design": [d.as_dict() for d in self.design],
+                "objectives": [o.as_dict() for o in self.objectives],
+                "constraints": self.constraints.as_dict(),
+                "campaign": self.campaign.as_dict()}
+
+    def fingerprint(self):
+        """SHA-256 of what decides the trials (not ``trials``: a study may be extended)."""
+        data = self.as_dict()
+        del data["trials"]
+        del data["campaign"]["name"]
+        text = json.dumps(data, sort_keys=True, default=repr)
+        return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def resolve_controller(name):
+    """The controller a spec's ``tune.controller`` names (the one place it is resolved).
+
+    Returns
+    -------
+    str
+        One of the paper's controllers.
+
+    Raises
+    ------
+    ParameterError
+        For anything else, naming the value and the choices.
+    """
+    return _choice("tune.controller", name, CONTROLLER_NAMES)
+
+
+def design_fields(controller):
+    """{field: metadata} of the numeric gains of ``controller`` that a design may tune."""
+    cls = PIDGains if controller == "PID-CC" else Gains
+    return {f.name: f.metadata for f in dataclasses.fields(cls)
+            if f.name not in _NOT_TUNABLE and "unit" in f.metadata}
+
+
+def _check_bound(controller, key, name, value):
+    """Refuse a bound outside the gain's own range (the dataclass's check, renamed)."""
+    cls = PIDGains if controller == "PID-CC" else Gains
+    try:
+        cls(**{name: value})
+    except ParameterError as exc:
+        _fail(key, f"{value!r}: {exc}")
+
+
+def _design(data, controller):
+    table = _table("design", data.get("design", {}))
+    if not table:
+        _fail("design", "required: at least one [design.\"<gain>\"] table")
+    known = design_fields(controller)
+    out = []
+    for name, spec in table.items():
+        key = f'design."{name}"'
+        if name not in known:
+            _fail(key, f"{name!r} is not a gain of {controller} to tune; known: "
+                       f"{', '.join(known)}")
+        spec = _table(key, spec)
+        _known(key, spec, ("low", "high", "log"))
+        for k in ("low", "high"):
+            if k not in spec:
+                _fail(f"{key}.{k}", "required")
+        low = _number(f"{key}.low", spec["low"])
+        high = _number(f"{key}.high", spec["high"])
+        if not high > low:
+            _fail(f"{key}.high", f"{high!r} must be > low = {low!r}")
+        log = _boolean(f"{key}.log", spec.get("log", False))
+        if log and low <= 0.0:
+            _fail(f"{key}.low", f"{low!r} must be > 0 with log = true")
+        _check_bound(controller, f"{key}.low", name, low)
+        _check_bound(controller, f"{key}.high", name, high)
+        out.append(DesignVariable(name, low, high, log))
+    return tuple(out)
+
+
+def _objectives(data):
+    table = _table("objectives", data.get("objectives", {}))
+    if not table:
+        _fail("objectives", f"required: at least one of {', '.join(OBJECTIVE_METRICS)}")
+    _known("objectives", table, tuple(OBJECTIVE_METRICS))
+    return tuple(Objective(m, _choice(f"objectives.{m}", s, STATISTICS))
+                 for m, s in table.items())
+
+
+def _margins(table):
+    table = _table("constraints.margins", table)
+    _known("constraints.margins", table, _MARGIN_KEYS)
+    angles = table.get("angles_deg")
+    if not isinstance(angles, list) or not angles:
+        _fail("constraints.margins.angles_deg", f"expected a non-empty array of angles [deg], "
+                                                f"got {angles!r}")
+    out = []
+    for a in angles:
+        a = _number("constraints.margins.angles_deg", a)
+        if not 0.0 < a < 90.0:
+            _fail("constraints.margins.angles_deg", f"{a!r} is outside (0, 90) deg")
+        out.append(a)
+    gm = table.get("gain_margin_db")
+    pm = table.get("phase_margin_deg")
+    if gm is None and pm is None:
+        _fail("constraints.margins", "give gain_margin_db, phase_margin_deg or both")
+    gm = None if gm is None else _number("constraints.margins.gain_margin_db", gm, lo=0.0)
+    pm = None if pm is None else _number("constraints.margins.phase_margin_deg", pm, lo=0.0)
+    if pm is not None and pm >= 180.0:
+        _fail("constraints.margins.phase_margin_deg", f"{pm!r} must be < 180")
+    loops = table.get("loops", ["common", "differential"])
+    if not isinstance(loops, list) or not loops:
+        _fail("constraints.margins.loops", f"expected a non-empty array of {_MARGIN_LOOPS}")
+    for lp in loops:
+        _choice("constraints.margins.loops", lp, _MARGIN_LOOPS)
+    return MarginConstraint(tuple(out), gm, pm, tuple(dict.fromkeys(loops)))
+
+
+def _constraints(data, controller):
+    table = _table("constraints", data.get("constraints", {}))
+    _known("constraints", table, _CONSTRAINT_KEYS)
+    out = {}
+    for key in ("lambda_positive", "beta_bound", "run_ok"):
+        if key in table:
+            out[key] = _boolean(f"constraints.{key}", table[key])
+    if out.get("lambda_positive") and controller not in LAMBDA_FAMILY:
+        _fail("constraints.lambda_positive", f"Lambda of Eq. 60 is a condition of "
+                                             f"{', '.join(LAMBDA_FAMILY)}, not of {controller}")
+    if out.get("beta_bound") and controller not in _BETA_FAMILY:
+        _fail("constraints.beta_bound", f"the beta condition of Eq. 53 is one of "
+                                        f"{', '.join(_BETA_FAMILY)}, not of {controller}")
+    if "pump_saturation" in table:
+        share = _number("constraints.pump_saturation", table["pump_saturation"], lo=0.0)
+        if share >= 1.0:
+            _fail("constraints.pump_saturation", f"{share!r} is a share of time: must be < 1")
+        out["pump_saturation"] = share
+    if "relief_open" in table:
+        value = _boolean("constraints.relief_open", table["relief_open"])
+        out["relief_open"] = None if value else False
+    if "margins" in table:
+        out["margins"] = _margins(table["margins"])
+    return Constraints(**out)
+
+
+def _tune_table(data):
+    if "tune" not in data:
+        _fail("tune", "required: the [tune] table (controller, trials, seed)")
+    table = _table("tune", data["tune"])
+    _known("tune", table, TUNE_KEYS)
+    for key in ("controller", "trials", "seed"):
+        if key not in table:
+            _fail(f"tune.{key}", "required")
+    return table
+
+
+def _campaign_tables(data, controller, folder):
+    """The campaign spec dict of the tuning: its tables, the tuned controller added."""
+    camp = {k: v for k, v in data.items() if k not in _OWN_TABLES}
+    if "variants" in camp:
+        _fail("variants", "a tuning runs the one design of each trial; leave [variants] out")
+    table = dict(_table("campaign", camp.get("campaign", {})))
+    for key in ("controllers", "gains"):
+        if key in table:
+            _fail(f"campaign.{key}", "set by the tuning (tune.controller, the design); "
+                                     "leave it out")
+    table["controllers"] = [controller]
+    params = table.get("params")
+    if isinstance(params, str) and not pathlib.Path(params).is_absolute():
+        table["params"] = str(folder / params)     # relative to the spec's folder
+    camp["campaign"] = table
+    return camp
+
+
+def _read(source):
+    """(parsed dict, source path or None, folder of relative paths)."""
+    if isinstance(source, dict):
+        return source, None, pathlib.Path.cwd()
+    if isinstance(source, (str, os.PathLike)):
+        if isinstance(source, str) and any(c in source for c in "\n=["):
+            return parse_toml(source, source="tune spec (text)"), None, pathlib.Path.cwd()
+        path = pathlib.Path(source)
+        if not path.is_file():
+            raise ParameterError(f"tune spec {str(path)!r}: no such file")
+        text = read_text_file(path, what="tune spec").removeprefix("\ufeff")
+        return parse_toml(text, source=f"tune spec {path}"), str(path), path.parent
+    raise ParameterError(f"a tune spec is a path, TOML text or a dict, got "
+                         f"{type(source).__name__}")
+
+
+def load_tune_spec(source):
+    """Read and validate a tuning spec.
+
+    Parameters
+    ----------
+    source : str, os.PathLike, dict or TuneSpec
+        A path to a TOML file, TOML text, the parsed dict, or a spec
+        (returned as is).
+
+    Returns
+    -------
+    TuneSpec
+
+    Raises
+    ------
+    ParameterError
+        The first bad key, naming it, the value and the bound.
+    """
+    if isinstance(source, TuneSpec):
+        return source
+    data, where, folder = _read(source)
+    try:
+        return _build(data, where, folder)
+    except ParameterError as exc:
+        if where:
+            raise ParameterError(f"{where}: {exc}") from None
+        raise
+
+
+def _build(data, where, folder):
+    if not isinstance(data, dict):
+        _fail("(top)", "expected a table")
+    table = _tune_table(data)
+    controller = resolve_controller(table["controller"])
+    campaign = load_spec(_campaign_tables(data, controller, folder))
+    if where and campaign.name == "campaign":
+        campaign = dataclasses.replace(campaign, name=pathlib.Path(where).stem)
+    objectives = _objectives(data)
+    constraints = _constraints(data, controller)
+    if constraints.beta_bound and not campaign.beta_check:
+        campaign = dataclasses.replace(campaign, beta_check=True)
+    sampler = table.get("sampler", "nsga2" if len(objectives) > 1 else "tpe")
+    sampler = _choice("tune.sampler", sampler, SAMPLERS)
+    if sampler == "cmaes" and len(objectives) > 1:
+        _fail("tune.sampler", "'cmaes' optimises one objective; use 'nsga2' or 'tpe' for "
+                              f"{len(objectives)} objectives")
+    vseed = table.get("validation_seed", campaign.seed + 1)
+    vseed = _integer("tune.validation_seed", vseed, 0)
+    if vseed == campaign.seed:
+        _fail("tune.validation_seed", f"{vseed!r} is campaign.seed: the held-out samples must "
+                                      f"be others")
+    return TuneSpec(
+        controller=controller,
+        trials=_integer("tune.trials", table["trials"], 1, MAX_TRIALS),
+        seed=_integer("tune.seed", table["seed"], 0),
+        sampler=sampler, design=_design(data, controller), objectives=objectives,
+        constraints=constraints, campaign=campaign,
+        startup_trials=_integer("tune.startup_trials", table.get("startup_trials", 10), 1),
+        population=_integer("tune.population", table.get("population", 24), 2),
+        validation_seed=vseed,
+        validation_factor=_integer("tune.validation_factor",
+                                   table.get("validation_factor", 5), 1, 100),
+        source=where)
