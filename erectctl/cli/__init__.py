@@ -5,7 +5,7 @@ help, a function that adds the command's options to its subparser and a
 function that runs it with the parsed arguments and returns the exit status.
 Each module of this package (:mod:`.plant`, :mod:`.analysis`,
 :mod:`.gains`, :mod:`.simulate`, :mod:`.report`, :mod:`.precompile`,
-:mod:`.campaign`) holds one command group and lists it in its ``commands()``;
+:mod:`.campaign`, :mod:`.tune`) holds one command group and lists it in its ``commands()``;
 adding a command means writing its two functions there and its entry in
 ``commands()``.
 
@@ -49,6 +49,7 @@ from . import plant as _plant
 from . import precompile as _precompile
 from . import report as _report
 from . import simulate as _simulate
+from . import tune as _tune
 from .common import (EXIT_BROKEN_PIPE, EXIT_FAILED, EXIT_INTERRUPTED, EXIT_USAGE,
                      PROG, ArgumentParser, Command, UsageError, check_interrupt,
                      matplotlib_config_dir, one_line, set_interrupted)
@@ -58,7 +59,7 @@ __all__ = ["main", "build_parser", "Command", "COMMANDS"]
 #: Every command, in the order of ``erectctl --help``.
 COMMANDS = (_plant.commands() + _analysis.commands() + _frest.commands() + _gains.commands()
             + _simulate.commands() + _report.commands() + _precompile.commands()
-            + _campaign.commands())
+            + _campaign.commands() + _tune.commands())
 
 
 def build_parser():

@@ -270,10 +270,13 @@ def render_report(data):
               _validation_rows(s), caption="the held-out samples and the nominal plant")
     tuned_y, paper_y = s["validation"]["yield"], s["paper_gains_validation"]["yield"]
     if tuned_y is not None and paper_y is not None:
-        verb = ("raises" if tuned_y > paper_y else "lowers" if tuned_y < paper_y
-                else "keeps")
-        doc.p(f"The tuned design {verb} the held-out yield from {100 * paper_y:.1f} % "
-              f"(paper gains) to {100 * tuned_y:.1f} %.")
+        if tuned_y == paper_y:
+            doc.p(f"The tuned design and the paper's gains have the same held-out yield, "
+                  f"{100 * tuned_y:.1f} %.")
+        else:
+            verb = "raises" if tuned_y > paper_y else "lowers"
+            doc.p(f"The tuned design {verb} the held-out yield from {100 * paper_y:.1f} % "
+                  f"(paper gains) to {100 * tuned_y:.1f} %.")
     doc.figure("held_out", _held_figure(data),
                "held-out M_e of every run, tuned against paper gains (dashed: threshold)")
     doc.h(2, "Optimization")

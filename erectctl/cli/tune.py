@@ -1,0 +1,142 @@
+"""Command-line entry of robust digital tuning: ``erectctl tune``.
+
+:func:`commands` returns the :class:`erectctl.cli.Command` entry that
+:mod:`erectctl.cli` appends to its registry.  The work is done by
+:func:`erectctl.tune.run`; this module parses, prints and sets the exit
+status: 0 done; 2 a bad spec, arguments, ``--pick`` or study folder (another
+spec's study, this spec's without ``--resume``, a folder another process is
+writing), found before any trial; 1 a run or write failed; 130 on Ctrl-C,
+with one line: the complete trials are kept in ``DIR/study.db`` and
+``--resume`` continues the study.
+
+Examples
+--------
+Shell::
+
+    erectctl tune tunes/rise_tas.toml --out /data/rise_tas --workers 2
+    erectctl tune tunes/rise_tas.toml --out /data/rise_tas --resume    # after a stop
+    erectctl tune tunes/pid_cc.toml --out /data/pid --scheduler tcp://10.0.0.5:8786
+    erectctl tune spec.toml --out /data/pareto --resume --pick 17      # a Pareto design
+"""
+
+import argparse
+import json
+import pathlib
+import sys
+
+from .common import EXIT_INTERRUPTED, PROG, Command, UsageError, check_out
+
+__all__ = ["commands"]
+
+
+def _count(text, least):
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < least:
+        raise argparse.ArgumentTypeError(f"{text!r} must be at least {least}")
+    return value
+
+
+def _arguments(parser):
+    parser.add_argument("spec", type=pathlib.Path, metavar="SPEC.toml",
+                        help="the tuning spec (docs/tuning.md)")
+    parser.add_argument("--out", type=pathlib.Path, required=True, metavar="DIR",
+                        help="study folder: study.db (optuna, SQLite), gains.toml, "
+                             "summary.json, report.html")
+    parser.add_argument("--workers", type=lambda t: _count(t, 1), default=None, metavar="N",
+                        help="local worker processes (default: every core)")
+    parser.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                        help="evaluate the runs on the Dask cluster of this scheduler "
+                             "(tcp://host:port) instead of local processes")
+    parser.add_argument("--resume", action="store_true",
+                        help="continue the study in DIR (a trial a kill left running is "
+                             "evaluated again)")
+    parser.add_argument("--pick", type=lambda t: _count(t, 0), default=None, metavar="N",
+                        help="validate trial N (e.g. one of the Pareto front) too and write "
+                             "its gains to gains.toml")
+    parser.add_argument("--json", action="store_true",
+                        help="print summary.json plus out, wall_s, computed, executor as one "
+                             "JSON object")
+    parser.add_argument("--no-progress", action="store_true",
+                        help="no progress bar on stderr")
+
+
+def _fmt(v, unit=""):
+    return "-" if v is None else f"{v:.4g}{unit}"
+
+
+def _print_summary(res, stream):
+    s = res.summary
+    st, best = s["study"], s["best"]
+    print(f"tune {s['tune']['controller']}: {st['complete']} trials complete "
+          f"({st['feasible']} feasible, {st['failed']} failed), {res.computed} computed in "
+          f"{res.wall_s:.1f} s on {res.executor}", file=stream)
+    print(f"  best: trial {best['trial']} ({'feasible' if best['feasible'] else 'NOT feasible'})"
+          f" " + ", ".join(f"{k} = {v:.6g}" for k, v in best["gains"].items()), file=stream)
+    for k, v in best["objectives"].items():
+        print(f"    {k}: {_fmt(v)}", file=stream)
+    for key, label in (("validation", "tuned"), ("picked_validation", "picked"),
+                       ("paper_gains_validation", "paper gains")):
+        v = s.get(key)
+        if v is None:
+            continue
+        yld = "-" if v["yield"] is None else f"{100 * v['yield']:.1f} %"
+        print(f"  held-out {label:<12} yield {yld:>7} of {v['runs']} runs; tracking M_e "
+              f"p50/p95/max {_fmt(v['tracking']['p50'])}/{_fmt(v['tracking']['p95'])}/"
+              f"{_fmt(v['tracking']['max'])} deg, sync {_fmt(v['sync']['p50'])}/"
+              f"{_fmt(v['sync']['p95'])}/{_fmt(v['sync']['max'])} mm", file=stream)
+    for _key, path in res.paths.items():
+        if path.is_file():
+            print(f"wrote {path}", file=stream)
+
+
+def _note(line):
+    print(f"{PROG}: note: {line}", file=sys.stderr, flush=True)
+
+
+def _run(args):
+    from ..campaign.executors import check_scheduler_address
+    from ..tune import load_tune_spec, run
+    from ..tune.study import OUTPUT_NAMES
+    if not args.spec.is_file():
+        raise UsageError(f"tune spec {args.spec}: no such file")
+    if args.scheduler is not None:
+        check_scheduler_address(args.scheduler, "--scheduler")
+    spec = load_tune_spec(args.spec)
+    check_out(args.out, OUTPUT_NAMES)
+    try:
+        res = run(spec, out=args.out, workers=args.workers, scheduler=args.scheduler,
+                  resume=args.resume, pick=args.pick, progress=not args.no_progress,
+                  on_note=_note, command=" ".join([PROG] + sys.argv[1:]))
+    except KeyboardInterrupt:
+        print(f"{PROG}: interrupted; the complete trials are kept in {args.out / 'study.db'} "
+              f"(continue the study with --resume)", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    if args.json:
+        print(json.dumps(dict(res.summary, out=str(res.out), wall_s=res.wall_s,
+                              computed=res.computed, executor=res.executor,
+                              notes=list(res.notes)), allow_nan=False))
+    else:
+        _print_summary(res, sys.stdout)
+    return 0
+
+
+def commands():
+    """The :class:`erectctl.cli.Command` entries of this module."""
+    return [
+        Command(
+            name="tune",
+            help="tune a controller's gains on a campaign's scenario set (optuna)",
+            description="Search the gains of SPEC.toml's design with optuna (TPE, CMA-ES or "
+                        "NSGA-II) on the campaign's uncertain plant, faults, sample time, "
+                        "delay and sensors (the same samples for every trial), under its "
+                        "constraints; the study is kept in DIR/study.db and --resume "
+                        "continues it after any stop.  The chosen design and the paper's "
+                        "gains are validated on held-out samples and the nominal plant: "
+                        "DIR/gains.toml (for every --gains), DIR/summary.json, "
+                        "DIR/report.html.  The spec format is in docs/tuning.md.",
+            add_arguments=_arguments,
+            run=_run),
+    ]

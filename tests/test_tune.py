@@ -1,0 +1,226 @@
+"""Robust digital tuning (erectctl.tune) end to end, on a tiny continuous study.
+
+RISE-TAS on case 1 cut at 2 s of the erection, the load's mass within +-15 %
+on 2 samples, 5 trials of TPE over k1 and k_r (about 0.05 s per run): a seed
+gives the same trials; a study killed with SIGKILL in the middle of a trial
+and resumed has every design once and the same designs as one that ran
+through; a Dask LocalCluster gives the same trials as the local pool; the
+Lambda constraint excludes exactly the designs whose Lambda is not positive
+definite, which are never simulated; gains.toml reads back as the chosen
+design; report.html renders in headless Chromium.
+"""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+
+import pytest
+
+from erectctl import cli
+from erectctl.analysis.lyapunov import lyapunov_matrix
+from erectctl.controllers.gainfile import GainSet
+from erectctl.tune import load_tune_spec, run
+from erectctl.tune.evaluate import design_gains
+from erectctl.tune.study import complete_trials, feasible, open_study
+from helpers import REPO, repo_env
+
+SPEC = """
+[tune]
+controller = "RISE-TAS"
+trials = 5
+seed = 11
+startup_trials = 3
+
+[design."k1"]
+low = 0.02
+high = 20.0
+log = true
+
+[design."k_r"]
+low = 0.0
+high = 40.0
+
+[campaign]
+cases = [1]
+samples = 2
+seed = 4
+t_final = 2.0
+
+[uncertain."load.m"]
+distribution = "uniform"
+low = -0.15
+high = 0.15
+relative = true
+
+[objectives]
+tracking_Me = "p95"
+
+[constraints]
+lambda_positive = true
+
+[thresholds]
+tracking_Me_deg = 0.5
+sync_Me_mm = 2.0
+"""
+
+
+def _trials(out):
+    """(design index, params, objectives, constraints) of every complete trial."""
+    study = open_study(out)
+    return [(t.user_attrs["design_index"], t.params, t.user_attrs["objectives"],
+             t.user_attrs["constraints"]) for t in complete_trials(study)]
+
+
+@pytest.fixture(scope="module")
+def spec_file(tmp_path_factory):
+    path = tmp_path_factory.mktemp("spec") / "tiny.toml"
+    path.write_text(SPEC, encoding="utf-8")
+    return path
+
+
+@pytest.fixture(scope="module")
+def local(spec_file, tmp_path_factory):
+    out = tmp_path_factory.mktemp("local")
+    return run(spec_file, out=out, workers=1, progress=False)
+
+
+def test_a_seed_reproduces_the_trials(spec_file, local, tmp_path):
+    again = run(spec_file, out=tmp_path, workers=2, progress=False, report=False)
+    assert _trials(again.out) == _trials(local.out)
+    assert [i for i, *_ in _trials(local.out)] == list(range(5))
+    other = SPEC.replace("seed = 11", "seed = 12")
+    changed = run(other, out=tmp_path / "other", workers=1, progress=False, report=False)
+    assert [p for _i, p, *_ in _trials(changed.out)] != [p for _i, p, *_ in _trials(local.out)]
+
+
+def test_the_lambda_constraint_excludes_exactly_the_designs_it_should(local):
+    study = open_study(local.out)
+    spec = load_tune_spec(SPEC)
+    verdicts = []
+    for t in complete_trials(study):
+        g = design_gains(spec, t.params).rise
+        positive = lyapunov_matrix(k1=g.k1, k2=g.k2, k3=g.k3, k4=g.k4, kr=g.k_r).positive_definite
+        verdicts.append(positive)
+        assert feasible(t) == positive
+        # optuna's own view of the constraint agrees, and an infeasible design is not run
+        assert (t.constraints["lambda_positive"] <= 0.0) == positive
+        assert ("runs" in t.user_attrs) == positive
+    assert any(verdicts) and not all(verdicts), "the tiny study should see both kinds"
+    best = local.summary["best"]
+    assert best["feasible"] and best["constraints"]["lambda_positive"] < 0.0
+
+
+def test_gains_toml_reads_back_as_the_chosen_design(local, capsys):
+    spec = load_tune_spec(SPEC)
+    loaded = GainSet.from_toml(local.out / "gains.toml")
+    assert loaded == design_gains(spec, local.summary["best"]["gains"])
+    assert loaded.rise.k2 == GainSet().rise.k2               # not a design variable
+    status = cli.main(["check-gains", "--gains", str(local.out / "gains.toml"), "--json"])
+    data = json.loads(capsys.readouterr().out)
+    assert status == 0 and data["positive_definite"]
+    assert data["gains"]["k1"] == pytest.approx(loaded.rise.k1)
+    assert data["gains"]["kr"] == pytest.approx(loaded.rise.k_r)
+
+
+def test_summary_has_the_issue_layout(local):
+    s = json.loads((local.out / "summary.json").read_text(encoding="utf-8"))
+    assert set(s["best"]) >= {"gains", "objectives", "constraints"}
+    for key in ("validation", "paper_gains_validation"):
+        v = s[key]
+        assert v["samples"] == 10 and v["seed"] == 5 and v["runs"] == 10
+        assert 0.0 <= v["yield"] <= 1.0
+        assert set(v["tracking"]) == set(v["sync"]) == {"p50", "p95", "max"}
+        assert v["tracking"]["p50"] <= v["tracking"]["p95"] <= v["tracking"]["max"]
+        assert len(v["nominal"]) == 1
+    # held-out: other samples than the study's (seed 5, not 4), and the paper's gains differ
+    assert s["validation"]["tracking"] != s["paper_gains_validation"]["tracking"]
+
+
+def test_report_renders_in_headless_chromium(local, tmp_path):
+    import re
+
+    from test_freqreport import _CHECK_SCRIPT, _chromium, _run_chromium
+    exe = _chromium()
+    page = tmp_path / "checked.html"
+    text = (local.out / "report.html").read_text(encoding="utf-8")
+    assert 'alt="pareto"' not in text                  # one objective: no front
+    # the importances need 4 trials with a finite objective: a figure, or the reason why not
+    n_figures = 4 if 'alt="importances"' in text else 3
+    assert n_figures == 4 or "Parameter importances: none (" in text
+    page.write_text(text.replace("</body>", _CHECK_SCRIPT + "\n</body>"), encoding="utf-8")
+    dom = _run_chromium(exe, "--virtual-time-budget=5000", "--dump-dom", page.as_uri())
+    match = re.search(r'<div id="imgcheck">(\d+)/(\d+)</div>', dom.stdout)
+    assert match, f"no image check in the DOM (rc {dom.returncode}): {dom.stderr[-500:]}"
+    assert int(match.group(1)) == int(match.group(2)) == n_figures
+
+
+_KILLER = """
+import os, signal, sys
+from erectctl.tune import run, study
+told = []
+real = study._evaluate
+def evaluate(*args, **kwargs):
+    if len(told) == 2:          # the third trial is asked (RUNNING): die in its runs
+        os.kill(os.getpid(), signal.SIGKILL)
+    return real(*args, **kwargs)
+study._evaluate = evaluate
+run(sys.argv[1], out=sys.argv[2], workers=1, progress=False,
+    on_trial=lambda *a: told.append(a))
+"""
+
+
+def test_resume_after_kill_9_loses_no_trial_and_runs_none_twice(spec_file, local, tmp_path):
+    out = tmp_path / "killed"
+    child = subprocess.run([sys.executable, "-c", _KILLER, str(spec_file), str(out)],
+                           env=repo_env(), capture_output=True, text=True, timeout=300,
+                           cwd=REPO)
+    assert child.returncode == -signal.SIGKILL, child.stderr[-2000:]
+    from optuna.trial import TrialState
+    left = open_study(out).get_trials(deepcopy=False)
+    assert [t.state for t in left] == [TrialState.COMPLETE] * 2 + [TrialState.RUNNING]
+    notes = []
+    res = run(spec_file, out=out, workers=1, progress=False, report=False, resume=True,
+              on_note=notes.append)
+    assert res.computed == 3
+    assert any("marked failed" in n for n in notes)
+    trials = open_study(out).get_trials(deepcopy=False)
+    assert trials[2].state == TrialState.FAIL and trials[2].user_attrs["interrupted"]
+    assert _trials(out) == _trials(local.out)         # the same designs, each once
+
+
+def test_a_dask_cluster_gives_the_same_trials(spec_file, local, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                                  dashboard_address=None, silence_logs=40) as cluster:
+        with distributed.Client(cluster) as client:
+            res = run(spec_file, out=tmp_path, scheduler=client, progress=False,
+                      report=False)
+    assert _trials(res.out) == _trials(local.out)
+    assert res.summary["validation"] == local.summary["validation"]
+
+
+def test_cli_refuses_an_existing_study_without_resume(spec_file, local, capsys):
+    before = os.stat(local.out / "study.db").st_mtime_ns
+    status = cli.main(["tune", str(spec_file), "--out", str(local.out), "--no-progress"])
+    err = capsys.readouterr().err
+    assert status == 2 and err.count("\n") == 1 and "--resume" in err
+    assert os.stat(local.out / "study.db").st_mtime_ns == before
+
+
+def test_cli_resume_of_a_complete_study_validates_a_picked_trial(spec_file, local, capsys,
+                                                                   tmp_path):
+    import shutil
+    out = tmp_path / "copy"
+    shutil.copytree(local.out, out)
+    status = cli.main(["tune", str(spec_file), "--out", str(out), "--resume", "--pick", "0",
+                       "--json", "--no-progress"])
+    data = json.loads(capsys.readouterr().out)
+    assert status == 0 and data["computed"] == 0
+    assert data["gains_file"] == "picked" and data["picked"]["trial"] == 0
+    assert "picked_validation" in data
+    status = cli.main(["tune", str(spec_file), "--out", str(out), "--resume", "--pick", "99",
+                       "--no-progress"])
+    err = capsys.readouterr().err
+    assert status == 2 and "--pick 99" in err and err.count("\n") == 1
