@@ -1,0 +1,168 @@
+"""The tuning spec (erectctl.tune.load_tune_spec) and the pieces of one design's evaluation.
+
+Every bad key of the spec is refused before any run, the message naming the
+key, the value and the bound; the campaign tables go through the campaign's
+own parser (its messages); the pump metrics are the time averages they claim
+on a run whose commands are known; the margins constraint is met or missed
+as the bound moves across the loop's own margin.
+"""
+
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from erectctl import Parameters, ParameterError
+from erectctl.controllers.gainfile import GainSet
+from erectctl.tune import load_tune_spec
+from erectctl.tune.evaluate import (constraint_values, design_gains, margin_value,
+                                    pump_metrics, statistic)
+
+BASE = {
+    "tune": {"controller": "RISE-TAS", "trials": 10, "seed": 1},
+    "design": {"k2": {"low": 5.0, "high": 40.0, "log": True}},
+    "campaign": {"cases": [1], "samples": 4, "seed": 4, "sample_time": 1e-3},
+    "uncertain": {"load.m": {"distribution": "uniform", "low": -0.15, "high": 0.15,
+                             "relative": True}},
+    "objectives": {"tracking_Me": "p95"},
+    "constraints": {"lambda_positive": True},
+}
+
+
+def _with(path, value):
+    """BASE with the key ``path`` (a tuple) set to ``value`` (None: removed)."""
+    import copy
+    data = copy.deepcopy(BASE)
+    node = data
+    for key in path[:-1]:
+        node = node.setdefault(key, {})
+    if value is None:
+        node.pop(path[-1], None)
+    else:
+        node[path[-1]] = value
+    return data
+
+
+def test_the_minimal_spec_of_the_issue_loads():
+    spec = load_tune_spec(BASE)
+    assert spec.controller == "RISE-TAS" and spec.sampler == "tpe"
+    assert spec.campaign.controllers == ("RISE-TAS",) and spec.campaign.samples == 4
+    assert spec.validation_seed == 5 and spec.validation_factor == 5
+    assert spec.constraints.names() == ("lambda_positive", "run_ok")
+    two = load_tune_spec(_with(("objectives", "sync_Me"), "max"))
+    assert two.sampler == "nsga2" and two.directions == ["minimize", "minimize"]
+
+
+@pytest.mark.parametrize("path, value, words", [
+    (("tune", "controller"), "LQR", ["tune.controller", "'LQR'", "RISE-TAS"]),
+    (("tune", "trials"), 0, ["tune.trials", "0", "[1, 100000]"]),
+    (("tune", "seed"), -1, ["tune.seed", "-1"]),
+    (("tune", "sampler"), "random", ["tune.sampler", "'random'", "'cmaes'"]),
+    (("tune", "colour"), 1, ["tune.colour", "unknown key"]),
+    (("tune", "validation_seed"), 4, ["tune.validation_seed", "campaign.seed"]),
+    (("design", "k2", "low"), 50.0, ["design.\"k2\".high", "40.0", "> low = 50.0"]),
+    (("design", "k2", "low"), -1.0, ["design.\"k2\".low", "-1.0", "> 0 with log = true"]),
+    (("design", "kP"), {"low": 1.0, "high": 2.0}, ["design.\"kP\"", "not a gain of RISE-TAS"]),
+    (("design", "k2", "high"), "big", ["design.\"k2\".high", "expected a number", "'big'"]),
+    (("design", "k2", "step"), 1.0, ["design.\"k2\".step", "unknown key"]),
+    (("objectives", "tracking_Me"), "p99", ["objectives.tracking_Me", "'p99'", "'p95'"]),
+    (("objectives", "overshoot"), "max", ["objectives.overshoot", "unknown key"]),
+    (("constraints", "pump_saturation"), 1.5, ["constraints.pump_saturation", "1.5", "< 1"]),
+    (("constraints", "margins"), {"angles_deg": [95.0], "gain_margin_db": 6.0},
+     ["constraints.margins.angles_deg", "95.0", "(0, 90)"]),
+    (("constraints", "margins"), {"angles_deg": [30.0]},
+     ["constraints.margins", "gain_margin_db, phase_margin_deg"]),
+    (("constraints", "margins"), {"angles_deg": [30.0], "phase_margin_deg": -5.0},
+     ["constraints.margins.phase_margin_deg", "-5.0", ">= 0"]),
+    (("campaign", "controllers"), ["PID-CC"], ["campaign.controllers", "tune.controller"]),
+    (("campaign", "samples"), 0, ["campaign.samples", "0"]),
+    (("variants",), {"a": {}}, ["variants", "leave [variants] out"]),
+])
+def test_a_bad_key_is_refused_naming_key_value_and_bound(path, value, words):
+    with pytest.raises(ParameterError) as exc:
+        load_tune_spec(_with(path, value))
+    message = str(exc.value)
+    for word in words:
+        assert word in message, (word, message)
+
+
+def test_a_design_bound_outside_the_gain_range_is_refused():
+    data = _with(("design", "k2"), {"low": 0.0, "high": 5.0})
+    with pytest.raises(ParameterError, match=r'design\."k2"\.low: 0\.0: .*gains\.k2'):
+        load_tune_spec(data)
+
+
+def test_constraints_that_do_not_apply_to_the_controller_are_refused():
+    data = _with(("tune", "controller"), "PID-CC")
+    data["design"] = {"kP": {"low": 10.0, "high": 80.0}}
+    with pytest.raises(ParameterError, match="lambda_positive.*not of PID-CC"):
+        load_tune_spec(data)
+    data["constraints"] = {"relief_open": False}
+    spec = load_tune_spec(data)
+    gains = design_gains(spec, {"kP": 55.0})
+    assert gains.pid.kP == 55.0 and gains.rise == GainSet().rise
+
+
+def test_cmaes_takes_one_objective_only():
+    data = _with(("objectives", "sync_Me"), "p95")
+    data["tune"]["sampler"] = "cmaes"
+    with pytest.raises(ParameterError, match="tune.sampler.*'cmaes' optimises one objective"):
+        load_tune_spec(data)
+
+
+def test_the_fingerprint_ignores_the_number_of_trials_only():
+    a = load_tune_spec(BASE)
+    assert load_tune_spec(_with(("tune", "trials"), 50)).fingerprint() == a.fingerprint()
+    assert load_tune_spec(_with(("tune", "seed"), 2)).fingerprint() != a.fingerprint()
+    assert load_tune_spec(_with(("campaign", "samples"), 5)).fingerprint() != a.fingerprint()
+
+
+def test_pump_metrics_are_the_time_averages_of_the_commands():
+    """u1 = 4 V, u2 = 0 V for half the run, then both at 2 u_max: RMS, saturation share."""
+    params = Parameters()
+    u_max = params.pump.u_max
+    t = np.linspace(0.0, 2.0, 2001)
+    late = t >= 1.0
+    u1 = np.where(late, 2 * u_max, 4.0)
+    u2 = np.where(late, 2 * u_max, 0.0)
+    result = SimpleNamespace(t=t, signals={"u1": u1, "u2": u2}, states=None)
+    m = pump_metrics(result, params)
+    expected = math.sqrt(np.trapezoid(0.5 * (u1 ** 2 + u2 ** 2), t) / 2.0)
+    assert m["pump_rms"] == pytest.approx(expected)
+    assert math.sqrt((8.0 + 4 * u_max ** 2) / 2.0) == pytest.approx(m["pump_rms"], rel=1e-3)
+    assert m["pump_saturation_share"] == pytest.approx(0.5, abs=1e-3)
+    assert math.isnan(m["pump_energy"])                  # no states: no power audit
+
+
+def test_statistics_of_failed_runs():
+    assert statistic([1.0, math.nan, 3.0], "max") == 3.0
+    assert statistic([math.nan], "p95") == math.inf
+    assert statistic([1.0, 2.0, 3.0], "mean") == 2.0
+
+
+def test_the_run_constraints_count_the_runs_that_miss_them():
+    spec = load_tune_spec(_with(("constraints",), {"relief_open": False, "run_ok": True,
+                                                   "pump_saturation": 0.1}))
+    rows = [{"relief_open": True, "error": "", "ok": True, "pump_saturation_share": 0.3},
+            {"relief_open": False, "error": "boom", "ok": False,
+             "pump_saturation_share": math.nan},
+            {"relief_open": False, "error": "", "ok": True, "pump_saturation_share": 0.05}]
+    cons = constraint_values(spec, rows, GainSet())
+    assert cons == pytest.approx({"pump_saturation": 0.2, "relief_open": 1 / 3,
+                                  "run_ok": 1 / 3})
+
+
+def test_the_margin_constraint_is_met_or_missed_around_the_loops_own_margin():
+    """Continuous loop of RISE-TAS at 70 deg: the differential loop's phase margin decides."""
+    data = _with(("campaign", "sample_time"), None)
+    data["constraints"] = {"margins": {"angles_deg": [70.0], "phase_margin_deg": 1.0,
+                                       "loops": ["differential"]}}
+    spec = load_tune_spec(data)
+    value, rows = margin_value(spec, GainSet())
+    pm = rows[0]["phase_margin_deg"]
+    assert rows[0]["stable"] and 1.0 < pm < 179.0
+    assert value == pytest.approx(1.0 - pm)
+    data["constraints"]["margins"]["phase_margin_deg"] = pm + 5.0
+    value, _rows = margin_value(load_tune_spec(data), GainSet())
+    assert value == pytest.approx(5.0)
