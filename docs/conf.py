@@ -56,7 +56,7 @@ myst_heading_anchors = 3
 #: that every public name has its page (tests/test_docs_site.py checks it).
 API_MODULES = ("erectctl", "erectctl.model", "erectctl.controllers", "erectctl.blocks",
                "erectctl.figures", "erectctl.simulation", "erectctl.analysis",
-               "erectctl.reports", "erectctl.campaign", "erectctl.errors")
+               "erectctl.reports", "erectctl.campaign", "erectctl.tune", "erectctl.errors")
 
 
 def _module_names():

@@ -54,7 +54,7 @@ _EXPORTS = {
 _WHERE = {name: module for module, names in _EXPORTS.items() for name in names}
 #: The subpackages and modules reachable as attributes (``erectctl.analysis``).
 _SUBMODULES = ("model", "controllers", "blocks", "figures", "simulation", "analysis", "reports",
-               "campaign", "cli", "errors")
+               "campaign", "tune", "cli", "errors")
 
 __all__ = [
     "__version__", "Parameters", "Mechanism", "Load", "Cylinder", "Pump", "Fluid", "Collision",

@@ -224,3 +224,24 @@ def test_cli_resume_of_a_complete_study_validates_a_picked_trial(spec_file, loca
                        "--no-progress"])
     err = capsys.readouterr().err
     assert status == 2 and "--pick 99" in err and err.count("\n") == 1
+
+
+def test_cli_refuses_an_unwritable_folder_and_a_bad_spec_before_computing(
+        spec_file, tmp_path, capsys, monkeypatch):
+    import erectctl.tune
+
+    def no_run(*args, **kwargs):
+        raise AssertionError("computed before checking the output location")
+
+    monkeypatch.setattr(erectctl.tune, "run", no_run)
+    blocker = tmp_path / "a-file"
+    blocker.write_text("x")
+    status = cli.main(["tune", str(spec_file), "--out", str(blocker / "sub"), "--no-progress"])
+    err = capsys.readouterr().err
+    assert status == 2 and err.count("\n") == 1 and str(blocker / "sub") in err
+    bad = tmp_path / "bad.toml"
+    bad.write_text(SPEC.replace("trials = 5", "trials = 0"), encoding="utf-8")
+    status = cli.main(["tune", str(bad), "--out", str(tmp_path / "o"), "--no-progress"])
+    err = capsys.readouterr().err
+    assert status == 2 and err.count("\n") == 1 and "tune.trials" in err
+    assert not (tmp_path / "o").exists()
