@@ -245,3 +245,81 @@ def test_cli_refuses_an_unwritable_folder_and_a_bad_spec_before_computing(
     err = capsys.readouterr().err
     assert status == 2 and err.count("\n") == 1 and "tune.trials" in err
     assert not (tmp_path / "o").exists()
+
+
+def test_two_objectives_give_a_pareto_front_and_the_choice_is_on_it(tmp_path):
+    """NSGA-II on p95 tracking and p95 sync M_e: the front is the feasible trials no other
+    feasible trial dominates, and the chosen design is its member of least tracking."""
+    from erectctl.tune.study import pareto_front
+    from erectctl.tune.validate import chosen_trial
+    text = (SPEC.replace('tracking_Me = "p95"', 'tracking_Me = "p95"\nsync_Me = "max"')
+            .replace("startup_trials = 3", 'sampler = "nsga2"\npopulation = 3')
+            .replace("trials = 5", "trials = 6"))
+    res = run(text, out=tmp_path, workers=1, progress=False, report=False)
+    study = open_study(tmp_path)
+    done = complete_trials(study)
+    front = pareto_front(done)
+    ok = [t for t in done if feasible(t)]
+    assert front and set(res.summary["study"]["pareto"]) == {t.number for t in front}
+    for t in ok:
+        a = t.user_attrs["objectives"]
+        dominated = any(all(x <= y for x, y in zip(o.user_attrs["objectives"], a))
+                        and o.user_attrs["objectives"] != a for o in ok)
+        assert (t in front) == (not dominated)
+    best = chosen_trial(load_tune_spec(text), study)
+    assert best in front
+    assert best.user_attrs["objectives"][0] == min(t.user_attrs["objectives"][0] for t in front)
+
+
+def test_cmaes_is_told_the_penalised_objective(tmp_path):
+    from erectctl.tune.study import PENALTY
+    text = SPEC.replace("startup_trials = 3", 'sampler = "cmaes"').replace("trials = 5",
+                                                                          "trials = 4")
+    run(text, out=tmp_path, workers=1, progress=False, report=False)
+    for t in complete_trials(open_study(tmp_path)):
+        violation = sum(max(v, 0.0) for v in t.user_attrs["constraints"])
+        raw = t.user_attrs["objectives"][0]
+        if violation == 0.0:
+            assert t.value == raw
+        elif raw == float("inf"):
+            assert t.value == PENALTY * (1.0 + violation)
+        else:
+            assert t.value == pytest.approx(raw + PENALTY * violation)
+
+
+def test_a_users_controller_is_tuned_by_its_own_parameters(tmp_path):
+    """examples/pi_cross_coupling.py's Controller in a spec given as a dict: the design
+    variables are its parameters, every run simulates it with the trial's values, and the
+    baseline of the validation is the controller with its own parameters."""
+    import importlib.util
+    path = REPO / "examples" / "pi_cross_coupling.py"
+    module_spec = importlib.util.spec_from_file_location("pi_cross_coupling", path)
+    module = importlib.util.module_from_spec(module_spec)
+    sys.modules["pi_cross_coupling"] = module            # the workers unpickle its law
+    module_spec.loader.exec_module(module)
+    ctrl = module.pi_cross_coupling()
+    data = {"tune": {"controller": ctrl, "trials": 2, "seed": 1, "startup_trials": 2},
+            "design": {"kP": {"low": 10.0, "high": 100.0, "log": True}},
+            "campaign": {"cases": [1], "samples": 2, "seed": 4, "t_final": 2.0},
+            "uncertain": {"load.m": {"distribution": "uniform", "low": -0.15, "high": 0.15,
+                                     "relative": True}},
+            "objectives": {"tracking_Me": "max"}}
+    spec = load_tune_spec(data)
+    assert spec.campaign.controllers == ("PI-CC",)
+    with pytest.raises(Exception, match="not a gain of PI-CC"):
+        load_tune_spec(dict(data, design={"k1": {"low": 1.0, "high": 2.0}}))
+    res = run(spec, out=tmp_path, workers=1, progress=False, report=False)
+    trials = complete_trials(open_study(tmp_path))
+    assert len(trials) == 2 and not (tmp_path / "gains.toml").exists()
+    # each trial's objective is the largest M_e of its runs with its own kP
+    from erectctl import simulate
+    from erectctl.campaign.sampling import sample_parameters, sample_values
+    from erectctl.controllers.nominal import nominal_parameters
+    values = sample_values(spec.campaign)
+    base = spec.campaign.base
+    for t in trials:
+        runs = [simulate(ctrl.replace(kP=t.params["kP"]), 1, t_final=2.0,
+                         params=sample_parameters(base, ("load.m",), v),
+                         nominal=nominal_parameters(base)) for v in values]
+        assert t.user_attrs["objectives"][0] == max(r.tracking.Me for r in runs)
+    assert res.summary["tune"]["parameters"]["kP"] == 40.0

@@ -166,3 +166,40 @@ def test_the_margin_constraint_is_met_or_missed_around_the_loops_own_margin():
     data["constraints"]["margins"]["phase_margin_deg"] = pm + 5.0
     value, _rows = margin_value(load_tune_spec(data), GainSet())
     assert value == pytest.approx(5.0)
+
+
+def test_the_committed_studies_are_those_of_part_5_with_equal_budgets():
+    """tunes/*.toml: 1 kHz, delay T/2, erectctl.realistic_sensors(), m and J within
+    +-15 %, beta_e log-normal with sigma 0.3; the same scenario set and budget for all."""
+    from erectctl import realistic_sensors
+    from erectctl.tune.evaluate import loop_sensors
+    from helpers import REPO
+    specs = {name: load_tune_spec(REPO / "tunes" / f"{name}.toml")
+             for name in ("rise_tas", "rise_nn_tas", "pid_cc")}
+    assert [s.controller for s in specs.values()] == ["RISE-TAS", "RISE-NN-TAS", "PID-CC"]
+    for spec in specs.values():
+        camp = spec.campaign
+        assert camp.sample_time == 1e-3 and camp.delay == camp.sample_time / 2
+        assert loop_sensors(camp) == realistic_sensors()
+        dists = {u.name: u.distribution.as_dict() for u in camp.uncertain}
+        assert set(dists) == {"load.m", "load.J", "fluid.beta_e"}
+        for name in ("load.m", "load.J"):
+            assert (dists[name]["kind"], dists[name]["low"], dists[name]["high"]) == (
+                "uniform", -0.15, 0.15)
+        assert dists["fluid.beta_e"]["kind"] == "lognormal"
+        assert dists["fluid.beta_e"]["sigma"] == 0.3
+        assert dists["fluid.beta_e"]["median"] == Parameters().fluid.beta_e
+    budgets = {(s.trials, s.campaign.samples, s.sampler, s.population, s.validation_factor)
+               for s in specs.values()}
+    assert budgets == {(200, 20, "nsga2", 20, 5)}
+    scenario_sets = {_scenario_set(s.campaign) for s in specs.values()}
+    assert len(scenario_sets) == 1
+
+
+def _scenario_set(campaign):
+    """The scenario set of a campaign spec (everything but its controller and name)."""
+    import json
+    data = campaign.as_dict()
+    for key in ("name", "controllers", "chunk"):
+        data.pop(key)
+    return json.dumps(data, sort_keys=True, default=repr)

@@ -41,11 +41,13 @@ from ..campaign.faults import engine_kwargs, sensor_settings
 from ..campaign.sampling import sample_values
 from ..controllers.gainfile import GainSet
 from ..controllers.nominal import nominal_parameters
-from .spec import OBJECTIVE_METRICS
+from ..controllers.protocol import Controller
+from .spec import OBJECTIVE_METRICS, controller_campaign
 
-__all__ = ["pump_metrics", "design_gains", "design_campaign", "design_chunks", "run_design",
+__all__ = ["pump_metrics", "design_gains", "baseline_design", "loop_arguments",
+           "design_campaign", "design_chunks", "run_design",
            "objective_values", "constraint_values", "lambda_value", "margin_value",
-           "statistic", "UNSTABLE_MARGIN", "loop_sensors"]
+           "statistic", "UNSTABLE_MARGIN", "loop_sensors", "warm_up"]
 
 #: The constraint value of a hold whose closed loop is unstable [dB or deg].
 UNSTABLE_MARGIN = 1000.0
@@ -85,8 +87,15 @@ def pump_metrics(result, true):
 
 
 def design_gains(spec, params, base=None):
-    """The :class:`~erectctl.GainSet` of a design: ``base`` (default the paper's) with the
-    design's fields of the tuned controller's table replaced by ``params``."""
+    """The design ``params`` ({variable: value}) as what the runs use.
+
+    A paper controller: its :class:`~erectctl.GainSet`, ``base`` (default the
+    paper's) with the design's fields of the tuned controller's table
+    replaced.  A user's :class:`~erectctl.Controller`: the controller with
+    those parameters (:meth:`~erectctl.Controller.replace`).
+    """
+    if isinstance(spec.controller, Controller):
+        return spec.controller.replace(**{k: float(v) for k, v in params.items()})
     base = GainSet() if base is None else base
     if spec.controller == "PID-CC":
         return GainSet(rise=base.rise, pid=_replace(base.pid, params),
@@ -99,9 +108,41 @@ def _replace(obj, params):
     return dataclasses.replace(obj, **{k: float(v) for k, v in params.items()})
 
 
-def design_campaign(campaign, gains):
-    """The campaign spec of one design: ``campaign`` with ``gains`` for every run."""
-    return campaign.with_gains(gains)
+def baseline_design(spec):
+    """What the tuned design is validated against: the paper's gains, or the user's
+    :class:`~erectctl.Controller` with its own parameters."""
+    return spec.controller if isinstance(spec.controller, Controller) else GainSet()
+
+
+def design_campaign(campaign, design):
+    """The campaign spec of one design (a GainSet or a Controller, :func:`design_gains`)."""
+    if isinstance(design, Controller):
+        return controller_campaign(campaign, design)
+    return campaign.with_gains(design)
+
+
+def loop_arguments(spec, design):
+    """(controller, gains) of the loop analysis functions for a design."""
+    if isinstance(design, Controller):
+        return design, None
+    return spec.controller, design.for_controller(spec.controller)
+
+
+def warm_up(spec):
+    """Load (or compile) in this process what a run of the study needs: one run of 10 ms
+    of the tuned controller with the campaign's sample time, delay and sensors, and the
+    pump metrics of it.
+
+    The local executor forks its workers from this process for every trial, so
+    they start with these functions loaded instead of each loading them again.
+    """
+    from ..simulation.closed_loop import simulate
+    camp = spec.campaign
+    kwargs = engine_kwargs(sensor_settings(camp.scenarios[0].faults, camp.sample_time,
+                                           camp.delay), 0)
+    result = simulate(spec.controller, camp.cases[0], params=camp.base, t_final=0.01,
+                      **kwargs)
+    pump_metrics(result, camp.base)
 
 
 def design_chunks(campaign, values=None):
@@ -185,18 +226,18 @@ def margin_value(spec, gains):
     req = spec.constraints.margins
     camp = spec.campaign
     nominal = nominal_parameters(camp.base)
-    g = gains.for_controller(spec.controller)
+    ctrl, g = loop_arguments(spec, gains)
     worst = -math.inf
     rows = []
     for deg in req.angles_deg:
         theta0 = math.radians(deg)
         if camp.sampled:
-            m = discrete_margins(theta0, spec.controller, camp.sample_time,
+            m = discrete_margins(theta0, ctrl, camp.sample_time,
                                  delay=camp.delay or 0.0, sensors=loop_sensors(camp),
                                  params=camp.base, gains=g, nominal=nominal,
                                  loops=req.loops)
         else:
-            m = margins(theta0, spec.controller, camp.base, gains=g, nominal=nominal)
+            m = margins(theta0, ctrl, camp.base, gains=g, nominal=nominal)
         stable = bool(m["closed_loop_stable"])
         for lp in req.loops:
             v = m["loops"][lp]

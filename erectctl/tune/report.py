@@ -20,7 +20,9 @@ from ..controllers.gainfile import GainSet
 from ..controllers.nominal import nominal_parameters
 from ..reports.document import Document, render_html
 from ..reports.format import format_number
-from .evaluate import loop_sensors
+from ..controllers.protocol import Controller
+from .evaluate import baseline_design, loop_arguments, loop_sensors
+from .spec import controller_name
 from .study import complete_trials, feasible, pareto_front
 
 __all__ = ["report_data", "render_report", "build_report_html", "loop_response",
@@ -53,15 +55,15 @@ def loop_response(spec, gains, angle_deg, omega=None):
     from ..analysis.frequency import bode_data, siso_loops
     camp = spec.campaign
     nominal = nominal_parameters(camp.base)
-    g = gains.for_controller(spec.controller)
+    ctrl, g = loop_arguments(spec, gains)
     theta0 = math.radians(angle_deg)
     if not camp.sampled:
-        data = bode_data(spec.controller, [angle_deg], camp.base, loops=BODE_LOOPS,
+        data = bode_data(ctrl, [angle_deg], camp.base, loops=BODE_LOOPS,
                          omega=omega, gains=g, nominal=nominal)
         return data.omega, dict(zip(BODE_LOOPS, data.curves[0]))
     from ..analysis.discrete import sampled_loop
     T = camp.sample_time
-    G = sampled_loop(theta0, spec.controller, T, delay=camp.delay or 0.0,
+    G = sampled_loop(theta0, ctrl, T, delay=camp.delay or 0.0,
                      sensors=loop_sensors(camp), params=camp.base, gains=g, nominal=nominal)
     nyq = math.pi / T
     w = np.logspace(-3.0, math.log10(nyq), 600) if omega is None else np.asarray(omega)
@@ -105,7 +107,7 @@ def report_data(spec, study, summary, held_rows, gains):
     importances, why = _importances(spec, trials)
     angle = _bode_angle(spec)
     bode = {}
-    for label, g in (("tuned", gains), ("paper", GainSet())):
+    for label, g in (("tuned", gains), ("paper", baseline_design(spec))):
         w, resp = loop_response(spec, g, angle)
         bode[label] = {"omega": w, "loops": resp}
     held = {label: {"tracking_Me": np.array([r["tracking_Me"] for r in rows], float),
@@ -240,7 +242,7 @@ def render_report(data):
     """The :class:`~erectctl.reports.document.Document` of :func:`report_data`."""
     spec, s = data["spec"], data["summary"]
     doc = Document()
-    doc.h(1, f"Tuning of {spec.controller}: {spec.name}")
+    doc.h(1, f"Tuning of {controller_name(spec.controller)}: {spec.name}")
     st = s["study"]
     camp = spec.campaign
     sampled = (f"sampled at {camp.sample_time:g} s, delay {camp.delay or 0.0:g} s"
@@ -254,9 +256,11 @@ def render_report(data):
                       for d in spec.design) + ".")
     best = s["best"]
     doc.h(2, "Chosen design")
-    doc.table(["gain", "tuned", "paper"],
-              [[k, _fmt(v, 4), _fmt(getattr(GainSet().for_controller(spec.controller), k), 4)]
-               for k, v in best["gains"].items()],
+    base = baseline_design(spec)
+    given = (base.parameter if isinstance(base, Controller)
+             else lambda k: getattr(base.for_controller(spec.controller), k))
+    doc.table(["gain", "tuned", "paper" if isinstance(base, GainSet) else "given"],
+              [[k, _fmt(v, 4), _fmt(given(k), 4)] for k, v in best["gains"].items()],
               caption=f"trial {best['trial']} (design {best['design_index']}), "
                       f"{'feasible' if best['feasible'] else 'NOT feasible'}; gains.toml "
                       f"holds the {s['gains_file']} design")

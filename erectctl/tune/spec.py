@@ -6,7 +6,8 @@ parsed by :func:`erectctl.campaign.load_spec` itself, so a design is judged
 on the machine as a campaign samples it) plus four tables of its own::
 
     [tune]
-    controller = "RISE-TAS"    # a paper controller (resolve_controller)
+    controller = "RISE-TAS"    # a paper controller (resolve_controller; in a dict given
+                               # to the Python API also an erectctl.Controller)
     trials = 200
     seed = 2
     sampler = "tpe"            # tpe | cmaes | nsga2 (default: tpe, nsga2 for several objectives)
@@ -15,7 +16,8 @@ on the machine as a campaign samples it) plus four tables of its own::
     # validation_seed = 5      # held-out samples (default: campaign.seed + 1)
     # validation_factor = 5    # held-out samples = factor x campaign.samples
 
-    [design."k2"]              # a field of erectctl.Gains (PIDGains for PID-CC)
+    [design."k2"]              # a field of erectctl.Gains (PIDGains for PID-CC; a
+                               # Controller's parameter)
     low = 5.0
     high = 40.0
     log = true
@@ -55,13 +57,15 @@ import pathlib
 from dataclasses import dataclass
 
 from ..campaign.keys import type_name
-from ..campaign.spec import CampaignSpec, load_spec
+from ..campaign.spec import DEFAULT_VARIANT, CampaignSpec, Variant, load_spec
 from ..controllers.gains import CONTROLLER_NAMES, Gains, PIDGains
+from ..controllers.protocol import Controller
 from ..errors import ParameterError
 from ..model.parameters import parse_toml, read_text_file
 
 __all__ = ["TuneSpec", "DesignVariable", "Objective", "Constraints", "MarginConstraint",
-           "load_tune_spec", "resolve_controller", "design_fields", "SAMPLERS",
+           "load_tune_spec", "resolve_controller", "controller_name", "design_fields",
+           "ControllerVariant", "controller_campaign", "SAMPLERS",
            "OBJECTIVE_METRICS", "STATISTICS", "MAX_TRIALS", "TUNE_KEYS", "LAMBDA_FAMILY"]
 
 #: optuna samplers by name.
@@ -270,7 +274,7 @@ class TuneSpec:
 
     Attributes
     ----------
-    controller : str
+    controller : str or Controller
     trials : int
     seed : int
         The sampler's seed.
@@ -309,7 +313,11 @@ class TuneSpec:
 
     def as_dict(self):
         """A JSON-ready description (summary.json's copy of the spec)."""
-        return {"controller": self.controller, "trials": self.trials, "seed": self.seed,
+        own = ({} if isinstance(self.controller, str) else
+               {"parameters": dict(zip(self.controller.parameter_names,
+                                       map(float, self.controller.parameters)))})
+        return {"controller": controller_name(self.controller), **own,
+                "trials": self.trials, "seed": self.seed,
                 "sampler": self.sampler, "startup_trials": self.startup_trials,
                 "population": self.population, "validation_seed": self.validation_seed,
                 "validation_factor": self.validation_factor,
@@ -327,31 +335,84 @@ class TuneSpec:
         return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
-def resolve_controller(name):
+@dataclass(frozen=True)
+class ControllerVariant(Variant):
+    """The one variant of a tuning of a user's :class:`~erectctl.Controller`: every run
+    simulates ``controller`` (with the design's parameters).
+
+    Attributes
+    ----------
+    controller_object : Controller
+    """
+
+    controller_object: object = None
+
+    def simulate_arguments(self, kind, nominal, gains=None):
+        """(the controller, the keyword arguments of :func:`erectctl.simulate`)."""
+        return self.controller_object, self.as_kwargs()
+
+    def as_dict(self):
+        ctrl = self.controller_object
+        return dict(super().as_dict(), controller=ctrl.name,
+                    parameters=dict(zip(ctrl.parameter_names, map(float, ctrl.parameters))))
+
+
+def controller_campaign(campaign, controller):
+    """``campaign`` with ``controller`` (a :class:`~erectctl.Controller`) as its one
+    controller: its runs simulate that object."""
+    return dataclasses.replace(campaign, controllers=(controller.name,),
+                               variants=(ControllerVariant(DEFAULT_VARIANT,
+                                                           controller_object=controller),))
+
+
+def resolve_controller(value):
     """The controller a spec's ``tune.controller`` names (the one place it is resolved).
+
+    Parameters
+    ----------
+    value : str or Controller
+        A paper controller's name, or (Python API: a spec given as a dict)
+        an :class:`erectctl.Controller`, whose parameters are then the
+        design variables.
 
     Returns
     -------
-    str
-        One of the paper's controllers.
+    str or Controller
 
     Raises
     ------
     ParameterError
         For anything else, naming the value and the choices.
     """
-    return _choice("tune.controller", name, CONTROLLER_NAMES)
+    if isinstance(value, Controller):
+        return value
+    return _choice("tune.controller", value, CONTROLLER_NAMES)
+
+
+def controller_name(controller):
+    """The name of a paper controller or of a :class:`~erectctl.Controller`."""
+    return controller.name if isinstance(controller, Controller) else controller
 
 
 def design_fields(controller):
-    """{field: metadata} of the numeric gains of ``controller`` that a design may tune."""
+    """{field: metadata} of the numeric gains of ``controller`` that a design may tune
+    (of a :class:`~erectctl.Controller`: its parameters, with no metadata)."""
+    if isinstance(controller, Controller):
+        return {name: {} for name in controller.parameter_names}
     cls = PIDGains if controller == "PID-CC" else Gains
     return {f.name: f.metadata for f in dataclasses.fields(cls)
             if f.name not in _NOT_TUNABLE and "unit" in f.metadata}
 
 
 def _check_bound(controller, key, name, value):
-    """Refuse a bound outside the gain's own range (the dataclass's check, renamed)."""
+    """Refuse a bound outside the gain's own range (the dataclass's check, renamed; a
+    :class:`~erectctl.Controller` checks its parameters where its law probes them)."""
+    if isinstance(controller, Controller):
+        try:
+            controller.replace(**{name: value})
+        except ParameterError as exc:
+            _fail(key, f"{value!r}: {exc}")
+        return
     cls = PIDGains if controller == "PID-CC" else Gains
     try:
         cls(**{name: value})
@@ -368,7 +429,7 @@ def _design(data, controller):
     for name, spec in table.items():
         key = f'design."{name}"'
         if name not in known:
-            _fail(key, f"{name!r} is not a gain of {controller} to tune; known: "
+            _fail(key, f"{name!r} is not a gain of {controller_name(controller)} to tune; known: "
                        f"{', '.join(known)}")
         spec = _table(key, spec)
         _known(key, spec, ("low", "high", "log"))
@@ -435,10 +496,12 @@ def _constraints(data, controller):
             out[key] = _boolean(f"constraints.{key}", table[key])
     if out.get("lambda_positive") and controller not in LAMBDA_FAMILY:
         _fail("constraints.lambda_positive", f"Lambda of Eq. 60 is a condition of "
-                                             f"{', '.join(LAMBDA_FAMILY)}, not of {controller}")
+                                             f"{', '.join(LAMBDA_FAMILY)}, not of "
+                                             f"{controller_name(controller)}")
     if out.get("beta_bound") and controller not in _BETA_FAMILY:
         _fail("constraints.beta_bound", f"the beta condition of Eq. 53 is one of "
-                                        f"{', '.join(_BETA_FAMILY)}, not of {controller}")
+                                        f"{', '.join(_BETA_FAMILY)}, not of "
+                                        f"{controller_name(controller)}")
     if "pump_saturation" in table:
         share = _number("constraints.pump_saturation", table["pump_saturation"], lo=0.0)
         if share >= 1.0:
@@ -473,7 +536,9 @@ def _campaign_tables(data, controller, folder):
         if key in table:
             _fail(f"campaign.{key}", "set by the tuning (tune.controller, the design); "
                                      "leave it out")
-    table["controllers"] = [controller]
+    # a user's Controller runs as the campaign's one variant (erectctl.tune.evaluate); the
+    # campaign parser knows the paper's names only, so it checks the tables with one of them
+    table["controllers"] = [controller if isinstance(controller, str) else CONTROLLER_NAMES[0]]
     params = table.get("params")
     if isinstance(params, str) and not pathlib.Path(params).is_absolute():
         table["params"] = str(folder / params)     # relative to the spec's folder
@@ -532,6 +597,8 @@ def _build(data, where, folder):
     table = _tune_table(data)
     controller = resolve_controller(table["controller"])
     campaign = load_spec(_campaign_tables(data, controller, folder))
+    if isinstance(controller, Controller):
+        campaign = controller_campaign(campaign, controller)
     if where and campaign.name == "campaign":
         campaign = dataclasses.replace(campaign, name=pathlib.Path(where).stem)
     objectives = _objectives(data)

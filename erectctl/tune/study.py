@@ -43,7 +43,7 @@ import numpy as np
 from ..campaign.sampling import sample_values
 from ..errors import ParameterError
 from .evaluate import (constraint_values, design_campaign, design_chunks, design_gains,
-                       margin_value, objective_values, run_design)
+                       margin_value, objective_values, run_design, warm_up)
 
 __all__ = ["optimize", "STUDY_NAME", "STUDY_FILE", "GAINS_FILE", "SUMMARY_FILE",
            "REPORT_FILE", "OUTPUT_NAMES", "PENALTY", "open_study", "complete_trials",
@@ -204,6 +204,8 @@ def optimize(spec, study, executor, *, progress, on_trial):
     dists = _distributions(spec)
     names = spec.constraints.names()
     done = len(complete_trials(study))
+    if done < spec.trials:
+        warm_up(spec)                              # the forked workers start warm
     bar = _progress_bar(progress, spec.trials, min(done, spec.trials))
     computed = 0
     try:

@@ -1,12 +1,14 @@
 """Validation that cannot be tuned to, and the study's files.
 
-The chosen design (:func:`chosen_trial`), the paper's gains and a trial the
-user picks are each run on held-out samples (:func:`held_out_campaign`: the
+The chosen design (:func:`chosen_trial`), the paper's gains (a user's
+:class:`~erectctl.Controller`: its own parameters) and a trial the user
+picks are each run on held-out samples (:func:`held_out_campaign`: the
 tuning's campaign with ``tune.validation_seed`` and ``validation_factor``
 times the samples) and on the nominal plant (:func:`nominal_campaign`: the
 base plant, no uncertain parameter), through the same executor.
 :func:`write_outputs` then writes ``gains.toml`` (a gain file every
-``--gains`` reads), ``summary.json`` and ``report.html`` together
+``--gains`` reads; not for a user's Controller, whose design is in the
+summary), ``summary.json`` and ``report.html`` together
 (:class:`erectctl._io.OutputSet`).
 
 ``summary.json``::
@@ -33,7 +35,8 @@ import json
 from .._io import OutputSet, json_safe
 from ..campaign.spec import default_chunk
 from ..controllers.gainfile import GainSet
-from .evaluate import design_campaign, design_chunks, design_gains, run_design, statistic
+from .evaluate import (baseline_design, design_campaign, design_chunks, design_gains,
+                       run_design, statistic)
 from .study import (GAINS_FILE, REPORT_FILE, SUMMARY_FILE, complete_trials, feasible,
                     pareto_front, picked_trial)
 
@@ -169,7 +172,7 @@ def write_outputs(spec, study, executor, out, *, pick=None, report=True):
         validations["picked_validation"], held_rows["picked"] = validate_gains(
             spec, picked_gains, executor)
     validations["paper_gains_validation"], held_rows["paper"] = validate_gains(
-        spec, GainSet(), executor)
+        spec, baseline_design(spec), executor)
     summary = build_summary(spec, study, validations, best=best, picked=picked)
     chosen_gains = picked_gains if picked is not None else best_gains
     text = json.dumps(summary, indent=1, allow_nan=False) + "\n"
@@ -178,7 +181,8 @@ def write_outputs(spec, study, executor, out, *, pick=None, report=True):
         from .report import build_report_html
         html = build_report_html(spec, study, summary, held_rows, chosen_gains)
     with OutputSet(out) as output:
-        output.write_text(GAINS_FILE, chosen_gains.to_toml())
+        if isinstance(chosen_gains, GainSet):     # a user's Controller: its summary only
+            output.write_text(GAINS_FILE, chosen_gains.to_toml())
         output.write_text(SUMMARY_FILE, text)
         if html is not None:
             output.write_text(REPORT_FILE, html)
