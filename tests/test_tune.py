@@ -323,3 +323,33 @@ def test_a_users_controller_is_tuned_by_its_own_parameters(tmp_path):
                          nominal=nominal_parameters(base)) for v in values]
         assert t.user_attrs["objectives"][0] == max(r.tracking.Me for r in runs)
     assert res.summary["tune"]["parameters"]["kP"] == 40.0
+
+
+def test_ctrl_c_stops_the_study_with_one_line_and_keeps_its_trials(spec_file, tmp_path):
+    import time
+
+    from optuna.trial import TrialState
+    out = tmp_path / "stopped"
+    child = subprocess.Popen([sys.executable, "-m", "erectctl", "tune", str(spec_file),
+                              "--out", str(out), "--workers", "1", "--no-progress"],
+                             env=repo_env(), cwd=REPO, stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 240
+        while time.monotonic() < deadline and child.poll() is None:
+            if (out / "study.db").exists():
+                try:
+                    if complete_trials(open_study(out)):
+                        break
+                except Exception:        # the child is creating the study right now
+                    pass
+            time.sleep(0.2)
+        child.send_signal(signal.SIGINT)
+        _stdout, stderr = child.communicate(timeout=120)
+    finally:
+        child.kill()
+    assert child.returncode == 130, stderr
+    lines = [ln for ln in stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and "interrupted" in lines[0] and "--resume" in lines[0], stderr
+    states = [t.state for t in open_study(out).get_trials(deepcopy=False)]
+    assert TrialState.COMPLETE in states and TrialState.RUNNING not in states

@@ -24,7 +24,7 @@ import json
 import pathlib
 import sys
 
-from .common import EXIT_INTERRUPTED, PROG, Command, UsageError, check_out
+from .common import EXIT_INTERRUPTED, PROG, Command, UsageError, check_out, set_interrupted
 
 __all__ = ["commands"]
 
@@ -113,6 +113,7 @@ def _run(args):
     except KeyboardInterrupt:
         print(f"{PROG}: interrupted; the complete trials are kept in {args.out / 'study.db'} "
               f"(continue the study with --resume)", file=sys.stderr)
+        set_interrupted(False)          # this line is the one: main prints no other
         return EXIT_INTERRUPTED
     if args.json:
         print(json.dumps(dict(res.summary, out=str(res.out), wall_s=res.wall_s,
