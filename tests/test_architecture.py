@@ -292,6 +292,9 @@ POSITIONAL_OK = {
         "(rhs, x0, p, t_out) is the ODE problem itself, in the order of the right-hand side's "
         "own arguments, as scipy.integrate.solve_ivp(fun, t_span, y0); every option is "
         "keyword-only",
+    "erectctl.campaign.worker.run_task":
+        "(spec, task, values, run_index) is one item of a chunk, (run index, Task, values) "
+        "as run_chunk passes it; the metrics hook is keyword-only",
     "erectctl.simulation.diagnostics.diagnose":
         "(t, signals, params, commands) is the run being diagnosed; every option is "
         "keyword-only",

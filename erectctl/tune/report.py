@@ -97,7 +97,7 @@ def _importances(spec, trials):
     return {k: float(v) for k, v in imp.items()}, None
 
 
-def report_data(spec, study, summary, held_rows, gains):
+def report_data(spec, study, summary, *, held_rows, gains):
     """Every number of the report (see the module docstring), as plain data."""
     trials = complete_trials(study)
     history = [{"index": t.user_attrs["design_index"], "number": t.number,
@@ -301,7 +301,7 @@ def render_report(data):
     return doc
 
 
-def build_report_html(spec, study, summary, held_rows, gains):
+def build_report_html(spec, study, summary, *, held_rows, gains):
     """The self-contained HTML of the report."""
-    doc = render_report(report_data(spec, study, summary, held_rows, gains))
+    doc = render_report(report_data(spec, study, summary, held_rows=held_rows, gains=gains))
     return render_html(doc, f"erectctl tuning {spec.name}")

@@ -119,6 +119,7 @@ def run(spec, *, out, workers=None, scheduler=None, resume=False, pick=None, pro
             picked_trial(study, pick)       # the study is done: checked before computing
         where = executor.describe()
         computed = optimize(spec, study, executor, progress=progress, on_trial=on_trial)
-        summary = write_outputs(spec, study, executor, out, pick=pick, report=report)
+        summary = write_outputs(spec, study, executor=executor, out=out, pick=pick,
+                                report=report)
     return TuneResult(summary=summary, out=out, computed=computed,
                       wall_s=time.perf_counter() - start, executor=where, notes=tuple(notes))

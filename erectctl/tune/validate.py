@@ -151,7 +151,7 @@ def build_summary(spec, study, validations, *, best, picked=None):
     return json_safe(out)
 
 
-def write_outputs(spec, study, executor, out, *, pick=None, report=True):
+def write_outputs(spec, study, *, executor, out, pick=None, report=True):
     """Validate the chosen (and picked) design and the paper's gains; write the files.
 
     Returns
@@ -179,7 +179,7 @@ def write_outputs(spec, study, executor, out, *, pick=None, report=True):
     html = None
     if report:
         from .report import build_report_html
-        html = build_report_html(spec, study, summary, held_rows, chosen_gains)
+        html = build_report_html(spec, study, summary, held_rows=held_rows, gains=chosen_gains)
     with OutputSet(out) as output:
         if isinstance(chosen_gains, GainSet):     # a user's Controller: its summary only
             output.write_text(GAINS_FILE, chosen_gains.to_toml())
