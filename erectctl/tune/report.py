@@ -2,7 +2,7 @@
 
 :func:`report_data` gathers every number of the report from the study, the
 summary and the held-out runs (the history of the objectives, the Pareto
-front, the parameter importances of :mod:`optuna.importance`, the held-out
+front, the parameter importances of ``optuna.importance``, the held-out
 distributions of the tuned and the paper's gains, the loop's frequency
 response with each); :func:`render_report` turns that data into a
 :class:`erectctl.reports.document.Document` (tables, and matplotlib figures

@@ -22,7 +22,7 @@ design indices 0 .. trials - 1 once each.  The runs are deterministic, so
 the objective values do not depend on the executor.
 
 Constraints. TPE and NSGA-II get them as optuna constraints
-(:meth:`optuna.trial.Trial.set_constraint`, one per name of
+(``optuna.trial.Trial.set_constraint``, one per name of
 :meth:`~erectctl.tune.spec.Constraints.names`; also kept in the user
 attribute ``constraints``): a feasible trial beats an infeasible one,
 infeasible ones rank by their total violation. CMA-ES has no constraints in
