@@ -74,7 +74,7 @@ def test_the_minimal_spec_of_the_issue_loads():
     (("constraints", "margins"), {"angles_deg": [30.0]},
      ["constraints.margins", "gain_margin_db, phase_margin_deg"]),
     (("constraints", "margins"), {"angles_deg": [30.0], "phase_margin_deg": -5.0},
-     ["constraints.margins.phase_margin_deg", "-5.0", ">= 0"]),
+     ["constraints.margins.phase_margin_deg", "-5.0", "outside [0, inf]"]),
     (("campaign", "controllers"), ["PID-CC"], ["campaign.controllers", "tune.controller"]),
     (("campaign", "samples"), 0, ["campaign.samples", "0"]),
     (("variants",), {"a": {}}, ["variants", "leave [variants] out"]),

@@ -56,7 +56,9 @@ import os
 import pathlib
 from dataclasses import dataclass
 
-from ..campaign.keys import type_name
+from .._validate import check_int
+from ..campaign.keys import (key_boolean, key_checked, key_integer, key_known, key_number,
+                             key_string, key_table)
 from ..campaign.spec import DEFAULT_VARIANT, CampaignSpec, Variant, load_spec
 from ..controllers.gains import CONTROLLER_NAMES, Gains, PIDGains
 from ..controllers.protocol import Controller
@@ -100,47 +102,39 @@ def _fail(key, why):
     raise ParameterError(f"tune spec: {key}: {why}")
 
 
+def _key(check, key, *args, **kwargs):
+    """A check of :mod:`erectctl.campaign.keys` on a key of the tuning's own tables, its
+    message ``tune spec: <key>: ...``."""
+    try:
+        return check(key, *args, **kwargs)
+    except ParameterError as exc:
+        raise ParameterError(f"tune spec: {str(exc).removeprefix('campaign spec: ')}") from None
+
+
 def _number(key, value, *, lo=-math.inf, lo_open=False):
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        _fail(key, f"expected a number, got {type_name(value)} ({value!r})")
-    value = float(value)
-    if not math.isfinite(value):
-        _fail(key, f"{value!r} is not finite")
-    if value <= lo if lo_open else value < lo:
-        _fail(key, f"{value!r} must be {'>' if lo_open else '>='} {lo:g}")
-    return value
+    return _key(key_number, key, value, lo=lo, lo_open=lo_open)
 
 
 def _integer(key, value, lo, hi=None):
-    if isinstance(value, bool) or not isinstance(value, int):
-        _fail(key, f"expected an integer, got {type_name(value)} ({value!r})")
-    if value < lo or (hi is not None and value > hi):
-        _fail(key, f"{value!r} is outside [{lo}, {hi if hi is not None else 'inf'}]")
-    return value
+    if hi is None:
+        return _key(key_integer, key, value, lo=lo)
+    return _key(lambda k, v: key_checked(check_int, k, v, lo, hi), key, value)
 
 
 def _boolean(key, value):
-    if not isinstance(value, bool):
-        _fail(key, f"expected true or false, got {type_name(value)} ({value!r})")
-    return value
+    return _key(key_boolean, key, value)
 
 
 def _table(key, value):
-    if not isinstance(value, dict):
-        _fail(key, f"expected a table, got {type_name(value)}")
-    return value
+    return _key(key_table, key, value)
 
 
 def _known(key, table, known):
-    unknown = sorted(set(table) - set(known))
-    if unknown:
-        _fail(f"{key}.{unknown[0]}", f"unknown key; known here: {', '.join(known)}")
+    _key(key_known, key, table, known)
 
 
 def _choice(key, value, choices):
-    if not isinstance(value, str) or value not in choices:
-        _fail(key, f"{value!r} is not one of {', '.join(map(repr, choices))}")
-    return value
+    return _key(key_string, key, value, choices)
 
 
 @dataclass(frozen=True)
