@@ -198,6 +198,22 @@ def _progress_bar(enabled, total, initial):
                dynamic_ncols=True, desc="tune", smoothing=0.1)
 
 
+def _record(trial, names, objectives, cons, rows, margin_rows):
+    """Keep a design's evaluation in its trial: user attributes and optuna constraints."""
+    trial.set_user_attr("objectives", [float(v) for v in objectives])
+    trial.set_user_attr("constraints", [float(cons[n]) for n in names])
+    trial.set_user_attr("constraint_names", list(names))
+    for name in names:
+        trial.set_constraint(name, float(cons[name]))
+    if rows is not None:
+        trial.set_user_attr("runs", len(rows))
+        trial.set_user_attr("passed", sum(1 for r in rows if r["passed"]))
+    if margin_rows:
+        trial.set_user_attr("margins", [{k: (None if isinstance(v, float)
+                                             and not math.isfinite(v) else v)
+                                         for k, v in r.items()} for r in margin_rows])
+
+
 def optimize(spec, study, executor, *, progress, on_trial):
     """Ask, evaluate and tell until ``spec.trials`` trials are complete: trials computed."""
     values = sample_values(spec.campaign)          # common random numbers: drawn once
@@ -220,18 +236,7 @@ def optimize(spec, study, executor, *, progress, on_trial):
                 from optuna.trial import TrialState
                 study.tell(trial, state=TrialState.FAIL)
                 raise
-            trial.set_user_attr("objectives", [float(v) for v in objectives])
-            trial.set_user_attr("constraints", [float(cons[n]) for n in names])
-            trial.set_user_attr("constraint_names", list(names))
-            for name in names:
-                trial.set_constraint(name, float(cons[name]))
-            if rows is not None:
-                trial.set_user_attr("runs", len(rows))
-                trial.set_user_attr("passed", sum(1 for r in rows if r["passed"]))
-            if margin_rows:
-                trial.set_user_attr("margins", [{k: (None if isinstance(v, float)
-                                                     and not math.isfinite(v) else v)
-                                                 for k, v in r.items()} for r in margin_rows])
+            _record(trial, names, objectives, cons, rows, margin_rows)
             study.tell(trial, _told_values(spec, objectives, cons))
             done += 1
             computed += 1
