@@ -353,3 +353,15 @@ def test_ctrl_c_stops_the_study_with_one_line_and_keeps_its_trials(spec_file, tm
     assert len(lines) == 1 and "interrupted" in lines[0] and "--resume" in lines[0], stderr
     states = [t.state for t in open_study(out).get_trials(deepcopy=False)]
     assert TrialState.COMPLETE in states and TrialState.RUNNING not in states
+
+
+def test_one_writer_per_folder(spec_file, tmp_path, capsys):
+    from erectctl._io import FolderLock, FolderLockedError
+    out = tmp_path / "held"
+    with FolderLock(out, command="another tune"):
+        with pytest.raises(FolderLockedError, match="another tune"):
+            run(spec_file, out=out, workers=1, progress=False)
+        status = cli.main(["tune", str(spec_file), "--out", str(out), "--no-progress"])
+        err = capsys.readouterr().err
+        assert status == 2 and err.count("\n") == 1 and "another tune" in err
+    assert not (out / "study.db").exists()

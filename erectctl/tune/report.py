@@ -222,11 +222,17 @@ def _bode_figure(data):
     fig = Figure(figsize=(9.0, 5.5))
     axes = fig.subplots(2, len(BODE_LOOPS), sharex=True, squeeze=False)
     for j, loop in enumerate(BODE_LOOPS):
-        for label, style in (("tuned", "-"), ("paper", "--")):
+        reference = None
+        for label, style in (("paper", "--"), ("tuned", "-")):
             w = data["bode"][label]["omega"]
             L = data["bode"][label]["loops"][loop]
+            phase = np.degrees(np.unwrap(np.angle(L)))
+            if reference is None:
+                reference = phase
+            else:       # the branch of the unwrapped phase nearest the paper gains' curve
+                phase = phase + 360.0 * np.round(np.mean(reference - phase) / 360.0)
             axes[0, j].semilogx(w, 20 * np.log10(np.abs(L)), style, label=label)
-            axes[1, j].semilogx(w, np.degrees(np.unwrap(np.angle(L))), style, label=label)
+            axes[1, j].semilogx(w, phase, style, label=label)
         axes[0, j].set_title(f"L at {loop}, {data['bode_angle']:g} deg")
         axes[0, j].axhline(0.0, color="0.6", lw=0.8)
         axes[1, j].axhline(-180.0, color="0.6", lw=0.8)
