@@ -198,12 +198,13 @@ def _progress_bar(enabled, total, initial):
                dynamic_ncols=True, desc="tune", smoothing=0.1)
 
 
-def _record(trial, names, objectives, cons, rows, margin_rows):
-    """Keep a design's evaluation in its trial: user attributes and optuna constraints."""
+def _record(trial, names, objectives, cons, rows, margin_rows, *, optuna_constraints):
+    """Keep a design's evaluation in its trial: user attributes and (TPE, NSGA-II) optuna
+    constraints; CMA-ES, which ignores them, gets the penalty instead."""
     trial.set_user_attr("objectives", [float(v) for v in objectives])
     trial.set_user_attr("constraints", [float(cons[n]) for n in names])
     trial.set_user_attr("constraint_names", list(names))
-    for name in names:
+    for name in names if optuna_constraints else ():
         trial.set_constraint(name, float(cons[name]))
     if rows is not None:
         trial.set_user_attr("runs", len(rows))
@@ -236,7 +237,8 @@ def optimize(spec, study, executor, *, progress, on_trial):
                 from optuna.trial import TrialState
                 study.tell(trial, state=TrialState.FAIL)
                 raise
-            _record(trial, names, objectives, cons, rows, margin_rows)
+            _record(trial, names, objectives, cons, rows, margin_rows,
+                    optuna_constraints=spec.sampler != "cmaes")
             study.tell(trial, _told_values(spec, objectives, cons))
             done += 1
             computed += 1
