@@ -7,7 +7,8 @@ status: 0 done; 2 a bad spec, arguments, ``--pick`` or study folder (another
 spec's study, this spec's without ``--resume``, a folder another process is
 writing), found before any trial; 1 a run or write failed; 130 on Ctrl-C,
 with one line: the complete trials are kept in ``DIR/study.db`` and
-``--resume`` continues the study.
+``--resume`` continues the study (a Ctrl-C that arrives while the pool forks
+a worker, where Python cannot raise it, stops the study after that trial).
 
 Examples
 --------
@@ -24,7 +25,8 @@ import json
 import pathlib
 import sys
 
-from .common import EXIT_INTERRUPTED, PROG, Command, UsageError, check_out, set_interrupted
+from .common import (EXIT_INTERRUPTED, PROG, Command, UsageError, check_interrupt, check_out,
+                     set_interrupted)
 
 __all__ = ["commands"]
 
@@ -96,6 +98,16 @@ def _note(line):
     print(f"{PROG}: note: {line}", file=sys.stderr, flush=True)
 
 
+def _unraisable(info):
+    """A Ctrl-C that Python could not raise (it came inside a hook, e.g. the logging
+    module's at-fork handler as the pool forks a worker) is kept, not printed: the study
+    stops after the trial in progress (``check_interrupt`` after each trial)."""
+    if isinstance(info.exc_value, KeyboardInterrupt):
+        set_interrupted(True)
+        return
+    sys.__unraisablehook__(info)
+
+
 def _run(args):
     from ..campaign.executors import check_scheduler_address
     from ..tune import load_tune_spec, run
@@ -106,15 +118,21 @@ def _run(args):
         check_scheduler_address(args.scheduler, "--scheduler")
     spec = load_tune_spec(args.spec)
     check_out(args.out, OUTPUT_NAMES)
+    previous = sys.unraisablehook
+    sys.unraisablehook = _unraisable
     try:
         res = run(spec, out=args.out, workers=args.workers, scheduler=args.scheduler,
                   resume=args.resume, pick=args.pick, progress=not args.no_progress,
-                  on_note=_note, command=" ".join([PROG] + sys.argv[1:]))
+                  on_note=_note, on_trial=lambda *_told: check_interrupt(),
+                  command=" ".join([PROG] + sys.argv[1:]))
+        check_interrupt()               # one that came during the validation
     except KeyboardInterrupt:
         print(f"{PROG}: interrupted; the complete trials are kept in {args.out / 'study.db'} "
               f"(continue the study with --resume)", file=sys.stderr)
         set_interrupted(False)          # this line is the one: main prints no other
         return EXIT_INTERRUPTED
+    finally:
+        sys.unraisablehook = previous
     if args.json:
         print(json.dumps(dict(res.summary, out=str(res.out), wall_s=res.wall_s,
                               computed=res.computed, executor=res.executor,
