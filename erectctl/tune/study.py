@@ -40,6 +40,7 @@ import pathlib
 import sys
 import numpy as np
 
+from .._io import deferred_signals
 from ..campaign.sampling import sample_values
 from ..errors import ParameterError
 from .evaluate import (constraint_values, design_campaign, design_chunks, design_gains,
@@ -230,13 +231,8 @@ def optimize(spec, study, executor, *, progress, on_trial):
             study.sampler = make_sampler(spec, done)
             trial = study.ask(dists)
             trial.set_user_attr("design_index", done)
-            try:
-                objectives, cons, rows, margin_rows = _evaluate(spec, trial.params, values,
-                                                                executor)
-            except BaseException:
-                from optuna.trial import TrialState
-                study.tell(trial, state=TrialState.FAIL)
-                raise
+            objectives, cons, rows, margin_rows = _evaluate(spec, trial.params, values,
+                                                            executor)
             _record(trial, names, objectives, cons, rows, margin_rows,
                     optuna_constraints=spec.sampler != "cmaes")
             study.tell(trial, _told_values(spec, objectives, cons))
@@ -247,6 +243,16 @@ def optimize(spec, study, executor, *, progress, on_trial):
                 bar.update(1)
             if on_trial is not None:
                 on_trial(trial.number, objectives, cons)
+    except BaseException:
+        # an interrupt or a failure, wherever it came: the trial in progress is failed
+        # now, its design asked again on resume.  Best effort: an interrupt inside a
+        # storage call can leave this connection unusable, and then resume does it
+        with deferred_signals():
+            try:
+                recover(study, lambda _line: None)
+            except Exception:            # noqa: BLE001 - the interrupt is what propagates
+                pass
+        raise
     finally:
         if bar is not None:
             bar.close()
