@@ -4,14 +4,17 @@ validation and the files :mod:`erectctl.tune.validate`).
 Layer: tune.
 """
 
+import os
 import pathlib
 import time
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from typing import Any
 
 from .._io import FolderLock, check_output_dir
 from ..campaign.executors import make_executor
 from ..errors import ParameterError
-from .spec import load_tune_spec
+from .spec import TuneSpec, load_tune_spec
 from .study import (GAINS_FILE, OUTPUT_NAMES, REPORT_FILE, STUDY_FILE, SUMMARY_FILE,
                     check_study, complete_trials, open_study, optimize, picked_trial, recover)
 from .validate import write_outputs
@@ -43,13 +46,18 @@ class TuneResult:
     notes: tuple = ()
 
     @property
-    def paths(self):
+    def paths(self) -> dict[str, pathlib.Path]:
         return {"study": self.out / STUDY_FILE, "gains": self.out / GAINS_FILE,
                 "summary": self.out / SUMMARY_FILE, "report": self.out / REPORT_FILE}
 
 
-def run(spec, *, out, workers=None, scheduler=None, resume=False, pick=None, progress=True,
-        report=True, on_trial=None, on_note=None, command=None):
+def run(spec: "str | os.PathLike[str] | Mapping[str, Any] | TuneSpec", *,
+        out: "str | os.PathLike[str]", workers: int | None = None,
+        scheduler: Any = None, resume: bool = False, pick: int | None = None,
+        progress: bool = True, report: bool = True,
+        on_trial: Callable[..., Any] | None = None,
+        on_note: Callable[[str], Any] | None = None,
+        command: str | None = None) -> "TuneResult":
     """Run a tuning study, validate its design and write ``DIR``'s files.
 
     Parameters

@@ -54,7 +54,9 @@ import json
 import math
 import os
 import pathlib
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 from .._validate import check_int
 from ..campaign.keys import (key_boolean, key_checked, key_integer, key_known, key_number,
@@ -200,8 +202,8 @@ class MarginConstraint:
     """
 
     angles_deg: tuple
-    gain_margin_db: float = None
-    phase_margin_deg: float = None
+    gain_margin_db: float | None = None
+    phase_margin_deg: float | None = None
     loops: tuple = ("common", "differential")
 
     def as_dict(self):
@@ -234,10 +236,10 @@ class Constraints:
 
     lambda_positive: bool = False
     beta_bound: bool = False
-    pump_saturation: float = None
-    relief_open: bool = None
+    pump_saturation: float | None = None
+    relief_open: bool | None = None
     run_ok: bool = True
-    margins: MarginConstraint = None
+    margins: MarginConstraint | None = None
 
     def names(self):
         """The names of the constraint values, in the order of the study's constraints."""
@@ -293,21 +295,21 @@ class TuneSpec:
     campaign: CampaignSpec
     startup_trials: int = 10
     population: int = 24
-    validation_seed: int = None
+    validation_seed: int | None = None
     validation_factor: int = 5
-    source: str = None
+    source: str | None = None
 
     @property
-    def name(self):
+    def name(self) -> str:
         return self.campaign.name
 
     @property
-    def directions(self):
+    def directions(self) -> list[str]:
         return ["minimize"] * len(self.objectives)
 
-    def as_dict(self):
+    def as_dict(self) -> dict[str, Any]:
         """A JSON-ready description (summary.json's copy of the spec)."""
-        own = ({} if isinstance(self.controller, str) else
+        own: dict[str, Any] = ({} if isinstance(self.controller, str) else
                {"parameters": dict(zip(self.controller.parameter_names,
                                        map(float, self.controller.parameters)))})
         return {"controller": controller_name(self.controller), **own,
@@ -320,7 +322,7 @@ class TuneSpec:
                 "constraints": self.constraints.as_dict(),
                 "campaign": self.campaign.as_dict()}
 
-    def fingerprint(self):
+    def fingerprint(self) -> str:
         """SHA-256 of what decides the trials (not ``trials``: a study may be extended)."""
         data = self.as_dict()
         del data["trials"]
@@ -556,7 +558,7 @@ def _read(source):
                          f"{type(source).__name__}")
 
 
-def load_tune_spec(source):
+def load_tune_spec(source: "str | os.PathLike[str] | Mapping[str, Any] | TuneSpec") -> "TuneSpec":
     """Read and validate a tuning spec.
 
     Parameters
