@@ -203,3 +203,25 @@ def _scenario_set(campaign):
     for key in ("name", "controllers", "chunk"):
         data.pop(key)
     return json.dumps(data, sort_keys=True, default=repr)
+
+
+def test_a_users_controller_is_named_by_file_relative_to_the_spec(tmp_path):
+    """``controller = "FILE.py:NAME"`` in a spec file: the path is taken from the spec's
+    folder, the controller's own parameters are the design variables, and a bad
+    reference is one error naming the key and the file."""
+    import shutil
+    from helpers import REPO
+    shutil.copy(REPO / "examples" / "pi_cross_coupling.py", tmp_path / "pi_cc.py")
+    text = ('[tune]\ncontroller = "pi_cc.py:PI_CC"\ntrials = 4\nseed = 1\n'
+            '[design."kP"]\nlow = 10.0\nhigh = 200.0\nlog = true\n'
+            '[campaign]\ncases = [1]\nsamples = 2\nseed = 4\n'
+            '[objectives]\ntracking_Me = "p95"\n')
+    (tmp_path / "spec.toml").write_text(text, encoding="utf-8")
+    spec = load_tune_spec(tmp_path / "spec.toml")
+    assert spec.controller.name == "PI-CC"
+    assert [d.name for d in spec.design] == ["kP"]
+    (tmp_path / "bad.toml").write_text(text.replace("pi_cc.py:PI_CC", "nope.py:PI_CC"),
+                                       encoding="utf-8")
+    with pytest.raises(ParameterError, match=r"tune\.controller.*nope\.py") as err:
+        load_tune_spec(tmp_path / "bad.toml")
+    assert "\n" not in str(err.value)

@@ -64,6 +64,7 @@ from ..campaign.keys import (key_boolean, key_checked, key_integer, key_known, k
 from ..campaign.spec import DEFAULT_VARIANT, CampaignSpec, Variant, load_spec
 from ..controllers.gains import CONTROLLER_NAMES, Gains, PIDGains
 from ..controllers.protocol import Controller
+from ..controllers.reference import is_reference, load_controller
 from ..errors import ParameterError
 from ..model.parameters import parse_toml, read_text_file
 
@@ -361,15 +362,20 @@ def controller_campaign(campaign, controller):
                                                            controller_object=controller),))
 
 
-def resolve_controller(value):
+def resolve_controller(value: "str | Controller", *,
+                       base: "str | os.PathLike[str] | None" = None) -> "str | Controller":
     """The controller a spec's ``tune.controller`` names (the one place it is resolved).
 
     Parameters
     ----------
     value : str or Controller
-        A paper controller's name, or (Python API: a spec given as a dict)
-        an :class:`erectctl.Controller`, whose parameters are then the
-        design variables.
+        A paper controller's name; a user's controller as ``FILE.py:NAME``
+        or ``package.module:NAME`` (:func:`erectctl.controllers.reference.load_controller`,
+        a relative path taken from ``base``); or (Python API: a spec given
+        as a dict) an :class:`erectctl.Controller`.  A user's controller's
+        parameters are the design variables.
+    base : path-like, optional
+        The folder of the spec file.
 
     Returns
     -------
@@ -382,6 +388,11 @@ def resolve_controller(value):
     """
     if isinstance(value, Controller):
         return value
+    if is_reference(value):
+        try:
+            return load_controller(value, base=base)
+        except ParameterError as exc:
+            raise ParameterError(f"tune.controller: {exc}") from None
     return _choice("tune.controller", value, CONTROLLER_NAMES)
 
 
@@ -591,7 +602,7 @@ def _build(data, where, folder):
     if not isinstance(data, dict):
         _fail("(top)", "expected a table")
     table = _tune_table(data)
-    controller = resolve_controller(table["controller"])
+    controller = resolve_controller(table["controller"], base=folder)
     campaign = load_spec(_campaign_tables(data, controller, folder))
     if isinstance(controller, Controller):
         campaign = controller_campaign(campaign, controller)
