@@ -47,6 +47,12 @@ def _random_system(seed=0, n=3, m=2, p=2):
                       inputs=["u1", "u2"], outputs=["y1", "y2"])
 
 
+def _dense_response(sys, w):
+    """C (jw I - A)^-1 B + D by a dense solve at each frequency [rad/s]."""
+    A, B, C, D = (np.asarray(m) for m in (sys.A, sys.B, sys.C, sys.D))
+    return np.array([C @ np.linalg.solve(1j * wk * np.eye(A.shape[0]) - A, B) + D for wk in w])
+
+
 # -- 1. plant and controller separately ------------------------------------------
 
 @pytest.mark.parametrize("name", ["RISE-TAS", "RISE-NN-TAS", "PID-CC"])
@@ -67,11 +73,12 @@ def test_parts_wired_back_are_the_loop_of_linearize(name):
     # The public StateSpaces, through python-control's own series connection.
     parts = an.linearize_parts(THETA, name)
     w = np.logspace(-3, 4, 60)
-    H1 = control.series(parts.plant, parts.controller).frequency_response(w).complex
-    H2 = an.linearize(THETA, name).frequency_response(w).complex
-    # python-control evaluates both through slycot's TB05AD where it is installed; its
-    # rounding near the loop's integrator pole at 1e-3 rad/s is 2e-6 of the peak there
-    assert np.max(np.abs(H1 - H2)) <= 1e-5 * np.max(np.abs(H2))
+    # evaluated by a dense solve: python-control's own evaluation (slycot's TB05AD where
+    # it is installed) errs by 5e-4 of the peak at 1e-3 rad/s, next to the loop's poles
+    # at 0 and 5.9e-4 rad/s (tests/test_realisation.py judges that evaluation)
+    H1 = _dense_response(control.series(parts.plant, parts.controller), w)
+    H2 = _dense_response(an.linearize(THETA, name), w)
+    assert np.max(np.abs(H1 - H2)) <= 1e-6 * np.max(np.abs(H2))
     assert parts.u_ctrl_at_hold == pytest.approx(loop.u_ctrl, abs=1e-12)
 
 
@@ -188,11 +195,12 @@ def test_sampled_loop_names_and_sizes():
     G = an.sampled_loop(THETA, "RISE-TAS", 1e-3, delay=0.5e-3, sensors=realistic_sensors())
     assert G.dt == 1e-3 and G.input_labels == ["u1", "u2"]
     assert G.output_labels == ["u1_ctrl", "u2_ctrl"]
-    assert [n.split("/")[0] for n in G.state_labels[14:]] == [
+    n = len(an.REDUCED_STATE_NAMES)
+    assert [s.split("/")[0] for s in G.state_labels[n:]] == [
         "u1_prev", "u2_prev", "theta_prev", "theta_dot_est", "rise_integral"]
     assert np.all(np.asarray(G.D) == 0.0)      # the command of step k acts after y_k is read
     G0 = an.sampled_loop(THETA, "RISE-TAS", 1e-3)
-    assert G0.nstates == 15                    # no delay states, a rate sensor
+    assert G0.nstates == n + 1                 # no delay states, a rate sensor
 
 
 # -- 3. margins: closed forms ------------------------------------------------------

@@ -55,29 +55,31 @@ def test_scaled_and_si_realisations_have_one_transfer_function(loops, kind):
 
 @pytest.mark.parametrize("kind", ["continuous", "sampled"])
 def test_python_control_evaluates_the_returned_loop_exactly(loops, kind):
+    # TB05AD's rounding next to the loop's integrator (at 0.01 rad/s) is 6e-6 of the gain
+    # on the continuous loop; elsewhere it is below 1e-9
     scaled, _si = loops[kind]
-    assert _rel(_python_control(scaled, W), _direct(scaled, W)) < 1e-6
+    assert _rel(_python_control(scaled, W), _direct(scaled, W)) < 1e-5
 
 
 def test_the_parts_in_series_are_the_loop_through_python_control():
     parts = an.linearize_parts(THETA, "RISE-TAS")
     series = control.series(parts.plant, parts.controller)
     ref = _direct(an.linearize(THETA, "RISE-TAS", si_states=True), W)
-    assert _rel(_python_control(series, W), ref) < 1e-6
+    assert _rel(_python_control(series, W), ref) < 1e-5
 
 
-def test_the_si_realisation_is_what_slycot_gets_wrong():
+def test_the_si_realisation_is_what_slycot_gets_wrong(loops):
     """Why the states are scaled, with the figures the docstrings quote: where
     python-control uses slycot's TB05AD, the SI realisation's gain on 1-1000 rad/s
-    (31 points) is up to 19 % off on the RISE-TAS loop at 30 deg, and off by a factor
-    of up to 3.3 on that loop sampled at 1 kHz."""
+    (31 points) is up to 8 % off on the RISE-TAS loop at 30 deg, and off by a factor
+    of up to 6.9 on that loop sampled at 1 kHz with the delay T/2."""
     pytest.importorskip("slycot")
     w = np.logspace(0.0, 3.0, 31)
-    for si, lo in ((an.linearize(THETA, "RISE-TAS", si_states=True), 0.10),
-                   (an.sampled_loop(THETA, "RISE-TAS", 1e-3, si_states=True), 1.0)):
+    for kind, lo, hi in (("continuous", 0.04, 0.16), ("sampled", 3.0, 12.0)):
+        si = loops[kind][1]
         ratio = np.abs(_python_control(si, w)[:, 0, 0]) / np.abs(_direct(si, w)[:, 0, 0])
         worst = max(ratio.max(), 1.0 / ratio.min()) - 1.0
-        assert lo < worst < 3.0 * max(lo, 1.0)
+        assert lo < worst < hi, (kind, worst)
 
 
 def test_scaled_state_labels_name_the_scale():

@@ -216,7 +216,7 @@ class DiscreteLoop:
         magnitude (``x_scale``; labels from
         :func:`~erectctl.analysis.operating.scaled_state_labels`), the
         realisation python-control's algorithms handle well; True: the
-        states in SI units (see :meth:`erectctl.analysis.LinearModel.statespace`).
+        states in SI units (see :meth:`erectctl.analysis.linear.LinearModel.statespace`).
         """
         if not si_states:
             return control.ss(self.A, self.B, self.C, self.D, self.T,

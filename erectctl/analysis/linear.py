@@ -120,9 +120,9 @@ class LinearModel:
             (pressures of 1e7 Pa beside positions of 1e-4 m), and where
             slycot is installed python-control evaluates frequency
             responses by its TB05AD without balancing: on 1-1000 rad/s
-            the gain of the RISE-TAS loop at 30 deg is then up to 19 % off,
-            and that of the loop sampled at 1 kHz off by a factor of up to
-            3.3 (tests/test_realisation.py).
+            the gain of the RISE-TAS loop at 30 deg is then up to 8 % off,
+            and that of the loop sampled at 1 kHz with the delay T/2 off by
+            a factor of up to 6.9 (tests/test_realisation.py).
         """
         A, B, C, D = self.A, self.B, self.C, self.D
         Tx = self.x_scale

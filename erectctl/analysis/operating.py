@@ -102,7 +102,7 @@ def scaled_state_labels(states, x_scale):
     pressure P_Z1 [Pa] divided by 1e7 Pa; ``"x_p1/1e-3"``: the extension
     [m] divided by 1 mm); a state of scale 1 keeps its name.  These are the
     states of every :class:`control.StateSpace` the analysis layer returns
-    (:meth:`erectctl.analysis.LinearModel.statespace`).
+    (:meth:`erectctl.analysis.linear.LinearModel.statespace`).
 
     Parameters
     ----------
