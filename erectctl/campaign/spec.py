@@ -67,6 +67,7 @@ import pathlib
 import stat
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
+from typing import Any
 
 from .._validate import check_bool, check_duration, check_int, check_real, check_str
 from ..controllers.gainfile import GAIN_TABLES, GainSet
@@ -102,7 +103,7 @@ __all__ = ["CampaignSpec", "Distribution", "Uncertain", "Scenario", "Variant", "
            "Task", "load_spec", "DISTRIBUTIONS", "NOMINAL_MODES", "THRESHOLD_KEYS",
            "DEFAULT_SCENARIO", "DEFAULT_VARIANT", "DEFAULT_SAMPLE_TIME", "MAX_CHUNK",
            "MAX_SAMPLES", "MAX_RUNS", "LOGNORMAL_SIGMA_MAX", "default_chunk",
-           "CONTROLLER_OPTIONS", "PLANT_KEY", "changed_gains"]
+           "CONTROLLER_OPTIONS", "PLANT_KEY", "changed_gains", "read_spec_source"]
 
 #: The controllers' nominal model: the nominal model of the base plant, or
 #: that of each sample's true plant.
@@ -711,11 +712,16 @@ class CampaignSpec:
         return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
-def _read(source):
-    """(parsed TOML dict, source path or None, directory for relative paths).
+def read_spec_source(source: object, what: str = "campaign spec"
+                     ) -> tuple[dict[str, Any], str | None, pathlib.Path]:
+    """(parsed TOML dict, source path or None, directory for relative paths) of a spec.
 
-    Files are read as the parameter files are (:func:`erectctl.model.parameters.read_text_file`
-    and ``parse_toml``): UTF-8 only, at most 1 MiB, TOML not nested too deeply.
+    ``source`` is a dict (taken as is), TOML text (a string with a newline,
+    ``=`` or ``[``) or a path.  Files are read as the parameter files are
+    (:func:`erectctl.model.parameters.read_text_file` and ``parse_toml``):
+    a regular file only, UTF-8 only, at most 1 MiB, TOML not nested too
+    deeply.  ``what`` names the spec in the messages (the campaign's, the
+    tuning's: :func:`erectctl.tune.load_tune_spec`).
     """
     if isinstance(source, dict):
         return source, None, pathlib.Path.cwd()
@@ -723,14 +729,14 @@ def _read(source):
         text_like = isinstance(source, str) and any(c in source for c in "\n=[")
         if not text_like:
             path = pathlib.Path(source)
-            _regular_file("campaign spec", path)
-            text = read_text_file(path, what="campaign spec")
+            _regular_file(what, path)
+            text = read_text_file(path, what=what)
             where, folder = str(path), path.parent
         else:
-            text, where, folder = source, None, pathlib.Path.cwd()
+            text, where, folder = str(source), None, pathlib.Path.cwd()
         text = text.removeprefix("\ufeff")    # a UTF-8 byte order mark
-        return parse_toml(text, source=f"campaign spec {where or '(text)'}"), where, folder
-    raise ParameterError(f"a campaign spec is a path, TOML text or a dict, got "
+        return parse_toml(text, source=f"{what} {where or '(text)'}"), where, folder
+    raise ParameterError(f"a {what} is a path, TOML text or a dict, got "
                          f"{type(source).__name__}")
 
 
@@ -864,7 +870,7 @@ def load_spec(source: str | os.PathLike[str] | Mapping[str, object] | CampaignSp
     """
     if isinstance(source, CampaignSpec):
         return source
-    data, where, folder = _read(source)
+    data, where, folder = read_spec_source(source)
     try:
         return _build(data, where, folder)
     except ParameterError as exc:

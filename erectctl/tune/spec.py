@@ -61,12 +61,11 @@ from typing import Any
 from .._validate import check_int
 from ..campaign.keys import (key_boolean, key_checked, key_integer, key_known, key_number,
                              key_string, key_table)
-from ..campaign.spec import DEFAULT_VARIANT, CampaignSpec, Variant, load_spec
+from ..campaign.spec import DEFAULT_VARIANT, CampaignSpec, Variant, load_spec, read_spec_source
 from ..controllers.gains import CONTROLLER_NAMES, Gains, PIDGains
 from ..controllers.protocol import Controller
 from ..controllers.reference import is_reference, load_controller
 from ..errors import ParameterError
-from ..model.parameters import parse_toml, read_text_file
 
 __all__ = ["TuneSpec", "DesignVariable", "Objective", "Constraints", "MarginConstraint",
            "load_tune_spec", "resolve_controller", "controller_name", "design_fields",
@@ -553,22 +552,6 @@ def _campaign_tables(data, controller, folder):
     return camp
 
 
-def _read(source):
-    """(parsed dict, source path or None, folder of relative paths)."""
-    if isinstance(source, dict):
-        return source, None, pathlib.Path.cwd()
-    if isinstance(source, (str, os.PathLike)):
-        if isinstance(source, str) and any(c in source for c in "\n=["):
-            return parse_toml(source, source="tune spec (text)"), None, pathlib.Path.cwd()
-        path = pathlib.Path(source)
-        if not path.is_file():
-            raise ParameterError(f"tune spec {str(path)!r}: no such file")
-        text = read_text_file(path, what="tune spec").removeprefix("\ufeff")
-        return parse_toml(text, source=f"tune spec {path}"), str(path), path.parent
-    raise ParameterError(f"a tune spec is a path, TOML text or a dict, got "
-                         f"{type(source).__name__}")
-
-
 def load_tune_spec(source: "str | os.PathLike[str] | Mapping[str, Any] | TuneSpec") -> "TuneSpec":
     """Read and validate a tuning spec.
 
@@ -589,7 +572,7 @@ def load_tune_spec(source: "str | os.PathLike[str] | Mapping[str, Any] | TuneSpe
     """
     if isinstance(source, TuneSpec):
         return source
-    data, where, folder = _read(source)
+    data, where, folder = read_spec_source(source, "tune spec")
     try:
         return _build(data, where, folder)
     except ParameterError as exc:
