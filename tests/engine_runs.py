@@ -10,7 +10,6 @@ the suite, and reads the file when its tests run.
 """
 
 import dataclasses
-import importlib.util
 import json
 import pathlib
 import sys
@@ -24,12 +23,9 @@ RUNS = [(kind, case) for kind in ("RISE-NN-TAS", "RISE-TAS", "RFC-TAS", "PID-CC"
 
 
 def _smc():
-    spec = importlib.util.spec_from_file_location("example_sliding_mode_sync",
-                                                  REPO / "examples" / "sliding_mode_sync.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module
-    spec.loader.exec_module(module)
-    return module.sliding_mode_sync()
+    from helpers import load_module
+    return load_module("examples/sliding_mode_sync.py",
+                       "example_sliding_mode_sync").sliding_mode_sync()
 
 
 def judge(kind, case):

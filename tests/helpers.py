@@ -1,11 +1,13 @@
 """Helpers shared by the test modules (imported as ``helpers``)."""
 
+import importlib.util
 import os
+import sys
 from pathlib import Path
 
 from erectctl import cli
 
-__all__ = ["REPO", "repo_env", "run_cli"]
+__all__ = ["REPO", "repo_env", "run_cli", "load_module"]
 
 #: Root of this checkout.
 REPO = Path(__file__).resolve().parents[1]
@@ -21,6 +23,16 @@ def repo_env(cache_dir=None):
     if cache_dir is not None:
         env["NUMBA_CACHE_DIR"] = str(cache_dir)
     return env
+
+
+def load_module(path, name):
+    """Import the file ``path`` (relative to the repository) as the module ``name``
+    (kept in ``sys.modules``: numba caches the laws of a module it can find again)."""
+    spec = importlib.util.spec_from_file_location(name, REPO / path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    return module
 
 
 def run_cli(argv, capsys):

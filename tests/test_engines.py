@@ -21,7 +21,6 @@ of the suite, and the tests (marked slow) read their deviations.
 """
 
 import dataclasses
-import importlib.util
 import json
 import pathlib
 import shutil
@@ -37,18 +36,10 @@ import erectctl
 from erectctl.simulation import (CONTROL_METHOD, CONTROL_RTOL, ENGINES, Deviation,
                                  ErrorDeviation, deviation, reference_solution,
                                  solver_options)
-from helpers import REPO, repo_env
+from helpers import REPO, load_module, repo_env
 
 #: The bound of issue 19: each engine's M_e within 2 % of the reference's.
 BOUND = 0.02
-
-
-def _load(path, name):
-    spec = importlib.util.spec_from_file_location(name, REPO / path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module
-    spec.loader.exec_module(module)
-    return module
 
 
 RUNS = engine_runs.RUNS
@@ -414,7 +405,7 @@ def test_second_process_compiles_nothing(tmp_path):
 
 
 def _bench():
-    return _load("benchmarks/bench_solvers.py", "bench_solvers")
+    return load_module("benchmarks/bench_solvers.py", "bench_solvers")
 
 
 def test_readme_solver_table_is_the_measured_one():

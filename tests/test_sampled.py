@@ -149,16 +149,8 @@ def test_a_coarse_encoder_without_rate_sensor_shows_in_the_commands():
 
 
 def test_a_users_controller_runs_sampled():
-    import importlib.util
-    import sys
-
-    from helpers import REPO
-    spec = importlib.util.spec_from_file_location("user_pi_cc_sampled",
-                                                  REPO / "examples" / "pi_cross_coupling.py")
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod
-    spec.loader.exec_module(mod)
-    ctrl = mod.pi_cross_coupling()
+    from helpers import load_module
+    ctrl = load_module("examples/pi_cross_coupling.py", "user_pi_cc_sampled").pi_cross_coupling()
     cont = erectctl.simulate(ctrl, CASE, t_final=3.0)
     res = erectctl.simulate(ctrl, CASE, t_final=3.0, sample_time=5e-4)
     assert _gap(res, cont) < 0.05 * np.max(np.abs(cont.signals["tracking_error"]))
