@@ -7,7 +7,7 @@ from pathlib import Path
 
 from erectctl import cli
 
-__all__ = ["REPO", "repo_env", "run_cli", "load_module"]
+__all__ = ["REPO", "repo_env", "run_cli", "load_module", "dense_response"]
 
 #: Root of this checkout.
 REPO = Path(__file__).resolve().parents[1]
@@ -33,6 +33,15 @@ def load_module(path, name):
     sys.modules[spec.name] = module
     spec.loader.exec_module(module)
     return module
+
+
+def dense_response(sys_, w):
+    """C (s I - A)^-1 B + D of a python-control system by a dense solve at each frequency
+    ``w`` [rad/s] (s = jw, or exp(jw dt) for a discrete system): shape (len(w), p, m)."""
+    import numpy as np
+    A, B, C, D = (np.asarray(m) for m in (sys_.A, sys_.B, sys_.C, sys_.D))
+    s = np.exp(1j * np.asarray(w) * sys_.dt) if sys_.dt else 1j * np.asarray(w)
+    return np.array([C @ np.linalg.solve(sk * np.eye(A.shape[0]) - A, B) + D for sk in s])
 
 
 def run_cli(argv, capsys):

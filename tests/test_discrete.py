@@ -25,6 +25,7 @@ from erectctl.analysis import discretize as dz
 from erectctl.analysis.linear import linear_model
 from erectctl.errors import ParameterError
 from erectctl.model.sensors import Sensor, Sensors, encoder, realistic_sensors
+from helpers import dense_response
 
 THETA = math.radians(30.0)
 
@@ -45,12 +46,6 @@ def _random_system(seed=0, n=3, m=2, p=2):
     A = rng.normal(size=(n, n)) - 2.0 * np.eye(n)
     return control.ss(A, rng.normal(size=(n, m)), rng.normal(size=(p, n)), np.zeros((p, m)),
                       inputs=["u1", "u2"], outputs=["y1", "y2"])
-
-
-def _dense_response(sys, w):
-    """C (jw I - A)^-1 B + D by a dense solve at each frequency [rad/s]."""
-    A, B, C, D = (np.asarray(m) for m in (sys.A, sys.B, sys.C, sys.D))
-    return np.array([C @ np.linalg.solve(1j * wk * np.eye(A.shape[0]) - A, B) + D for wk in w])
 
 
 # -- 1. plant and controller separately ------------------------------------------
@@ -76,8 +71,8 @@ def test_parts_wired_back_are_the_loop_of_linearize(name):
     # evaluated by a dense solve: python-control's own evaluation (slycot's TB05AD where
     # it is installed) errs by 5e-4 of the peak at 1e-3 rad/s, next to the loop's poles
     # at 0 and 5.9e-4 rad/s (tests/test_realisation.py judges that evaluation)
-    H1 = _dense_response(control.series(parts.plant, parts.controller), w)
-    H2 = _dense_response(an.linearize(THETA, name), w)
+    H1 = dense_response(control.series(parts.plant, parts.controller), w)
+    H2 = dense_response(an.linearize(THETA, name), w)
     assert np.max(np.abs(H1 - H2)) <= 1e-6 * np.max(np.abs(H2))
     assert parts.u_ctrl_at_hold == pytest.approx(loop.u_ctrl, abs=1e-12)
 

@@ -17,16 +17,10 @@ import pytest
 
 import erectctl.analysis as an
 from erectctl.analysis.operating import scaled_state_labels
+from helpers import dense_response
 
 THETA = math.radians(30.0)
 W = np.array([1e-2, 1.0, 30.0, 300.0, 1e3])
-
-
-def _direct(sys, w):
-    """C (s I - A)^-1 B + D by a dense solve at each frequency (the reference)."""
-    A, B, C, D = (np.asarray(m) for m in (sys.A, sys.B, sys.C, sys.D))
-    s = np.exp(1j * w * sys.dt) if sys.dt else 1j * w
-    return np.array([C @ np.linalg.solve(sk * np.eye(A.shape[0]) - A, B) + D for sk in s])
 
 
 def _rel(H, ref):
@@ -48,7 +42,7 @@ def loops():
 @pytest.mark.parametrize("kind", ["continuous", "sampled"])
 def test_scaled_and_si_realisations_have_one_transfer_function(loops, kind):
     scaled, si = loops[kind]
-    assert _rel(_direct(scaled, W), _direct(si, W)) < 1e-9
+    assert _rel(dense_response(scaled, W), dense_response(si, W)) < 1e-9
     assert scaled.nstates == si.nstates
     assert scaled.input_labels == si.input_labels and scaled.output_labels == si.output_labels
 
@@ -58,13 +52,13 @@ def test_python_control_evaluates_the_returned_loop_exactly(loops, kind):
     # TB05AD's rounding next to the loop's integrator (at 0.01 rad/s) is 6e-6 of the gain
     # on the continuous loop; elsewhere it is below 1e-9
     scaled, _si = loops[kind]
-    assert _rel(_python_control(scaled, W), _direct(scaled, W)) < 1e-5
+    assert _rel(_python_control(scaled, W), dense_response(scaled, W)) < 1e-5
 
 
 def test_the_parts_in_series_are_the_loop_through_python_control():
     parts = an.linearize_parts(THETA, "RISE-TAS")
     series = control.series(parts.plant, parts.controller)
-    ref = _direct(an.linearize(THETA, "RISE-TAS", si_states=True), W)
+    ref = dense_response(an.linearize(THETA, "RISE-TAS", si_states=True), W)
     assert _rel(_python_control(series, W), ref) < 1e-5
 
 
@@ -77,7 +71,7 @@ def test_the_si_realisation_is_what_slycot_gets_wrong(loops):
     w = np.logspace(0.0, 3.0, 31)
     for kind, lo, hi in (("continuous", 0.04, 0.16), ("sampled", 3.0, 12.0)):
         si = loops[kind][1]
-        ratio = np.abs(_python_control(si, w)[:, 0, 0]) / np.abs(_direct(si, w)[:, 0, 0])
+        ratio = np.abs(_python_control(si, w)[:, 0, 0]) / np.abs(dense_response(si, w)[:, 0, 0])
         worst = max(ratio.max(), 1.0 / ratio.min()) - 1.0
         assert lo < worst < hi, (kind, worst)
 
