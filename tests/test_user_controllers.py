@@ -2,8 +2,9 @@
 
 * ``--controller FILE.py:OBJ`` (and ``package.module:OBJ``) runs the user's
   :class:`erectctl.Controller` in ``simulate`` (the very numbers of
-  :func:`erectctl.simulate` in-process) and ``linearize``; ``check-gains`` and
-  ``report`` refuse it with the reason; every bad reference (a file that
+  :func:`erectctl.simulate` in-process) and ``linearize``; ``check-gains``
+  refuses it with the reason (``frest`` and ``report``:
+  tests/test_user_controller_reports.py); every bad reference (a file that
   fails to import, a missing file or name, an object that is not a
   Controller) is one line on stderr and status 2, in a fresh process.
 * a controller without a hold state gets the linear analysis' refusal
@@ -154,17 +155,13 @@ def test_a_controller_without_a_hold_state_is_told_how_to_give_one(tmp_path, cap
         margins_table([30.0], load_controller(f"{path}:DRIFT"))
 
 
-def test_check_gains_and_report_say_where_they_do_not_apply(capsys, tmp_path):
+def test_check_gains_says_where_it_does_not_apply(capsys):
     status, _out, err = run_cli(["check-gains", "--controller", REF], capsys)
     assert status == 2 and "does not apply" in err and "erectctl linearize" in err
     status, _out, err = run_cli(["check-gains", "--controller", "PID-CC"], capsys)
     assert status == 2 and "does not apply to PID-CC" in err
     status, out, _err = run_cli(["check-gains", "--controller", "RISE-TAS", "--json"], capsys)
     assert status == 0 and json.loads(out)["positive_definite"] is True
-    status, _out, err = run_cli(["report", "--out", str(tmp_path / "rep"), "--controllers",
-                                 f"RISE-TAS,{REF}"], capsys)
-    assert status == 2 and "paper's controllers" in err
-    assert not (tmp_path / "rep").exists()
 
 
 def test_simulate_refuses_paper_options_for_a_user_controller(capsys, tmp_path):

@@ -660,6 +660,17 @@ def margins_table(angles: Sequence[float] = DEFAULT_ANGLES_DEG,
         (:func:`mimo_disk_margin`, the same in the four rows of an angle):
         ``mimo_disk_margin`` [-] (u1 and u2 perturbed together) and
         ``mimo_mode_disk_margin`` [-] (u_c and u_d together).
+
+    Raises
+    ------
+    HoldStateError
+        For a :class:`~erectctl.controllers.protocol.Controller` that has no
+        state at a hold (no ``hold_state`` and no state at which the held
+        law gives the hold's commands and rests): one line naming the
+        controller and the angle and saying how to give it one
+        (``hold_state=f``, :class:`~erectctl.controllers.protocol.Controller`).
+    OperatingPointError
+        Where the plant has no hold at an angle.
     """
     rows = _table_rows(angles, controller, params, gains, nominal, weights, omega, treatment)
     if not as_frame:

@@ -41,7 +41,7 @@ from ..controllers.gains import Gains, PIDGains
 from ..controllers.nominal import resolve_models
 from ..controllers.protocol import Controller
 from ..controllers.trajectory import TrajectorySpec, build_trajectory
-from ..errors import ParameterError
+from ..errors import HoldStateError, ParameterError
 from ..model.equilibrium import rest_state
 from ..model.parameters import Parameters
 from ..simulation.closed_loop import resolve_controller, simulate
@@ -574,6 +574,13 @@ def estimate_frequency_response(controller: str | Controller, *, angle: float,
     Parameters
     ----------
     controller : {"RISE-NN-TAS", "RISE-TAS", "RFC-TAS", "PID-CC"} or Controller
+        A paper controller by name, or a user's
+        :class:`~erectctl.controllers.protocol.Controller` (e.g. from
+        :func:`erectctl.controllers.reference.load_controller`), run with its
+        own parameters (``gains`` must then be None) and compared with the
+        linear model of its loop, which needs its state at the hold
+        (``hold_state``, or the least-squares state of
+        :func:`erectctl.analysis.linearize`).
     angle : float
         Erection angle [rad], in (0, pi/2): of the hold, or (``motion``) the
         angle around whose passage the record is centred.
@@ -638,7 +645,13 @@ def estimate_frequency_response(controller: str | Controller, *, angle: float,
         Before any simulation, for any argument outside its range (the
         message names it and the bound), frequencies that are not multiples
         of ``resolution``, or a motion record that does not fit in the
-        reference.
+        reference; for a Controller whose outputs take the names of
+        :data:`FREST_OUTPUTS`.
+    HoldStateError
+        Before any simulation, for a Controller that has no state at the
+        hold of ``angle`` (no ``hold_state`` and no state at which the held
+        law gives the hold's commands and rests): the message says how to
+        give one (``hold_state=f``).
     RuntimeError
         If the run stops early (the integrator fails).
 
@@ -701,8 +714,13 @@ def estimate_frequency_response(controller: str | Controller, *, angle: float,
     # nominal model (a Controller object keeps its own).
     treatment = "in_motion" if motion else "at_rest"
     by_name = controller if isinstance(controller, str) else inner
-    lin_all = margins(angle, by_name, params, nominal=nominal, gains=gains,
-                      treatment=treatment)
+    try:
+        lin_all = margins(angle, by_name, params, nominal=nominal, gains=gains,
+                          treatment=treatment)
+    except HoldStateError as exc:
+        raise HoldStateError(f"the frequency response estimate needs the linear model of "
+                             f"the loop at the hold (it is compared with it and sets the "
+                             f"transient): {exc}") from None
     if transient is None:
         transient = 1 if motion else math.ceil(
             _settling_time(lin_all["closed_loop_max_real"]) / period)

@@ -42,7 +42,7 @@ from ..controllers.gainfile import GainSet
 from ..controllers.gains import Gains, PIDGains, check_controller
 from ..controllers.nominal import resolve_models
 from ..controllers.protocol import Controller
-from ..errors import OperatingPointError, ParameterError
+from ..errors import HoldStateError, OperatingPointError, ParameterError
 from ..model.dynamics import (OUTPUT_NAMES, cylinder_offset,
                               plant_outputs, plant_rhs)
 from ..model.parameters import Parameters
@@ -229,12 +229,13 @@ class _HeldController:
     meas0: np.ndarray | None = None
 
 
-def _least_squares_hold(op, evaluate, n_states, scales):
+def _least_squares_hold(op, evaluate, n_states, scales, name):
     """The controller state at which the held law gives the hold's commands and rests.
 
     Solves u(xc) = op.u, dxc(xc) = 0 in the least-squares sense (MINPACK's
     Levenberg-Marquardt on the scaled states); a residual above 1e-9 of the
-    command scale means the controller has no equilibrium at this hold.
+    command scale means the controller ``name`` has no equilibrium at this
+    hold (:class:`~erectctl.errors.HoldStateError`, saying how to give one).
     """
     from scipy.optimize import least_squares
 
@@ -250,12 +251,13 @@ def _least_squares_hold(op, evaluate, n_states, scales):
     res = residual(sol.x)
     if not np.all(np.isfinite(res)) or np.max(np.abs(res)) > 1e-9 * max(1.0, np.max(
             np.abs(target))):
-        raise OperatingPointError(
-            f"the controller has no state at which it holds theta0 = "
+        raise HoldStateError(
+            f"controller {name!r} has no state at which it holds theta0 = "
             f"{math.degrees(op.theta0):.3f} deg with the hold's commands {target} V "
-            f"(residual {np.max(np.abs(res)):.3g} of the least-squares hold); give the "
-            f"Controller hold_state=f, f(op, evaluate, meas0, weights=None) -> its state "
-            f"at the hold op (evaluate(xc) gives (u, dxc) there; see erectctl.Controller)")
+            f"(residual {np.max(np.abs(res)):.3g} of the least-squares hold), so its loop "
+            f"has no linear model there; give the Controller hold_state=f, f(op, evaluate, "
+            f"meas0, weights=None) -> its state at the hold op (evaluate(xc) gives (u, dxc) "
+            f"there; see erectctl.Controller)")
     return sol.x * scales
 
 
@@ -287,7 +289,7 @@ def held_controller(controller, op, gains=None, *, nominal=None, weights=None):
         if weights is not None:
             raise ParameterError(f"{ctrl.name} has no network; weights must be None")
         xc0 = _least_squares_hold(op, lambda xc: evaluate(xc, x_hold), ctrl.n_states,
-                                  ctrl.state_scales)
+                                  ctrl.state_scales, ctrl.name)
     keep = np.array([ctrl.states.index(s) for s in ctrl.linear_states], dtype=int)
     return _HeldController(kind=ctrl.name, evaluate=evaluate, xc0=xc0, keep=keep,
                            names=tuple(ctrl.linear_states), scales=ctrl.state_scales[keep],
@@ -299,7 +301,7 @@ def check_left_out(op, ctrl, x0, xc0):
     """The controller states left out of the linear model must not act at the hold.
 
     They are the nominal stops' impact-speed memories, which at a hold do
-    not touch their stops (OperatingPointError otherwise).
+    not touch their stops (:class:`~erectctl.errors.HoldStateError` otherwise).
     """
     u0, dxc0 = ctrl.evaluate(xc0, x0)
     for i in sorted(set(range(ctrl.xc0.size)) - set(ctrl.keep.tolist())):
@@ -308,9 +310,10 @@ def check_left_out(op, ctrl, x0, xc0):
             xc[i] += sign * _REL_STEP * ctrl.all_scales[i]
             u, dxc = ctrl.evaluate(xc, x0)
             if np.any(u != u0) or np.any(dxc[ctrl.keep] != dxc0[ctrl.keep]):
-                raise OperatingPointError(
+                raise HoldStateError(
                     f"the states {ctrl.kind} leaves out of its linear model act at theta0 = "
-                    f"{math.degrees(op.theta0):.3f} deg; no linear model without them")
+                    f"{math.degrees(op.theta0):.3f} deg; no linear model without them (keep "
+                    f"them in the Controller's linear_states)")
 
 
 def _loop_linear(op, ctrl):
@@ -473,6 +476,10 @@ def linearize(theta0: float, controller: str | Controller | None = None,
     OperatingPointError
         If there is no hold at theta0 (see :func:`operating_point`), also
         for theta0 outside (0, pi/2).
+    HoldStateError
+        (an OperatingPointError) If a Controller object without
+        ``hold_state`` has no state at which the held law gives the hold's
+        commands and rests: the message names it and says how to give one.
     ParameterError
         Before any work: a theta0 that is not a finite real number, an
         unknown controller, ``params`` or ``nominal`` that are not

@@ -9,6 +9,7 @@ Shell::
 
     erectctl frest --controller RISE-TAS --angle 30 --loop common --json
     erectctl frest --controller PID-CC --angle 30 --loop differential --motion
+    erectctl frest --controller examples/pi_cross_coupling.py:PI_CC --angle 30 --json
 """
 
 import json
@@ -16,10 +17,14 @@ import math
 
 from .analysis import angle_deg
 from .common import (
-    CONTROLLER_CHOICES,
+    CONTROLLER_HELP,
+    CONTROLLER_METAVAR,
     Command,
+    UsageError,
     add_gains_option,
     add_params_option,
+    controller_argument,
+    load_controller_option,
     load_gains,
     load_params,
     positive_float,
@@ -36,7 +41,8 @@ def frest_report(controller, angle, loop, *, motion=False, amplitude=1e-2, param
 
     Parameters
     ----------
-    controller : str
+    controller : str or Controller
+        A paper controller's name or a user's :class:`erectctl.Controller`.
     angle : float
         Erection angle [deg].
     loop : {"u1", "u2", "common", "differential"}
@@ -83,7 +89,12 @@ def _print(rep):
 
 
 def _arguments(parser):
-    parser.add_argument("--controller", choices=CONTROLLER_CHOICES, required=True)
+    parser.add_argument("--controller", type=controller_argument, required=True,
+                        metavar=CONTROLLER_METAVAR,
+                        help=f"the controller whose loop is measured: {CONTROLLER_HELP}; "
+                             f"your own needs a state at the hold (its hold_state, or one "
+                             f"where its held law gives the hold's commands and rests), for "
+                             f"the linear model the estimate is compared with")
     parser.add_argument("--angle", type=angle_deg, required=True, metavar="DEG",
                         help="erection angle of the hold, or passed in motion [deg], in (0, 90)")
     parser.add_argument("--loop", choices=LOOP_CHOICES, default="common",
@@ -99,10 +110,23 @@ def _arguments(parser):
 
 
 def _run(args):
+    from ..errors import HoldStateError
     params = load_params(args.params)
     gains = load_gains(args.gains)
-    rep = frest_report(args.controller, args.angle, args.loop, motion=args.motion,
-                       amplitude=args.amplitude, params=params, gains=gains)
+    controller = load_controller_option(args.controller)
+    own = not isinstance(controller, str)
+    if gains is not None and own:
+        raise UsageError(f"--gains is for the paper's controllers; controller "
+                         f"{controller.name!r} of {args.controller} carries its own "
+                         f"parameters")
+    try:
+        rep = frest_report(controller, args.angle, args.loop, motion=args.motion,
+                           amplitude=args.amplitude, params=params, gains=gains)
+    except HoldStateError as exc:
+        if not own:
+            raise
+        # found before any simulation: the user's controller lacks what frest needs
+        raise UsageError(f"--controller {args.controller}: {exc}") from None
     if args.json:
         print(json.dumps(rep, allow_nan=False))
     else:
@@ -119,6 +143,10 @@ def commands():
                     "plant input of the compiled closed loop, at the hold of --angle "
                     "(degrees) or, with --motion, along the case-1 reference as it passes "
                     "--angle; print the estimated loop gain and phase, the coherence, the "
-                    "at-rest linear model's at the same frequencies and the margins of both.",
+                    "linear model's at the same frequencies (at rest at the hold, in motion "
+                    "with --motion) and the margins of both.  --controller takes a paper "
+                    "controller or your own erectctl.Controller (FILE.py:OBJ, module:OBJ); "
+                    "one without a state at the hold is refused (status 2) with how to give "
+                    "it one (hold_state=).",
         add_arguments=_arguments,
         run=_run)]

@@ -12,6 +12,8 @@ Shell::
     erectctl report                                   # reports/frequency_domain.{html,md}
     erectctl report --out /tmp/rep --angles 15,60 --controllers RISE-TAS --no-time-domain
     erectctl report --gains my_gains.toml              # every section with these gains
+    erectctl report --out /tmp/mine --controller examples/pi_cross_coupling.py:PI_CC \
+        --controller RISE-TAS                          # your controller beside a paper one
 """
 
 import argparse
@@ -19,9 +21,10 @@ import pathlib
 import sys
 
 from .analysis import angle_deg
-from .common import (CONTROLLER_CHOICES, DEFAULT_ANGLES, EXIT_OK, Command, UsageError,
-                     add_gains_option, check_interrupt, check_out, controller_argument,
-                     duration, load_controller_option, load_gains, load_params)
+from .common import (CONTROLLER_CHOICES, CONTROLLER_HELP, CONTROLLER_METAVAR, DEFAULT_ANGLES,
+                     EXIT_OK, Command, UsageError, add_gains_option, check_interrupt,
+                     check_out, controller_argument, duration, load_controller_option,
+                     load_gains, load_params)
 
 __all__ = ["commands", "DEFAULT_REPORT_DIR"]
 
@@ -45,22 +48,28 @@ def _controller_list(text):
     bad = [s for s in items if s not in CONTROLLER_CHOICES and ":" not in s]
     if bad:
         raise argparse.ArgumentTypeError(f"unknown controller(s) {', '.join(bad) or repr(text)}; "
-                                         f"choose from {', '.join(CONTROLLER_CHOICES)}")
+                                         f"choose from {', '.join(CONTROLLER_CHOICES)}, or "
+                                         f"give your own as FILE.py:OBJ or module:OBJ")
     return tuple(controller_argument(s) for s in items)
 
 
-def _paper_only(items):
-    """The controllers of ``--controllers``, refusing a user's (the report is the paper's)."""
-    for text in items:
-        ctrl = load_controller_option(text, "--controllers")
-        if not isinstance(ctrl, str):
-            raise UsageError(
-                f"--controllers: the frequency report is built for the paper's controllers "
-                f"({', '.join(CONTROLLER_CHOICES)}): its sections use their gains, Lambda "
-                f"and sign term; for controller {ctrl.name!r} of {text} use 'erectctl "
-                f"linearize --angle DEG --controller {text}' (poles, zeros, margins) and "
-                f"'erectctl simulate --controller {text}'")
-    return items
+def _controllers(args):
+    """The report's controllers: ``--controllers`` then each ``--controller``, loaded.
+
+    Neither given: the paper's four.  A user's reference is imported here
+    (:func:`erectctl.cli.common.load_controller_option`), before any work.
+    """
+    named = [("--controllers", t) for t in args.controllers or ()] + [
+        ("--controller", t) for t in args.controller or ()]
+    if not named:
+        return CONTROLLER_CHOICES
+    out = []
+    for option, text in named:
+        ctrl = load_controller_option(text, option)
+        if ctrl in out:
+            raise UsageError(f"{option}: controller {text} is named twice")
+        out.append(ctrl)
+    return tuple(out)
 
 
 def _report_arguments(parser):
@@ -74,10 +83,17 @@ def _report_arguments(parser):
                              f"(default: {','.join(str(a) for a in DEFAULT_ANGLES)})")
     parser.add_argument("--controllers", type=_controller_list, default=None,
                         metavar="NAME[,NAME...]",
-                        help="controllers to analyse and run (default: all four); the "
-                             "report is for the paper's controllers: your own (FILE.py:OBJ, "
-                             "module:OBJ) is refused with status 2, pointing to 'erectctl "
-                             "linearize' and 'erectctl simulate', which take it")
+                        help="controllers to analyse and run, comma-separated (default: the "
+                             "paper's four); each as --controller takes it")
+    parser.add_argument("--controller", type=controller_argument, action="append",
+                        default=None, metavar=CONTROLLER_METAVAR,
+                        help=f"a controller to analyse and run, repeatable, after those of "
+                             f"--controllers: {CONTROLLER_HELP}.  Yours goes through every "
+                             f"section that applies to it with its own parameters (Bode, "
+                             f"measured loops, margins, sampled margins, limit cycles, runs); "
+                             f"Section 4 (Lambda of Eq. 60, the RISE controllers' condition) "
+                             f"says it does not apply, and one without a state at a hold is "
+                             f"left out of Sections 2-3c with the reason")
     parser.add_argument("--no-time-domain", action="store_true",
                         help="leave out the closed-loop runs of the erection cases")
     parser.add_argument("--no-estimates", action="store_true",
@@ -97,8 +113,7 @@ def _run_report(args):
     check_out(args.out, [HTML_NAME, MARKDOWN_NAME, f"{FIGURE_DIR}/bode_plant.png"])
     params = load_params(args.params)
     gains = load_gains(args.gains)
-    controllers = CONTROLLER_CHOICES if args.controllers is None else _paper_only(
-        args.controllers)
+    controllers = _controllers(args)
     from ..reports.frequency import build_frequency_report
     rep = build_frequency_report(args.out, angles=args.angles, controllers=controllers,
                                  include_time_domain=not args.no_time_domain,
@@ -125,7 +140,9 @@ def commands():
                         "cycles the describing functions predict beside the runs' oscillation, the "
                         "Lambda check of Eq. 60 with "
                         "feasibility maps, a linear-versus-nonlinear step check and the "
-                        "time-domain comparison of the controllers.  Writes one "
+                        "time-domain comparison of the controllers: the paper's four, "
+                        "or those of --controllers and --controller, which also take your "
+                        "own erectctl.Controller (FILE.py:OBJ, module:OBJ).  Writes one "
                         "self-contained HTML file (figures embedded) and a Markdown twin "
                         "with its figures in DIR/frequency.  Takes a few minutes with the "
                         "defaults; progress goes to stderr.",

@@ -19,6 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import analysis as an
+from ..analysis.frequency import controller_name
+from ..controllers.protocol import Controller
 from ..controllers.nominal import nominal_parameters
 from ..controllers.trajectory import TrajectorySpec, build_trajectory
 from ..errors import OperatingPointError
@@ -217,19 +219,25 @@ def _ratio(a, b):
 # The section
 # ---------------------------------------------------------------------------
 
-def _hold_table(doc, angles, controllers, params, gains, speeds):
+def _laws(controllers, gains):
+    """Name -> (the controller to analyse, its gains): a Controller object carries its own."""
+    return {controller_name(c): (c, None if isinstance(c, Controller) else gains)
+            for c in controllers}
+
+
+def _hold_table(doc, angles, laws, params, speeds):
     rows = []
-    for name in controllers:
+    for name, (ctrl, gains) in laws.items():
         for deg in angles:
             th = math.radians(deg)
             cells = [name, f"{deg:g}"]
             try:
-                cells.append(_cycles_text(an.limit_cycles(th, name, params, gains=gains)))
+                cells.append(_cycles_text(an.limit_cycles(th, ctrl, params, gains=gains)))
                 for case in sorted(speeds):
                     v = speeds[case](deg)
                     cells.append(f"v = {_g(v, 3)}: " + _cycles_text(
-                        an.limit_cycles(th, name, params, speed=v, gains=gains)))
-                cells.append(_cycles_text(an.limit_cycles(th, name, params,
+                        an.limit_cycles(th, ctrl, params, speed=v, gains=gains)))
+                cells.append(_cycles_text(an.limit_cycles(th, ctrl, params,
                                                           nonlinearity="saturation",
                                                           gains=gains)))
             except OperatingPointError as exc:
@@ -244,16 +252,20 @@ def _hold_table(doc, angles, controllers, params, gains, speeds):
               "reference's speed v where it passes the angle.")
 
 
-def _run_rows(runs, params, gains):
-    """(measured, predicted stable cycles, all predicted cycles) for each case and controller."""
+def _run_rows(runs, params, laws):
+    """(measured, predicted stable cycles, all predicted cycles) for each case and controller
+    of ``laws`` (:func:`_laws`)."""
     out = []
     for case in sorted(runs):
         for name, res in runs[case].results.items():
+            if name not in laws:
+                continue
+            ctrl, gains = laws[name]
             m = measure_run(res, params, case, name)
             cycles = []
             if m.measured:
                 try:
-                    cycles = an.limit_cycles(math.radians(m.angle_deg), name, params,
+                    cycles = an.limit_cycles(math.radians(m.angle_deg), ctrl, params,
                                              speed=m.speed, gains=gains)
                 except OperatingPointError:
                     cycles = None
@@ -366,7 +378,7 @@ def _amplitude_miss_text(m, c, ra, eps_v):
                    "sinusoidal motion, misses its amplitude")
 
 
-def _shown_text(m, c, params, gains):
+def _shown_text(m, c, params, laws):
     """A stable predicted cycle the run shows: prediction against measurement."""
     rf = _ratio(c.frequency_hz, m.rate_frequency_hz)
     ra = _ratio(c.angle_amplitude_deg, m.amplitude_deg)
@@ -379,16 +391,17 @@ def _shown_text(m, c, params, gains):
     lo, hi = AMPLITUDE_BAND
     if lo <= ra <= hi:
         return text + ": the prediction holds."
-    mode = an.loop_mode(math.radians(m.angle_deg), m.controller, c.frequency,
+    ctrl, gains = laws[m.controller]
+    mode = an.loop_mode(math.radians(m.angle_deg), ctrl, c.frequency,
                         params=params, gains=gains)
     return text + _amplitude_miss_text(m, c, ra, params.cylinder.eps_v) + _mode_text(m, mode)
 
 
-def _run_verdict(m, cycles, params, gains):
+def _run_verdict(m, cycles, params, laws):
     """The verdict of one measured run; "" when there is nothing to say."""
     c = _shown(m, cycles)
     if c is not None:
-        return _shown_text(m, c, params, gains)
+        return _shown_text(m, c, params, laws)
     stable = [x for x in cycles or [] if x.stable]
     if stable:
         return (f"{m.controller}, case {m.case}: a stable cycle is predicted at "
@@ -400,10 +413,10 @@ def _run_verdict(m, cycles, params, gains):
     return ""
 
 
-def _verdict(pairs, params, gains):
+def _verdict(pairs, params, laws):
     """The verdict paragraph: prediction against run, with the reasons of a miss."""
     measured = [(m, cycles) for m, cycles in pairs if m.measured]
-    parts = [text for text in (_run_verdict(m, cycles, params, gains)
+    parts = [text for text in (_run_verdict(m, cycles, params, laws)
                                for m, cycles in measured) if text]
     quiet = {}
     for m, cycles in measured:
@@ -425,10 +438,12 @@ def section_limit_cycles(doc, angles, controllers, *, params, gains=None, runs=N
     doc : Document
     angles : sequence of float
         Hold angles [deg] (with a hold).
-    controllers : sequence of str
+    controllers : sequence of str or Controller
+        Paper controllers by name, or users' :class:`erectctl.Controller`
+        objects (analysed with their own parameters, kept under their names).
     params : Parameters
     gains : GainSet, optional
-        The gains of the report (default: the paper's).
+        The gains of the report's paper controllers (default: the paper's).
     runs : dict, optional
         Case -> :class:`erectctl.reports.CaseRuns` of the time-domain section;
         None: the simulated side is not run.
@@ -452,9 +467,10 @@ def section_limit_cycles(doc, angles, controllers, *, params, gains=None, runs=N
           "u_max - |u_hold| the hold leaves.  A cycle is stable (the one a run settles on) by "
           "Loeb's criterion on the quasi-linear loop's eigenvalues.")
     speeds = {case: reference_speed(case, params) for case in (1, 2)}
-    _hold_table(doc, angles, controllers, params, gains, speeds)
+    laws = _laws(controllers, gains)
+    _hold_table(doc, angles, laws, params, speeds)
     if runs is None:
-        if "RFC-TAS" not in controllers:
+        if "RFC-TAS" not in laws or isinstance(laws["RFC-TAS"][0], Controller):
             doc.p("The simulated side was not run (`--no-time-domain`): the table above gives "
                   "the predictions only.")
             return []
@@ -468,7 +484,7 @@ def section_limit_cycles(doc, angles, controllers, *, params, gains=None, runs=N
               "predictions only; the report built with the time-domain runs measures their "
               "oscillation beside them.")
         return []
-    pairs = _run_rows(runs, params, gains)
+    pairs = _run_rows(runs, params, laws)
     doc.p(f"The runs of Section 6, measured with `erectctl.analysis.oscillation` in the window "
           f"from {WINDOW_START:g} s (past the lift-off from the retracted stops) to "
           f"{WINDOW_BEFORE_STAGE_CHANGE:g} s before the stage change (its transient and the "
@@ -481,7 +497,8 @@ def section_limit_cycles(doc, angles, controllers, *, params, gains=None, runs=N
     _run_table(doc, pairs)
     panels = {}
     for m, cycles in pairs:
-        if m.controller == "RFC-TAS" and m.measured and cycles is not None:
+        if m.controller == "RFC-TAS" and m.measured and cycles is not None \
+                and not isinstance(laws["RFC-TAS"][0], Controller):
             panels[f"RFC-TAS, case {m.case}: {_g(m.angle_deg, 3)} deg, v = {_g(m.speed, 3)} "
                    f"rad/s"] = an.describing_locus(math.radians(m.angle_deg), "RFC-TAS",
                                                    params, speed=m.speed, gains=gains)
@@ -492,7 +509,7 @@ def section_limit_cycles(doc, angles, controllers, *, params, gains=None, runs=N
                    "(filled: stable).")
     _saturation_table(doc, pairs, params)
     measured = [m for m, _c in pairs if m.measured]
-    verdict = _verdict(pairs, params, gains)
+    verdict = _verdict(pairs, params, laws)
     if not measured:
         doc.p("**Verdict:** no run reaches the measuring window (the horizon ends before "
               f"{WINDOW_START:g} s + 32 samples or before the stage change): nothing to "

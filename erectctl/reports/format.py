@@ -8,8 +8,9 @@ Layer: reports.  Imports nothing of the package.
 """
 
 import math
+import re
 
-__all__ = ["format_number", "format_optional", "sig4", "hz", "ms", "yes", "percent",
+__all__ = ["format_number", "format_optional", "sig4", "hz", "ms", "yes", "percent", "slug",
            "KN", "ERROR_UNITS", "ERROR_LABELS", "INDEX_METRICS"]
 
 #: Newtons to kilonewtons [kN/N].
@@ -62,3 +63,16 @@ def yes(flag):
 def percent(value):
     """A fraction as ``12.3 %``; ``-`` for None."""
     return "-" if value is None else f"{100.0 * value:.1f} %"
+
+
+_NOT_SLUG = re.compile(r"[^a-z0-9]+")
+
+
+def slug(name):
+    """A controller's name as a file-name part: lower case, runs of other characters as ``_``.
+
+    ``"RISE-NN-TAS"`` -> ``"rise_nn_tas"``; a user's name of any characters
+    (``"my law/v2"`` -> ``"my_law_v2"``) gives a safe figure name; ``"controller"``
+    for a name with no letter or digit.
+    """
+    return _NOT_SLUG.sub("_", str(name).lower()).strip("_") or "controller"

@@ -52,6 +52,14 @@ Every section that depends on the controllers' gains takes them from the
 ``gains`` of :func:`build_frequency_report` (``erectctl report --gains FILE``),
 and the header says which gains were used.
 
+A user's :class:`erectctl.Controller` (``erectctl report --controller
+FILE.py:OBJ``) goes through every section that applies to it with its own
+parameters: the Bode diagrams, the measured loops, the margins, the
+sampled-data margins, the limit cycles and the runs; Section 4 says that
+Lambda (the RISE controllers' condition) does not apply, and a controller
+without a state at a hold is left out of Sections 2 to 3c with the reason
+(:func:`linear_refusals`).
+
 No model equation lives here; every number comes from the package.
 
 Examples
@@ -64,7 +72,9 @@ Examples
 'frequency_domain.html'
 """
 
+import inspect
 import math
+import os
 import pathlib
 import time
 from dataclasses import dataclass
@@ -93,10 +103,15 @@ from ..simulation.limits import T_FINAL_MAX
 from .comparison_figures import plot_errors
 from .document import Document, Figure, render_html, render_markdown
 from .format import format_number as _g
+from .format import slug as _slug
 from .format import yes
+from ..analysis.frequency import controller_name
+from ..analysis.frest import FREST_OUTPUTS
 from ..controllers.gainfile import GainSet
 from ..controllers.gains import CONTROLLER_NAMES
-from ..errors import OperatingPointError, ParameterError
+from ..controllers.protocol import Controller
+from ..controllers.reference import describe_controller
+from ..errors import HoldStateError, OperatingPointError, ParameterError
 from .cycles import section_limit_cycles
 from .frequency_estimates import (FREST_ANGLE, frequency_estimates_study, overlay_estimates,
                                   write_estimates_section)
@@ -105,7 +120,7 @@ from .sampled_margins import (DELAY_FRACTION, RATE_FILTERS, SAMPLE_TIMES, STABIL
                               sampled_margins_study, write_sampled_section)
 
 __all__ = ["build_frequency_report", "FrequencyReport", "linear_step_validation",
-           "gain_differences",
+           "gain_differences", "linear_refusals", "user_controller_text",
            "StepValidation", "DEFAULT_ANGLES", "VALIDATION_ANGLES", "VALIDATION_STEP",
            "VALIDATION_HORIZON", "HTML_NAME", "MARKDOWN_NAME", "FIGURE_DIR", "SAMPLE_TIMES",
            "DELAY_FRACTION", "RATE_FILTERS", "STABILITY_SEARCH", "FREST_ANGLE"]
@@ -308,11 +323,32 @@ def _check_inputs(angles, controllers, validation_angles):
     controllers = tuple(controllers)
     if not controllers:
         raise ParameterError("controllers must name at least one controller")
-    unknown = [c for c in controllers if c not in CONTROLLER_NAMES]
+    unknown = [c for c in controllers
+               if not isinstance(c, Controller) and c not in CONTROLLER_NAMES]
     if unknown:
         raise ParameterError(f"unknown controller(s) {unknown}; choose from "
-                             f"{list(CONTROLLER_NAMES)}")
+                             f"{list(CONTROLLER_NAMES)} or give an erectctl.Controller")
+    _check_names(controllers)
     return tuple(float(a) for a in angles), controllers
+
+
+def _check_names(controllers):
+    """Refuse names the report could not keep apart: its tables, dicts and figures are by name."""
+    seen = {}
+    for c in controllers:
+        name = controller_name(c)
+        if isinstance(c, Controller) and name in CONTROLLER_NAMES:
+            raise ParameterError(f"controller {name!r} (an erectctl.Controller) has the name "
+                                 f"of a paper controller, whose gains and paper values the "
+                                 f"report would show beside it; give it another name")
+        other = seen.get(_slug(name))
+        if other is not None:
+            what = ("two controllers named" if other == name
+                    else f"controllers {other!r} and")
+            raise ParameterError(f"{what} {name!r}: the report keeps its tables and figure "
+                                 f"files by name (figure name {_slug(name)!r}); give them "
+                                 f"distinct names")
+        seen[_slug(name)] = name
 
 
 def _section_holds(doc, angles, params):
@@ -351,11 +387,12 @@ def _section_bode(doc, angles, controllers, params, gains, estimates):
     doc.figure("bode_plant", bode_by_angle(None, angles, params=params),
                "Plant: u_c -> theta [rad/V] and u_d -> sync_error [m/V], by hold angle; "
                "model in_motion.")
-    for name in controllers:
-        data = bode_data(name, angles, params, gains=_gains_of(name, gains))
+    for ctrl in controllers:
+        name = controller_name(ctrl)
+        data = bode_data(ctrl, angles, params, gains=_gains_of(ctrl, gains))
         fig = bode_figure(data)
         marked = ""
-        if estimates is not None:
+        if estimates is not None and name in estimates.controllers:
             overlay_estimates(fig, data, {loop: estimates.estimates[(name, loop, True)]
                                           for loop in estimates.loops},
                               label=f"measured in motion at {estimates.angle_deg:g} deg")
@@ -368,9 +405,14 @@ def _section_bode(doc, angles, controllers, params, gains, estimates):
                    f"the case-1 reference's speed at each angle).{marked}")
 
 
-def _gains_of(name, gains):
-    """The gains of the paper's controller ``name`` in the report's GainSet (None: the paper's)."""
-    return None if gains is None else gains.for_controller(name)
+def _gains_of(controller, gains):
+    """The gains of a paper controller in the report's GainSet (None: the paper's).
+
+    None for an :class:`erectctl.Controller`, which carries its own parameters.
+    """
+    if gains is None or isinstance(controller, Controller):
+        return None
+    return gains.for_controller(controller)
 
 
 def _flat(data, prefix=""):
@@ -407,23 +449,22 @@ def _value_text(value):
                                              else str(value))
 
 
-def _gains_text(gains, gains_source):
+def _gains_text(gains, gains_source, users=()):
     """The sentence of the report's header that says which gains it used."""
     diff = gain_differences(gains)
     where = f"the gain file `{gains_source}`" if gains_source else "the gain set given"
+    own = ("" if not users else
+           f"  {', '.join(c.name for c in users)}: {'its' if len(users) == 1 else 'their'} "
+           f"own parameters.")
     if gains is None:
-        return "Gains: the paper's (no gain file)."
+        return "Gains: the paper's (no gain file)." + own
     if not diff:
-        return f"Gains: {where}, equal to the paper's in every field."
+        return f"Gains: {where}, equal to the paper's in every field." + own
     return (f"Gains: {where}; it differs from the paper's in "
             + ", ".join(f"{k} = {_value_text(v)} (paper: {_value_text(d)})" for k, v, d in diff)
             + ".  Every section that depends on the gains (Bode diagrams, margins, sampled "
             "margins, limit cycles, Lambda, the runs) uses these; the plant sections (holds, "
-            "the linear-versus-nonlinear check) have none.")
-
-
-def _slug(name):
-    return name.lower().replace("-", "_")
+            "the linear-versus-nonlinear check) have none." + own)
 
 
 def _section_margins(doc, angles, controllers, params, progress, gains):
@@ -450,12 +491,13 @@ def _section_margins(doc, angles, controllers, params, progress, gains):
           "for the erection.")
     all_rows = {}
     at_rest = {}
-    for name in controllers:
+    names = [controller_name(c) for c in controllers]
+    for ctrl, name in zip(controllers, names):
         t0 = time.perf_counter()
-        g = _gains_of(name, gains)
-        rows = margins_table(angles, name, params, as_frame=False, gains=g,
+        g = _gains_of(ctrl, gains)
+        rows = margins_table(angles, ctrl, params, as_frame=False, gains=g,
                              treatment="in_motion")
-        rest = margins_table(angles, name, params, as_frame=False, gains=g,
+        rest = margins_table(angles, ctrl, params, as_frame=False, gains=g,
                              treatment="at_rest")
         all_rows[name], at_rest[name] = rows, rest
         if progress is not None:
@@ -486,7 +528,7 @@ def _section_margins(doc, angles, controllers, params, progress, gains):
                    f"{name}, in motion: disk margin, phase margins and gain crossover against "
                    f"the hold angle (hollow markers: closed loop unstable).")
     summary = []
-    for name in controllers:
+    for name in names:
         for model, rows in (("in_motion", all_rows[name]), ("at_rest", at_rest[name])):
             worst = min(rows, key=lambda r: r["disk_margin"])
             unstable = sorted({r["angle_deg"] for r in rows if not r["closed_loop_stable"]})
@@ -526,8 +568,15 @@ def _lambda_gains(gains):
     return {"k1": r.k1, "k2": r.k2, "k3": r.k3, "k4": r.k4, "kr": r.k_r}
 
 
-def _section_lambda(doc, gains):
+def _section_lambda(doc, gains, controllers):
     doc.h(2, "4. The gain condition Lambda > 0 (Eq. 60)")
+    users = [c.name for c in controllers if isinstance(c, Controller)]
+    if users:
+        doc.p(f"Not for {', '.join(users)}: Lambda is the stability condition of the paper's "
+              f"RISE controllers, a matrix of their gains k1, k2, k3, k4, kr, which a user's "
+              f"controller does not have.")
+        if len(users) == len(controllers):
+            return None
     g = _lambda_gains(gains)
     chk = lyapunov_matrix(**{k: g[k] for k in LAMBDA_GAINS})
     whose = "The paper's gains" if g == dict(PAPER_LAMBDA_GAINS) else "The report's gains"
@@ -578,6 +627,128 @@ def _section_validation(doc, validation_angles, params):
     return checks
 
 
+def linear_refusals(controllers, angles, params):
+    """Why a user's controller has no linear model at the holds, by name.
+
+    The sections built on the loop's linear model (Bode diagrams, the
+    measured loops, margins, sampled-data margins, limit cycles) need the
+    controller's state at every hold (:func:`erectctl.analysis.linearize`);
+    a :class:`erectctl.Controller` without one is left out of them, and each
+    says so with this reason, instead of the report failing.
+
+    Parameters
+    ----------
+    controllers : sequence of str or Controller
+    angles : sequence of float
+        The holds [deg].
+    params : Parameters
+
+    Returns
+    -------
+    dict
+        Controller name -> the :class:`~erectctl.errors.HoldStateError`'s
+        message at the first hold without a state (paper controllers never
+        appear).
+    """
+    out = {}
+    for ctrl in controllers:
+        if not isinstance(ctrl, Controller):
+            continue
+        for deg in angles:
+            try:
+                an.linearize(math.radians(deg), ctrl, params)
+            except HoldStateError as exc:
+                out[ctrl.name] = str(exc)
+                break
+    return out
+
+
+def _not_shown(doc, refused, first=False):
+    """One paragraph per controller a section leaves out: the reason (``first``), or where
+    Section 2 gives it."""
+    for name, why in refused.items():
+        doc.p(f"Not shown for {name}: {why}." if first else
+              f"Not shown for {name}: its loop has no linear model at the holds (Section 2 "
+              f"says why).")
+
+
+def _estimate_refusals(controllers):
+    """Users' controllers whose outputs take the names the estimate's probe adds."""
+    out = {}
+    for ctrl in controllers:
+        clash = sorted(set(FREST_OUTPUTS) & set(getattr(ctrl, "outputs", ())))
+        if isinstance(ctrl, Controller) and clash:
+            out[ctrl.name] = (f"its outputs {clash} take the names the probe of the estimate "
+                              f"adds ({', '.join(FREST_OUTPUTS)}); rename them")
+    return out
+
+
+def _linear_sections(doc, angles, controllers, *, params, gains, runs, include_estimates,
+                     progress, step):
+    """Sections 2 to 3c, for the controllers whose loop has a linear model at the holds."""
+    refused = linear_refusals(controllers, angles, params)
+    linear = tuple(c for c in controllers if controller_name(c) not in refused)
+    by_name = {controller_name(c): _gains_of(c, gains) for c in linear}
+    estimates, skipped = None, {}
+    if include_estimates:
+        skipped = _estimate_refusals(linear)
+        probed = tuple(c for c in linear if controller_name(c) not in skipped)
+        estimates = frequency_estimates_study(probed, params, gains=by_name,
+                                              progress=progress)
+        step("frequency responses measured on the nonlinear loop")
+    _section_bode(doc, angles, linear, params, gains, estimates)
+    _not_shown(doc, refused, first=True)
+    if estimates is not None:
+        write_estimates_section(doc, estimates)
+        _not_shown(doc, refused)
+        _not_shown(doc, skipped, first=True)
+    step("Bode diagrams")
+    continuous = _section_margins(doc, angles, linear, params, progress, gains)
+    _not_shown(doc, refused)
+    step("margins")
+    if linear:
+        write_sampled_section(doc, sampled_margins_study(
+            angles, linear, params, continuous=continuous, gains=by_name, progress=progress))
+    else:
+        doc.h(2, "3b. Sampled-data control: discrete-time margins")
+    _not_shown(doc, refused)
+    step("sampled-data margins")
+    section_limit_cycles(doc, angles, linear, params=params, gains=gains, runs=runs)
+    _not_shown(doc, refused)
+    step("limit cycles")
+
+
+def user_controller_text(ctrl):
+    """The report's paragraph that names a user's controller and what decides its runs.
+
+    Its name, the file its law is defined in (relative to the working
+    directory when inside it) with the first 12 hex digits of the file's
+    SHA-256, its parameters, measurements and states
+    (:func:`erectctl.controllers.reference.describe_controller`).
+    """
+    d = describe_controller(ctrl)
+    law = getattr(ctrl.law, "py_func", ctrl.law)
+    try:
+        source = inspect.getsourcefile(law)
+    except TypeError:
+        source = None
+    if source is None:
+        where = f"its law `{getattr(law, '__name__', 'law')}` has no source file"
+    else:
+        here = os.path.relpath(source)
+        shown = source if here.startswith("..") else here
+        where = f"its law `{law.__name__}` in `{shown}`"
+        if d["law_source_sha256"]:
+            where += f" (SHA-256 {d['law_source_sha256'][:12]}...)"
+    params = ", ".join(f"{k} = {v:g}" for k, v in d["parameters"].items()) or "none"
+    return (f"Your controller **{ctrl.name}** (an `erectctl.Controller`): {where}; parameters "
+            f"{params}; measurements {', '.join(d['measurements'])}; states "
+            f"{', '.join(d['states']) or 'none'}.  It runs with its own parameters (a gain "
+            f"file is for the paper's controllers) in every section that applies to it; "
+            f"Section 4 (Lambda of Eq. 60, the stability condition of the paper's RISE "
+            f"controllers) does not.")
+
+
 def _time_domain_runs(controllers, t_final, params, gains, progress):
     """The runs of Section 6 (also measured by Section 3c): case -> CaseRuns."""
     return {case: run_case(case, controllers, params=params, t_final=t_final, progress=progress,
@@ -592,6 +763,9 @@ def _section_time_domain(doc, all_runs, t_final):
           f"fast), {horizon}; M_e, mu, sigma of Eqs. 69-71 over all samples, the tracking "
           "error theta - x1d in deg and the synchronisation error x_p1 - x_p2 in mm, with "
           "the paper's values (read in the same units) beside ours.")
+    mine = [n for n in all_runs[_CASES[0]].results if n not in CONTROLLER_NAMES]
+    if mine:
+        doc.p(f"The paper has no values for {', '.join(mine)} ('-').")
     for case in _CASES:
         runs = all_runs[case]
         doc.h(3, f"Case {case}")
@@ -632,9 +806,17 @@ def build_frequency_report(out="reports", angles=DEFAULT_ANGLES, controllers=CON
     angles : sequence of float
         Erection angles of the holds, Bode diagrams and margins [deg], each in
         (0, 90).  Angles without a hold are listed and left out of the rest.
-    controllers : sequence of str
-        Names of :data:`erectctl.CONTROLLER_NAMES` for the loops, margins and
-        time-domain runs.
+    controllers : sequence of str or Controller
+        Names of :data:`erectctl.CONTROLLER_NAMES`, or users'
+        :class:`erectctl.Controller` objects (e.g. from
+        :func:`erectctl.controllers.reference.load_controller`), for the
+        loops, margins and time-domain runs.  A user's controller runs with
+        its own parameters (``gains`` is for the paper's) in every section
+        that applies to it; the header names it, its law's file and its
+        parameters; Section 4 (Lambda, the RISE controllers' condition) says
+        that it does not apply, and where its loop has no linear model at a
+        hold (no state there, :func:`linear_refusals`) Sections 2 to 3c say so
+        with the reason and leave it out.
     include_time_domain : bool
         Run the controllers on both erection cases and add the comparison.
     validation_angles : sequence of float
@@ -669,7 +851,9 @@ def build_frequency_report(out="reports", angles=DEFAULT_ANGLES, controllers=CON
     Raises
     ------
     ParameterError
-        For an angle outside (0, 90) deg, an unknown controller, empty lists,
+        For an angle outside (0, 90) deg, an unknown controller, two
+        controllers of one name (or of one figure name), a Controller named
+        like a paper controller, empty lists,
         a ``t_final`` outside (0, :data:`erectctl.simulation.T_FINAL_MAX`] or
         ``gains`` that are not a :class:`erectctl.GainSet`.
     OutputError
@@ -699,14 +883,17 @@ def build_frequency_report(out="reports", angles=DEFAULT_ANGLES, controllers=CON
         if progress is not None:
             progress(f"{text} ({time.perf_counter() - t_start:.1f} s)")
 
+    users = tuple(c for c in controllers if isinstance(c, Controller))
     doc = Document(dpi=_DPI)
     doc.h(1, "Frequency-domain design report")
     doc.p(f"Generated by `{command}` (erectctl {__version__}); do not edit by hand.  Holds "
           f"at {', '.join(f'{a:g}' for a in angles)} deg; controllers "
-          f"{', '.join(controllers)}.  Every number is computed by the package "
-          "(`erectctl.analysis`, `erectctl.reports`); SI units unless the column says "
-          "otherwise.")
-    doc.p(_gains_text(gains, gains_source))
+          f"{', '.join(controller_name(c) for c in controllers)}.  Every number is computed "
+          "by the package (`erectctl.analysis`, `erectctl.reports`); SI units unless the "
+          "column says otherwise.")
+    doc.p(_gains_text(gains, gains_source, users))
+    for ctrl in users:
+        doc.p(user_controller_text(ctrl))
     good = _section_holds(doc, angles, params)
     step("holds")
     runs = None
@@ -714,28 +901,12 @@ def build_frequency_report(out="reports", angles=DEFAULT_ANGLES, controllers=CON
         runs = _time_domain_runs(controllers, t_final, params, gains, progress)
         step("time-domain runs")
     if good:
-        estimates = None
-        if include_estimates:
-            estimates = frequency_estimates_study(
-                controllers, params, gains={name: _gains_of(name, gains) for name in controllers},
-                progress=progress)
-            step("frequency responses measured on the nonlinear loop")
-        _section_bode(doc, good, controllers, params, gains, estimates)
-        if estimates is not None:
-            write_estimates_section(doc, estimates)
-        step("Bode diagrams")
-        continuous = _section_margins(doc, good, controllers, params, progress, gains)
-        step("margins")
-        write_sampled_section(doc, sampled_margins_study(
-            good, controllers, params, continuous=continuous,
-            gains={name: _gains_of(name, gains) for name in controllers}, progress=progress))
-        step("sampled-data margins")
-        section_limit_cycles(doc, good, controllers, params=params, gains=gains, runs=runs)
-        step("limit cycles")
+        _linear_sections(doc, good, controllers, params=params, gains=gains, runs=runs,
+                         include_estimates=include_estimates, progress=progress, step=step)
     else:
         doc.p("No hold was found at any of the angles: no Bode diagrams, margins or limit "
               "cycles.")
-    _section_lambda(doc, gains)
+    _section_lambda(doc, gains, controllers)
     _section_validation(doc, validation_angles, params)
     step("linear-versus-nonlinear check")
     if runs is not None:

@@ -26,8 +26,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..analysis import bode_data, estimate_frequency_response
+from ..analysis.frequency import controller_name
 from ..figures import agg_figure
 from .format import format_number as _g
+from .format import slug
 
 __all__ = ["FrequencyEstimates", "Agreement", "frequency_estimates_study", "agreement",
            "validation_statement", "overlay_estimates", "write_estimates_section",
@@ -241,10 +243,10 @@ def agreement(est, *, band=BAND, tolerance=TOLERANCE, coherence_min=COHERENCE_MI
                      reasons=reasons)
 
 
-def _variation(name, est, w, params, gains):
+def _variation(controller, est, w, params, gains):
     """The in-motion model at the record's least and largest angle, at line ``w``."""
     lo, hi = est.angle_range_deg
-    curves = bode_data(name, [lo, hi], params, loops=(est.loop,), omega=np.array([w]),
+    curves = bode_data(controller, [lo, hi], params, loops=(est.loop,), omega=np.array([w]),
                        gains=gains, treatment="in_motion").curves
     H = [c[0][0] for c in curves]
     return {"frequency": float(w), "angles": (float(lo), float(hi)),
@@ -262,11 +264,13 @@ def frequency_estimates_study(controllers, params, *, gains, angle_deg=FREST_ANG
 
     Parameters
     ----------
-    controllers : sequence of str
-        Names of :data:`erectctl.CONTROLLER_NAMES`.
+    controllers : sequence of str or Controller
+        Names of :data:`erectctl.CONTROLLER_NAMES` or users'
+        :class:`erectctl.Controller` objects (kept under their names).
     params : Parameters
     gains : dict
-        Controller name -> its gains (None: the paper's).
+        Controller name -> its gains (None: the paper's; None for a
+        Controller object, which carries its own parameters).
     angle_deg : float
         Angle of the hold and of the motion record's centre [deg].
     loops : sequence of str
@@ -282,21 +286,24 @@ def frequency_estimates_study(controllers, params, *, gains, angle_deg=FREST_ANG
     """
     start = time.perf_counter()
     estimates, agreements, models, variation = {}, {}, {}, {}
-    for name in controllers:
+    names = []
+    for ctrl in controllers:
+        name = controller_name(ctrl)
+        names.append(name)
         g = gains.get(name)
         for motion in SETTINGS:
-            models[(name, motion)] = bode_data(name, [angle_deg], params, loops=tuple(loops),
+            models[(name, motion)] = bode_data(ctrl, [angle_deg], params, loops=tuple(loops),
                                                omega=_MODEL_OMEGA, gains=g,
                                                treatment=_treatment(motion))
             for loop in loops:
                 key = (name, loop, motion)
                 est = estimate_frequency_response(
-                    name, angle=math.radians(angle_deg), loop=loop, motion=motion,
+                    ctrl, angle=math.radians(angle_deg), loop=loop, motion=motion,
                     amplitude=amplitude, coherence_min=COHERENCE_MIN, params=params, gains=g)
                 estimates[key] = est
                 first = agreement(est)
                 if motion and not first.agrees and math.isfinite(first.worst_frequency):
-                    variation[key] = _variation(name, est, first.worst_frequency, params, g)
+                    variation[key] = _variation(ctrl, est, first.worst_frequency, params, g)
                     first = agreement(est, variation=variation[key])
                 agreements[key] = first
                 if progress is not None:
@@ -304,7 +311,7 @@ def frequency_estimates_study(controllers, params, *, gains, angle_deg=FREST_ANG
                     progress(f"frequency response of {name} at {loop}, {where}, estimated in "
                              f"{est.wall_time:.1f} s")
     return FrequencyEstimates(angle_deg=float(angle_deg), amplitude=float(amplitude),
-                              controllers=tuple(controllers), loops=tuple(loops),
+                              controllers=tuple(names), loops=tuple(loops),
                               estimates=estimates, agreements=agreements, models=models,
                               variation=variation, wall_s=time.perf_counter() - start)
 
@@ -481,7 +488,7 @@ def write_estimates_section(doc, study):
           f"estimates in {study.wall_s:.0f} s, each computed once for the figures, the table "
           f"and the verdict.")
     for name in study.controllers:
-        doc.figure(f"frest_{name.lower().replace('-', '_')}", _comparison_figure(study, name),
+        doc.figure(f"frest_{slug(name)}", _comparison_figure(study, name),
                    f"{name}: estimated L at the {study.angle_deg:g} deg hold (circles, "
                    f"against the at_rest model) and in motion (squares, against the "
                    f"in_motion model).")

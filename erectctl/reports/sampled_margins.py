@@ -18,6 +18,7 @@ import time
 from dataclasses import dataclass
 
 from .. import analysis as an
+from ..analysis.frequency import controller_name
 from ..figures import sampled_margins_figure
 from ..model.sensors import MEASUREMENT_UNITS, SENSOR_FIELDS, Sensors, realistic_sensors
 from .format import format_number as _g
@@ -108,10 +109,11 @@ def _tradeoff_angle(angles):
     return min(angles, key=lambda a: abs(a - 30.0))
 
 
-def _limits(name, angles, frac, sensors, params, gains):
+def _limits(ctrl, angles, frac, sensors, params, gains):
+    name = controller_name(ctrl)
     limits = {}
     for key, f, sens in ((name, frac, sensors), (name + " ideal", 0.0, Sensors())):
-        limits[key] = [dict(an.stability_limit(math.radians(a), name, f, sensors=sens,
+        limits[key] = [dict(an.stability_limit(math.radians(a), ctrl, f, sensors=sens,
                                                params=params, t_min=STABILITY_SEARCH[0],
                                                t_max=STABILITY_SEARCH[1], per_decade=6,
                                                gains=gains),
@@ -133,13 +135,15 @@ def sampled_margins_study(angles, controllers, params, *, continuous, gains, pro
     ----------
     angles : sequence of float
         The holds [deg] (each with an operating point).
-    controllers : sequence of str
+    controllers : sequence of str or Controller
+        Paper controllers by name or users' :class:`erectctl.Controller`
+        objects (kept under their names).
     params : Parameters
         The plant.
     continuous : dict
-        Controller -> margins rows of the continuous loop (Section 3).
+        Controller name -> margins rows of the continuous loop (Section 3).
     gains : dict
-        Controller -> its gains (None: the paper's).
+        Controller name -> its gains (None: the paper's, or a Controller's own).
     progress : callable, optional
         Called with one line of text per controller.
 
@@ -151,14 +155,15 @@ def sampled_margins_study(angles, controllers, params, *, continuous, gains, pro
     frac = DELAY_FRACTION
     times = tuple(SAMPLE_TIMES)
     sampled, limits, noise = {}, {}, {}
-    for name in controllers:
+    names = tuple(controller_name(c) for c in controllers)
+    for ctrl, name in zip(controllers, names):
         t0 = time.perf_counter()
         g = gains[name]
-        sampled[name] = an.discrete_margins_table(angles, name, times, delay=lambda T: frac * T,
+        sampled[name] = an.discrete_margins_table(angles, ctrl, times, delay=lambda T: frac * T,
                                                   sensors=sensors, params=params,
                                                   as_frame=False, gains=g)
-        limits.update(_limits(name, angles, frac, sensors, params, g))
-        noise[name] = [dict(an.measurement_noise(math.radians(a), name, times[0],
+        limits.update(_limits(ctrl, angles, frac, sensors, params, g))
+        noise[name] = [dict(an.measurement_noise(math.radians(a), ctrl, times[0],
                                                  delay=frac * times[0], sensors=sensors,
                                                  params=params, gains=g),
                             angle_deg=a) for a in angles]
@@ -170,27 +175,27 @@ def sampled_margins_study(angles, controllers, params, *, continuous, gains, pro
     steps = ("rate sensor, tau = 0", f"rate sensor, tau = {frac:g} T",
              f"realistic (rate estimate), tau = {frac:g} T")
     step_pm = {}
-    for name in controllers:
+    for ctrl, name in zip(controllers, names):
         for T in times:
             step_pm[name, T] = [
-                an.discrete_margins(th, name, T, delay=f * T, sensors=Sensors(), params=params,
+                an.discrete_margins(th, ctrl, T, delay=f * T, sensors=Sensors(), params=params,
                                     loops=("common",),
                                     gains=gains[name])["loops"]["common"]["phase_margin_deg"]
                 for f in (0.0, frac)]
     filters = []
-    for name in controllers:
+    for ctrl, name in zip(controllers, names):
         for tf in RATE_FILTERS:
             sens = _filter_sensors(sensors, tf)
             T = times[0]
-            m = an.discrete_margins(th, name, T, delay=frac * T, sensors=sens, params=params,
+            m = an.discrete_margins(th, ctrl, T, delay=frac * T, sensors=sens, params=params,
                                     loops=("common",),
                                     gains=gains[name])
-            n = an.measurement_noise(th, name, T, delay=frac * T, sensors=sens, params=params,
+            n = an.measurement_noise(th, ctrl, T, delay=frac * T, sensors=sens, params=params,
                                      gains=gains[name])
             filters.append((name, tf, m["loops"]["common"], n))
-    return SampledMargins(controllers=tuple(controllers), angles=tuple(angles), times=times,
+    return SampledMargins(controllers=names, angles=tuple(angles), times=times,
                           delay_fraction=frac, sensors=sensors,
-                          continuous={n: continuous[n] for n in controllers}, sampled=sampled,
+                          continuous={n: continuous[n] for n in names}, sampled=sampled,
                           limits=limits, noise=noise, tradeoff_angle=deg, steps=steps,
                           step_pm=step_pm, filters=tuple(filters))
 
@@ -403,7 +408,8 @@ def _write_filters(doc, study):
     used = study.sensors.rate_filter
     body = [[name, f"{tf * 1e3:g}" + (" (used)" if tf == used else ""),
              _g(common["phase_margin_deg"], 3), _g(common["disk_margin"], 3),
-             _g(n["rate_estimate_rms"], 3),
+             ("- (reads no theta_dot)" if n["rate_estimate_rms"] is None
+              else _g(n["rate_estimate_rms"], 3)),
              _g(max(n["u_rms"]), 3) if n["closed_loop_stable"] else "- (unstable)"]
             for name, tf, common, n in study.filters]
     doc.table(["controller", "rate filter [ms]", "common PM [deg]", "common alpha [-]",
