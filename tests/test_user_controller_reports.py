@@ -156,9 +156,13 @@ def test_frest_bad_user_controllers_are_one_line_and_status_2(case, tmp_path, ca
         assert word in line, (word, line)
 
 
-def test_margins_table_says_how_to_give_a_hold_state(tmp_path):
+def test_margins_table_and_linearize_say_how_to_give_a_hold_state(tmp_path, capsys):
     path = tmp_path / "drift.py"
     path.write_text(_NO_HOLD)
+    status, _out, err = run_cli(["linearize", "--angle", "30", "--controller",
+                                 f"{path}:DRIFT"], capsys)
+    assert status == 1
+    assert "no state at which it holds" in err and "hold_state=" in err
     from erectctl.analysis import margins_table
     with pytest.raises(erectctl.OperatingPointError) as exc:
         margins_table([30.0], load_controller(f"{path}:DRIFT"))

@@ -8,7 +8,7 @@
   fails to import, a missing file or name, an object that is not a
   Controller) is one line on stderr and status 2, in a fresh process.
 * a controller without a hold state gets the linear analysis' refusal
-  naming ``hold_state``;
+  naming ``hold_state`` (tests/test_user_controller_reports.py);
 * a campaign spec names a user controller by a path relative to the spec;
   the Dask workers (other processes) import it themselves and give the
   rows of the local pool bit for bit;
@@ -125,34 +125,6 @@ def test_linearize_gives_the_margins_of_the_user_loop(ctrl, capsys):
     # the PI law's integrators: two poles at the origin of the loop broken at the input
     poles = np.array([complex(*p) for p in rep["poles"]])
     assert np.count_nonzero(np.abs(poles) < 1e-6) >= 2
-
-
-_NO_HOLD = """
-import erectctl
-
-
-@erectctl.njit
-def drift_law(t, xc, ref, meas, cp, y, dxc):
-    e = ref[0] - meas[0]
-    y[0] = y[1] = cp[0] * e + xc[0]
-    dxc[0] = e + cp[1]          # the state never rests: no hold
-
-
-DRIFT = erectctl.Controller("drift", drift_law, parameters={"kp": 40.0, "bias": 1.0},
-                            measurements=("theta",), states=("z",))
-"""
-
-
-def test_a_controller_without_a_hold_state_is_told_how_to_give_one(tmp_path, capsys):
-    path = tmp_path / "drift.py"
-    path.write_text(_NO_HOLD)
-    status, _out, err = run_cli(["linearize", "--angle", "30", "--controller",
-                                 f"{path}:DRIFT"], capsys)
-    assert status == 1
-    assert "no state at which it holds" in err and "hold_state=" in err
-    from erectctl.analysis.frequency import margins_table
-    with pytest.raises(erectctl.OperatingPointError, match="hold_state="):
-        margins_table([30.0], load_controller(f"{path}:DRIFT"))
 
 
 def test_check_gains_says_where_it_does_not_apply(capsys):
