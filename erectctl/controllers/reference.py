@@ -13,8 +13,8 @@ A reference is one of
 builds one: call it in the file, ``PI_CC = pi_cross_coupling()``).
 :func:`load_controller` is the one place where such text becomes a
 controller: every command with ``--controller`` (``erectctl simulate``,
-``linearize``, ``check-gains``, ``report``, ``campaign``), the campaign specs'
-``controllers = [...]`` and ``erectctl tune`` call it.
+``linearize``, ``check-gains``, ``frest``, ``report``, ``campaign``), the
+campaign specs' ``controllers = [...]`` and ``erectctl tune`` call it.
 
 A file is imported once per process and absolute path, as a module named
 ``erectctl_user_<stem>_<hash>`` (stable, so that numba's cache of its laws

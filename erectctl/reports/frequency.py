@@ -735,7 +735,10 @@ def user_controller_text(ctrl):
     if source is None:
         where = f"its law `{getattr(law, '__name__', 'law')}` has no source file"
     else:
-        here = os.path.relpath(source)
+        try:
+            here = os.path.relpath(source)
+        except ValueError:              # another drive than the working directory's
+            here = source
         shown = source if here.startswith("..") else here
         where = f"its law `{law.__name__}` in `{shown}`"
         if d["law_source_sha256"]:
