@@ -221,14 +221,32 @@ def test_report_leaves_a_controller_without_a_hold_state_out_with_the_reason(tmp
                                     "--no-estimates"], capsys)
     assert status == 0, err
     md = (out / MARKDOWN_NAME).read_text(encoding="utf-8")
-    sec2 = _section(md, "## 2. Bode", "## 3.")
+    sec2 = _section(md, "## 2. Bode", "## 4.")
     assert "Not shown for drift: controller 'drift' has no state at which it holds" in sec2
     assert "hold_state=f" in sec2
+    assert "Sections 2b, 3, 3b and 3c" in sec2 and "are left out" in sec2
+    assert "| drift |" not in sec2 and "### drift" not in sec2
+    assert "![bode_plant]" in sec2                  # the plant's own diagram stays
+
+
+def test_report_beside_a_paper_controller_leaves_only_the_user_one_out(ctrl, tmp_path):
+    """A controller without a hold state beside the example: the example is analysed, the
+    other is named as left out in each linear section (API, one hold, no runs)."""
+    from erectctl.reports.frequency import build_frequency_report
+    path = tmp_path / "drift.py"
+    path.write_text(_NO_HOLD)
+    drift = load_controller(f"{path}:DRIFT")
+    rep = build_frequency_report(tmp_path / "rep", angles=(30.0,), controllers=(ctrl, drift),
+                                 include_time_domain=False, include_estimates=False)
+    md = rep.markdown.read_text(encoding="utf-8")
+    assert "Not shown for drift: controller 'drift' has no state" in _section(
+        md, "## 2. Bode", "## 3.")
     for start, end in (("## 3. Stability", "## 3b."), ("## 3b.", "## 3c."),
                        ("## 3c.", "## 4.")):
         sec = _section(md, start, end)
         assert "Not shown for drift: its loop has no linear model" in sec
         assert "| drift |" not in sec and "### drift" not in sec
+        assert "PI-CC" in sec
 
 
 def test_report_refuses_clashing_names_before_any_work(tmp_path, capsys):

@@ -688,6 +688,13 @@ def _linear_sections(doc, angles, controllers, *, params, gains, runs, include_e
     """Sections 2 to 3c, for the controllers whose loop has a linear model at the holds."""
     refused = linear_refusals(controllers, angles, params)
     linear = tuple(c for c in controllers if controller_name(c) not in refused)
+    if not linear:
+        _section_bode(doc, angles, (), params, gains, None)
+        _not_shown(doc, refused, first=True)
+        doc.p("Sections 2b, 3, 3b and 3c (the measured loops, the margins, the sampled-data "
+              "margins and the limit cycles) are left out: no controller of the report has "
+              "a linear model at the holds.")
+        return
     by_name = {controller_name(c): _gains_of(c, gains) for c in linear}
     estimates, skipped = None, {}
     if include_estimates:
@@ -706,11 +713,8 @@ def _linear_sections(doc, angles, controllers, *, params, gains, runs, include_e
     continuous = _section_margins(doc, angles, linear, params, progress, gains)
     _not_shown(doc, refused)
     step("margins")
-    if linear:
-        write_sampled_section(doc, sampled_margins_study(
-            angles, linear, params, continuous=continuous, gains=by_name, progress=progress))
-    else:
-        doc.h(2, "3b. Sampled-data control: discrete-time margins")
+    write_sampled_section(doc, sampled_margins_study(
+        angles, linear, params, continuous=continuous, gains=by_name, progress=progress))
     _not_shown(doc, refused)
     step("sampled-data margins")
     section_limit_cycles(doc, angles, linear, params=params, gains=gains, runs=runs)
