@@ -2,12 +2,13 @@
 
 * ``--controller FILE.py:OBJ`` (and ``package.module:OBJ``) runs the user's
   :class:`erectctl.Controller` in ``simulate`` (the very numbers of
-  :func:`erectctl.simulate` in-process) and ``linearize``; ``check-gains`` and
-  ``report`` refuse it with the reason; every bad reference (a file that
+  :func:`erectctl.simulate` in-process) and ``linearize``; ``check-gains``
+  refuses it with the reason (``frest`` and ``report``:
+  tests/test_user_controller_reports.py); every bad reference (a file that
   fails to import, a missing file or name, an object that is not a
   Controller) is one line on stderr and status 2, in a fresh process.
 * a controller without a hold state gets the linear analysis' refusal
-  naming ``hold_state``;
+  naming ``hold_state`` (tests/test_user_controller_reports.py);
 * a campaign spec names a user controller by a path relative to the spec;
   the Dask workers (other processes) import it themselves and give the
   rows of the local pool bit for bit;
@@ -126,45 +127,13 @@ def test_linearize_gives_the_margins_of_the_user_loop(ctrl, capsys):
     assert np.count_nonzero(np.abs(poles) < 1e-6) >= 2
 
 
-_NO_HOLD = """
-import erectctl
-
-
-@erectctl.njit
-def drift_law(t, xc, ref, meas, cp, y, dxc):
-    e = ref[0] - meas[0]
-    y[0] = y[1] = cp[0] * e + xc[0]
-    dxc[0] = e + cp[1]          # the state never rests: no hold
-
-
-DRIFT = erectctl.Controller("drift", drift_law, parameters={"kp": 40.0, "bias": 1.0},
-                            measurements=("theta",), states=("z",))
-"""
-
-
-def test_a_controller_without_a_hold_state_is_told_how_to_give_one(tmp_path, capsys):
-    path = tmp_path / "drift.py"
-    path.write_text(_NO_HOLD)
-    status, _out, err = run_cli(["linearize", "--angle", "30", "--controller",
-                                 f"{path}:DRIFT"], capsys)
-    assert status == 1
-    assert "no state at which it holds" in err and "hold_state=" in err
-    from erectctl.analysis.frequency import margins_table
-    with pytest.raises(erectctl.OperatingPointError, match="hold_state="):
-        margins_table([30.0], load_controller(f"{path}:DRIFT"))
-
-
-def test_check_gains_and_report_say_where_they_do_not_apply(capsys, tmp_path):
+def test_check_gains_says_where_it_does_not_apply(capsys):
     status, _out, err = run_cli(["check-gains", "--controller", REF], capsys)
     assert status == 2 and "does not apply" in err and "erectctl linearize" in err
     status, _out, err = run_cli(["check-gains", "--controller", "PID-CC"], capsys)
     assert status == 2 and "does not apply to PID-CC" in err
     status, out, _err = run_cli(["check-gains", "--controller", "RISE-TAS", "--json"], capsys)
     assert status == 0 and json.loads(out)["positive_definite"] is True
-    status, _out, err = run_cli(["report", "--out", str(tmp_path / "rep"), "--controllers",
-                                 f"RISE-TAS,{REF}"], capsys)
-    assert status == 2 and "paper's controllers" in err
-    assert not (tmp_path / "rep").exists()
 
 
 def test_simulate_refuses_paper_options_for_a_user_controller(capsys, tmp_path):
