@@ -328,7 +328,9 @@ def test_margins_of_a_loop_are_consistent(holds, treatment):
             assert gmax <= v["gain_margin"] * (1 + 1e-6)
         else:
             assert gmin >= v["gain_margin"] * (1 - 1e-6)
-        assert 0.0 < v["stability_margin"] <= 1.0 + 1e-6
+        # inf |1 + L| <= 1 as L -> 0; the grid ends at 1e5 rad/s, where the in-motion
+        # differential loop's |1 + L| still reads 1 + 1.04e-5 (it nears 1 from above)
+        assert 0.0 < v["stability_margin"] <= 1.0 + 1e-4
     # both channels perturbed at once tolerate no more than either alone
     # (tests/test_mimo_disk.py; 1e-3: the two pole-refined grids)
     for key, loops in (("mimo", ("u1", "u2")), ("mimo_mode", ("common", "differential"))):

@@ -121,12 +121,13 @@ def test_in_motion_hydraulic_mode_is_the_textbook_one(plant_models):
 
 @pytest.mark.parametrize("controller", [None, "RISE-TAS"])
 def test_at_rest_is_the_model_of_before(controller, monkeypatch):
-    """at_rest is the default; the scaled path with unit factors changes nothing."""
+    """at_rest is the default; the in-motion path at zero speed with unit factors changes
+    nothing (the steady passage at 0 rad/s is the hold)."""
     before = linear_model(THETA, controller)
     rest = linear_model(THETA, controller, treatment="at_rest")
     assert rest.nonsmooth.treatment == "at_rest"
     monkeypatch.setattr(an_linear, "nonsmooth_treatment",
-                        lambda *a, **k: NonSmooth("in_motion", 0.1, 0.1, 1.0, 1.0, 1.0, 1.0))
+                        lambda *a, **k: NonSmooth("in_motion", 0.0, 0.0, 1.0, 1.0, 1.0, 1.0))
     unit = linear_model(THETA, controller, treatment="in_motion")
     for m in (rest, unit):
         for name in "ABCD":
@@ -135,15 +136,18 @@ def test_at_rest_is_the_model_of_before(controller, monkeypatch):
 
 #: Measured (not tuned), RISE-TAS common loop at 30 deg: (PM in motion, disk margin,
 #: GM, PM at rest, disk margin at rest) on the limited charge supply (the default) and on
-#: the unlimited idealisation (the plant before issue 19 part 3, where these were first
-#: measured): the charge node's relief ties the low line more softly than a stiff source.
-RISE_TAS_MARGINS = {"limited": (16.92, 0.288, 0.33, 35.16, 0.631),
-                    "unlimited": (13.99, 0.236, 0.41, 33.03, 0.589)}
+#: the unlimited idealisation.  In motion the model is taken at the steady passage's
+#: pressures: with the limited supply the charge pump is saturated there and the rod
+#: sides (0.091 MPa) are tied to the tank by the anti-cavitation checks; taken at the
+#: hold's pressures (rod sides at P_charge, the charge relief open) the PM read 16.92 deg
+#: (13.99 with the unlimited supply), against 4.74 deg measured on the nonlinear loop.
+RISE_TAS_MARGINS = {"limited": (4.95, 0.084, 0.68, 35.16, 0.631),
+                    "unlimited": (11.74, 0.198, 0.46, 33.03, 0.589)}
 
 
 @pytest.mark.parametrize("supply", sorted(RISE_TAS_MARGINS))
 def test_rise_tas_margins_in_motion_and_at_rest(supply):
-    """Measured (not tuned): PM 16.92 deg in motion against 35.16 deg at rest (13.99
+    """Measured (not tuned): PM 4.95 deg in motion against 35.16 deg at rest (11.74
     against 33.03 with the unlimited charge supply)."""
     pm, disk, gm, pm_rest, disk_rest = RISE_TAS_MARGINS[supply]
     params = Parameters().replace(charge={"supply": supply})
@@ -185,27 +189,58 @@ def test_command_line_names_its_treatment(capsys):
     assert json.loads(capsys.readouterr().out)["treatment"] == "at_rest"
 
 
-LIMITED_IN_MOTION = (
-    "measured: with the limited charge supply the charge circuit is saturated in motion "
-    "(P_c ~ 0.14 MPa, the low line fed from tank through the anti-cavitation checks), while "
-    "the in-motion linear model is linearised at a hold, where the supply is not saturated "
-    "and its relief ties the low line; the estimate departs from that model by up to 2.8 dB "
-    "in the band above 40 rad/s (RISE-TAS, 30 deg, common loop); a linear model of the "
-    "saturated supply in motion is not built")
+def test_in_motion_operating_point_is_the_steady_passage():
+    """The in-motion model's charge state: the supply saturated, the tank making up the rest.
+
+    At the steady passage of 30 deg the piston sides take (A_1Z - A_1F) x_p_dot more
+    than the rod sides return (171 L/min per cylinder at 142 mm/s) and the charge pump
+    gives 81 L/min: its relief shuts, the lines take all of it, the anti-cavitation
+    checks take the rest from tank with the rod sides below P_min.  At the hold the
+    relief passes the whole pump flow and the rod sides sit at P_charge.
+    """
+    from erectctl.analysis.operating import motion_point, operating_point
+    from erectctl.model.dynamics import charge_circuit_flows
+    params = Parameters()
+    cyl, fl = params.cylinder, params.fluid
+    lin = linear_model(THETA, "RISE-TAS", treatment="in_motion")
+    ns, op = lin.nonsmooth, lin.op
+    assert op.states["theta_dot"] == ns.theta_dot
+    assert op.residual < 1e-9 and op.stage == 1
+    pump = params.charge.displacement * params.charge.speed / 60.0
+    lines, cp, relief, tank = charge_circuit_flows(np.array(op.x), params.packed())
+    assert np.allclose(cp, pump)
+    assert np.all(relief < 1e-6 * pump)                      # the charge relief shut
+    assert np.allclose(lines, pump, rtol=1e-6)               # the lines take all of it
+    deficit = (cyl.A1Z - cyl.A1F) * ns.rod_speed
+    assert deficit > 2.0 * pump                               # 171 against 81 L/min
+    assert np.allclose(lines + tank, deficit, rtol=1e-6)      # the tank makes up the rest
+    for k in (1, 2):
+        assert op.states[f"P_F{k}"] < fl.P_min < op.states[f"P_c{k}"] < 0.2 * fl.P_charge
+    assert ns.charge_saturated and "charge supply saturated" in ns.label
+    assert ns.charge["tank"] == pytest.approx(float(tank.max()))
+    # at the hold: relief open, rod sides at the charge pressure
+    hold = operating_point(THETA, params)
+    lines0, _cp, relief0, tank0 = charge_circuit_flows(np.array(hold.x), params.packed())
+    assert np.allclose(relief0, pump) and np.all(np.abs(lines0) < 1e-12 * pump)
+    assert hold.states["P_F1"] == pytest.approx(fl.P_charge)
+    # zero speed is the hold itself
+    assert motion_point(THETA, 0.0, params) is not hold
+    assert np.array_equal(motion_point(THETA, 0.0, params).x, hold.x)
 
 
-@pytest.mark.parametrize("supply", [
-    "unlimited", pytest.param("limited", marks=pytest.mark.xfail(strict=True,
-                                                                   reason=LIMITED_IN_MOTION))])
+@pytest.mark.parametrize("supply", ["unlimited", "limited"])
 def test_motion_estimate_matches_the_in_motion_model(supply):
     """The loop measured in motion (docs/frest.md) is the in-motion model, not the at-rest one.
 
-    Measured, RISE-TAS at 30 deg, common loop, default 10 mV probe, on the
-    unlimited charge supply (the plant where this was measured): from 40 to
-    1000 rad/s (the crossover near 220 rad/s included) the estimate is within
-    0.6 dB and 3.2 deg of the in-motion model; below, the hydraulic mode and
-    the motion along the record (21-39 deg) part them.  With the limited
-    supply it is not (LIMITED_IN_MOTION).
+    Measured, RISE-TAS at 30 deg, common loop, default 10 mV probe: the estimate's phase
+    margin is the in-motion model's within 1.5 deg (limited supply 4.74 against 4.95
+    deg; unlimited 10.41 against 11.74, where the lines next to the crossover agree
+    within 0.2 deg and the estimate's margin is read between the lines at 210 and 274
+    rad/s); from 40 to 1000 rad/s (the crossover near 210 rad/s included) each coherent
+    line is within 1 dB and 5 deg of the in-motion model at 30 deg, or within them of
+    the range that model spans over the record's angles (21-39 deg: the estimate
+    averages a time-varying loop; the limited supply's line at 46 rad/s is 5.1 deg off
+    the 30 deg model, 3.1 deg below the phase it has at 21.4 deg).
     """
     from erectctl.analysis import bode_data, estimate_frequency_response
     params = Parameters().replace(charge={"supply": supply})
@@ -214,11 +249,19 @@ def test_motion_estimate_matches_the_in_motion_model(supply):
     assert est.linear_model.startswith("in motion")
     assert est.linear_margins["phase_margin_deg"] == pytest.approx(
         margins(THETA, "RISE-TAS", params)["loops"]["common"]["phase_margin_deg"], rel=1e-12)
+    assert est.margins["phase_margin_deg"] == pytest.approx(
+        est.linear_margins["phase_margin_deg"], abs=1.5)
     w = est.frequencies
     band = (est.coherence >= 0.9) & (w >= 40.0)
     assert band.sum() >= 8
-    assert np.max(np.abs(est.gain_error_db[band])) < 1.0
-    assert np.max(np.abs(est.phase_error_deg[band])) < 5.0
+    ends = bode_data("RISE-TAS", list(est.angle_range_deg), params, loops=("common",),
+                     omega=w[band]).curves
+    H = np.array([est.linear_response[band]] + [c[0] for c in ends])
+    g, p = 20.0 * np.log10(np.abs(H)), np.degrees(np.angle(H / H[0]))
+    g_est = est.gain_db[band]
+    p_est = est.phase_error_deg[band]                  # against the 30 deg model
+    assert np.all((g_est >= g.min(axis=0) - 1.0) & (g_est <= g.max(axis=0) + 1.0))
+    assert np.all((p_est >= p.min(axis=0) - 5.0) & (p_est <= p.max(axis=0) + 5.0))
     rest = bode_data("RISE-TAS", [30.0], params, loops=("common",), omega=w,
                      treatment="at_rest").curves[0][0]
     rest_db = 20.0 * np.log10(np.abs(est.response[band]) / np.abs(rest[band]))

@@ -43,7 +43,7 @@ from ..controllers.gains import Gains, PIDGains, check_controller
 from ..controllers.nominal import resolve_models
 from ..controllers.protocol import Controller
 from ..errors import OperatingPointError, ParameterError
-from ..model.dynamics import (OUTPUT_NAMES, cylinder_offset,
+from ..model.dynamics import (OUTPUT_NAMES, charge_circuit_flows, cylinder_offset,
                               plant_outputs, plant_rhs)
 from ..model.parameters import Parameters
 from ..model.sensors import N_MEASUREMENTS, true_measurements
@@ -52,7 +52,8 @@ from ..simulation.limits import check_parameters
 from .operating import INPUT_SCALE as _INPUT_SCALE, MEMORY_INDEX as _MEMORY
 from .operating import OUTPUT_SCALE as _OUTPUT_SCALE, REDUCED_INDEX as _REDUCED
 from .operating import REL_STEP as _REL_STEP, STATE_SCALE as _STATE_SCALE
-from .operating import REDUCED_STATE_NAMES, OperatingPoint, operating_point
+from .operating import REDUCED_STATE_NAMES, OperatingPoint, motion_point, operating_point
+from .operating import VELOCITY_INDEX as _VELOCITIES
 from .operating import scaled_state_labels, typical_scales as _scales
 from .nonsmooth import NonSmooth, check_treatment, nonsmooth_treatment
 
@@ -376,6 +377,15 @@ def checked_hold(theta0, controller=None, params=None, nominal=None):
     return op
 
 
+def _charge_state(op):
+    """The charge circuits at the operating point ``op`` (:attr:`NonSmooth.charge`)."""
+    flows = charge_circuit_flows(np.ascontiguousarray(op.x), op.params.packed())
+    return {"lines": float(flows[0].max()), "pump": float(flows[1].max()),
+            "relief": float(flows[2].max()), "tank": float(flows[3].max()),
+            "rod_pressure": min(op.states["P_F1"], op.states["P_F2"]),
+            "charge_pressure": min(op.states["P_c1"], op.states["P_c2"])}
+
+
 def linear_model(theta0, controller=None, params=None, *, gains=None, nominal=None,
                  weights=None, treatment="at_rest"):
     """The :class:`LinearModel` behind :func:`linearize` (same arguments), unnamed.
@@ -398,10 +408,21 @@ def linear_model(theta0, controller=None, params=None, *, gains=None, nominal=No
     params, nominal = resolve_models(op.params, nominal)
     ns = nonsmooth_treatment(treatment, op.theta0, params, nominal=nominal,
                              gains=gains if controller is not None else None)
-    # The hold with the Coulomb amplitudes scaled: the same state, commands
-    # and outputs (no amplitude acts at zero velocity), other slopes.
-    scaled = OperatingPoint(theta0=op.theta0, x=op.x, u=op.u, d=op.d, y=op.y, stage=op.stage,
-                            residual=op.residual, params=ns.scaled_parameters(params))
+    if treatment == "in_motion":
+        # The pressures, charge pressures and commands of the steady passage at
+        # the reference's speed: there the valves sit where the motion puts them
+        # (with the limited supply the charge relief shut and the rod sides fed
+        # from tank), and their slopes are taken there.
+        op = motion_point(op.theta0, ns.theta_dot, params)
+        ns = replace(ns, charge=_charge_state(op))
+    # The Coulomb amplitudes scaled at zero velocity: no amplitude acts there
+    # (the hold stays the equilibrium; in motion the passage's pressures and
+    # commands are kept), and the slopes are those of ``ns``.
+    x = np.array(op.x)
+    x[_VELOCITIES] = 0.0
+    sp = ns.scaled_parameters(params)
+    scaled = OperatingPoint(theta0=op.theta0, x=x, u=op.u, d=op.d, y=plant_outputs(x, sp.packed()),
+                            stage=op.stage, residual=op.residual, params=sp)
     if controller is None:
         lin = plant_linear(scaled)
     else:
@@ -512,12 +533,20 @@ def linearize(theta0: float, controller: str | Controller | None = None,
     constant in sign and their slope is that of the smoothed shape at the
     operating speed, which ``treatment="in_motion"`` takes (about 0; the
     hydraulic mode is then a lightly damped pair near 29 rad/s at 30 deg).
-    The hold stays the equilibrium in every treatment; only the slopes of
-    the velocity-driven Coulomb and sign terms change (the factors of
-    :class:`~erectctl.analysis.nonsmooth.NonSmooth`).  The valves are
-    pressure-driven: every treatment takes their slopes at the hold's
-    pressures (reliefs closed, charge check and shuttle conducting at the
-    charge pressure).
+    The slopes of the velocity-driven Coulomb and sign terms are the
+    factors of :class:`~erectctl.analysis.nonsmooth.NonSmooth`.  The valves
+    are pressure-driven, and each treatment takes their slopes at its
+    operating point's pressures: at rest and excluded the hold's (reliefs
+    closed, charge check and shuttle conducting at the charge pressure); in
+    motion those of the steady passage at the reference's speed
+    (:func:`~erectctl.analysis.operating.motion_point`, its velocities set
+    to 0 and its pump commands kept), where the limited charge supply is
+    saturated at the paper's speeds (at 30 deg the charge relief shut,
+    the charge circuits at 0.17 MPa, the rod sides at 0.09 MPa fed from
+    tank through the anti-cavitation checks).  There the RISE-TAS common
+    loop's phase margin is 4.95 deg; taken at the hold's pressures it
+    would read 16.92 deg, and the loop measured on the nonlinear closed
+    loop reads 4.74 (tests/test_motion.py).
 
     **Controller terms.**
 
@@ -533,7 +562,8 @@ def linearize(theta0: float, controller: str | Controller | None = None,
       linearised (h depends on the held reference only, so each weight is
       an integrator of z2 with gain gamma h_j).  The value of ``weights``
       does not change the model: h is constant, and I absorbs W_hat^T h.
-    * Pump saturation: inactive (the hold needs about 0.1 V of 10 V); the
+    * Pump saturation: inactive (the hold needs about 0.1 V, the passage at
+      30 deg 4.3 V, of 10 V); the
       plant's smooth clip has slope 1 there.
     * RISE integral I: a state, set at the hold so that the sum u1 + u2 of
       the controller's commands equals the plant's.  The thrust allocation

@@ -30,24 +30,36 @@ differences of :func:`~erectctl.model.smoothing.smooth_sign`), never written
 again.  It enters the linear model as a factor on the term's amplitude,
 k = S'(v_op / eps) / S'(0): the Jacobian of (k F_c) S(v / eps) at v = 0 is
 k F_c S'(0) / eps = F_c S'(v_op / eps) / eps, the slope at the operating
-speed, while the hold (where S(0) = 0, so no amplitude acts) stays the
-equilibrium.  The state, the pressures and the controller state of the
-model are the hold's: "in motion" changes the slopes of the velocity-driven
-non-smooth terms, not the operating point of the smooth ones (whose
-dependence on the speed, e.g. the chamber volumes, is the hold's).
+speed, while the state (where every velocity is set to 0, so no amplitude
+acts) keeps its balance.
 
-The valves (charge checks, shuttle, reliefs, anti-cavitation checks) are
-driven by pressures, not velocities: every treatment takes their slopes at
-the hold's pressures (the reliefs closed, slope ~0; the rod sides at the
-charge pressure, where the charge check and shuttle conduct).  The ideal
-Eq. 15 valve (``fluid.circuit = "ideal"``) switches with the rod velocity;
-its in-motion treatment is not modelled (ParameterError).
+The valves (charge checks, shuttle, reliefs, anti-cavitation checks, the
+charge relief) are driven by pressures, not velocities, and each treatment
+takes their slopes at its operating point's pressures.  At rest and
+excluded these are the hold's (the reliefs closed, slope ~0; the rod sides
+at the charge pressure, where the charge check and shuttle conduct, the
+charge relief passing the charge pump's flow).  In motion they are those of
+the steady passage at the reference's speed
+(:func:`erectctl.analysis.operating.motion_point`): the pumps then move the
+displaced flows, and the charge circuit must replace (A_Z - A_F) x_p_dot.
+With the limited supply at the paper's speeds that exceeds the charge pump
+(81 L/min against about 170 L/min per cylinder at 30 deg): the charge relief
+shuts, the charge pressure falls to about 0.17 MPa and the rod sides to
+about 0.09 MPa, fed from tank through the anti-cavitation checks, whose
+slope (G_makeup = 2e-7 m^3/(s Pa), 20 times the charge check's) then ties
+the low line.  The in-motion linear model takes the state of the passage
+with its velocities set to 0 (stage positions, pressures, charge
+pressures), its pump commands, and the Coulomb slopes of the factors (:attr:`NonSmooth.charge` says where the
+charge circuit is).  The ideal Eq. 15 valve (``fluid.circuit = "ideal"``)
+switches with the rod velocity; its in-motion treatment is not modelled
+(ParameterError).
 
 Layer: analysis.  Imports the model and controllers layers.
 """
 
 import math
-from dataclasses import dataclass, replace
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
 
 from ..controllers.gains import Gains
 from ..controllers.protocol import Controller
@@ -124,6 +136,17 @@ class NonSmooth:
         Factor on A_f (plant and nominal model), on F_c1 and F_c2 (plant and
         nominal model) and on beta: the slope at the operating point over the
         slope at rest [-] (1 at rest, 0 excluded).
+    charge : dict
+        In motion, the charge circuits at the steady passage
+        (:func:`erectctl.analysis.operating.motion_point`), the larger value
+        of the two cylinders: ``pump`` (the charge pump's flow), ``lines``
+        (what the lines take from the charge circuit), ``relief`` (the
+        charge relief's flow to tank), ``tank`` (what the anti-cavitation
+        checks take from the tank) [m^3/s], ``rod_pressure`` (the lower rod
+        side) and ``charge_pressure`` (the lower charge circuit) [Pa];
+        empty at rest and excluded (the hold's: relief passing the pump's
+        flow, rod sides at P_charge).  ``pump`` is 0 with the unlimited
+        supply (charge.supply = "unlimited"), which has no pump.
     """
 
     treatment: str
@@ -133,6 +156,30 @@ class NonSmooth:
     load_factor: float
     seal_factor: float
     sign_factor: float
+    charge: Mapping[str, float] = field(default_factory=dict)
+
+    @property
+    def charge_saturated(self) -> bool:
+        """True in motion when the charge relief passes under 1 % of the charge pump's flow:
+        the lines take the whole charge flow and the tank makes up the rest."""
+        c = self.charge
+        return bool(c) and c["pump"] > 0.0 and c["relief"] < 0.01 * c["pump"]
+
+    def _charge_text(self):
+        c = self.charge
+        if not c:
+            return ""
+        lpm = 6e4
+        state = (f"rod sides {1e-6 * c['rod_pressure']:.3g} MPa, charge circuits "
+                 f"{1e-6 * c['charge_pressure']:.3g} MPa")
+        if c["pump"] == 0.0:
+            return (f"; unlimited charge supply: the lines take {lpm * c['lines']:.3g} L/min "
+                    f"from it, {state}")
+        if self.charge_saturated:
+            return (f"; charge supply saturated: the lines take all {lpm * c['pump']:.3g} L/min "
+                    f"of the charge pump and {lpm * c['tank']:.3g} L/min from tank, {state}")
+        return (f"; charge relief passing {lpm * c['relief']:.3g} of the charge pump's "
+                f"{lpm * c['pump']:.3g} L/min, {state}")
 
     @property
     def label(self) -> str:
@@ -143,7 +190,8 @@ class NonSmooth:
             return "excluded (Coulomb frictions and sign term removed)"
         return (f"in motion (case-1 reference at {self.theta_dot:.4g} rad/s, rods "
                 f"{1e3 * self.rod_speed:.4g} mm/s: Coulomb slopes x{self.seal_factor:.3g} "
-                f"seal, x{self.load_factor:.3g} load, sign term x{self.sign_factor:.3g})")
+                f"seal, x{self.load_factor:.3g} load, sign term x{self.sign_factor:.3g}"
+                f"{self._charge_text()})")
 
     def as_dict(self) -> dict[str, object]:
         """JSON-safe fields and the label."""
@@ -151,7 +199,8 @@ class NonSmooth:
                 "theta_dot": self.theta_dot, "rod_speed": self.rod_speed,
                 "t_pass": None if math.isnan(self.t_pass) else self.t_pass,
                 "load_factor": self.load_factor, "seal_factor": self.seal_factor,
-                "sign_factor": self.sign_factor}
+                "sign_factor": self.sign_factor, "charge": dict(self.charge),
+                "charge_saturated": self.charge_saturated}
 
     def scaled_parameters(self, params: Parameters) -> Parameters:
         """``params`` with the Coulomb amplitudes times their factors (itself at rest)."""

@@ -1,7 +1,9 @@
-"""Holds of the plant: the load at rest at an erection angle.
+"""Holds of the plant: the load at rest at an erection angle, or passing it in steady motion.
 
 :func:`operating_point` finds the static hold of the plant at an erection
-angle with :func:`control.find_operating_point` (:class:`OperatingPoint`).
+angle with :func:`control.find_operating_point` (:class:`OperatingPoint`);
+:func:`motion_point` the same balance with the load passing the angle at a
+constant erection rate (the operating point of the in-motion linear models).
 The typical magnitudes of every signal at a hold, which set the
 finite-difference steps and the scaling of the linear models, are defined
 here.
@@ -29,7 +31,8 @@ from ..model.dynamics import (INPUT_NAMES, N_STATES, OUTPUT_NAMES, STATE_NAMES,
 from ..model.kinematics import cylinder_extension, lever_arm
 from ..model.parameters import Parameters, resolve_parameters
 
-__all__ = ["OperatingPoint", "NamedVector", "operating_point", "REDUCED_STATE_NAMES",
+__all__ = ["OperatingPoint", "NamedVector", "operating_point", "motion_point",
+           "REDUCED_STATE_NAMES", "VELOCITY_INDEX",
            "DEFAULT_ANGLES_DEG", "STATE_SCALE", "INPUT_SCALE", "OUTPUT_SCALE", "REL_STEP",
            "REDUCED_INDEX", "MEMORY_INDEX", "typical_scales", "scaled_state_labels"]
 
@@ -243,6 +246,8 @@ _offset = getattr(cylinder_offset, "py_func", cylinder_offset)
 #: States fixed at a hold: theta, all velocities, twists and memories.
 _HOLD_FIXED = [0, 1, 2, 3, 4, 5] + [_offset(k) + j for k in (0, 1)
                                     for j in (1, 4, 5, 6, 7)]
+#: The velocity states (erection rate, twist rates, sleeve rates): zero at a hold.
+VELOCITY_INDEX = np.array([1, 3, 5] + [_offset(k) + 1 for k in (0, 1)])
 #: The charge pressures: solved with their rates (P_charge where the lines draw
 #: nothing from the charge circuits; below it where a valve tail does).
 _HOLD_CHARGE = [getattr(charge_offset, "py_func", charge_offset)(k) for k in (0, 1)]
@@ -322,6 +327,30 @@ def _rate_scales(x, params):
         scale[o + 4:o + 8] = col.v0_min / col.tau_v0
         scale[charge_offset(k)] = fl.beta_e * q1v / params.charge.volume
     return scale
+
+
+def _solve_balance(x0, u0, params):
+    """The balance of :func:`operating_point` from the guess (x0, u0): (x, u1 u2, message).
+
+    :func:`control.find_operating_point` on :func:`erectctl.plant` with d = 0:
+    the states of ``_HOLD_FIXED`` (angle, velocities, twists, memories) kept
+    at their values in ``x0``, the derivatives ``_HOLD_DERIVS`` set to zero by
+    the stage positions, pressures, charge pressures and u1, u2.
+    """
+    free_scale = np.concatenate([typical_scales([STATE_NAMES[i] for i in _HOLD_FREE],
+                                                STATE_SCALE), [0.1, 0.1]])
+    sys = plant_block(params)
+    with warnings.catch_warnings():
+        # find_operating_point counts the (unconstrained) outputs as
+        # constraints when the output indices are left at their default.
+        warnings.filterwarnings("ignore", message="number of constraints",
+                                category=UserWarning)
+        sol = control.find_operating_point(
+            sys, x0, np.array([u0[0], u0[1], 0.0]), ix=_HOLD_FIXED, iu=[2],
+            idx=_HOLD_DERIVS, return_result=True, root_method="hybr",
+            root_kwargs={"options": {"diag": 1.0 / free_scale, "xtol": 1e-13}})
+    return (np.array(sol.states, dtype=float), np.array(sol.inputs, dtype=float)[:2],
+            sol.result.message)
 
 
 def _check_angle(theta0):
@@ -417,23 +446,9 @@ def operating_point(theta0: float, params: Parameters | None = None) -> "Operati
             f"{np.max(np.abs(u0)):.3f} V, beyond the pump limit pump.u_max = {pump.u_max} V")
 
     p = params.packed()
-    free_scale = np.concatenate([typical_scales([STATE_NAMES[i] for i in _HOLD_FREE],
-                                                STATE_SCALE), [0.1, 0.1]])
-    sys = plant_block(params)
-    with warnings.catch_warnings():
-        # find_operating_point counts the (unconstrained) outputs as
-        # constraints when the output indices are left at their default.
-        warnings.filterwarnings("ignore", message="number of constraints",
-                                category=UserWarning)
-        sol = control.find_operating_point(
-            sys, x0, np.array([u0[0], u0[1], 0.0]), ix=_HOLD_FIXED, iu=[2],
-            idx=_HOLD_DERIVS, return_result=True, root_method="hybr",
-            root_kwargs={"options": {"diag": 1.0 / free_scale, "xtol": 1e-13}})
-    x = np.array(sol.states, dtype=float)
-    u = np.array(sol.inputs, dtype=float)
+    x, u, message = _solve_balance(x0, u0, params)
     if not (np.all(np.isfinite(x)) and np.all(np.isfinite(u))):
-        raise OperatingPointError(f"no hold found at theta0 = {deg:.3f} deg "
-                                  f"({sol.result.message})")
+        raise OperatingPointError(f"no hold found at theta0 = {deg:.3f} deg ({message})")
     dx = plant_rhs(0.0, x, u[0], u[1], 0.0, p)
     residual = float(np.max(np.abs(dx) / _rate_scales(x, params)))
     if not residual < 1e-9 or x[0] != theta0:
@@ -441,7 +456,7 @@ def operating_point(theta0: float, params: Parameters | None = None) -> "Operati
             f"no hold found at theta0 = {deg:.3f} deg: the best point leaves a scaled "
             f"state derivative of {residual:.3g} (largest in "
             f"{STATE_NAMES[int(np.argmax(np.abs(dx) / _rate_scales(x, params)))]}; "
-            f"{sol.result.message})")
+            f"{message})")
     for k in range(2):
         o = cylinder_offset(k)
         if x[o + 2] >= fl.P_relief:
@@ -456,3 +471,123 @@ def operating_point(theta0: float, params: Parameters | None = None) -> "Operati
     stage = 2 if x[cylinder_offset(0)] > params.cylinder.stroke1 else 1
     return OperatingPoint(theta0=theta0, x=x, u=u[:2], d=0.0, y=y, stage=stage,
                           residual=residual, params=params)
+
+
+#: Derivatives that a steady passage sets to zero: those solved for and the
+#: twist-2 acceleration (checked, as at a hold).
+_MOTION_ROWS = _HOLD_DERIVS + [5]
+
+
+def _starved_guess(x, params):
+    """``x`` with the low lines and charge circuits of a saturated charge supply.
+
+    The guess from which :func:`motion_point` starts when the charge pump
+    cannot replace what the lines draw: each rod side just below the tank
+    pressure (P_min - eps_p / 20, where its anti-cavitation check conducts)
+    and each charge circuit a tenth of the way from P_min to P_charge.
+    """
+    fl = params.fluid
+    x = x.copy()
+    for k in range(2):
+        o = cylinder_offset(k)
+        x[o + 3] = fl.P_min - fl.eps_p / 20.0
+        x[charge_offset(k)] = fl.P_min + 0.1 * (fl.P_charge - fl.P_min)
+    return x
+
+
+def motion_point(theta0: float, theta_dot: float,
+                 params: Parameters | None = None) -> "OperatingPoint":
+    """The plant passing erection angle ``theta0`` in steady motion at ``theta_dot``.
+
+    The balance of :func:`operating_point` with the load moving: theta =
+    theta0 and the erection rate theta_dot held, no twist, each moving stage
+    at its rod's speed (below the stage change the first stages move with
+    the rods and the second stages stay seated; above it the reverse), the
+    impact-speed memories zero (no stop is struck); the erection and twist
+    accelerations, the sleeve accelerations, the four pressure rates and the
+    two charge-pressure rates are zero.  The stage positions, the pressures,
+    the charge pressures and the pump commands u1, u2 that do this are found
+    by :func:`control.find_operating_point` as at a hold.  What moving
+    changes is the flow balance: the pumps deliver the displaced flows, the
+    Coulomb frictions act at full amplitude, and the charge circuit must
+    replace what the piston sides take beyond what the rod sides return
+    ((A_Z - A_F) x_p_dot).  When that exceeds the charge pump's flow the
+    charge relief closes, the charge pressure falls and the rest comes from
+    the tank through the anti-cavitation checks, with the rod sides below
+    P_min (the limited supply at the paper's speeds; read it with
+    :func:`erectctl.model.dynamics.charge_circuit_flows`).
+
+    Parameters
+    ----------
+    theta0 : float
+        Erection angle [rad], in (0, pi/2).
+    theta_dot : float
+        Erection rate [rad/s], finite; 0 gives :func:`operating_point`.
+    params : Parameters, optional
+        Physical parameters (default :class:`erectctl.Parameters`).
+
+    Returns
+    -------
+    OperatingPoint
+        ``x`` has the erection rate and the sleeve rates of the passage;
+        ``residual`` is the largest of the zeroed derivatives, each divided by
+        the typical rate of its state (the position rows are the velocities,
+        and the memories relax towards the speeds; neither is an equilibrium).
+
+    Raises
+    ------
+    OperatingPointError
+        As :func:`operating_point` for the angle and the hold; if the
+        passage needs a pump command at the pump limit or a piston pressure
+        at the relief pressure; if no balance is found whose scaled residual
+        is below 1e-9 (from the hold's pressures or from a saturated charge
+        supply's, :func:`_starved_guess`).
+    """
+    theta_dot = float(theta_dot)
+    if not math.isfinite(theta_dot):
+        raise OperatingPointError(f"theta_dot = {theta_dot!r} rad/s is not finite")
+    hold = operating_point(theta0, params)
+    if theta_dot == 0.0:
+        return hold
+    params, theta0 = hold.params, hold.theta0
+    fl, pump = params.fluid, params.pump
+    deg = math.degrees(theta0)
+    tau = float(lever_arm(theta0, params.mechanism.geometry)[0])
+    x0 = np.array(hold.x)
+    x0[1] = theta_dot
+    for k in range(2):
+        x0[cylinder_offset(k) + 1] = tau * theta_dot if hold.stage == 1 else 0.0
+    gain = pump.D_p * pump.k_w / 60.0
+    area = params.cylinder.A1Z if hold.stage == 1 else params.cylinder.A2Z
+    u0 = np.array(hold.u) + area * tau * theta_dot / gain
+    p = params.packed()
+    scales = _rate_scales(x0, params)[_MOTION_ROWS]
+    best = None
+    for guess in (x0, _starved_guess(x0, params)):
+        x, u, message = _solve_balance(guess, u0, params)
+        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(u))):
+            continue
+        dx = plant_rhs(0.0, x, u[0], u[1], 0.0, p)
+        residual = float(np.max(np.abs(dx[_MOTION_ROWS]) / scales))
+        if best is None or residual < best[0]:
+            best = (residual, x, u, message)
+        if residual < 1e-9:
+            break
+    if best is None or not best[0] < 1e-9:
+        raise OperatingPointError(
+            f"no steady passage found at theta0 = {deg:.3f} deg, theta_dot = "
+            f"{theta_dot:.4g} rad/s" + ("" if best is None else
+                                        f": the best point leaves a scaled derivative of "
+                                        f"{best[0]:.3g} ({best[3]})"))
+    residual, x, u, _message = best
+    if np.max(x[[cylinder_offset(k) + 2 for k in (0, 1)]]) >= fl.P_relief:
+        raise OperatingPointError(
+            f"no steady passage at theta0 = {deg:.3f} deg, theta_dot = {theta_dot:.4g} rad/s: "
+            f"a piston side reaches the relief pressure {fl.P_relief * 1e-6:.3f} MPa")
+    if np.max(np.abs(u)) >= pump.u_max - 5.0 * pump.eps_u:
+        raise OperatingPointError(
+            f"no steady passage at theta0 = {deg:.3f} deg, theta_dot = {theta_dot:.4g} rad/s: "
+            f"the pump command {np.max(np.abs(u)):.3f} V reaches the pump limit "
+            f"pump.u_max = {pump.u_max} V")
+    return OperatingPoint(theta0=theta0, x=x, u=u, d=0.0, y=plant_outputs(x, p),
+                          stage=hold.stage, residual=residual, params=params)
