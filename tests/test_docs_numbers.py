@@ -127,6 +127,30 @@ def _nonsmooth_quantities():
         "textbook sqrt(K_h / M_eq) [rad/s]": textbook,
         "RISE-NN-TAS common-loop PM, at rest over in motion [-]": _pm_ratio("RISE-NN-TAS"),
         "RISE-TAS common-loop PM, at rest over in motion [-]": _pm_ratio("RISE-TAS"),
+        **_passage_quantities(ns),
+    }
+
+
+def _passage_quantities(ns):
+    """The charge circuits at the steady passage of 30 deg (the in-motion operating point)."""
+    p = Parameters()
+    lpm = 6e4
+    c = ns.charge
+    unlimited = Parameters().replace(charge={"supply": "unlimited"})
+    v = _common(an.margins(THETA, "RISE-TAS", unlimited))
+    return {
+        "charge flow the passage needs, (A_1Z - A_1F) x_p_dot [L/min]":
+            lpm * (p.cylinder.A1Z - p.cylinder.A1F) * ns.rod_speed,
+        "the charge pump's flow [L/min]": lpm * c["pump"],
+        "what the lines take from the charge circuit at the passage [L/min]": lpm * c["lines"],
+        "the charge relief's flow there [L/min]": lpm * c["relief"],
+        "make-up from tank through the anti-cavitation checks there [L/min]": lpm * c["tank"],
+        "rod-side pressure at the passage [MPa]": 1e-6 * c["rod_pressure"],
+        "charge pressure at the passage [MPa]": 1e-6 * c["charge_pressure"],
+        "pump commands at the passage [V]": float(
+            linear_model(THETA, None, treatment="in_motion").op.u.min()),
+        "RISE-TAS common-loop PM in motion, unlimited supply [deg]": v["phase_margin_deg"],
+        "its disk margin [-]": v["disk_margin"],
     }
 
 

@@ -91,8 +91,8 @@ def test_in_motion_jacobian_is_that_of_the_plant_at_a_moving_state(plant_models)
 def test_in_motion_hydraulic_mode_is_the_textbook_one(plant_models):
     """A lightly damped pair at w_h = sqrt(K_h / M_eq), piston sides only.
 
-    The charge check and the shuttle (G = 1e-8 m^3/(s Pa)) hold each rod side
-    at the charge pressure, so only the piston sides are springs:
+    At the steady passage the anti-cavitation checks (G_makeup = 2e-7 m^3/(s Pa)) tie
+    each rod side to the tank, so only the piston sides are springs:
     K_h = sum_k beta_e A_1Z^2 / V_Zk on the rods, M_eq = J / tau^2 + 2 m_stage.
     """
     params = Parameters()
@@ -113,8 +113,8 @@ def test_in_motion_hydraulic_mode_is_the_textbook_one(plant_models):
 
     pair = near(plant_models["in_motion"].A)
     assert pair.size == 2 and np.all(pair.imag != 0.0)
-    assert abs(pair[0]) == pytest.approx(w_h, rel=0.01)       # 29.42 rad/s
-    assert -pair[0].real / abs(pair[0]) < 0.05                 # zeta 0.027
+    assert abs(pair[0]) == pytest.approx(w_h, rel=0.01)       # 29.44 rad/s
+    assert -pair[0].real / abs(pair[0]) < 0.05                 # zeta 0.022
     # at rest the seal friction (156 b_v) makes the hydraulic mode real
     assert np.all(near(plant_models["at_rest"].A).imag == 0.0)
 
