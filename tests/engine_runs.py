@@ -30,21 +30,26 @@ def _smc():
 
 def judge(kind, case):
     """{"deviation": {engine: Deviation as a dict}, "t_end": {engine or "reference": t},
-    "error": {engine: the exception a run raised}}."""
+    "error": {engine: the exception a run raised}, "failed": {engine: the messages of
+    the fatal integration_failed warnings of a run that stopped early}}."""
     import erectctl
     from erectctl.simulation import ENGINES, deviation, reference_solution
     ctrl = _smc() if kind == "SMC-sync" else kind
     ref = reference_solution(ctrl, case)
     out = {"deviation": {}, "t_end": {"reference": float(ref.t[-1])}}
-    out["error"] = {}
+    out["error"], out["failed"] = {}, {}
     for engine in ENGINES:
         try:
             run = erectctl.simulate(ctrl, case, engine=engine)
         except Exception as exc:            # recorded: the test names it
             out["error"][engine] = f"{type(exc).__name__}: {exc}"
             continue
-        out["deviation"][engine] = dataclasses.asdict(deviation(run, ref))
         out["t_end"][engine] = float(run.t[-1])
+        failed = [w.message for w in run.warnings if w.kind == "integration_failed"]
+        if failed:                          # a run that stopped early: no deviation
+            out["failed"][engine] = failed
+            continue
+        out["deviation"][engine] = dataclasses.asdict(deviation(run, ref))
     return out
 
 

@@ -108,18 +108,17 @@ def judged(request):
     for kind, case in RUNS:
         one = data[f"{kind}/{case}"]
         out[kind, case] = ({e: _deviation(d) for e, d in one["deviation"].items()},
-                           one["t_end"], one["error"])
+                           one["t_end"], one["error"], one["failed"])
     return out
 
 
-#: The control engine on RISE-NN-TAS case 2, which diverges on both engines and in the
-#: reference (tracking lost, the low-side pressure driven below zero): scipy's Radau
-#: forms a finite-difference Jacobian that overflows and stops with "array must not
-#: contain infs or NaNs" where the compiled engine records the run as not ok.
-CONTROL_DIVERGED = pytest.mark.xfail(strict=True, reason=(
-    "measured on the limited charge supply: the python-control engine (Radau) stops "
-    "with a non-finite Jacobian on the diverging RISE-NN-TAS case-2 run, which the "
-    "compiled engine completes and reports as tracking lost"))
+#: The run that diverges on both engines and in the reference (tracking lost, the
+#: low-side pressure driven towards zero): scipy's Radau forms a finite-difference
+#: Jacobian of non-finite derivatives and stops; the control engine then returns the
+#: samples it reached with a fatal ``integration_failed`` warning, as the compiled
+#: engine does when its integrator gives up (test_a_diverging_run_fails_on_the_control
+#: _engine_as_on_the_compiled_one).
+DIVERGING = ("RISE-NN-TAS", 2)
 
 
 #: The compiled engine at its default rtol 1e-6 on the sliding-mode controller, case 1.
@@ -137,10 +136,10 @@ SERIES_APART = pytest.mark.xfail(strict=True, reason=(
 
 
 def _engine_params():
-    marks = {("RISE-NN-TAS", 2, "control"): CONTROL_DIVERGED,
-             ("SMC-sync", 1, "compiled"): COMPILED_SMC}
+    marks = {("SMC-sync", 1, "compiled"): COMPILED_SMC}
     return [pytest.param(kind, case, engine, marks=marks.get((kind, case, engine), ()))
-            for kind, case in RUNS for engine in ENGINES]
+            for kind, case in RUNS for engine in ENGINES
+            if (kind, case, engine) != DIVERGING + ("control",)]
 
 
 def _series_params():
@@ -154,8 +153,9 @@ def _series_params():
 def test_engine_is_within_two_percent_of_the_reference(judged, kind, case, engine):
     """Tracking and sync M_e of each engine at its defaults within 2 % of the
     reference's, on every whole run; mu and sigma as well."""
-    devs, t_end, errors = judged[kind, case]
+    devs, t_end, errors, failed = judged[kind, case]
     assert engine not in errors, errors[engine]
+    assert engine not in failed, failed[engine]
     dev = devs[engine]
     assert t_end[engine] == t_end["reference"]        # the whole run, to the end
     for name in ("tracking", "sync"):
@@ -176,15 +176,79 @@ def test_error_series_follow_the_reference(judged, kind, case):
     sync), the compiled engine at its default rtol 1e-6 does not (13 % and 74 %,
     benchmarks/bench_solvers.py; its M_e, mu and sigma are within 1 %), so for that
     run only the control engine's series are checked."""
-    devs, _, errors = judged[kind, case]
+    devs, _, _errors, _failed = judged[kind, case]
     engines = ("control",) if kind == "SMC-sync" else ENGINES
-    if (kind, case) == ("RISE-NN-TAS", 2):
-        engines = ("compiled",)                # CONTROL_DIVERGED
+    if (kind, case) == DIVERGING:
+        engines = ("compiled",)                # the control engine's run fails
     bound = 0.05 if kind == "SMC-sync" else BOUND
     for engine in engines:
         dev = devs[engine]
         assert dev.tracking.signal < bound, (engine, dev.tracking)
         assert dev.sync.signal < bound, (engine, dev.sync)
+
+
+@pytest.mark.slow
+def test_a_diverging_run_fails_on_the_control_engine_as_on_the_compiled_one(judged):
+    """RISE-NN-TAS case 2 on the control engine: a result, not a raw scipy error.
+
+    The run diverges (the reference and the compiled engine lose the tracking);
+    scipy's Radau stops on its Jacobian, and the control engine returns what it
+    reached, not ok, with a fatal integration_failed warning naming the run, the
+    time and the cause."""
+    _devs, t_end, errors, _failed = judged[DIVERGING]
+    assert "control" not in errors, errors["control"]
+    failed = judged_failures(judged)[DIVERGING]["control"]
+    assert len(failed) == 1 and "the integrator stopped at t = " in failed[0]
+    assert "Radau raised ValueError" in failed[0] and "RISE-NN-TAS, case 2" in failed[0]
+    assert t_end["control"] < t_end["reference"]
+    assert "compiled" not in judged_failures(judged)[DIVERGING]
+
+
+def judged_failures(judged):
+    """(kind, case) -> {engine: the messages of its fatal integration_failed warnings}."""
+    return {key: value[3] for key, value in judged.items()}
+
+
+def _fake_solver_error(monkeypatch, *, at, again=False):
+    """control.input_output_response that raises as scipy's Radau does at ``at`` s (and on
+    the run before that time too, with ``again``), after one evaluation there."""
+    from erectctl._lazy import control
+    real = control.input_output_response
+    calls = []
+
+    def fake(sys, T, U, x0, **kwargs):
+        calls.append(float(T[-1]))
+        if len(calls) == 1 or again:
+            sys._rhs(at, np.asarray(x0, dtype=float), np.zeros(sys.ninputs))
+            raise ValueError("array must not contain infs or NaNs")
+        return real(sys, T, U, x0, **kwargs)
+
+    monkeypatch.setattr(control, "input_output_response", fake)
+    return calls
+
+
+def test_a_solver_that_raises_ends_the_run_as_a_failed_result(monkeypatch):
+    """What scipy raises inside the control engine becomes the failure of the run."""
+    calls = _fake_solver_error(monkeypatch, at=0.06)
+    res = erectctl.simulate("PID-CC", 1, engine="control", t_final=0.1)
+    assert not res.ok
+    fail = [w for w in res.warnings if w.kind == "integration_failed"]
+    assert len(fail) == 1 and fail[0].fatal and fail[0].time == 0.06
+    text = fail[0].message
+    assert text.startswith("the integrator stopped at t = 0.060 s: Radau raised ValueError: "
+                           "array must not contain infs or NaNs")
+    assert "(Radau, PID-CC, case 1)" in text
+    # the samples before the failure, run again to there
+    assert calls[0] == pytest.approx(0.1) and calls[1] < 0.06
+    assert res.t[-1] == calls[1] and np.all(np.isfinite(res.signals["theta"]))
+    assert res.summary()["ok"] is False
+
+
+def test_a_solver_that_raises_twice_is_a_clear_error(monkeypatch):
+    _fake_solver_error(monkeypatch, at=0.06, again=True)
+    with pytest.raises(RuntimeError, match=r"control engine stopped at t = 0\.06 s: Radau "
+                       r"raised ValueError.*\(Radau, PID-CC, case 1\).*raised again"):
+        erectctl.simulate("PID-CC", 1, engine="control", t_final=0.1)
 
 
 def test_reference_is_converged():

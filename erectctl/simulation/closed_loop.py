@@ -12,6 +12,7 @@ Layer: simulation.  Imports the model, controllers and blocks layers.
 """
 
 import time
+import warnings
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -354,25 +355,114 @@ def solver_options(sys: "control.InputOutputSystem", controller: Controller | No
     return {"solve_ivp_method": method, "solve_ivp_kwargs": {"rtol": rtol, "atol": atol}}
 
 
+class _RhsRecord:
+    """What the solver asked of a system's right-hand side: the count, the last time and
+    the first time it was non-finite [s] (None while it stayed finite)."""
+
+    def __init__(self):
+        self.calls = 0
+        self.last_t = 0.0
+        self.first_nonfinite = None
+
+
 def _count_rhs_calls(sys):
-    """Count the right-hand-side evaluations of ``sys``: a one-element list, updated.
+    """Record the right-hand-side evaluations of ``sys`` (:class:`_RhsRecord`).
 
     :func:`control.input_output_response` reports no evaluation count, and
     python-control offers no hook for one.  This wraps the system's
     ``_rhs``, python-control's (private) function of ``(t, x, u)`` that
     scipy's solver calls, on this freshly built instance only (no other
-    system is touched).  It is the one use of a python-control internal in
-    the package; a python-control without ``_rhs`` raises AttributeError here.
+    system is touched); besides the count it keeps the time of the last call
+    and of the first non-finite derivative, which say where a solver that
+    raises stopped.  It is the one use of a python-control internal in the
+    package; a python-control without ``_rhs`` raises AttributeError here.
     """
-    calls = [0]
+    record = _RhsRecord()
     base_rhs = sys._rhs
 
     def counted_rhs(tt, x, u):
-        calls[0] += 1
-        return base_rhs(tt, x, u)
+        record.calls += 1
+        record.last_t = float(tt)
+        dx = base_rhs(tt, x, u)
+        if record.first_nonfinite is None and not np.all(np.isfinite(dx)):
+            record.first_nonfinite = float(tt)
+        return dx
 
     sys._rhs = counted_rhs
-    return calls
+    return record
+
+
+#: What scipy's solvers raise when the run has left the model's domain (a
+#: finite-difference Jacobian of non-finite derivatives cannot be factored).
+_SOLVER_ERRORS = (ValueError, ArithmeticError, np.linalg.LinAlgError)
+
+
+class _JacobianOverflow:
+    """Context in which scipy's finite-difference Jacobian (num_jac) overflow warnings are
+    noted (``seen``) for the failure message, and every other warning is passed on."""
+
+    def __init__(self):
+        self.seen = False
+        self._context = warnings.catch_warnings(record=True)
+        self._caught = []
+
+    def __enter__(self):
+        self._caught = self._context.__enter__()
+        warnings.simplefilter("always")
+        return self
+
+    def __exit__(self, *exc):
+        self._context.__exit__(*exc)
+        for w in self._caught:
+            if (issubclass(w.category, RuntimeWarning) and "overflow" in str(w.message)
+                    and "scipy" in w.filename and "_ivp" in w.filename):
+                self.seen = True
+            else:
+                warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+        return False
+
+
+def _control_response(sys, t, x0, options, record, what):
+    """:func:`control.input_output_response` of ``sys`` on ``t``; (response, failure).
+
+    A solver that reports failure gives (its partial response, (time, message)).
+    A solver that *raises* (scipy's Radau on a diverging run: "array must not
+    contain infs or NaNs" from the LU of its Jacobian) is run again on the
+    samples before the time of its last evaluation, and the failure names the
+    run, that time, the error and, if the derivatives had turned non-finite,
+    when; if even that shorter run raises, a RuntimeError says the same.
+    """
+    guard = _JacobianOverflow()
+    try:
+        with guard:
+            resp = control.input_output_response(sys, t, 0, x0, ignore_errors=True, **options)
+    except _SOLVER_ERRORS as err:
+        when = record.last_t
+        cause = f"{options['solve_ivp_method']} raised {type(err).__name__}: {err}"
+        if guard.seen:
+            cause += "; scipy's finite-difference Jacobian (num_jac) had overflowed"
+        if record.first_nonfinite is not None:
+            cause += (f"; the derivatives were non-finite from t = "
+                      f"{record.first_nonfinite:.6g} s on (the run left the model's domain)")
+        message = f"{cause} ({what})"
+        keep = t[t < when]
+        if keep.size < 2:
+            raise RuntimeError(f"the control engine stopped at t = {when:.6g} s: "
+                               f"{message}") from err
+        try:
+            with _JacobianOverflow():
+                resp = control.input_output_response(sys, keep, 0, x0, ignore_errors=True,
+                                                     **options)
+        except _SOLVER_ERRORS as again:
+            raise RuntimeError(f"the control engine stopped at t = {when:.6g} s: {message}; "
+                               f"the run to {keep[-1]:.6g} s raised again") from again
+        return resp, (when, message)
+    if resp.success:
+        return resp, None
+    reached = np.asarray(resp.time, dtype=float)
+    note = "; scipy's finite-difference Jacobian (num_jac) had overflowed" if guard.seen else ""
+    return resp, (float(reached[-1]) if reached.size else 0.0,
+                  f"{resp.message}{note} ({what})")
 
 
 def _simulate_control(controller, case, params, nominal, gains, centres, t_final, rtol, dt,
@@ -382,24 +472,21 @@ def _simulate_control(controller, case, params, nominal, gains, centres, t_final
     sys = closed_loop(ctrl, case, params=params, nominal=nominal, disturbance_on=disturbance)
     x0 = closed_loop_initial_state(sys, params, ctrl)
     t = _grid(traj, t_final, dt)
-    calls = _count_rhs_calls(sys)
+    record = _count_rhs_calls(sys)
     start = time.perf_counter()
-    resp = control.input_output_response(
-        sys, t, 0, x0, ignore_errors=True,
-        **solver_options(sys, ctrl, method=solver, rtol=rtol))
+    resp, failure = _control_response(sys, t, x0, solver_options(sys, ctrl, method=solver,
+                                                                  rtol=rtol),
+                                      record, f"{solver}, {ctrl.name}, case {case}")
     wall = time.perf_counter() - start
-    failure = None
-    if not resp.success:
+    if failure is not None:
         t = np.asarray(resp.time, dtype=float)
-        failure = (float(t[-1]) if t.size else 0.0,
-                   f"{resp.message} ({solver}, {ctrl.name}, case {case})")
     signals = {name: np.asarray(resp.outputs[i], dtype=float)
                for i, name in enumerate(resp.output_labels)}
     for name in RESULT_SIGNALS:
         if name != "tracking_error" and name not in signals:
             signals[name] = np.zeros_like(t)
     return make_result(kind=ctrl.name, case=case, engine="control", t=t, signals=signals,
-                       wall=wall, n_rhs=calls[0], t_end=traj.duration,
+                       wall=wall, n_rhs=record.calls, t_end=traj.duration,
                        states=np.asarray(resp.states).T, state_names=resp.state_labels,
                        params=params, theta_end=traj.spec.theta_end, failure=failure)
 
