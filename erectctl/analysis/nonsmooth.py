@@ -50,9 +50,9 @@ slope (G_makeup = 2e-7 m^3/(s Pa), 20 times the charge check's) then ties
 the low line.  The in-motion linear model takes the state of the passage
 with its velocities set to 0 (stage positions, pressures, charge
 pressures), its pump commands, and the Coulomb slopes of the factors
-(:attr:`NonSmooth.charge` says where the charge circuit is).  The ideal Eq. 15 valve (``fluid.circuit = "ideal"``)
-switches with the rod velocity; its in-motion treatment is not modelled
-(ParameterError).
+(:attr:`NonSmooth.charge` says where the charge circuit is).  The ideal
+Eq. 15 valve (``fluid.circuit = "ideal"``) switches with the rod velocity;
+its in-motion treatment is not modelled (ParameterError).
 
 Layer: analysis.  Imports the model and controllers layers.
 """
