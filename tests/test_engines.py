@@ -200,6 +200,7 @@ def test_a_diverging_run_fails_on_the_control_engine_as_on_the_compiled_one(judg
     failed = judged_failures(judged)[DIVERGING]["control"]
     assert len(failed) == 1 and "the integrator stopped at t = " in failed[0]
     assert "Radau raised ValueError" in failed[0] and "RISE-NN-TAS, case 2" in failed[0]
+    assert "the derivatives were non-finite from t = " in failed[0]      # measured 20.83 s
     assert t_end["control"] < t_end["reference"]
     assert "compiled" not in judged_failures(judged)[DIVERGING]
 

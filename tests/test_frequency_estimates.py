@@ -108,6 +108,45 @@ def test_a_motion_estimate_quotes_the_models_variation_along_the_record():
     assert "outside that range" in reason and "unexplained" in reason
 
 
+def test_a_motion_line_beyond_the_models_range_says_what_the_smaller_probe_shows():
+    """Outside the range of the frozen-time models: amplitude dependence if a smaller
+    probe reads otherwise, else the return difference at which the probe reaches u."""
+    gain = np.where(W == 31.0, 3.0, 0.0)
+    est = _estimate(gain_db=gain, motion=True, angle_range=(21.4, 39.1))
+    g31 = float(est.gain_db[W == 31.0][0])
+    base = {"frequency": 31.0, "angles": (21.4, 39.1), "gain_db": (-20.0, -19.0),
+            "phase_deg": (-100.0, -120.0), "return_difference_db": 62.3}
+    same = dict(base, small_probe={"amplitude": 2e-3, "gain_db": g31 + 0.1})
+    (reason,) = fe.agreement(est, variation=same).reasons
+    assert "unexplained" not in reason and "not amplitude dependence" in reason
+    assert "with a 2 mV probe the line reads" in reason and "|1 + L| of the model is 62.3 dB" \
+        in reason and "62 dB below the injection" in reason
+    other = dict(base, small_probe={"amplitude": 2e-3, "gain_db": g31 + 5.0})
+    (reason,) = fe.agreement(est, variation=other).reasons
+    assert "amplitude dependence, a relay or a valve" in reason
+
+
+def test_the_study_runs_the_smaller_probe_only_where_the_models_do_not_explain(monkeypatch):
+    calls = []
+    gain = np.where(W == 31.0, 60.0, 0.0)       # 70 dB: above the real models (~47 dB)
+
+    def fake(name, *, angle, loop, motion, amplitude, coherence_min, params, gains):
+        calls.append((loop, motion, amplitude))
+        return dataclasses.replace(_estimate(loop=loop, motion=motion, controller=name,
+                                             gain_db=gain if motion else 0.0,
+                                             angle_range=(29.0, 31.0)), amplitude=amplitude)
+
+    monkeypatch.setattr(fe, "estimate_frequency_response", fake)
+    study = fe.frequency_estimates_study(("RISE-TAS",), None, gains={"RISE-TAS": None},
+                                         loops=("common",))
+    small = [c for c in calls if c[2] != fe.FREST_AMPLITUDE]
+    assert small == [("common", True, pytest.approx(fe.SMALL_PROBE * fe.FREST_AMPLITUDE))]
+    v = study.variation[("RISE-TAS", "common", True)]
+    assert v["small_probe"]["amplitude"] == pytest.approx(2e-3)
+    (reason,) = study.agreements[("RISE-TAS", "common", True)].reasons
+    assert "not amplitude dependence" in reason
+
+
 def test_the_study_estimates_each_loop_and_setting_once(monkeypatch):
     calls = []
 

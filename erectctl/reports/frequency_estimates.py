@@ -32,7 +32,7 @@ from .format import format_number as _g
 __all__ = ["FrequencyEstimates", "Agreement", "frequency_estimates_study", "agreement",
            "validation_statement", "overlay_estimates", "write_estimates_section",
            "FREST_ANGLE", "FREST_LOOPS", "FREST_AMPLITUDE", "VALIDATED", "BAND", "TOLERANCE",
-           "COHERENCE_MIN", "SETTINGS"]
+           "COHERENCE_MIN", "SETTINGS", "SMALL_PROBE"]
 
 #: Erection angle of the estimates [deg] (the hold, and the angle the
 #: reference passes in motion).
@@ -114,7 +114,11 @@ class FrequencyEstimates:
         (controller, loop, True) -> the in-motion model's response at the
         worst line at the least and largest angle of the record,
         ``{"frequency": w, "angles": (lo, hi), "gain_db": (.., ..),
-        "phase_deg": (.., ..)}`` (how much the loop varies along the record).
+        "phase_deg": (.., ..), "return_difference_db": |1 + L| of the model
+        at w [dB]}`` (how much the loop varies along the record); where the
+        estimate lies outside that range, also ``"small_probe"``: the
+        ``amplitude`` [V] and ``gain_db`` at w of a second estimate with
+        :data:`SMALL_PROBE` times the probe (amplitude dependence or not).
     wall_s : float
         Time of the study [s].
     """
@@ -182,7 +186,8 @@ def _reasons(est, *, band, tolerance, coherence_min, variation):
         g_est = est.gain_db[inside][k]
         if not min(g0, g1, gc) - tolerance[0] <= g_est <= max(g0, g1, gc) + tolerance[0]:
             text += (f"; the estimate's {g_est:.2f} dB lies outside that range, so the "
-                     f"variation alone does not explain this line (unexplained here)")
+                     f"variation of the frozen-time model alone does not explain this line")
+            text += _beyond_variation(est, variation, tolerance, gc, k, inside)
     elif ratio > 0.1:
         text += (f"the rods reach {est.rod_speed_peak:.3g} m/s = {ratio:.2f} eps_v, where "
                  f"the smoothed Coulomb friction (a relay of width eps_v) leaves its slope "
@@ -192,6 +197,29 @@ def _reasons(est, *, band, tolerance, coherence_min, variation):
                  f"({est.drift:.2g} rad over the record)")
     out.append(text)
     return tuple(out)
+
+
+def _beyond_variation(est, variation, tolerance, g_model, k, inside):
+    """Why a motion line lies outside the range of the frozen-time models, from the numbers
+    of the smaller probe (``variation["small_probe"]``) and the model's |1 + L|."""
+    probe = variation.get("small_probe")
+    if probe is None:
+        return " (unexplained here)"
+    g_est, w = est.gain_db[inside][k], variation["frequency"]
+    g_small = probe["gain_db"]
+    amp = f"{1e3 * probe['amplitude']:.3g} mV"
+    if abs(g_small - g_est) > tolerance[0]:
+        return (f"; with a {amp} probe the line reads {g_small:.2f} dB against "
+                f"{g_est:.2f} dB at {1e3 * est.amplitude:.3g} mV: amplitude dependence, "
+                f"a relay or a valve switching within the probe's reach")
+    rd = variation["return_difference_db"]
+    return (f"; it is not amplitude dependence (with a {amp} probe the line reads "
+            f"{g_small:.2f} dB), and the model is taken at the passage's own operating "
+            f"point (pressures and charge state of the steady motion); at {w:g} rad/s "
+            f"|1 + L| of the model is {rd:.1f} dB, so the probe reaches the plant input "
+            f"{rd:.0f} dB below the injection (model {g_model:.2f} dB), and at that level "
+            f"the estimate reads the motion along the record, which a frozen-time model "
+            f"leaves out: the linear model cannot be checked there by this estimate")
 
 
 def _lines(n):
@@ -241,15 +269,28 @@ def agreement(est, *, band=BAND, tolerance=TOLERANCE, coherence_min=COHERENCE_MI
                      reasons=reasons)
 
 
-def _variation(name, est, w, params, gains):
-    """The in-motion model at the record's least and largest angle, at line ``w``."""
+def _variation(name, est, w, params, gains, small=None):
+    """The in-motion model at the record's least and largest angle, at line ``w``; its
+    |1 + L| there at the record's centre [dB]; and, given ``small`` (an estimate with a
+    smaller probe), that estimate's gain at ``w`` [dB]."""
     lo, hi = est.angle_range_deg
     curves = bode_data(name, [lo, hi], params, loops=(est.loop,), omega=np.array([w]),
                        gains=gains, treatment="in_motion").curves
     H = [c[0][0] for c in curves]
-    return {"frequency": float(w), "angles": (float(lo), float(hi)),
-            "gain_db": tuple(float(20.0 * np.log10(abs(h))) for h in H),
-            "phase_deg": tuple(float(np.degrees(np.angle(h))) for h in H)}
+    line = int(np.argmin(np.abs(est.frequencies - w)))
+    out = {"frequency": float(w), "angles": (float(lo), float(hi)),
+           "gain_db": tuple(float(20.0 * np.log10(abs(h))) for h in H),
+           "phase_deg": tuple(float(np.degrees(np.angle(h))) for h in H),
+           "return_difference_db": float(20.0 * np.log10(abs(1.0 + est.linear_response[line])))}
+    if small is not None:
+        out["small_probe"] = {"amplitude": float(small.amplitude),
+                              "gain_db": float(small.gain_db[line])}
+    return out
+
+
+#: The smaller probe of a motion estimate that the frozen-time models do not explain,
+#: as a fraction of the study's amplitude [-] (2 mV at the default 10 mV).
+SMALL_PROBE = 0.2
 
 
 #: Dense grid of the figures' model lines [rad/s].
@@ -298,6 +339,14 @@ def frequency_estimates_study(controllers, params, *, gains, angle_deg=FREST_ANG
                 if motion and not first.agrees and math.isfinite(first.worst_frequency):
                     variation[key] = _variation(name, est, first.worst_frequency, params, g)
                     first = agreement(est, variation=variation[key])
+                    if "(unexplained here)" in " ".join(first.reasons):
+                        small = estimate_frequency_response(
+                            name, angle=math.radians(angle_deg), loop=loop, motion=motion,
+                            amplitude=SMALL_PROBE * amplitude, coherence_min=COHERENCE_MIN,
+                            params=params, gains=g)
+                        variation[key] = _variation(name, est, first.worst_frequency,
+                                                    params, g, small=small)
+                        first = agreement(est, variation=variation[key])
                 agreements[key] = first
                 if progress is not None:
                     where = "in motion" if motion else "at the hold"
