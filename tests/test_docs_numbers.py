@@ -19,7 +19,7 @@ from erectctl import analysis as an
 from erectctl.analysis.linear import linear_model
 from erectctl.model.kinematics import lever_arm
 from erectctl.model.sensors import Sensors
-from helpers import REPO
+from helpers import REPO, load_module
 
 DOCS = (REPO / "docs" / "model.md", REPO / "docs" / "frest.md")
 THETA = math.radians(30.0)
@@ -31,7 +31,8 @@ def _tables():
     for doc in DOCS:
         for name, body in _BLOCK.findall(doc.read_text(encoding="utf-8")):
             assert name not in out, f"checked table {name} twice"
-            lines = [ln for ln in body.strip().splitlines() if ln.startswith("|")]
+            lines = [ln.strip() for ln in body.strip().splitlines()
+                     if ln.lstrip().startswith("|")]
             out[name] = [[c.strip() for c in ln.strip("|").split("|")] for ln in lines[2:]]
     return out
 
@@ -183,9 +184,45 @@ def _check_frest(rows):
             assert _agrees(text, float(value)), (controller, setting, peak, text, value)
 
 
+def _pair(cell):
+    return tuple(c.strip() for c in cell.split("/"))
+
+
+def _check_charge_supply(rows):
+    """docs/model.md Section 4: the eight paper runs on the unlimited and limited supplies,
+    measured as benchmarks/charge_supply.py measures them."""
+    import erectctl
+    from erectctl.model import dynamics as dyn
+    bench = load_module("benchmarks/charge_supply.py", "bench_charge_supply")
+    limited = Parameters()
+    supplies = (limited.replace(charge={"supply": "unlimited"}), limited)
+    assert len(rows) == 8
+    for case, label, tracking, sync, motion, stage, makeup, pressures in rows:
+        name = label.split(" ")[0]
+        got = {"tracking": [], "sync": [], "motion": [], "stage": []}
+        for params in supplies:
+            r = erectctl.simulate(name, case=int(case), params=params)
+            m, st = bench.peaks(r, params)
+            got["tracking"].append(r.tracking.Me)
+            got["sync"].append(r.sync.Me)
+            got["motion"].append(m)
+            got["stage"].append(st)
+        for key, cell in (("tracking", tracking), ("sync", sync), ("motion", motion),
+                          ("stage", stage)):
+            for text, value in zip(_pair(cell), got[key]):
+                assert _agrees(text, value), (case, name, key, text, value)
+        mk = bench.charge_flows(r, limited, makeup=True).max() * bench.LPM
+        X = np.asarray(r.states)
+        low = X[:, [dyn.cylinder_offset(k) + j for k in (0, 1) for j in (2, 3)]].min()
+        pc = X[:, [dyn.charge_offset(0), dyn.charge_offset(1)]].min()
+        assert _agrees(makeup, mk), (case, name, makeup, mk)
+        for text, value in zip(_pair(pressures), (low * 1e-6, pc * 1e-6)):
+            assert _agrees(text, value), (case, name, "pressures", text, value)
+
+
 CHECKS = {"margins-30deg": _check_margins, "sampled-30deg": _check_sampled,
           "rate-filter-30deg": _check_rate_filter, "frest-30deg": _check_frest,
-          "nonsmooth-30deg": _check_nonsmooth}
+          "nonsmooth-30deg": _check_nonsmooth, "charge-supply": _check_charge_supply}
 
 
 def test_every_checked_table_is_known():
@@ -193,8 +230,8 @@ def test_every_checked_table_is_known():
 
 
 #: Tables whose check runs full closed-loop simulations (seven frequency
-#: response estimates, two compiled runs each).
-SLOW = {"frest-30deg"}
+#: response estimates, two compiled runs each; sixteen whole paper runs).
+SLOW = {"frest-30deg", "charge-supply"}
 
 
 @pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in SLOW else n

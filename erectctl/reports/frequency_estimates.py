@@ -217,7 +217,8 @@ def _beyond_variation(est, variation, tolerance, g_model, k, inside):
             f"{g_small:.2f} dB), and the model is taken at the passage's own operating "
             f"point (pressures and charge state of the steady motion); at {w:g} rad/s "
             f"|1 + L| of the model is {rd:.1f} dB, so the probe reaches the plant input "
-            f"{rd:.0f} dB below the injection (model {g_model:.2f} dB), and at that level "
+            f"{rd:.0f} dB below the injection (the model's |L| there {g_model:.2f} dB), and "
+            f"at that level "
             f"the estimate reads the motion along the record, which a frozen-time model "
             f"leaves out: the linear model cannot be checked there by this estimate")
 
