@@ -167,8 +167,22 @@ def render_table(data):
                      f"{_pct(d['tracking']['Me'])} | {_pct(d['sync']['Me'])} | "
                      f"{_pct(d['sync']['signal'])} |")
     lines.append("")
-    lines.append(f"Measured by `{data['command']}` ({data['machine']}).")
+    plant = data.get("plant", "an unrecorded plant")
+    text = f"Measured by `{data['command']}` ({data['machine']}) on {plant}."
+    if plant != plant_description():
+        text += (f" **Not the current plant** ({plant_description()}): the numbers describe "
+                 f"that model; re-measure with `python benchmarks/bench_solvers.py --write` "
+                 f"(about 25 min on an idle 2-core machine).")
+    lines.append(text)
     return "\n".join(lines)
+
+
+def plant_description():
+    """The plant the table is measured on, as solvers.json records it: the number of
+    states and the charge supply of the default :class:`erectctl.Parameters`."""
+    from erectctl.model.dynamics import N_STATES
+    return (f"the {N_STATES}-state plant with charge.supply = "
+            f"{erectctl.Parameters().charge.supply!r}")
 
 
 def readme_block(text):
@@ -238,6 +252,7 @@ def main(argv=None):
     rows, refs = table(runs, args.methods, args.rtols)
     if args.write:
         data = {"command": "python benchmarks/bench_solvers.py " + " ".join(argv or sys.argv[1:]),
+                "plant": plant_description(),
                 "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} "
                            f"cores, load {os.getloadavg()[0]:.1f}",
                 "references": refs, "rows": rows}

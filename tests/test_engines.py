@@ -481,6 +481,10 @@ def test_readme_solver_table_is_the_measured_one():
     data = json.loads((REPO / "benchmarks" / "solvers.json").read_text(encoding="utf-8"))
     text = (REPO / "README.md").read_text(encoding="utf-8")
     assert bench.readme_block(text) == bench.render_table(data)
+    # the table names the plant it was measured on, and says so when that is not this one
+    assert data["plant"] in bench.readme_block(text)
+    if data["plant"] != bench.plant_description():
+        assert "**Not the current plant** (" + bench.plant_description() in text
     rtol = f"{CONTROL_RTOL:.0e}".replace("e-0", "e-")                # 1e-6
     assert f"**{CONTROL_METHOD}**" in text and f"**rtol {rtol}**" in text
 
