@@ -365,7 +365,8 @@ def _section_bode(doc, angles, controllers, params, gains, estimates):
         doc.figure(f"bode_{_slug(name)}", fig,
                    f"{name}: loop transfer functions L at the common and differential "
                    f"loops, by hold angle; model in_motion (the Coulomb and sign slopes at "
-                   f"the case-1 reference's speed at each angle).{marked}")
+                   f"the case-1 reference's speed at each angle, the valves at the "
+                   f"pressures of that steady passage).{marked}")
 
 
 def _gains_of(name, gains):
@@ -444,7 +445,10 @@ def _section_margins(doc, angles, controllers, params, progress, gains):
           "closed loop.  Model: the linear model's treatment of the Coulomb frictions "
           "and the RISE sign term (docs/model.md, Section 14): *in_motion* (the default) "
           "takes their slopes at the speed the case-1 reference has at the angle, the "
-          "loop during the erection (rods at 80-260 mm/s, the friction slopes about 0); "
+          "loop during the erection (rods at 80-260 mm/s, the friction slopes about 0), "
+          "and the valves' slopes at the pressures of that steady passage, where the "
+          "limited charge supply is saturated at the reference's speeds (the anti-cavitation "
+          "checks feed the rod sides from tank); "
           "*at_rest* at zero velocity, where the smoothed seal friction acts as a damper "
           "of 156 times the viscous one -- the model of a creeping load, and optimistic "
           "for the erection.")
