@@ -89,9 +89,11 @@ UNLIMITED = erectctl.Parameters().replace(charge={"supply": "unlimited"})
 LIMITED_CYCLE = (
     "measured, case 2: with the limited charge supply the run still shows the cycle "
     "(1.473 Hz, 0.153 deg) but the describing function finds no stable cycle: its "
-    "in-motion linear model is taken at a hold, where the charge supply is not "
-    "saturated, while in motion it is (P_c ~ 0.14 MPa, the low line fed from tank); "
-    "the same departure as the frequency estimate's (tests/test_motion.py)")
+    "linear part is taken at a hold, where the charge supply is not saturated, while "
+    "in motion it is (P_c ~ 0.17 MPa, the low line fed from tank); taking the linear "
+    "part at the steady passage instead (treatment in_motion at the run's 0.065 rad/s, "
+    "as the margins are) finds no cycle on either supply, the unlimited supply's "
+    "1.479 Hz prediction included, so that is not the fix either")
 
 
 @pytest.mark.slow

@@ -244,8 +244,8 @@ def test_limit_cycle_section_without_runs_gives_the_predictions(tmp_path):
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason=(
     "measured, case 2: with the limited charge supply the run still shows RFC-TAS's "
-    "1.47 Hz cycle but the describing function finds no stable cycle (its in-motion "
-    "linear model is taken at a hold, where the charge supply is not saturated): the "
+    "1.47 Hz cycle but the describing function finds no stable cycle (its "
+    "linear part is taken at a hold, where the charge supply is not saturated): the "
     "verdict has no prediction to quote (tests/test_describing.py, LIMITED_CYCLE)"))
 def test_limit_cycle_verdict_for_rfc_tas_is_computed():
     """Section 3c on the full runs: the verdict quotes the prediction against the run."""
