@@ -462,8 +462,10 @@ def margins(theta0: float, controller: str | Controller, params: Parameters | No
         ``disk_phase_margin_deg`` [deg] and ``open_loop_unstable_poles``;
         ``mimo`` and ``mimo_mode``: the multiloop disk margins of
         :func:`mimo_disk_margin`, u1 and u2 perturbed together and u_c and
-        u_d perturbed together; ``u_hold`` and ``u_ctrl_at_hold``: the plant's hold
-        commands and the controller's output there [V].
+        u_d perturbed together; ``u_hold`` and ``u_ctrl_at_hold``: the plant's
+        commands at the model's operating point (the hold; in motion the steady
+        passage, :func:`~erectctl.analysis.operating.motion_point`) and the
+        controller's output there [V].
 
     Notes
     -----
