@@ -553,7 +553,8 @@ def hold_summary(angle_deg, controller=None, params=None, *, gains=None,
     dict
         ``angle_deg``; ``controller``; ``treatment`` and ``model`` (as in
         :func:`margins`); ``hold`` (u1, u2 [V], pressures [Pa],
-        stage); ``poles`` ([re, im] pairs [1/s], the eigenvalues of
+        stage of the model's operating point: the hold, in motion the steady
+        passage at the reference's speed); ``poles`` ([re, im] pairs [1/s], the eigenvalues of
         :func:`erectctl.analysis.linearize`'s model); ``zeros`` ([re, im]
         pairs) and ``zeros_of`` (which map: the plant's (u1, u2) -> (theta,
         sync_error), or the loop's (u1, u2) -> (u1_ctrl, u2_ctrl), with the
