@@ -266,3 +266,20 @@ def test_motion_estimate_matches_the_in_motion_model(supply):
                      treatment="at_rest").curves[0][0]
     rest_db = 20.0 * np.log10(np.abs(est.response[band]) / np.abs(rest[band]))
     assert np.max(np.abs(rest_db)) > 3.0
+
+
+def test_the_steady_passage_is_the_state_the_run_passes_through():
+    """The in-motion operating point against the compiled case-1 run as its reference
+    passes 30 deg (RISE-TAS, disturbance on): rod sides, charge circuits, piston sides
+    and pump commands within 1 % (measured at most 0.07 %, 0.04 %, 0.78 % (P_Z2: the
+    run's twist shares the thrust a little otherwise) and 0.33 %); the hold's rod sides
+    (P_charge) are eleven times the run's."""
+    import erectctl
+    lin = linear_model(THETA, "RISE-TAS", treatment="in_motion")
+    op, t_pass = lin.op, lin.nonsmooth.t_pass
+    run = erectctl.simulate("RISE-TAS", 1, t_final=t_pass, dt=t_pass / 1000)
+    x = dict(zip(run.state_names, np.asarray(run.states)[-1]))
+    for name in ("P_F1", "P_F2", "P_c1", "P_c2", "P_Z1", "P_Z2"):
+        assert op.states[name] == pytest.approx(x[name], rel=0.01), name
+    assert op.u == pytest.approx([run.signals["u1"][-1], run.signals["u2"][-1]], rel=0.01)
+    assert Parameters().fluid.P_charge > 10.0 * x["P_F1"]
