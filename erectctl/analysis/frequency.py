@@ -462,8 +462,10 @@ def margins(theta0: float, controller: str | Controller, params: Parameters | No
         ``disk_phase_margin_deg`` [deg] and ``open_loop_unstable_poles``;
         ``mimo`` and ``mimo_mode``: the multiloop disk margins of
         :func:`mimo_disk_margin`, u1 and u2 perturbed together and u_c and
-        u_d perturbed together; ``u_hold`` and ``u_ctrl_at_hold``: the plant's hold
-        commands and the controller's output there [V].
+        u_d perturbed together; ``u_hold`` and ``u_ctrl_at_hold``: the plant's
+        commands at the model's operating point (the hold; in motion the steady
+        passage, :func:`~erectctl.analysis.operating.motion_point`) and the
+        controller's output there [V].
 
     Notes
     -----
@@ -551,7 +553,8 @@ def hold_summary(angle_deg, controller=None, params=None, *, gains=None,
     dict
         ``angle_deg``; ``controller``; ``treatment`` and ``model`` (as in
         :func:`margins`); ``hold`` (u1, u2 [V], pressures [Pa],
-        stage); ``poles`` ([re, im] pairs [1/s], the eigenvalues of
+        stage of the model's operating point: the hold, in motion the steady
+        passage at the reference's speed); ``poles`` ([re, im] pairs [1/s], the eigenvalues of
         :func:`erectctl.analysis.linearize`'s model); ``zeros`` ([re, im]
         pairs) and ``zeros_of`` (which map: the plant's (u1, u2) -> (theta,
         sync_error), or the loop's (u1, u2) -> (u1_ctrl, u2_ctrl), with the
