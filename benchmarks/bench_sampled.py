@@ -3,6 +3,7 @@
 Run from the repository root::
 
     python benchmarks/bench_sampled.py [--rtol-ref 1e-10] [--repeat 3] [--spread 1e-8,1e-12]
+        [--rtol 1e-6,1e-2] [--no-where]
 
 For RISE-TAS and PID-CC in case 1, in one process with a warm cache (each
 run is done once first, to compile):
@@ -12,10 +13,11 @@ run is done once first, to compile):
    ``erectctl.realistic_sensors()`` and a computation delay of T/2, of the
    same sampled run at 500 Hz and 2 kHz, and of the reference: the 1 kHz
    sampled run at ``--rtol-ref`` (the same sensors and seed, so the same
-   noise sequence).  Printed: wall (best of ``--repeat``), RHS, the ratio of
-   each to the continuous run, tracking and sync M_e and, for the 1 kHz run,
-   their relative difference to the reference (the accuracy bound of
-   issue 18: 1 %);
+   noise sequence).  The sampled runs are repeated at each rtol of
+   ``--rtol`` (CVODE, the compiled engine's integrator).  Printed: wall
+   (best of ``--repeat``), RHS, the ratio of each to the continuous run,
+   tracking and sync M_e and, for the 1 kHz runs, their relative
+   difference to the reference (the accuracy bound of issue 18: 1 %);
 2. where the evaluations go: CVODE's counters of the 1 kHz run with
    realistic sensors and tau = T/2, with tau = 0, and with ideal sensors,
    per sample (steps, RHS evaluations, error test failures, LU set-ups,
@@ -57,13 +59,15 @@ def _sampled(rate_hz, *, delay_fraction=0.5, ideal=False):
 
 
 def _cost_table(args):
-    print(f"{'law':9s} {'run':22s} {'wall [s]':>9s} {'RHS':>9s} {'wall/cont':>9s} "
+    print(f"{'law':9s} {'run':32s} {'wall [s]':>9s} {'RHS':>9s} {'wall/cont':>9s} "
           f"{'RHS/cont':>9s} {'track Me':>10s} {'sync Me':>10s} {'d track':>8s} "
           f"{'d sync':>8s}")
     import erectctl
     for law in LAWS:
         runs = [("continuous", {}, args.repeat)]
-        runs += [(f"sampled {r:g} Hz", _sampled(r), args.repeat) for r in RATES_HZ]
+        for rtol in args.rtol:
+            runs += [(f"rtol {rtol:g} {r:g} Hz", dict(_sampled(r), rtol=rtol), args.repeat)
+                     for r in RATES_HZ]
         runs.append((f"ref 1 kHz rtol {args.rtol_ref:g}",
                      dict(_sampled(1000.0), rtol=args.rtol_ref), 1))
         for _name, kw, _rep in runs:                      # compile, warm the cache
@@ -72,10 +76,10 @@ def _cost_table(args):
         wall0, res0 = out["continuous"]
         _, ref = out[runs[-1][0]]
         for name, (wall, res) in out.items():
-            line = (f"{law:9s} {name:22s} {wall:9.3f} {res.n_rhs:9d} {wall / wall0:9.2f} "
+            line = (f"{law:9s} {name:32s} {wall:9.3f} {res.n_rhs:9d} {wall / wall0:9.2f} "
                     f"{res.n_rhs / res0.n_rhs:9.2f} {res.tracking.Me:10.5f} "
                     f"{res.sync.Me:10.5f}")
-            if name == "sampled 1000 Hz":
+            if name.endswith(" 1000 Hz"):
                 dt = abs(res.tracking.Me / ref.tracking.Me - 1.0)
                 ds = abs(res.sync.Me / ref.sync.Me - 1.0)
                 line += f" {100 * dt:7.3f}% {100 * ds:7.3f}%"
@@ -131,21 +135,35 @@ def _spread_table(rtols, rtol_ref):
               f"{100 * (max(tr) / min(tr) - 1):9.2f}% {100 * (max(sy) / min(sy) - 1):9.2f}%")
 
 
+def _rtols(ap, option, text):
+    """The comma-separated positive rtols of ``option`` (an argparse error otherwise)."""
+    try:
+        rtols = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        rtols = []
+    if not rtols or not all(math.isfinite(r) and r > 0 for r in rtols):
+        ap.error(f"{option} must list positive rtols, got {text!r}")
+    return rtols
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rtol-ref", type=float, default=1e-10)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--spread", default="",
                     help="comma-separated rtols of extra 1 kHz references (module notes, 3)")
+    ap.add_argument("--rtol", default="1e-6",
+                    help="comma-separated rtols of the sampled runs")
+    ap.add_argument("--no-where", action="store_true",
+                    help="leave out the table of CVODE's counters (module notes, 2)")
     args = ap.parse_args(argv)
     sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))   # this tree
+    args.rtol = _rtols(ap, "--rtol", args.rtol)
     _cost_table(args)
-    _where_table()
+    if not args.no_where:
+        _where_table()
     if args.spread:
-        rtols = [float(v) for v in args.spread.split(",") if v.strip()]
-        if not all(math.isfinite(r) and r > 0 for r in rtols):
-            ap.error(f"--spread must list positive rtols, got {args.spread!r}")
-        _spread_table(rtols, args.rtol_ref)
+        _spread_table(_rtols(ap, "--spread", args.spread), args.rtol_ref)
 
 
 if __name__ == "__main__":
