@@ -32,7 +32,7 @@ from erectctl.campaign.executors import make_executor
 from erectctl.campaign.sampling import sample_values
 from erectctl.controllers.gainfile import GainSet
 from erectctl.tune import load_tune_spec
-from erectctl.tune.evaluate import (design_campaign, design_chunks, design_gains, run_design,
+from erectctl.tune.evaluate import (design_chunks, design_gains, run_design, trial_campaign,
                                     warm_up)
 
 SPECS = ("tunes/rise_tas.toml", "tunes/rise_nn_tas.toml", "tunes/pid_cc.toml")
@@ -50,7 +50,7 @@ def _children_cpu():
 
 def _trial(spec, executor, values):
     """(wall [s], CPU of the worker processes [s], rows) of one trial at the paper's gains."""
-    campaign = design_campaign(spec.campaign, design_gains(spec, _paper_design(spec)))
+    campaign = trial_campaign(spec, design_gains(spec, _paper_design(spec)))
     cpu0 = _children_cpu()
     start = time.perf_counter()
     rows = run_design(campaign, design_chunks(campaign, values), executor)

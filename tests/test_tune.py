@@ -134,6 +134,10 @@ def test_summary_has_the_issue_layout(local):
         assert set(v["tracking"]) == set(v["sync"]) == {"p50", "p95", "max"}
         assert v["tracking"]["p50"] <= v["tracking"]["p95"] <= v["tracking"]["max"]
         assert len(v["nominal"]) == 1
+        # every held-out run that did not pass failed a named check, and no more of them
+        failed = 1.0 - v["yield"]
+        assert all(0.0 < share <= failed + 1e-12 for share in v["failed_checks"].values())
+        assert (max(v["failed_checks"].values(), default=0.0) > 0.0) == (failed > 0.0)
     # held-out: other samples than the study's (seed 5, not 4), and the paper's gains differ
     assert s["validation"]["tracking"] != s["paper_gains_validation"]["tracking"]
 
@@ -379,3 +383,45 @@ def test_one_writer_per_folder(spec_file, tmp_path, capsys):
         err = capsys.readouterr().err
         assert status == 2 and err.count("\n") == 1 and "another tune" in err
     assert not (out / "study.db").exists()
+
+
+def test_the_trials_run_at_search_rtol_and_the_validation_at_the_default(tmp_path):
+    """tune.search_rtol reaches every run of a trial (its objective is the largest M_e of
+    simulate at that rtol, not at the default) and no validation run (the held-out and
+    nominal M_e are simulate's at the compiled engine's default rtol)."""
+    from erectctl import simulate
+    from erectctl.campaign.sampling import sample_parameters, sample_values
+    from erectctl.controllers.nominal import nominal_parameters
+    from erectctl.simulation.closed_loop import COMPILED_RTOL
+    from erectctl.tune.validate import held_out_campaign
+    text = (SPEC.replace("startup_trials = 3", "search_rtol = 1e-2")
+            .replace("trials = 5", "trials = 2").replace('tracking_Me = "p95"',
+                                                         'tracking_Me = "max"'))
+    res = run(text, out=tmp_path, workers=1, progress=False, report=False)
+    spec = load_tune_spec(text)
+    assert spec.search_rtol == res.summary["tune"]["search_rtol"] == 1e-2
+    assert res.summary["validation"]["rtol"] == COMPILED_RTOL == 1e-6
+    base = spec.campaign.base
+    names = spec.campaign.parameter_names
+
+    def largest(gains, values, **kwargs):
+        return max(simulate("RISE-TAS", 1, t_final=2.0, gains=gains,
+                            params=sample_parameters(base, names, v),
+                            nominal=nominal_parameters(base), **kwargs).tracking.Me
+                   for v in values)
+
+    values = sample_values(spec.campaign)
+    ran = [t for t in complete_trials(open_study(tmp_path)) if "runs" in t.user_attrs]
+    assert ran, "a trial that passed Lambda should have run"
+    for t in ran:
+        gains = design_gains(spec, t.params)
+        searched = largest(gains, values, rtol=1e-2)
+        assert t.user_attrs["objectives"][0] == searched
+        assert searched != largest(gains, values)           # the tolerance shows
+    best = design_gains(spec, res.summary["best"]["gains"])
+    held = sample_values(held_out_campaign(spec))
+    assert res.summary["validation"]["tracking"]["max"] == largest(best, held)
+    assert res.summary["validation"]["tracking"]["max"] != largest(best, held, rtol=1e-2)
+    nominal = simulate("RISE-TAS", 1, t_final=2.0, gains=best, params=base,
+                       nominal=nominal_parameters(base)).tracking.Me
+    assert res.summary["validation"]["nominal"][0]["tracking_Me"] == nominal

@@ -61,6 +61,9 @@ def test_the_minimal_spec_of_the_issue_loads():
     (("tune", "sampler"), "random", ["tune.sampler", "'random'", "'cmaes'"]),
     (("tune", "colour"), 1, ["tune.colour", "unknown key"]),
     (("tune", "validation_seed"), 4, ["tune.validation_seed", "campaign.seed"]),
+    (("tune", "search_rtol"), 0.1, ["tune.search_rtol", "0.1", "[1e-12, 0.01]"]),
+    (("tune", "search_rtol"), 0.0, ["tune.search_rtol", "0.0", "[1e-12, 0.01]"]),
+    (("tune", "search_rtol"), "loose", ["tune.search_rtol", "expected a number", "'loose'"]),
     (("design", "k2", "low"), 50.0, ["design.\"k2\".high", "40.0", "> low = 50.0"]),
     (("design", "k2", "low"), -1.0, ["design.\"k2\".low", "-1.0", "> 0 with log = true"]),
     (("design", "kP"), {"low": 1.0, "high": 2.0}, ["design.\"kP\"", "not a gain of RISE-TAS"]),
@@ -116,6 +119,8 @@ def test_the_fingerprint_ignores_the_number_of_trials_only():
     assert load_tune_spec(_with(("tune", "trials"), 50)).fingerprint() == a.fingerprint()
     assert load_tune_spec(_with(("tune", "seed"), 2)).fingerprint() != a.fingerprint()
     assert load_tune_spec(_with(("campaign", "samples"), 5)).fingerprint() != a.fingerprint()
+    # trials at another tolerance are another study
+    assert load_tune_spec(_with(("tune", "search_rtol"), 1e-3)).fingerprint() != a.fingerprint()
 
 
 def test_pump_metrics_are_the_time_averages_of_the_commands():
@@ -189,9 +194,10 @@ def test_the_committed_studies_are_those_of_part_5_with_equal_budgets():
         assert dists["fluid.beta_e"]["kind"] == "lognormal"
         assert dists["fluid.beta_e"]["sigma"] == 0.3
         assert dists["fluid.beta_e"]["median"] == Parameters().fluid.beta_e
-    budgets = {(s.trials, s.campaign.samples, s.sampler, s.population, s.validation_factor)
-               for s in specs.values()}
-    assert budgets == {(200, 20, "nsga2", 20, 5)}
+    # one budget for the three (the files say why it is not the issue's 200 x 20)
+    budgets = {(s.trials, s.campaign.samples, s.sampler, s.population, s.validation_factor,
+                s.search_rtol) for s in specs.values()}
+    assert budgets == {(40, 10, "nsga2", 10, 5, 1e-3)}
     scenario_sets = {_scenario_set(s.campaign) for s in specs.values()}
     assert len(scenario_sets) == 1
 

@@ -33,6 +33,7 @@ value is how far it misses:
 Layer: tune.  Imports the campaign, analysis, controllers and model layers.
 """
 
+import dataclasses
 import math
 
 import numpy as np
@@ -45,7 +46,7 @@ from ..controllers.protocol import Controller
 from .spec import OBJECTIVE_METRICS, controller_campaign
 
 __all__ = ["pump_metrics", "design_gains", "baseline_design", "loop_arguments",
-           "design_campaign", "design_chunks", "run_design",
+           "design_campaign", "trial_campaign", "design_chunks", "run_design",
            "objective_values", "constraint_values", "lambda_value", "margin_value",
            "statistic", "UNSTABLE_MARGIN", "loop_sensors", "warm_up"]
 
@@ -104,7 +105,6 @@ def design_gains(spec, params, base=None):
 
 
 def _replace(obj, params):
-    import dataclasses
     return dataclasses.replace(obj, **{k: float(v) for k, v in params.items()})
 
 
@@ -119,6 +119,22 @@ def design_campaign(campaign, design):
     if isinstance(design, Controller):
         return controller_campaign(campaign, design)
     return campaign.with_gains(design)
+
+
+def trial_campaign(spec, design):
+    """The campaign of a trial's runs of ``design``: :func:`design_campaign` of the
+    tuning's campaign, every run at CVODE's ``tune.search_rtol`` when the spec sets one.
+
+    The validation (:mod:`erectctl.tune.validate`) uses :func:`design_campaign` and so
+    runs at the engine's default tolerance whatever the search's.
+    """
+    camp = design_campaign(spec.campaign, design)
+    if spec.search_rtol is None:
+        return camp
+    variants = tuple(dataclasses.replace(
+        v, kwargs=tuple(sorted(dict(v.kwargs, rtol=spec.search_rtol).items())))
+        for v in camp.variants)
+    return dataclasses.replace(camp, variants=variants)
 
 
 def loop_arguments(spec, design):

@@ -15,6 +15,8 @@ on the machine as a campaign samples it) plus four tables of its own::
     # population = 24          # NSGA-II's population
     # validation_seed = 5      # held-out samples (default: campaign.seed + 1)
     # validation_factor = 5    # held-out samples = factor x campaign.samples
+    # search_rtol = 1e-3       # CVODE's rtol of the trials' runs (default: the engine's);
+                               # the validation always runs at the engine's default
 
     [design."k2"]              # a field of erectctl.Gains (PIDGains for PID-CC; a
                                # Controller's parameter)
@@ -66,6 +68,7 @@ from ..controllers.gains import CONTROLLER_NAMES, Gains, PIDGains
 from ..controllers.protocol import Controller
 from ..controllers.reference import is_reference, load_controller
 from ..errors import ParameterError
+from ..simulation.limits import RTOL_MAX, RTOL_MIN
 
 __all__ = ["TuneSpec", "DesignVariable", "Objective", "Constraints", "MarginConstraint",
            "load_tune_spec", "resolve_controller", "controller_name", "design_fields",
@@ -87,7 +90,7 @@ STATISTICS = ("p50", "p95", "max", "mean")
 MAX_TRIALS = 100_000
 #: Keys of ``[tune]``.
 TUNE_KEYS = ("controller", "trials", "seed", "sampler", "startup_trials", "population",
-             "validation_seed", "validation_factor")
+             "validation_seed", "validation_factor", "search_rtol")
 #: Controllers whose gains enter Lambda of Eq. 60 (and, for the first two, Eq. 53's beta).
 LAMBDA_FAMILY = ("RISE-NN-TAS", "RISE-TAS", "RFC-TAS")
 _BETA_FAMILY = ("RISE-NN-TAS", "RISE-TAS")
@@ -113,8 +116,8 @@ def _key(check, key, *args, **kwargs):
         raise ParameterError(f"tune spec: {str(exc).removeprefix('campaign spec: ')}") from None
 
 
-def _number(key, value, *, lo=-math.inf, lo_open=False):
-    return _key(key_number, key, value, lo=lo, lo_open=lo_open)
+def _number(key, value, *, lo=-math.inf, lo_open=False, hi=math.inf):
+    return _key(key_number, key, value, lo=lo, lo_open=lo_open, hi=hi)
 
 
 def _integer(key, value, lo, hi=None):
@@ -282,6 +285,9 @@ class TuneSpec:
         The scenario set of every trial (its one controller the tuned one).
     startup_trials, population : int
     validation_seed, validation_factor : int
+    search_rtol : float or None
+        CVODE's relative tolerance of every run of the trials (None: the
+        engine's default); the validation runs at the engine's default.
     source : str or None
     """
 
@@ -297,6 +303,7 @@ class TuneSpec:
     population: int = 24
     validation_seed: int | None = None
     validation_factor: int = 5
+    search_rtol: float | None = None
     source: str | None = None
 
     @property
@@ -317,6 +324,7 @@ class TuneSpec:
                 "sampler": self.sampler, "startup_trials": self.startup_trials,
                 "population": self.population, "validation_seed": self.validation_seed,
                 "validation_factor": self.validation_factor,
+                "search_rtol": self.search_rtol,
                 "design": [d.as_dict() for d in self.design],
                 "objectives": [o.as_dict() for o in self.objectives],
                 "constraints": self.constraints.as_dict(),
@@ -521,6 +529,13 @@ def _constraints(data, controller):
     return Constraints(**out)
 
 
+def _search_rtol(value):
+    """``tune.search_rtol``: None, or a relative tolerance within simulate's bounds."""
+    if value is None:
+        return None
+    return _number("tune.search_rtol", value, lo=RTOL_MIN, hi=RTOL_MAX)
+
+
 def _tune_table(data):
     if "tune" not in data:
         _fail("tune", "required: the [tune] table (controller, trials, seed)")
@@ -616,4 +631,5 @@ def _build(data, where, folder):
         validation_seed=vseed,
         validation_factor=_integer("tune.validation_factor",
                                    table.get("validation_factor", 5), 1, 100),
+        search_rtol=_search_rtol(table.get("search_rtol")),
         source=where)

@@ -43,8 +43,8 @@ import numpy as np
 from .._io import deferred_signals
 from ..campaign.sampling import sample_values
 from ..errors import ParameterError
-from .evaluate import (constraint_values, design_campaign, design_chunks, design_gains,
-                       margin_value, objective_values, run_design, warm_up)
+from .evaluate import (constraint_values, design_chunks, design_gains, margin_value,
+                       objective_values, run_design, trial_campaign, warm_up)
 
 __all__ = ["optimize", "STUDY_NAME", "STUDY_FILE", "GAINS_FILE", "SUMMARY_FILE",
            "REPORT_FILE", "OUTPUT_NAMES", "PENALTY", "open_study", "complete_trials",
@@ -161,7 +161,7 @@ def _evaluate(spec, params, values, executor):
     margin, margin_rows = (None, [])
     if spec.constraints.margins is not None:
         margin, margin_rows = margin_value(spec, gains)
-    campaign = design_campaign(spec.campaign, gains)
+    campaign = trial_campaign(spec, gains)
     rows = run_design(campaign, design_chunks(campaign, values), executor)
     cons = constraint_values(spec, rows, gains, margin)
     return objective_values(spec, rows), cons, rows, margin_rows

@@ -19,11 +19,16 @@ summary), ``summary.json`` and ``report.html`` together
      "picked": {...} (with --pick), "gains_file": "best" | "picked",
      "validation": {"samples", "seed", "runs", "passed", "yield", "errors",
                     "tracking": {"p50", "p95", "max"}, "sync": {...},
-                    "relief_open", "pump_saturation_share", "objectives",
+                    "relief_open", "failed_checks", "rtol", "pump_saturation_share",
+                    "objectives",
                     "nominal": {"tracking_Me", "sync_Me", "ok", "passed", "relief_open"}},
      "picked_validation": {...} (with --pick), "paper_gains_validation": {...}}
 
-It depends on the spec and the runs only (no timing), so it is the same
+``failed_checks`` is the share of the held-out runs failing each check
+(a threshold, a fatal warning, ``error``); ``rtol`` is CVODE's tolerance of
+the validation runs, always the compiled engine's default
+(:data:`erectctl.simulation.closed_loop.COMPILED_RTOL`), whatever ``tune.search_rtol``
+the trials ran at.  It depends on the spec and the runs only (no timing), so it is the same
 whatever the executor.
 
 Layer: tune.
@@ -35,6 +40,7 @@ import json
 from .._io import OutputSet, json_safe
 from ..campaign.spec import default_chunk
 from ..controllers.gainfile import GainSet
+from ..simulation.closed_loop import COMPILED_RTOL
 from .evaluate import (baseline_design, design_campaign, design_chunks, design_gains,
                        run_design, statistic)
 from .study import (GAINS_FILE, REPORT_FILE, SUMMARY_FILE, complete_trials, feasible,
@@ -66,6 +72,16 @@ def _stats(values):
             "max": statistic(values, "max")}
 
 
+def _failed_shares(rows):
+    """{check: share of ``rows`` that fail it} (a threshold of ``[thresholds]``, a fatal
+    warning's kind, or ``error``), by name; a run may fail several."""
+    counts = {}
+    for r in rows:
+        for name in filter(None, r["failed_checks"].split(";")):
+            counts[name] = counts.get(name, 0) + 1
+    return {name: counts[name] / len(rows) for name in sorted(counts)}
+
+
 def validate_gains(spec, gains, executor):
     """The held-out and nominal validation of ``gains``: (summary dict, held-out rows)."""
     held = design_campaign(held_out_campaign(spec), gains)
@@ -82,6 +98,8 @@ def validate_gains(spec, gains, executor):
         "tracking": _stats([r["tracking_Me"] for r in done]),
         "sync": _stats([r["sync_Me"] for r in done]),
         "relief_open": sum(1 for r in done if r["relief_open"]) / len(done) if done else None,
+        "failed_checks": _failed_shares(rows),
+        "rtol": COMPILED_RTOL,
         "pump_saturation_share": statistic([r["pump_saturation_share"] for r in done], "max"),
         "objectives": {o.label: statistic([r[o.metric] for r in done], o.statistic)
                        for o in spec.objectives},
