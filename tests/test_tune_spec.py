@@ -197,7 +197,7 @@ def test_the_committed_studies_are_those_of_part_5_with_equal_budgets():
     # one budget for the three (the files say why it is not the 200 x 20)
     budgets = {(s.trials, s.campaign.samples, s.sampler, s.population, s.validation_factor,
                 s.search_rtol) for s in specs.values()}
-    assert budgets == {(40, 10, "nsga2", 10, 5, 1e-3)}
+    assert budgets == {(80, 10, "nsga2", 10, 5, 1e-3)}
     scenario_sets = {_scenario_set(s.campaign) for s in specs.values()}
     assert len(scenario_sets) == 1
 
