@@ -1,8 +1,11 @@
-"""Command-line entry of robust digital tuning: ``erectctl tune``.
+"""Command-line entries of robust digital tuning: ``erectctl tune`` and
+``erectctl tune-report``.
 
-:func:`commands` returns the :class:`erectctl.cli.Command` entry that
+:func:`commands` returns the :class:`erectctl.cli.Command` entries that
 :mod:`erectctl.cli` appends to its registry.  The work is done by
-:func:`erectctl.tune.run`; this module parses, prints and sets the exit
+:func:`erectctl.tune.run` and :func:`erectctl.reports.tuning.write_tuning_report`
+(``tune-report``: 0 written, 2 a folder that holds no complete study or a bad
+``--out``, 1 the write failed); for ``tune`` this module parses, prints and sets the exit
 status: 0 done; 2 a bad spec, arguments, ``--pick`` or study folder (another
 spec's study, this spec's without ``--resume``, a folder another process is
 writing), found before any trial; 1 a run or write failed; 130 on Ctrl-C,
@@ -18,6 +21,8 @@ Shell::
     erectctl tune tunes/rise_tas.toml --out /data/rise_tas --resume    # after a stop
     erectctl tune tunes/pid_cc.toml --out /data/pid --scheduler tcp://10.0.0.5:8786
     erectctl tune spec.toml --out /data/pareto --resume --pick 17      # a Pareto design
+    erectctl tune-report reports/tunes/pid_cc reports/tunes/rise_tas \
+        reports/tunes/rise_nn_tas --out reports/tuning.md             # the fair table
 """
 
 import argparse
@@ -142,6 +147,31 @@ def _run(args):
     return 0
 
 
+#: The report of ``erectctl tune-report`` without ``--out``.
+DEFAULT_REPORT = pathlib.Path("reports") / "tuning.md"
+
+
+def _report_arguments(parser):
+    parser.add_argument("folders", type=pathlib.Path, nargs="+", metavar="DIR",
+                        help="study folders (erectctl tune --out), in the report's order")
+    parser.add_argument("--out", type=pathlib.Path, default=DEFAULT_REPORT, metavar="FILE",
+                        help=f"the report Markdown (default: {DEFAULT_REPORT})")
+
+
+def _report(args):
+    from ..reports.tuning import write_tuning_report
+    for folder in args.folders:
+        if not folder.is_dir():
+            raise UsageError(f"study folder {folder}: no such folder")
+    check_out(args.out.parent if str(args.out.parent) else pathlib.Path("."), [args.out.name])
+    try:
+        path = write_tuning_report(args.folders, args.out)
+    except OSError as exc:
+        raise RuntimeError(f"cannot write {args.out}: {exc.strerror or exc}") from None
+    print(f"wrote {path}")
+    return 0
+
+
 def commands():
     """The :class:`erectctl.cli.Command` entries of this module."""
     return [
@@ -158,4 +188,17 @@ def commands():
                         "DIR/report.html.  The spec format is in docs/tuning.md.",
             add_arguments=_arguments,
             run=_run),
+        Command(
+            name="tune-report",
+            help="write the fair table of tuning studies (reports/tuning.md)",
+            description="Read each study folder's summary.json and study.db and write one "
+                        "Markdown report: per controller the tuned design's held-out "
+                        "validation beside the paper gains' (yield, tracking and sync M_e "
+                        "p50/p95/max, relief openings, the nominal plant), the budget and "
+                        "the search's tolerance, and the verdict against a held-out yield "
+                        "of 95 %: met, or which check fails for which share of the held-out "
+                        "samples, computed from those numbers.  A folder without a study's "
+                        "summary is refused (status 2).",
+            add_arguments=_report_arguments,
+            run=_report),
     ]

@@ -1,0 +1,150 @@
+"""reports/tuning.md (erectctl.reports.tuning, erectctl tune-report) on two tiny studies.
+
+Two continuous RISE-TAS studies made here (case 1 cut at 2 s, the load's mass
+within +-15 %, 3 trials): one on 2 samples with a tracking threshold of
+0.01 deg, which some held-out runs miss; one on 3 samples whose pump
+saturation constraint (a share of 0) no design can meet.  The report's
+numbers are the summaries'; the share of held-out runs it names as failing
+the tracking threshold is the share of the held-out runs, simulated here
+again, whose tracking M_e exceeds it; the verdict follows the 95 % target;
+different budgets are said to make the comparison unfair; a study no trial
+of which was feasible names the constraint that none met.
+"""
+
+import json
+
+import pytest
+
+from erectctl import cli
+from erectctl.errors import ParameterError
+from erectctl.reports.tuning import (YIELD_TARGET, build_tuning_report, load_study,
+                                     tuning_numbers, write_tuning_report)
+from erectctl.tune import load_tune_spec, run
+from erectctl.tune.evaluate import design_gains
+
+SPEC = """
+[tune]
+controller = "RISE-TAS"
+trials = 3
+seed = 11
+startup_trials = 3
+
+[design."k1"]
+low = 0.5
+high = 20.0
+log = true
+
+[campaign]
+cases = [1]
+samples = 2
+seed = 4
+t_final = 2.0
+
+[uncertain."load.m"]
+distribution = "uniform"
+low = -0.15
+high = 0.15
+relative = true
+
+[objectives]
+tracking_Me = "p95"
+
+[constraints]
+lambda_positive = true
+
+[thresholds]
+tracking_Me_deg = 0.01
+sync_Me_mm = 2.0
+"""
+
+SATURATED = (SPEC.replace("samples = 2", "samples = 3")
+             .replace("lambda_positive = true", "lambda_positive = true\npump_saturation = 0.0"))
+
+
+@pytest.fixture(scope="module")
+def studies(tmp_path_factory):
+    root = tmp_path_factory.mktemp("studies")
+    for name, text in (("tight", SPEC), ("saturated", SATURATED)):
+        run(text, out=root / name, workers=1, progress=False, report=False)
+    return root
+
+
+def test_the_numbers_are_the_summaries_and_the_failing_share_is_the_held_out_runs(studies):
+    from erectctl import simulate
+    from erectctl.campaign.sampling import sample_parameters, sample_values
+    from erectctl.controllers.nominal import nominal_parameters
+    from erectctl.tune.validate import held_out_campaign
+    numbers = tuning_numbers([load_study(studies / "tight")])
+    st = numbers["studies"][0]
+    summary = json.loads((studies / "tight" / "summary.json").read_text(encoding="utf-8"))
+    for key, row in (("validation", st["tuned"]), ("paper_gains_validation", st["paper"])):
+        v = summary[key]
+        assert row["yield"] == v["yield"] and row["runs"] == v["runs"] == 10
+        assert row["tracking"] == v["tracking"] and row["sync"] == v["sync"]
+    assert st["budget"]["trials"] == 3 and st["budget"]["samples"] == 2
+    assert st["budget"]["held_out"] == 10 and st["budget"]["validation_rtol"] == 1e-6
+    # the held-out runs of the tuned design, again: the share above 0.01 deg
+    spec = load_tune_spec(SPEC)
+    base = spec.campaign.base
+    gains = design_gains(spec, summary["best"]["gains"])
+    tracking = [simulate("RISE-TAS", 1, t_final=2.0, gains=gains, nominal=nominal_parameters(base),
+                         params=sample_parameters(base, spec.campaign.parameter_names, v)
+                         ).tracking.Me for v in sample_values(held_out_campaign(spec))]
+    above = sum(1 for m in tracking if m > 0.01) / len(tracking)
+    assert 0.0 < above < 1.0, "the threshold should split the held-out runs"
+    failing = {f["check"]: f["share"] for f in st["verdict"]["failing"]}
+    assert failing["tracking_Me_deg"] == pytest.approx(above)
+    assert st["tuned"]["yield"] == pytest.approx(1.0 - above)   # sync is far below 2 mm
+    assert st["verdict"]["meets"] == (st["tuned"]["yield"] >= YIELD_TARGET) is False
+    assert st["verdict"]["gain"] == pytest.approx(st["tuned"]["yield"] - st["paper"]["yield"])
+    assert numbers["fails"] == ["RISE-TAS"] and numbers["meets"] == []
+
+
+def test_the_text_is_computed_from_the_numbers(studies):
+    numbers = tuning_numbers([load_study(studies / "tight")])
+    st = numbers["studies"][0]
+    from erectctl.reports.document import render_markdown
+    text = render_markdown(build_tuning_report(numbers), "figures")
+    tuned = st["tuned"]
+    assert f"{100 * tuned['yield']:.1f} % ({tuned['passed']}/{tuned['runs']})" in text
+    share = st["verdict"]["failing"][0]["share"]
+    assert f"tracking M_e above 0.01 deg in {100 * share:.1f} %" in text
+    assert "**misses** the target of 95.0 %" in text
+    assert "The same budget for every study: 3 trials x 2 samples (TPE)" in text
+    assert "tracking M_e at most 0.01 deg, sync M_e at most 2 mm" in text
+    # a target the numbers meet reads as met
+    met = dict(numbers, studies=[dict(st, verdict=dict(st["verdict"], meets=True))])
+    assert "meets the target" in render_markdown(build_tuning_report(met), "figures")
+
+
+def test_different_budgets_and_an_infeasible_study_are_said(studies):
+    numbers = tuning_numbers([load_study(studies / "tight"), load_study(studies / "saturated")])
+    assert not numbers["equal_budgets"]
+    sat = numbers["studies"][1]
+    assert sat["search"]["feasible"] == 0
+    assert sat["search"]["constraints"]["pump_saturation"] == 1.0
+    from erectctl.reports.document import render_markdown
+    text = render_markdown(build_tuning_report(numbers), "figures")
+    assert "**The budgets differ**, so the comparison is not fair" in text
+    assert ("pump saturation share by every one: in this search space that constraint is "
+            "what makes the target impossible") in text
+
+
+def test_cli_writes_the_report_and_refuses_a_folder_without_a_study(studies, tmp_path,
+                                                                     capsys):
+    out = tmp_path / "tuning.md"
+    assert cli.main(["tune-report", str(studies / "tight"), "--out", str(out)]) == 0
+    text = out.read_text(encoding="utf-8")
+    assert text == write_tuning_report([studies / "tight"], tmp_path / "again.md").read_text(
+        encoding="utf-8")
+    assert text.startswith("# Tuned controllers") and text.endswith(".\n")
+    capsys.readouterr()
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    stale = tmp_path / "stale.md"
+    assert cli.main(["tune-report", str(empty), "--out", str(stale)]) == 2
+    err = capsys.readouterr().err
+    assert "no summary.json" in err and len(err.strip().splitlines()) == 1
+    assert not stale.exists()
+    with pytest.raises(ParameterError, match="no study folder"):
+        write_tuning_report([], stale)
