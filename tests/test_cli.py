@@ -465,6 +465,7 @@ def _writing_commands(out, tmp_path):
             ["report", "--out", str(out)],
             ["campaign", spec, "--out", str(out)],
             ["campaign-overview", str(folder), "--out", str(out / "overview.md")],
+            ["tune-report", str(folder), "--out", str(out / "tuning.md")],
             ["gains", "--write", str(out / "gains.toml")]]
 
 
@@ -474,6 +475,7 @@ def test_every_writing_command_refuses_an_unwritable_location_before_computing(
     import erectctl.reports
     import erectctl.reports.frequency
     import erectctl.reports.overview
+    import erectctl.reports.tuning
     import erectctl.simulation
 
     def no_run(*args, **kwargs):
@@ -484,6 +486,7 @@ def test_every_writing_command_refuses_an_unwritable_location_before_computing(
     monkeypatch.setattr(erectctl.reports.frequency, "build_frequency_report", no_run)
     monkeypatch.setattr(erectctl.campaign, "run", no_run)
     monkeypatch.setattr(erectctl.reports.overview, "write_overview", no_run)
+    monkeypatch.setattr(erectctl.reports.tuning, "write_tuning_report", no_run)
     for out in _unwritable_locations(tmp_path):
         for argv in _writing_commands(out, tmp_path):
             line = _one_error_line(*run(argv, capsys))
