@@ -8,10 +8,14 @@ numbers are the summaries'; the share of held-out runs it names as failing
 the tracking threshold is the share of the held-out runs, simulated here
 again, whose tracking M_e exceeds it; the verdict follows the 95 % target;
 different budgets are said to make the comparison unfair; a study no trial
-of which was feasible names the constraint that none met.
+of which was feasible names the constraint that none met.  The committed
+reports/tuning.md is what the command writes from the committed studies, and
+each committed study's report.html shows every figure in headless Chromium.
 """
 
 import json
+import os
+import pathlib
 
 import pytest
 
@@ -126,8 +130,9 @@ def test_different_budgets_and_an_infeasible_study_are_said(studies):
     from erectctl.reports.document import render_markdown
     text = render_markdown(build_tuning_report(numbers), "figures")
     assert "**The budgets differ**, so the comparison is not fair" in text
-    assert ("pump saturation share by every one: in this search space that constraint is "
-            "what makes the target impossible") in text
+    assert sat["search"]["least"]["pump_saturation"] > 0.0
+    assert ('No design tried met "pump saturation share" on the study\'s 3 samples: in this '
+            'search space and budget, that constraint is what the target runs into') in text
 
 
 def test_cli_writes_the_report_and_refuses_a_folder_without_a_study(studies, tmp_path,
@@ -148,3 +153,42 @@ def test_cli_writes_the_report_and_refuses_a_folder_without_a_study(studies, tmp
     assert not stale.exists()
     with pytest.raises(ParameterError, match="no study folder"):
         write_tuning_report([], stale)
+
+
+COMMITTED = ("pid_cc", "rise_tas", "rise_nn_tas")
+
+
+def test_the_committed_report_is_what_tune_report_writes_from_the_committed_studies(tmp_path):
+    """reports/tuning.md is generated, never edited: regenerated from reports/tunes/* it is
+    the same, and it judges the studies of tunes/*.toml (their fingerprints)."""
+    from helpers import REPO
+    folders = [REPO / "reports" / "tunes" / name for name in COMMITTED]
+    for name, folder in zip(COMMITTED, folders):
+        summary = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
+        spec = load_tune_spec(REPO / "tunes" / f"{name}.toml")
+        assert summary["tune"]["fingerprint"] == spec.fingerprint(), name
+        assert summary["study"]["complete"] == spec.trials, name
+    again = write_tuning_report(folders, tmp_path / "tuning.md")
+    # the links are relative to the report's folder: written beside it, they read the same
+    committed = (REPO / "reports" / "tuning.md").read_text(encoding="utf-8")
+    text = again.read_text(encoding="utf-8").replace(
+        str(pathlib.Path(os.path.relpath(REPO / "reports", tmp_path)).as_posix()) + "/", "")
+    assert text == committed
+
+
+@pytest.mark.parametrize("name", COMMITTED)
+def test_the_committed_study_reports_render_in_headless_chromium(name, tmp_path):
+    import re
+
+    from helpers import REPO
+    from test_freqreport import _CHECK_SCRIPT, _chromium, _run_chromium
+    exe = _chromium()
+    text = (REPO / "reports" / "tunes" / name / "report.html").read_text(encoding="utf-8")
+    n_images = text.count("<img ")
+    assert n_images >= 4                    # history, front, distributions, Bode at least
+    page = tmp_path / "checked.html"
+    page.write_text(text.replace("</body>", _CHECK_SCRIPT + "\n</body>"), encoding="utf-8")
+    dom = _run_chromium(exe, "--virtual-time-budget=5000", "--dump-dom", page.as_uri())
+    match = re.search(r'<div id="imgcheck">(\d+)/(\d+)</div>', dom.stdout)
+    assert match, f"no image check in the DOM (rc {dom.returncode}): {dom.stderr[-500:]}"
+    assert int(match.group(1)) == int(match.group(2)) == n_images

@@ -140,18 +140,19 @@ def _failing(row, thresholds):
 
 
 def _constraint_shares(trials):
-    """{constraint: share of the complete trials that miss it} (of those with a value), and
-    the share of trials that were simulated."""
+    """({constraint: share of the trials checked for it that miss it}, {constraint: its
+    smallest value over those trials}, share of the trials that were simulated)."""
     if not trials:
-        return {}, None
+        return {}, {}, None
     names = sorted({n for t in trials for n in t["constraints"]})
-    shares = {}
+    shares, least = {}, {}
     for name in names:
-        simulated = [t for t in trials if name == "lambda_positive" or t["simulated"]]
-        if simulated:
-            shares[name] = sum(1 for t in simulated
-                               if t["constraints"][name] > 0.0) / len(simulated)
-    return shares, sum(1 for t in trials if t["simulated"]) / len(trials)
+        checked = [t for t in trials if name == "lambda_positive" or t["simulated"]]
+        if checked:
+            values = [t["constraints"][name] for t in checked]
+            shares[name] = sum(1 for v in values if v > 0.0) / len(checked)
+            least[name] = min(values)
+    return shares, least, sum(1 for t in trials if t["simulated"]) / len(trials)
 
 
 def _budget(summary):
@@ -188,26 +189,28 @@ def tuning_numbers(studies, *, base=None):
         "paper_meets", "failing", "gain"}`` (``failing``: the checks the
         tuned design's held-out runs fail and for which share; ``gain``: the
         tuned yield minus the paper gains'); ``search`` is ``{"complete",
-        "feasible", "simulated", "constraints"}`` (the share of the trials
-        that miss each constraint).
+        "feasible", "simulated", "constraints", "least"}`` (the share of the
+        trials checked for each constraint that miss it, and its smallest
+        value over them).
     """
     out = []
     for st in studies:
         s = st["summary"]
         thresholds = dict(s["tune"]["campaign"].get("thresholds", {}))
         tuned, paper = _row(s["validation"]), _row(s["paper_gains_validation"])
-        shares, simulated = _constraint_shares(st["trials"])
+        shares, least, simulated = _constraint_shares(st["trials"])
         report = pathlib.Path(st["folder"]) / "report.html"
         link = None
         if report.is_file():
-            link = pathlib.Path(os.path.relpath(report, base if base is not None else "."))
-            link = link.as_posix()
+            where = pathlib.Path(base if base is not None else ".").resolve()
+            link = pathlib.Path(os.path.relpath(report.resolve(), where)).as_posix()
         meets = tuned["yield"] is not None and tuned["yield"] >= YIELD_TARGET
         out.append({
             "name": st["name"], "controller": s["tune"]["controller"], "report": link,
             "budget": _budget(s), "thresholds": thresholds,
             "best": {"trial": s["best"]["trial"], "feasible": s["best"]["feasible"],
                      "gains": dict(s["best"]["gains"]),
+                     "objectives": dict(s["best"]["objectives"]),
                      "constraints": dict(s["best"]["constraints"])},
             "tuned": tuned, "paper": paper,
             "verdict": {"meets": meets,
@@ -218,7 +221,7 @@ def tuning_numbers(studies, *, base=None):
                         "gain": (None if tuned["yield"] is None or paper["yield"] is None
                                  else tuned["yield"] - paper["yield"])},
             "search": {"complete": s["study"]["complete"], "feasible": s["study"]["feasible"],
-                       "simulated": simulated, "constraints": shares},
+                       "simulated": simulated, "constraints": shares, "least": least},
         })
     keys = ("trials", "samples", "sampler", "population", "search_rtol", "held_out",
             "validation_rtol")
@@ -237,8 +240,14 @@ def _yield_cell(row):
     return f"{_pct(row['yield'])} ({row['passed']}/{row['runs']})"
 
 
+_SAMPLER_NAMES = {"tpe": "TPE", "cmaes": "CMA-ES", "nsga2": "NSGA-II"}
+
+
 def _rtol(value):
-    return "the engine's default CVODE rtol" if value is None else f"CVODE rtol {value:g}"
+    if value is None:
+        return "the engine's default CVODE rtol"
+    mantissa, exponent = f"{value:.0e}".split("e")
+    return f"CVODE rtol {mantissa}e{int(exponent)}"
 
 
 def _budget_text(b):
@@ -247,7 +256,8 @@ def _budget_text(b):
     if b["sample_time"] is not None:
         rate = (f"; the controller sampled every {1e3 * b['sample_time']:g} ms, delay "
                 f"{1e3 * (b['delay'] or 0.0):g} ms")
-    return (f"{b['trials']} trials x {b['samples']} samples ({b['sampler'].upper()}{pop}), "
+    sampler = _SAMPLER_NAMES.get(b["sampler"], b["sampler"])
+    return (f"{b['trials']} trials x {b['samples']} samples ({sampler}{pop}), "
             f"the trials at {_rtol(b['search_rtol'])}; validated at "
             f"{_rtol(b['validation_rtol'])} on {b['held_out']} held-out samples (seed "
             f"{b['validation_seed']}) and the nominal plant{rate}")
@@ -286,12 +296,21 @@ def _verdict_text(st, target):
     missed = {k: s for k, s in search["constraints"].items() if s > 0.0}
     if search["feasible"] == 0 and missed:
         always = [CONSTRAINT_LABELS.get(k, k) for k, s in missed.items() if s >= 1.0]
-        text += (f" No trial of the study was feasible (0 of {search['complete']}): "
-                 + ", ".join(f"{CONSTRAINT_LABELS.get(k, k)} missed by {_pct(s)}"
-                             for k, s in sorted(missed.items(), key=lambda kv: -kv[1]))
-                 + " of the trials that got to it")
-        text += (f"; {' and '.join(always)} by every one: in this search space that "
-                 f"constraint is what makes the target impossible." if always else ".")
+        text += (f" No trial of the study was feasible (0 of {search['complete']}); the "
+                 f"share of the trials checked for each constraint that missed it: "
+                 + ", ".join(f"{CONSTRAINT_LABELS.get(k, k)} {_pct(s)}"
+                             for k, s in sorted(missed.items(), key=lambda kv: -kv[1])))
+        text += "."
+        if always:
+            names = " and ".join(f'"{a}"' for a in always)
+            text += (f"  No design tried met {names} on the study's "
+                     f"{st['budget']['samples']} samples: in this search space and budget, "
+                     f"{'that constraint is' if len(always) == 1 else 'those are'} what the "
+                     f"target runs into.")
+            relief = search["least"].get("relief_open")
+            if relief is not None and relief > 0.0:
+                text += (f" The fewest relief openings of any trial: in {_pct(relief)} of "
+                         f"its runs.")
     elif not v["meets"]:
         text += (f" {search['feasible']} of {search['complete']} trials met every "
                  f"constraint of the search.")
@@ -345,7 +364,11 @@ def build_tuning_report(numbers):
         b = st["best"]
         gains = ", ".join(f"{k} = {v:.4g}" for k, v in b["gains"].items())
         link = f" ([report]({st['report']}))" if st["report"] else ""
-        state = "feasible" if b["feasible"] else "not feasible (least violation)"
+        labels = list(b["objectives"])
+        state = "feasible" if b["feasible"] else (
+            f"not feasible: with no feasible trial the study takes the least total "
+            f"constraint violation, then the smallest {labels[0]}"
+            + (f" ({', '.join(labels[1:])} does not enter the choice)" if labels[1:] else ""))
         search = st["search"]
         sim = ("" if search["simulated"] is None else
                f"; {_pct(search['simulated'])} of the trials were simulated (the others "
