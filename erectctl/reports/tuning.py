@@ -42,6 +42,7 @@ CHECK_LABELS = {
     "peak_pressure_MPa": "peak pressure above {peak_pressure_MPa:g} MPa",
     "pump_saturation_s": "pumps saturated longer than {pump_saturation_s:g} s",
     "error": "the run raised an error",
+    "tracking_lost": "the load loses the reference (tracking_lost)",
 }
 #: What a constraint of a trial means (the tuning spec's ``[constraints]``).
 CONSTRAINT_LABELS = {
@@ -370,9 +371,10 @@ def build_tuning_report(numbers):
             f"constraint violation, then the smallest {labels[0]}"
             + (f" ({', '.join(labels[1:])} does not enter the choice)" if labels[1:] else ""))
         search = st["search"]
-        sim = ("" if search["simulated"] is None else
-               f"; {_pct(search['simulated'])} of the trials were simulated (the others "
-               f"failed a constraint checked before any run)")
+        sim = ""
+        if search["simulated"] is not None and search["simulated"] < 1.0:
+            sim = (f"; {_pct(search['simulated'])} of the trials were simulated (the others "
+                   f"failed a constraint checked before any run)")
         doc.p(f"**{st['controller']}**{link}: trial {b['trial']}, {state}: {gains}.  "
               f"{search['feasible']} of {search['complete']} trials feasible{sim}.")
     return doc
