@@ -8,7 +8,11 @@
 * a test module may define ``start_in_background(session)``: it is called once
   the suite is collected, to start child processes whose results its tests
   read later (tests/test_notebooks.py), and what it returns is stopped at the
-  end of the session.
+  end of the session.  Under pytest-xdist (``-n 2``, the README's command) it
+  is not called: each worker collects the whole suite, so every worker would
+  start every child; there the module's fixture starts its child on first use,
+  in the one worker that runs the module's tests (they share an
+  ``xdist_group``, ``--dist loadgroup`` keeps a group on one worker).
 """
 
 import matplotlib
@@ -18,6 +22,7 @@ matplotlib.use("Agg")
 import pytest  # noqa: E402
 
 import erectctl  # noqa: E402
+from helpers import in_xdist_worker  # noqa: E402
 
 __all__ = []
 
@@ -42,13 +47,26 @@ def rest_x0(_rest_state):
     return _rest_state.copy()
 
 
+def pytest_collection_modifyitems(session, config, items):
+    """The tests marked ``dask_client`` (a Dask client in this process) run last, in their
+    order: the client leaves a thread behind (distributed's offload pool), and a process
+    with a second thread starts the local pool's workers by ``spawn`` instead of ``fork``
+    (erectctl.campaign.executors.start_method), each importing the package and loading
+    the compiled code again.  Under pytest-xdist the same order is each worker's
+    collection, and ``--dist loadgroup`` hands out the ungrouped tests in that order."""
+    last = [item for item in items if item.get_closest_marker("dask_client") is not None]
+    if last:
+        ids = {id(item) for item in last}
+        items[:] = [item for item in items if id(item) not in ids] + last
+
+
 def pytest_collection_finish(session):
     """Start the child processes of the modules that ask for it, as soon as the suite is
     collected: a module's ``start_in_background(session)`` (tests/test_notebooks.py) is
     called once and returns what this stops at the end of the session.  Their tests
     wait for the results: the children run beside the rest of the suite, on the other
     core of a 2-core machine."""
-    if session.config.option.collectonly:
+    if session.config.option.collectonly or in_xdist_worker(session.config):
         return
     modules = {id(item.module): item.module for item in session.items
                if getattr(item, "module", None) is not None}

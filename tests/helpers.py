@@ -7,7 +7,8 @@ from pathlib import Path
 
 from erectctl import cli
 
-__all__ = ["REPO", "repo_env", "run_cli", "load_module", "dense_response"]
+__all__ = ["REPO", "repo_env", "run_cli", "load_module", "dense_response",
+           "in_xdist_worker"]
 
 #: Root of this checkout.
 REPO = Path(__file__).resolve().parents[1]
@@ -52,3 +53,8 @@ def run_cli(argv, capsys):
         status = exc.code
     out, err = capsys.readouterr()
     return status, out, err
+
+
+def in_xdist_worker(config):
+    """Whether this pytest process is a pytest-xdist worker (``python -m pytest -n 2``)."""
+    return hasattr(config, "workerinput")

@@ -520,6 +520,7 @@ def cluster():
             yield cl, client
 
 
+@pytest.mark.dask_client
 @pytest.mark.slow
 def test_dask_survives_the_loss_of_a_worker_without_recomputing_stored_chunks(
         specs, reference, cluster, tmp_path):
@@ -538,6 +539,7 @@ def test_dask_survives_the_loss_of_a_worker_without_recomputing_stored_chunks(
     assert not again, again
 
 
+@pytest.mark.dask_client
 @pytest.mark.slow
 def test_dask_survives_the_restart_of_its_only_worker(specs, reference, tmp_path):
     distributed = pytest.importorskip("distributed")
@@ -552,6 +554,7 @@ def test_dask_survives_the_restart_of_its_only_worker(specs, reference, tmp_path
     _same_table(res.table, reference["small"])
 
 
+@pytest.mark.dask_client
 @pytest.mark.slow
 def test_kill_9_of_the_dask_client_then_resume(specs, reference, cluster, tmp_path):
     cl, client = cluster
@@ -604,6 +607,7 @@ def test_a_scheduler_lost_mid_run_is_one_line_and_the_chunks_stay(specs, referen
 
 # -- 2. a failed rerun keeps the earlier results (a Dask client: with the Dask tests) ------
 
+@pytest.mark.dask_client
 def test_a_rerun_on_a_dead_scheduler_leaves_the_earlier_results(specs, tmp_path, capsys):
     dask = pytest.importorskip("dask")
     # imported before the config is set: its defaults then outlive the block

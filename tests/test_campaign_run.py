@@ -92,6 +92,7 @@ def test_a_row_is_the_simulate_call(local):
     assert row["warnings"] == ";".join(sorted({w.kind for w in res.warnings}))
 
 
+@pytest.mark.dask_client
 def test_local_pool_and_dask_cluster_give_identical_results(local, dask_run):
     assert dask_run.executor.startswith("Dask cluster")
     pd.testing.assert_frame_equal(local.table.drop(columns=TIMING),

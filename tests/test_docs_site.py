@@ -105,6 +105,7 @@ def site(request):
     return build.result()
 
 
+@pytest.mark.xdist_group("docs-site")  # one build (pytest-xdist)
 def test_the_site_builds_with_no_warning(site):
     proc, html = site
     assert proc.returncode == 0, proc.stderr[-4000:]
@@ -112,6 +113,7 @@ def test_the_site_builds_with_no_warning(site):
     assert (html / "index.html").is_file()
 
 
+@pytest.mark.xdist_group("docs-site")  # one build (pytest-xdist)
 def test_every_public_name_has_an_api_page(site):
     """The autosummary pages are exactly the ``__all__`` of each public module,
     and each page documents its object (the object's anchor is on it)."""
@@ -140,6 +142,7 @@ def test_the_api_covers_every_public_module_of_the_package():
     assert set(erectctl._SUBMODULES) - {m.split(".")[-1] for m in listed} == {"cli"}
 
 
+@pytest.mark.xdist_group("docs-site")  # one build (pytest-xdist)
 def test_every_module_has_a_page(site):
     import pkgutil
 
@@ -153,6 +156,7 @@ def test_every_module_has_a_page(site):
     assert missing == []
 
 
+@pytest.mark.xdist_group("docs-site")  # one build (pytest-xdist)
 def test_cross_references_to_other_projects_point_at_their_sites(site):
     """intersphinx resolved from the shipped inventories: a page of the API
     links to python-control's, numpy's and pandas' own documentation."""
@@ -201,6 +205,7 @@ def _stored_figures(notebook):
                for o in c.get("outputs", []))
 
 
+@pytest.mark.xdist_group("docs-site")  # one build (pytest-xdist)
 @pytest.mark.parametrize("page", ["index.html", "api/generated/erectctl.simulate.html",
                                   "notebooks/plant.html"])
 def test_page_renders_with_its_images_in_chromium(site, page, tmp_path):

@@ -17,7 +17,10 @@ part 2).  The control path is slow (10-60 s per whole run on this 2-core
 machine under load), so the nine runs of each engine and their references
 are made once, in a child process started as soon as the suite is collected
 (tests/engine_runs.py, ``start_in_background``): they run beside the rest
-of the suite, and the tests (marked slow) read their deviations.
+of the suite, and the tests (marked slow) read their deviations.  Under
+pytest-xdist (``-n 2``) each whole run is judged in the worker that runs its
+tests instead (the three tests of one run share an ``xdist_group``), so that
+the nine runs spread over both workers.
 """
 
 import dataclasses
@@ -36,7 +39,7 @@ import erectctl
 from erectctl.simulation import (CONTROL_METHOD, CONTROL_RTOL, ENGINES, Deviation,
                                  ErrorDeviation, deviation, reference_solution,
                                  solver_options)
-from helpers import REPO, load_module, repo_env
+from helpers import REPO, in_xdist_worker, load_module, repo_env
 
 #: The bound of issue 19: each engine's M_e within 2 % of the reference's.
 BOUND = 0.02
@@ -94,22 +97,50 @@ def _deviation(d):
     return Deviation(tracking=ErrorDeviation(**d["tracking"]), sync=ErrorDeviation(**d["sync"]))
 
 
+class _InWorker:
+    """The whole runs judged one by one in this process, when a test asks for one
+    (under pytest-xdist: the worker that runs the tests of that run)."""
+
+    def __init__(self):
+        self._data = {}
+
+    def run(self, kind, case):
+        key = f"{kind}/{case}"
+        if key not in self._data:
+            # through JSON as from the child: the same numbers, the same types
+            self._data[key] = json.loads(json.dumps(engine_runs.judge(kind, case)))
+        return self._data[key]
+
+
+class _FromChild:
+    def __init__(self, child):
+        self.child = child
+
+    def run(self, kind, case):
+        return self.child.result()[f"{kind}/{case}"]
+
+
 @pytest.fixture(scope="module")
-def judged(request):
-    """(kind, case) -> ({engine: Deviation}, {engine or "reference": final time}) for the
-    nine whole runs, each engine at its defaults, judged against the reference (computed
-    by tests/engine_runs.py, in the background of the suite or here)."""
+def _judging(request):
     run = request.config.stash.get(_JUDGED, None)
-    if run is None:                            # not started by conftest.py: start it now
-        run = _Judged()
-        request.addfinalizer(run.stop)
-    data = run.result()
-    out = {}
-    for kind, case in RUNS:
-        one = data[f"{kind}/{case}"]
-        out[kind, case] = ({e: _deviation(d) for e, d in one["deviation"].items()},
-                           one["t_end"], one["error"])
-    return out
+    if run is not None:
+        return _FromChild(run)
+    if in_xdist_worker(request.config):
+        return _InWorker()
+    run = _Judged()                            # not started by conftest.py: start it now
+    request.addfinalizer(run.stop)
+    return _FromChild(run)
+
+
+@pytest.fixture
+def judged(_judging, kind, case):
+    """({engine: Deviation}, {engine or "reference": final time}, {engine: error}) of the
+    whole run (kind, case), each engine at its defaults, judged against the reference
+    (computed by tests/engine_runs.py: in the background of the suite, in this
+    pytest-xdist worker, or here)."""
+    one = _judging.run(kind, case)
+    return ({e: _deviation(d) for e, d in one["deviation"].items()}, one["t_end"],
+            one["error"])
 
 
 #: The control engine on RISE-NN-TAS case 2, which diverges on both engines and in the
@@ -139,14 +170,26 @@ SERIES_APART = pytest.mark.xfail(strict=True, reason=(
 def _engine_params():
     marks = {("RISE-NN-TAS", 2, "control"): CONTROL_DIVERGED,
              ("SMC-sync", 1, "compiled"): COMPILED_SMC}
-    return [pytest.param(kind, case, engine, marks=marks.get((kind, case, engine), ()))
+    return [pytest.param(kind, case, engine,
+                         marks=(_group(kind, case), *_marks(marks.get((kind, case, engine)))))
             for kind, case in RUNS for engine in ENGINES]
 
 
 def _series_params():
     apart = {("RISE-NN-TAS", 2), ("SMC-sync", 1)}
-    return [pytest.param(kind, case, marks=SERIES_APART if (kind, case) in apart else ())
+    return [pytest.param(kind, case, marks=(_group(kind, case),
+                                            *_marks(SERIES_APART if (kind, case) in apart
+                                                    else None)))
             for kind, case in RUNS]
+
+
+def _group(kind, case):
+    """The tests of one whole run on one pytest-xdist worker: it is judged once."""
+    return pytest.mark.xdist_group(f"engines-{kind}-{case}")
+
+
+def _marks(mark):
+    return () if mark is None else (mark,)
 
 
 @pytest.mark.slow
@@ -154,7 +197,7 @@ def _series_params():
 def test_engine_is_within_two_percent_of_the_reference(judged, kind, case, engine):
     """Tracking and sync M_e of each engine at its defaults within 2 % of the
     reference's, on every whole run; mu and sigma as well."""
-    devs, t_end, errors = judged[kind, case]
+    devs, t_end, errors = judged
     assert engine not in errors, errors[engine]
     dev = devs[engine]
     assert t_end[engine] == t_end["reference"]        # the whole run, to the end
@@ -176,7 +219,7 @@ def test_error_series_follow_the_reference(judged, kind, case):
     sync), the compiled engine at its default rtol 1e-6 does not (13 % and 74 %,
     benchmarks/bench_solvers.py; its M_e, mu and sigma are within 1 %), so for that
     run only the control engine's series are checked."""
-    devs, _, errors = judged[kind, case]
+    devs, _, errors = judged
     engines = ("control",) if kind == "SMC-sync" else ENGINES
     if (kind, case) == ("RISE-NN-TAS", 2):
         engines = ("compiled",)                # CONTROL_DIVERGED

@@ -34,7 +34,7 @@ from pathlib import Path
 
 import nbformat
 import pytest
-from helpers import repo_env
+from helpers import in_xdist_worker, repo_env
 from nbclient import NotebookClient
 
 FOLDER = Path(__file__).resolve().parents[1] / "notebooks"
@@ -180,12 +180,15 @@ def execution(request):
     """The execution of the selected notebooks, finished."""
     execution = request.config.stash.get(_EXECUTION, None)
     if execution is None:                      # not started by conftest.py: start it now
-        execution = _Execution(_selected(request.session.items), PARALLEL_ALONE)
+        # under pytest-xdist the other worker keeps the other core busy
+        parallel = PARALLEL_BESIDE if in_xdist_worker(request.config) else PARALLEL_ALONE
+        execution = _Execution(_selected(request.session.items), parallel)
         request.addfinalizer(execution.stop)
     execution.result()
     return execution
 
 
+@pytest.mark.xdist_group("notebooks")     # one execution, on one pytest-xdist worker
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
 def test_notebook_runs_and_shows_its_figures(path, execution):
     nb = execution.result()[path]

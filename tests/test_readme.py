@@ -3,7 +3,8 @@
 Every ```python block of README.md is executed (from a file, as a user
 would run it) and every simulation it runs must be ok; every ``erectctl``
 command line of its ```sh blocks names a subcommand whose ``--help``
-answers and lists each option the line shows.
+answers and lists each option the line shows.  The README's test command is the
+one ``.ci/run`` runs.
 """
 
 import re
@@ -81,3 +82,14 @@ def test_shell_command_names_a_subcommand_and_its_options(line, capsys):
     assert status == 0, line
     for option in re.findall(r"(?<![\w-])--[a-z][a-z0-9-]*", line):
         assert option in out, f"{line}: {option} is not an option of 'erectctl {name}'"
+
+
+def test_ci_runs_the_readme_s_test_command():
+    """``.ci/run`` runs exactly the ``python -m pytest ...`` of the README's first lines
+    (its options: pytest-xdist's workers and their distribution)."""
+    readme = [part.strip() for line in _blocks("sh")[0].splitlines()
+              for part in line.split("&&") if part.strip().startswith("python -m pytest")]
+    assert len(readme) == 1, readme
+    ci = re.findall(r"^(python -m pytest[^<|\n]*?)\s*</dev/null",
+                    (REPO / ".ci" / "run").read_text(encoding="utf-8"), re.M)
+    assert ci == readme

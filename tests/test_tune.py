@@ -190,6 +190,7 @@ def test_resume_after_kill_9_loses_no_trial_and_runs_none_twice(spec_file, local
     assert _trials(out) == _trials(local.out)         # the same designs, each once
 
 
+@pytest.mark.dask_client
 def test_a_dask_cluster_gives_the_same_trials(spec_file, local, tmp_path):
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,

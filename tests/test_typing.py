@@ -102,12 +102,14 @@ def mypy_run(request):
     return run.result()
 
 
+@pytest.mark.xdist_group("mypy")  # one mypy run (pytest-xdist)
 def test_mypy_finds_no_error_in_the_package(mypy_run):
     status, out = mypy_run
     assert status == 0, out[-6000:]
     assert "Success: no issues found" in out
 
 
+@pytest.mark.xdist_group("mypy")  # one mypy run (pytest-xdist)
 def test_a_wrong_argument_type_is_reported_to_a_user(mypy_run, tmp_path):
     """A user's mypy sees the hints through the lazy package attributes: a string
     case number and a misspelt keyword are errors, a right call is not."""

@@ -206,6 +206,7 @@ def _campaign_spec(folder):
     return folder / "spec.toml"
 
 
+@pytest.mark.dask_client
 def test_campaign_workers_import_the_user_controller(tmp_path, monkeypatch):
     """Dask workers (other processes, spawned: nothing inherited) import the user's file
     themselves and give the runs this process gives."""
