@@ -13,7 +13,9 @@ start as soon as the suite is collected (:func:`start_in_background`, called
 by conftest.py): one kernel at a time beside the rest of the suite (this
 process keeps one core of a 2-core machine, the kernel the other), two at a
 time when nothing else is selected (this process only waits).  Each
-notebook's test waits for its result and checks it.  The run starts from the
+notebook's test waits for its result and checks it.  Under pytest-xdist
+(``-n 2``) nothing starts at collection; each notebook runs in the worker
+that runs its test, so that they spread over the workers.  The run starts from the
 committed file, stored outputs and all (nbclient clears each cell's outputs
 before it runs it), and never writes it back: the test checks the file's
 bytes are the same after the run.
@@ -180,19 +182,32 @@ def execution(request):
     """The execution of the selected notebooks, finished."""
     execution = request.config.stash.get(_EXECUTION, None)
     if execution is None:                      # not started by conftest.py: start it now
-        # under pytest-xdist the other worker keeps the other core busy
-        parallel = PARALLEL_BESIDE if in_xdist_worker(request.config) else PARALLEL_ALONE
-        execution = _Execution(_selected(request.session.items), parallel)
+        execution = _Execution(_selected(request.session.items), PARALLEL_ALONE)
         request.addfinalizer(execution.stop)
     execution.result()
     return execution
 
 
-@pytest.mark.xdist_group("notebooks")     # one execution, on one pytest-xdist worker
+@pytest.fixture
+def executed(request, path):
+    """(the notebook ``path`` as its run left it, or the exception the run raised; the
+    file's bytes before the run).  Under pytest-xdist each notebook runs in the worker
+    that runs its test, in a kernel of its own (the other worker keeps the other core),
+    so that the notebooks spread over the workers."""
+    if in_xdist_worker(request.config):
+        one = _Execution([path], PARALLEL_BESIDE)
+        try:
+            return one.result()[path], one.before[path]
+        finally:
+            one.stop()
+    execution = request.getfixturevalue("execution")
+    return execution.result()[path], execution.before[path]
+
+
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
-def test_notebook_runs_and_shows_its_figures(path, execution):
-    nb = execution.result()[path]
-    assert path.read_bytes() == execution.before[path], "the run rewrote the file"
+def test_notebook_runs_and_shows_its_figures(path, executed):
+    nb, before = executed
+    assert path.read_bytes() == before, "the run rewrote the file"
     if isinstance(nb, BaseException):
         raise nb
     errors = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])
