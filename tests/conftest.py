@@ -53,11 +53,31 @@ def pytest_collection_modifyitems(session, config, items):
     with a second thread starts the local pool's workers by ``spawn`` instead of ``fork``
     (erectctl.campaign.executors.start_method), each importing the package and loading
     the compiled code again.  Under pytest-xdist the same order is each worker's
-    collection, and ``--dist loadgroup`` hands out the ungrouped tests in that order."""
+    collection, and ``--dist loadgroup`` hands out the ungrouped tests in that order,
+    after the groups (largest first)."""
     last = [item for item in items if item.get_closest_marker("dask_client") is not None]
     if last:
         ids = {id(item) for item in last}
         items[:] = [item for item in items if id(item) not in ids] + last
+    for item in items:
+        if (item.get_closest_marker("xdist_group") is None
+                and item.get_closest_marker("dask_client") is None
+                and _uses_a_module_fixture(item)):
+            item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::", 1)[0]))
+
+
+def _uses_a_module_fixture(item):
+    """Whether ``item`` uses a module-scoped fixture.  Such tests get their module as
+    ``xdist_group`` (``--dist loadgroup``: one worker, in a row), so that the fixture is
+    computed once: spread over the workers, each run of the module's tests in a worker
+    would compute it again.  A test that marks a group of its own keeps it; the fixtures
+    that groups share are session-scoped."""
+    info = getattr(item, "_fixtureinfo", None)
+    if info is None:
+        return False
+    return any(defs and defs[-1].scope == "module"
+               for name in info.names_closure
+               for defs in [info.name2fixturedefs.get(name)])
 
 
 def pytest_collection_finish(session):

@@ -62,13 +62,15 @@ def _write(folder, name, samples, seed):
     return path
 
 
-@pytest.fixture(scope="module")
+# session-scoped (not module): under pytest-xdist this module's tests spread over the
+# workers, and a module fixture would be computed again by each run of them in a worker
+@pytest.fixture(scope="session")
 def specs(tmp_path_factory):
     folder = tmp_path_factory.mktemp("specs")
     return {"slow": _write(folder, "slow", N_SLOW, 5), "small": _write(folder, "small", N_SMALL, 6)}
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def reference(specs, tmp_path_factory):
     """The undisturbed tables of both specs (local pool)."""
     root = tmp_path_factory.mktemp("reference")
