@@ -17,7 +17,10 @@ part 2).  The control path is slow (10-60 s per whole run on this 2-core
 machine under load), so the nine runs of each engine and their references
 are made once, in a child process started as soon as the suite is collected
 (tests/engine_runs.py, ``start_in_background``): they run beside the rest
-of the suite, and the tests (marked slow) read their deviations.
+of the suite, and the tests (marked slow) read their deviations.  Under
+pytest-xdist (``-n 2``) each whole run is judged in the worker that runs its
+tests instead (the tests of one run share an ``xdist_group``), so that the
+nine runs spread over both workers.
 """
 
 import dataclasses
@@ -36,7 +39,7 @@ import erectctl
 from erectctl.simulation import (CONTROL_METHOD, CONTROL_RTOL, ENGINES, Deviation,
                                  ErrorDeviation, deviation, reference_solution,
                                  solver_options)
-from helpers import REPO, load_module, repo_env
+from helpers import REPO, in_xdist_worker, load_module, repo_env
 
 #: The bound of issue 19: each engine's M_e within 2 % of the reference's.
 BOUND = 0.02
@@ -94,22 +97,51 @@ def _deviation(d):
     return Deviation(tracking=ErrorDeviation(**d["tracking"]), sync=ErrorDeviation(**d["sync"]))
 
 
+class _InWorker:
+    """The whole runs judged one by one in this process, when a test asks for one
+    (under pytest-xdist: the worker that runs the tests of that run)."""
+
+    def __init__(self):
+        self._data = {}
+
+    def run(self, kind, case):
+        key = f"{kind}/{case}"
+        if key not in self._data:
+            # through JSON as from the child: the same numbers, the same types
+            self._data[key] = json.loads(json.dumps(engine_runs.judge(kind, case)))
+        return self._data[key]
+
+
+class _FromChild:
+    def __init__(self, child):
+        self.child = child
+
+    def run(self, kind, case):
+        return self.child.result()[f"{kind}/{case}"]
+
+
 @pytest.fixture(scope="module")
-def judged(request):
-    """(kind, case) -> ({engine: Deviation}, {engine or "reference": final time}) for the
-    nine whole runs, each engine at its defaults, judged against the reference (computed
-    by tests/engine_runs.py, in the background of the suite or here)."""
+def _judging(request):
     run = request.config.stash.get(_JUDGED, None)
-    if run is None:                            # not started by conftest.py: start it now
-        run = _Judged()
-        request.addfinalizer(run.stop)
-    data = run.result()
-    out = {}
-    for kind, case in RUNS:
-        one = data[f"{kind}/{case}"]
-        out[kind, case] = ({e: _deviation(d) for e, d in one["deviation"].items()},
-                           one["t_end"], one["error"], one["failed"])
-    return out
+    if run is not None:
+        return _FromChild(run)
+    if in_xdist_worker(request.config):
+        return _InWorker()
+    run = _Judged()                            # not started by conftest.py: start it now
+    request.addfinalizer(run.stop)
+    return _FromChild(run)
+
+
+@pytest.fixture
+def judged(_judging, kind, case):
+    """({engine: Deviation}, {engine or "reference": final time}, {engine: error},
+    {engine: the messages of its fatal integration_failed warnings}) of the whole run
+    (kind, case), each engine at its defaults, judged against the reference (computed
+    by tests/engine_runs.py: in the background of the suite, in this pytest-xdist
+    worker, or here)."""
+    one = _judging.run(kind, case)
+    return ({e: _deviation(d) for e, d in one["deviation"].items()}, one["t_end"],
+            one["error"], one["failed"])
 
 
 #: The run that diverges on both engines and in the reference (tracking lost, the
@@ -137,15 +169,27 @@ SERIES_APART = pytest.mark.xfail(strict=True, reason=(
 
 def _engine_params():
     marks = {("SMC-sync", 1, "compiled"): COMPILED_SMC}
-    return [pytest.param(kind, case, engine, marks=marks.get((kind, case, engine), ()))
+    return [pytest.param(kind, case, engine,
+                         marks=(_group(kind, case), *_marks(marks.get((kind, case, engine)))))
             for kind, case in RUNS for engine in ENGINES
             if (kind, case, engine) != DIVERGING + ("control",)]
 
 
 def _series_params():
     apart = {("RISE-NN-TAS", 2), ("SMC-sync", 1)}
-    return [pytest.param(kind, case, marks=SERIES_APART if (kind, case) in apart else ())
+    return [pytest.param(kind, case, marks=(_group(kind, case),
+                                            *_marks(SERIES_APART if (kind, case) in apart
+                                                    else None)))
             for kind, case in RUNS]
+
+
+def _group(kind, case):
+    """The tests of one whole run on one pytest-xdist worker: it is judged once."""
+    return pytest.mark.xdist_group(f"engines-{kind}-{case}")
+
+
+def _marks(mark):
+    return () if mark is None else (mark,)
 
 
 @pytest.mark.slow
@@ -153,7 +197,7 @@ def _series_params():
 def test_engine_is_within_two_percent_of_the_reference(judged, kind, case, engine):
     """Tracking and sync M_e of each engine at its defaults within 2 % of the
     reference's, on every whole run; mu and sigma as well."""
-    devs, t_end, errors, failed = judged[kind, case]
+    devs, t_end, errors, failed = judged
     assert engine not in errors, errors[engine]
     assert engine not in failed, failed[engine]
     dev = devs[engine]
@@ -176,7 +220,7 @@ def test_error_series_follow_the_reference(judged, kind, case):
     sync), the compiled engine at its default rtol 1e-6 does not (13 % and 74 %,
     benchmarks/bench_solvers.py; its M_e, mu and sigma are within 1 %), so for that
     run only the control engine's series are checked."""
-    devs, _, _errors, _failed = judged[kind, case]
+    devs, _, _errors, _failed = judged
     engines = ("control",) if kind == "SMC-sync" else ENGINES
     if (kind, case) == DIVERGING:
         engines = ("compiled",)                # the control engine's run fails
@@ -188,26 +232,23 @@ def test_error_series_follow_the_reference(judged, kind, case):
 
 
 @pytest.mark.slow
-def test_a_diverging_run_fails_on_the_control_engine_as_on_the_compiled_one(judged):
+@pytest.mark.parametrize("kind, case", [pytest.param(*DIVERGING, marks=_group(*DIVERGING))])
+def test_a_diverging_run_fails_on_the_control_engine_as_on_the_compiled_one(judged, kind,
+                                                                            case):
     """RISE-NN-TAS case 2 on the control engine: a result, not a raw scipy error.
 
     The run diverges (the reference and the compiled engine lose the tracking);
     scipy's Radau stops on its Jacobian, and the control engine returns what it
     reached, not ok, with a fatal integration_failed warning naming the run, the
     time and the cause."""
-    _devs, t_end, errors, _failed = judged[DIVERGING]
+    _devs, t_end, errors, failures = judged
     assert "control" not in errors, errors["control"]
-    failed = judged_failures(judged)[DIVERGING]["control"]
+    failed = failures["control"]
     assert len(failed) == 1 and "the integrator stopped at t = " in failed[0]
     assert "Radau raised ValueError" in failed[0] and "RISE-NN-TAS, case 2" in failed[0]
     assert "the derivatives were non-finite from t = " in failed[0]      # measured 20.83 s
     assert t_end["control"] < t_end["reference"]
-    assert "compiled" not in judged_failures(judged)[DIVERGING]
-
-
-def judged_failures(judged):
-    """(kind, case) -> {engine: the messages of its fatal integration_failed warnings}."""
-    return {key: value[3] for key, value in judged.items()}
+    assert "compiled" not in failures
 
 
 def _fake_solver_error(monkeypatch, *, at, again=False):
