@@ -541,7 +541,7 @@ def motion_point(theta0: float, theta_dot: float,
         passage needs a pump command at the pump limit or a piston pressure
         at the relief pressure; if no balance is found whose scaled residual
         is below 1e-9 (from the hold's pressures or from a saturated charge
-        supply's, :func:`_starved_guess`).
+        supply's, ``_starved_guess``).
     """
     theta_dot = float(theta_dot)
     if not math.isfinite(theta_dot):
