@@ -40,9 +40,11 @@ from .common import (
     PROG,
     Command,
     UsageError,
+    add_folders_report_arguments,
     add_gains_option,
     check_out,
     load_gains,
+    write_folders_report,
 )
 
 __all__ = ["commands", "DEFAULT_OUT", "DEFAULT_OVERVIEW", "EXIT_TERMINATED"]
@@ -209,25 +211,15 @@ def _run(args):
 
 
 def _overview_arguments(parser):
-    parser.add_argument("folders", type=pathlib.Path, nargs="+", metavar="DIR",
-                        help="campaign folders (erectctl campaign --out), in the overview's "
-                             "order")
-    parser.add_argument("--out", type=pathlib.Path, default=DEFAULT_OVERVIEW, metavar="FILE",
-                        help=f"the overview Markdown (default: {DEFAULT_OVERVIEW})")
+    add_folders_report_arguments(
+        parser, folders_help="campaign folders (erectctl campaign --out), in the overview's "
+                             "order",
+        out_help="the overview Markdown", default=DEFAULT_OVERVIEW)
 
 
 def _overview(args):
     from ..reports.overview import write_overview
-    for folder in args.folders:
-        if not folder.is_dir():
-            raise UsageError(f"campaign folder {folder}: no such folder")
-    check_out(args.out.parent if str(args.out.parent) else pathlib.Path("."), [args.out.name])
-    try:
-        path = write_overview(args.folders, args.out)
-    except OSError as exc:
-        raise RuntimeError(f"cannot write {args.out}: {exc.strerror or exc}") from None
-    print(f"wrote {path}")
-    return 0
+    return write_folders_report(args, write_overview, what="campaign")
 
 
 def commands():

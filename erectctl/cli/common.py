@@ -22,7 +22,8 @@ from typing import Callable
 __all__ = ["PROG", "Command", "ArgumentParser", "UsageError", "one_line", "finite_float",
            "positive_float", "duration", "volts", "add_params_option", "load_params",
            "add_gains_option", "load_gains",
-           "check_out", "interrupted", "check_interrupt", "EXIT_OK", "EXIT_FAILED",
+           "check_out", "add_folders_report_arguments", "write_folders_report",
+           "interrupted", "check_interrupt", "EXIT_OK", "EXIT_FAILED",
            "EXIT_USAGE", "EXIT_NOT_ERECTED", "EXIT_INTERRUPTED", "EXIT_BROKEN_PIPE",
            "set_interrupted",
            "CONTROLLER_CHOICES", "CENTRES_CHOICES", "ENGINE_CHOICES", "T_FINAL_MAX", "U_LIMIT",
@@ -283,6 +284,38 @@ def check_out(path, names, option="--out"):
     except OutputError as exc:
         raise UsageError(str(exc)) from None
     return path
+
+
+def add_folders_report_arguments(parser, *, folders_help, out_help, default):
+    """The arguments of a command that reports on output folders: ``DIR...`` and
+    ``--out FILE`` (``default`` without it)."""
+    parser.add_argument("folders", type=pathlib.Path, nargs="+", metavar="DIR",
+                        help=folders_help)
+    parser.add_argument("--out", type=pathlib.Path, default=default, metavar="FILE",
+                        help=f"{out_help} (default: {default})")
+
+
+def write_folders_report(args, write, *, what):
+    """Write the report of ``args.folders`` into ``args.out`` with ``write(folders, out)``.
+
+    Each folder must exist (``what`` names it in the error) and ``args.out`` be
+    writable before any folder is read; an OS error while writing is one line.
+
+    Returns
+    -------
+    int
+        The exit status, 0.
+    """
+    for folder in args.folders:
+        if not folder.is_dir():
+            raise UsageError(f"{what} folder {folder}: no such folder")
+    check_out(args.out.parent if str(args.out.parent) else pathlib.Path("."), [args.out.name])
+    try:
+        path = write(args.folders, args.out)
+    except OSError as exc:
+        raise RuntimeError(f"cannot write {args.out}: {exc.strerror or exc}") from None
+    print(f"wrote {path}")
+    return 0
 
 
 def print_diagnostics(label, result, stream):

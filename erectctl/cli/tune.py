@@ -30,8 +30,8 @@ import json
 import pathlib
 import sys
 
-from .common import (EXIT_INTERRUPTED, PROG, Command, UsageError, check_interrupt, check_out,
-                     set_interrupted)
+from .common import (EXIT_INTERRUPTED, PROG, Command, UsageError, add_folders_report_arguments,
+                     check_interrupt, check_out, set_interrupted, write_folders_report)
 
 __all__ = ["commands"]
 
@@ -152,24 +152,14 @@ DEFAULT_REPORT = pathlib.Path("reports") / "tuning.md"
 
 
 def _report_arguments(parser):
-    parser.add_argument("folders", type=pathlib.Path, nargs="+", metavar="DIR",
-                        help="study folders (erectctl tune --out), in the report's order")
-    parser.add_argument("--out", type=pathlib.Path, default=DEFAULT_REPORT, metavar="FILE",
-                        help=f"the report Markdown (default: {DEFAULT_REPORT})")
+    add_folders_report_arguments(
+        parser, folders_help="study folders (erectctl tune --out), in the report's order",
+        out_help="the report Markdown", default=DEFAULT_REPORT)
 
 
 def _report(args):
     from ..reports.tuning import write_tuning_report
-    for folder in args.folders:
-        if not folder.is_dir():
-            raise UsageError(f"study folder {folder}: no such folder")
-    check_out(args.out.parent if str(args.out.parent) else pathlib.Path("."), [args.out.name])
-    try:
-        path = write_tuning_report(args.folders, args.out)
-    except OSError as exc:
-        raise RuntimeError(f"cannot write {args.out}: {exc.strerror or exc}") from None
-    print(f"wrote {path}")
-    return 0
+    return write_folders_report(args, write_tuning_report, what="study")
 
 
 def commands():
