@@ -325,15 +325,17 @@ def test_local_workers_end_with_their_killed_parent(specs, reference, tmp_path):
 
 @pytest.mark.slow
 def test_sigterm_and_sigint_stop_the_campaign_with_one_line(specs, reference, tmp_path):
+    # one campaign after the other, each signalled as soon as it is seen running: the
+    # 40 runs take about a second once the first chunk is written, so a campaign started
+    # beside the other could end while the test waits for the other's first chunk
     runs = {}
-    for name in ("term", "int"):
+    for name, sig in (("term", signal.SIGTERM), ("int", signal.SIGINT)):
         out = tmp_path / name
-        runs[name] = (out, _start(["campaign", specs["slow"], "--out", out, "--workers", "2",
-                                   "--no-progress", "--no-report"]))
-    for out, proc in runs.values():
+        proc = _start(["campaign", specs["slow"], "--out", out, "--workers", "2",
+                       "--no-progress", "--no-report"])
+        runs[name] = (out, proc)
         _started(proc, out)
-    runs["term"][1].send_signal(signal.SIGTERM)
-    runs["int"][1].send_signal(signal.SIGINT)
+        proc.send_signal(sig)
     time.sleep(0.2)
     runs["int"][1].send_signal(signal.SIGINT)      # the operator presses Ctrl-C again
     # a second Ctrl-C that comes after the campaign stopped (the command line has put
