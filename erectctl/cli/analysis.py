@@ -134,8 +134,9 @@ def _linearize_arguments(parser):
                              f"hold's commands")
     parser.add_argument("--treatment", choices=TREATMENT_CHOICES, default="in_motion",
                         help="the Coulomb frictions and the RISE sign term: their slopes at "
-                             "the speed the case-1 reference has at the angle (in_motion, "
-                             "default), at zero velocity (at_rest), or removed (excluded)")
+                             "the speed the case-1 reference has at the angle, the valves at "
+                             "the pressures of that steady passage (in_motion, default), at "
+                             "zero velocity (at_rest), or removed (excluded)")
     parser.add_argument("--json", action="store_true",
                         help="print one JSON object instead of text")
     add_params_option(parser)

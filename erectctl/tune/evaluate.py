@@ -226,10 +226,11 @@ def loop_sensors(campaign):
 def margin_value(spec, gains):
     """The margins constraint value of a design and the margins it met.
 
-    The in-motion margins of :func:`erectctl.analysis.discrete_margins`
-    (sampled campaign: its sample time, delay and sensors) or
-    :func:`erectctl.analysis.margins` (continuous) on the nominal plant at
-    each angle of ``spec.constraints.margins``.
+    The margins of :func:`erectctl.analysis.discrete_margins` (sampled
+    campaign: its sample time, delay and sensors; its model is linearized at
+    the hold, at rest) or of :func:`erectctl.analysis.margins` (continuous:
+    the in-motion model, its default) on the nominal plant at each angle of
+    ``spec.constraints.margins``.
 
     Returns
     -------

@@ -36,7 +36,7 @@ on the machine as a campaign samples it) plus four tables of its own::
     # pump_saturation = 0.05   # largest share of a run's time a pump command is at u_max
     # relief_open = false      # no run opens a relief valve
     # run_ok = true            # every run completes without a fatal warning (default true)
-    # [constraints.margins]    # the in-motion margins of the loop (discrete if sampled)
+    # [constraints.margins]    # the loop's margins (in motion; discrete, at rest, if sampled)
     # angles_deg = [20.0, 45.0, 70.0]
     # gain_margin_db = 6.0
     # phase_margin_deg = 30.0
