@@ -145,42 +145,33 @@ def judged(_judging, kind, case):
 
 
 #: The run that diverges on both engines and in the reference (tracking lost, the
-#: low-side pressure driven towards zero): scipy's Radau forms a finite-difference
-#: Jacobian of non-finite derivatives and stops; the control engine then returns the
-#: samples it reached with a fatal ``integration_failed`` warning, as the compiled
-#: engine does when its integrator gives up (test_a_diverging_run_fails_on_the_control
-#: _engine_as_on_the_compiled_one).
+#: low-side pressure driven towards zero); both engines run it to its end
+#: (test_the_diverging_run_ends_alike_on_both_engines).
 DIVERGING = ("RISE-NN-TAS", 2)
 
 
-#: The compiled engine at its default rtol 1e-6 on the sliding-mode controller, case 1.
-COMPILED_SMC = pytest.mark.xfail(strict=True, reason=(
-    "measured on the limited charge supply: the compiled engine at its default rtol "
-    "1e-6 reads the sliding-mode controller's tracking M_e 2.8 % off the reference "
-    "(sync 0.5 %), beyond issue 19's 2 %; the control engine (Radau) is within it"))
-#: The series of the runs whose error oscillates or diverges.
+#: The series of the run whose error diverges.
 SERIES_APART = pytest.mark.xfail(strict=True, reason=(
     "measured on the limited charge supply: RISE-NN-TAS case 2 diverges (the compiled "
-    "engine's sync series 10.7 % of the reference's M_e apart once it has), and the "
-    "sliding-mode controller's oscillating sync error is followed within 8.4 % by the "
-    "control engine, beyond the 5 % set for it; their M_e, mu and sigma are judged by "
-    "test_engine_is_within_two_percent_of_the_reference"))
+    "engine's sync series 10.7 % of the reference's M_e apart once it has); its M_e, mu "
+    "and sigma are judged by test_engine_is_within_two_percent_of_the_reference"))
 
 
 def _engine_params():
-    marks = {("SMC-sync", 1, "compiled"): COMPILED_SMC}
-    return [pytest.param(kind, case, engine,
-                         marks=(_group(kind, case), *_marks(marks.get((kind, case, engine)))))
-            for kind, case in RUNS for engine in ENGINES
-            if (kind, case, engine) != DIVERGING + ("control",)]
+    return [pytest.param(kind, case, engine, marks=_group(kind, case))
+            for kind, case in RUNS for engine in ENGINES]
 
 
 def _series_params():
-    apart = {("RISE-NN-TAS", 2), ("SMC-sync", 1)}
-    return [pytest.param(kind, case, marks=(_group(kind, case),
-                                            *_marks(SERIES_APART if (kind, case) in apart
-                                                    else None)))
-            for kind, case in RUNS]
+    """(kind, case, engine) of the series test: both engines on the paper's runs, the
+    control engine alone on the sliding-mode controller (see the test)."""
+    out = []
+    for kind, case in RUNS:
+        for engine in (("control",) if kind == "SMC-sync" else ENGINES):
+            apart = (kind, case) == DIVERGING and engine == "compiled"
+            out.append(pytest.param(kind, case, engine, marks=(
+                _group(kind, case), *_marks(SERIES_APART if apart else None))))
+    return out
 
 
 def _group(kind, case):
@@ -209,46 +200,61 @@ def test_engine_is_within_two_percent_of_the_reference(judged, kind, case, engin
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("kind, case", _series_params())
-def test_error_series_follow_the_reference(judged, kind, case):
+@pytest.mark.parametrize("kind, case, engine", _series_params())
+def test_error_series_follow_the_reference(judged, kind, case, engine):
     """The error series themselves, sample by sample, not only their peaks: within 2 %
     of the reference's M_e on both engines for the paper's runs.
 
     The sliding-mode controller's sync error oscillates from about 10 s on, and the
     phase of that oscillation is where the solvers differ: the control engine's
-    default (Radau) follows both series within 5 % (measured 0.3 % tracking, 2.3 %
-    sync), the compiled engine at its default rtol 1e-6 does not (13 % and 74 %,
-    benchmarks/bench_solvers.py; its M_e, mu and sigma are within 1 %), so for that
-    run only the control engine's series are checked."""
+    default (Radau) follows both series within 5 % (measured 0.06 % tracking, 3.1 %
+    sync), the compiled engine at its default rtol 1e-6 does not (0.6 % and 11 %;
+    its M_e, mu and sigma are within 1 %), so for that run only the control engine's
+    series are checked."""
     devs, _, _errors, _failed = judged
-    engines = ("control",) if kind == "SMC-sync" else ENGINES
-    if (kind, case) == DIVERGING:
-        engines = ("compiled",)                # the control engine's run fails
     bound = 0.05 if kind == "SMC-sync" else BOUND
-    for engine in engines:
-        dev = devs[engine]
-        assert dev.tracking.signal < bound, (engine, dev.tracking)
-        assert dev.sync.signal < bound, (engine, dev.sync)
+    dev = devs[engine]
+    assert dev.tracking.signal < bound, (engine, dev.tracking)
+    assert dev.sync.signal < bound, (engine, dev.sync)
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("kind, case", [pytest.param(*DIVERGING, marks=_group(*DIVERGING))])
-def test_a_diverging_run_fails_on_the_control_engine_as_on_the_compiled_one(judged, kind,
-                                                                            case):
-    """RISE-NN-TAS case 2 on the control engine: a result, not a raw scipy error.
-
-    The run diverges (the reference and the compiled engine lose the tracking);
-    scipy's Radau stops on its Jacobian, and the control engine returns what it
-    reached, not ok, with a fatal integration_failed warning naming the run, the
-    time and the cause."""
+def test_the_diverging_run_ends_alike_on_both_engines(judged, kind, case):
+    """RISE-NN-TAS case 2 loses the reference: both engines run it to its end (t =
+    23.805 s) with no integration failure, and lose the reference alike (their M_e
+    within 2 % of the reference's, test_engine_is_within_two_percent_of_the_reference).
+    (Before the twist rates had their own absolute tolerance, scipy's Radau met
+    non-finite derivatives near 20.8 s there and stopped; a solver that stops is
+    test_a_solver_that_raises_ends_the_run_as_a_failed_result and
+    test_non_finite_commands_stop_the_control_engine_with_a_clear_error.)"""
     _devs, t_end, errors, failures = judged
-    assert "control" not in errors, errors["control"]
-    failed = failures["control"]
-    assert len(failed) == 1 and "the integrator stopped at t = " in failed[0]
-    assert "Radau raised ValueError" in failed[0] and "RISE-NN-TAS, case 2" in failed[0]
-    assert "the derivatives were non-finite from t = " in failed[0]      # measured 20.83 s
-    assert t_end["control"] < t_end["reference"]
-    assert "compiled" not in failures
+    assert not errors and not failures, (errors, failures)
+    assert t_end["control"] == t_end["compiled"] == t_end["reference"]
+
+
+@erectctl.njit
+def _blow_up_law(t, xc, ref, meas, cp, y, dxc):
+    """A P law whose commands turn non-finite from cp[1] s on."""
+    y[0] = y[1] = cp[0] * (ref[0] - meas[0]) if t < cp[1] else np.inf
+
+
+def test_non_finite_commands_stop_the_control_engine_with_a_clear_error():
+    """A law whose commands turn non-finite (here from 0.05 s on): python-control's
+    interconnection reports an "algebraic loop" (a NaN never equals itself in its
+    fixed-point iteration), which the control engine reports as a non-finite signal of
+    the loop, with the time, the solver and the run.  The solver's first step already
+    lands past 0.05 s, so the shorter run raises again and the engine raises (a run
+    whose solver stops later returns its samples instead:
+    test_a_solver_that_raises_ends_the_run_as_a_failed_result)."""
+    ctrl = erectctl.Controller("blow-up", _blow_up_law, parameters={"kp": 40.0, "t_bad": 0.05},
+                               measurements=("theta",))
+    with pytest.raises(RuntimeError, match=(
+            r"^the control engine stopped at t = 0\.\d+ s: Radau raised ValueError: a signal "
+            r"of the loop was non-finite at t = 0\.\d+ s \(python-control: algebraic loop "
+            r"detected\); the derivatives were non-finite from t = 0\.\d+ s on .*"
+            r"\(Radau, blow-up, case 1\); the run to 0\.\d+ s raised again$")):
+        erectctl.simulate(ctrl, 1, engine="control", t_final=0.1)
 
 
 def _fake_solver_error(monkeypatch, *, at, again=False):

@@ -374,8 +374,11 @@ def _count_rhs_calls(sys):
     scipy's solver calls, on this freshly built instance only (no other
     system is touched); besides the count it keeps the time of the last call
     and of the first non-finite derivative, which say where a solver that
-    raises stopped.  It is the one use of a python-control internal in the
-    package; a python-control without ``_rhs`` raises AttributeError here.
+    raises stopped.  A non-finite signal inside the loop (a law's command)
+    makes python-control's interconnection report an "algebraic loop"; that
+    is raised as the ValueError of a run that left the model's domain.  It is
+    the one use of a python-control internal in the package; a python-control
+    without ``_rhs`` raises AttributeError here.
     """
     record = _RhsRecord()
     base_rhs = sys._rhs
@@ -383,7 +386,18 @@ def _count_rhs_calls(sys):
     def counted_rhs(tt, x, u):
         record.calls += 1
         record.last_t = float(tt)
-        dx = base_rhs(tt, x, u)
+        try:
+            dx = base_rhs(tt, x, u)
+        except RuntimeError as err:
+            # the closed loop has no algebraic loop (no block feeds its input straight
+            # through to an output that comes back to it): python-control reports one when
+            # a non-finite signal never equals itself in its fixed-point iteration
+            if "algebraic loop" not in str(err):
+                raise
+            if record.first_nonfinite is None:
+                record.first_nonfinite = float(tt)
+            raise ValueError(f"a signal of the loop was non-finite at t = {float(tt):.6g} s "
+                             f"(python-control: {err})") from err
         if record.first_nonfinite is None and not np.all(np.isfinite(dx)):
             record.first_nonfinite = float(tt)
         return dx

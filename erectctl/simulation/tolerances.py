@@ -18,15 +18,13 @@ __all__ = ["plant_atol", "controller_atol", "loop_atol", "atol_for", "typ_for", 
 
 #: Absolute tolerance of each kind of plant state, keyed by its name without
 #: the cylinder index (see :func:`plant_atol`).
-#: Absolute tolerance of each kind of plant state, keyed by its name without
-#: the cylinder index (see :func:`plant_atol`).
 _ATOL = {
     "theta": 1e-9,          # [rad]
     "theta_dot": 1e-8,      # [rad/s]
     "omega1": 1e-9,         # [rad]
-    "omega1_dot": 1e-8,     # [rad/s]
+    "omega1_dot": 3e-11,    # [rad/s]
     "omega2": 1e-9,         # [rad]
-    "omega2_dot": 1e-8,     # [rad/s]
+    "omega2_dot": 3e-11,    # [rad/s]
     "s": 1e-9,              # [m]
     "s_dot": 1e-8,          # [m/s]
     "P_Z": 0.1,             # [Pa]
@@ -58,7 +56,21 @@ def plant_atol(state_names: Sequence[str] = STATE_NAMES) -> np.ndarray:
     * positions ``s`` and angles ``theta``, ``omega1``, ``omega2``: 1e-9 [m]
       or [rad], well below the Hertz penetrations (1e-5..1e-3 m) and the
       twist (1e-5..1e-3 rad) that must be resolved.
-    * rates ``s_dot``, ``theta_dot``, ``omega*_dot``: 1e-8 [m/s] or [rad/s].
+    * rates ``s_dot``, ``theta_dot``: 1e-8 [m/s] or [rad/s], about 1e-7 of
+      their rms in an erection (0.06..0.12).
+    * twist rates ``omega1_dot``, ``omega2_dot``: 3e-11 [rad/s], 1e-7 of the
+      smallest rms of a paper run (3.4e-4 rad/s, RISE-TAS case 1; 5e-3 for a
+      sliding-mode controller).  They are 20..300 times smaller than the other
+      rates, and the twist they carry sets the phase of the synchronisation
+      error at the stage change, where its peak M_e is taken: at 1e-8, as for
+      the other rates, the compiled engine at rtol 1e-6 read a sliding-mode
+      controller's sync M_e 27 % and its tracking M_e 2.8 % off the
+      reference; at 1e-10 1.6 % and 0.0 %, at 3e-11 0.8 % and 0.0 %, at
+      1e-11 0.3 % (examples/sliding_mode_sync.py, case 1).  The paper's eight
+      runs take 13 % more right-hand-side evaluations than at 1e-8 and their
+      M_e move by at most 0.06 %, except the sync M_e of RISE-NN-TAS case 2
+      (the run that diverges): 0.7 %, to half its former distance from the
+      reference.
     * impact-speed memories ``v0_*``: 1e-8 [m/s]; they are floored at
       ``collision.v0_min`` (0.1 m/s) where they act, so this is 1e-7
       relative, like ``rtol``.
