@@ -189,8 +189,9 @@ def test_resume_after_kill_9_loses_no_trial_and_runs_none_twice(spec_file, local
               on_note=notes.append)
     assert res.computed == 3
     assert any("marked failed" in n for n in notes)
-    trials = open_study(out).get_trials(deepcopy=False)
-    assert trials[2].state == TrialState.FAIL and trials[2].user_attrs["interrupted"]
+    study = open_study(out)
+    trials = study.get_trials(deepcopy=False)
+    assert trials[2].state == TrialState.FAIL and study.user_attrs["interrupted_trials"] == [2]
     assert _trials(out) == _trials(local.out)         # the same designs, each once
 
 

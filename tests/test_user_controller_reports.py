@@ -161,7 +161,9 @@ def test_margins_table_and_linearize_say_how_to_give_a_hold_state(tmp_path, caps
     path.write_text(_NO_HOLD)
     status, _out, err = run_cli(["linearize", "--angle", "30", "--controller",
                                  f"{path}:DRIFT"], capsys)
-    assert status == 1
+    assert status == 2                      # a usage error, as erectctl frest's
+    assert err.startswith(f"erectctl: error: --controller {path}:DRIFT: controller 'drift' ")
+    assert err.count("\n") == 1
     assert "no state at which it holds" in err and "hold_state=" in err
     from erectctl.analysis import margins_table
     with pytest.raises(erectctl.OperatingPointError) as exc:

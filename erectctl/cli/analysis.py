@@ -153,8 +153,15 @@ def _run_linearize(args):
         raise UsageError(f"--gains is for the paper's controllers; controller "
                          f"{controller.name!r} of {args.controller} carries its own "
                          f"parameters")
-    rep = linearize_report(args.angle, controller, params, gains=gains,
-                           treatment=args.treatment)
+    from ..errors import HoldStateError
+    try:
+        rep = linearize_report(args.angle, controller, params, gains=gains,
+                               treatment=args.treatment)
+    except HoldStateError as exc:
+        if controller is None or isinstance(controller, str):
+            raise
+        # as in erectctl frest: the user's controller lacks what a linear model needs
+        raise UsageError(f"--controller {args.controller}: {exc}") from None
     if args.json:
         print(json.dumps(json_safe(rep), allow_nan=False))
     else:

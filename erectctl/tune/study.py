@@ -15,10 +15,10 @@ Determinism and resume.  The sampler of the k-th complete trial is made
 afresh with a seed drawn from (``tune.seed``, k), so the k-th design depends
 on the seed and the k - 1 designs before it only: a study stopped (Ctrl-C,
 SIGTERM, ``kill -9``) and resumed asks the same designs as one that ran
-through.  A trial left RUNNING by a kill is marked FAIL on resume (its user
-attribute ``interrupted`` says so) and its design index is asked again, so no
-design is lost and none is counted twice: the complete trials carry the
-design indices 0 .. trials - 1 once each.  The runs are deterministic, so
+through.  A trial left RUNNING by a kill is marked FAIL on resume (the
+study's user attribute ``interrupted_trials`` lists their numbers) and its
+design index is asked again, so no design is lost and none is counted twice:
+the complete trials carry the design indices 0 .. trials - 1 once each.  The runs are deterministic, so
 the objective values do not depend on the executor.
 
 Constraints. TPE and NSGA-II get them as optuna constraints
@@ -126,8 +126,10 @@ def recover(study, note):
     from optuna.trial import TrialState
     stale = study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))
     for t in stale:
-        study._storage.set_trial_user_attr(t._trial_id, "interrupted", True)
-        study._storage.set_trial_state_values(t._trial_id, TrialState.FAIL)
+        study.tell(t.number, state=TrialState.FAIL)       # by number: another process's trial
+    if stale:
+        done = study.user_attrs.get("interrupted_trials", [])
+        study.set_user_attr("interrupted_trials", sorted(done + [t.number for t in stale]))
     if stale:
         note(f"{len(stale)} trial(s) left running by an interrupted study "
              f"({', '.join(str(t.number) for t in stale)}) marked failed; their designs "
