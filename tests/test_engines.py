@@ -552,8 +552,8 @@ def test_the_default_method_is_the_most_accurate_of_the_table():
 
 
 def test_readme_claims_on_cost_and_the_marginal_loop_are_the_table_s():
-    """The wall-time ratio Radau/LSODA at rtol 1e-6 and the compiled engine's miss on
-    SMC-ks100 that the README's solver paragraph quotes are those of the table."""
+    """The wall-time ratio Radau/LSODA at rtol 1e-6 and the compiled engine's largest
+    miss that the README's solver paragraph quotes are those of the table."""
     import re
     data = json.loads((REPO / "benchmarks" / "solvers.json").read_text(encoding="utf-8"))
     text = (REPO / "README.md").read_text(encoding="utf-8")
@@ -565,8 +565,10 @@ def test_readme_claims_on_cost_and_the_marginal_loop_are_the_table_s():
     assert len(quoted) == 2                       # the solver paragraph and the features
     for lo, hi in quoted:
         assert (float(lo), float(hi)) == (round(min(ratios), 2), round(max(ratios), 2))
-    miss = [r["deviation"]["sync"]["Me"] for r in data["rows"]
-            if r["run"] == "SMC-ks100/1" and r["engine"] == "compiled"]
-    quoted = re.search(r"misses the sync M_e of SMC-ks100, the loop near\s+its limit, "
-                       r"by ([\d.]+) %", text).group(1)
-    assert float(quoted) == round(100 * miss[0], 1)
+    compiled = [r for r in data["rows"] if r["engine"] == "compiled"]
+    worst = max(compiled, key=lambda r: r["worst_Me"])
+    quoted = re.search(r"keeps every M_e of the table within ([\d.]+) % of\s+the reference's, "
+                       r"the largest being the (\w+) M_e of ([\w/-]+),", text)
+    assert float(quoted.group(1)) == round(100 * worst["worst_Me"], 2)
+    part = max(("tracking", "sync"), key=lambda k: worst["deviation"][k]["Me"])
+    assert (quoted.group(2), quoted.group(3)) == (part, worst["run"])
