@@ -231,3 +231,22 @@ def test_a_users_controller_is_named_by_file_relative_to_the_spec(tmp_path):
     with pytest.raises(ParameterError, match=r"tune\.controller.*nope\.py") as err:
         load_tune_spec(tmp_path / "bad.toml")
     assert "\n" not in str(err.value)
+
+
+def test_the_benchmark_spec_is_the_issue_s_minimal_spec():
+    """benchmarks/specs/tune_minimal.toml, whose study is timed in benchmarks/README.md, is
+    issue 21's minimal spec as the issue gives it: RISE-TAS, k2 in [5, 40] (log), 200
+    trials x 20 samples of m +-15 %, 1 kHz, ideal sensors, no delay, the default rtol."""
+    from erectctl import Sensors
+    from erectctl.tune.evaluate import loop_sensors
+    from helpers import REPO
+    spec = load_tune_spec(REPO / "benchmarks" / "specs" / "tune_minimal.toml")
+    assert (spec.controller, spec.trials, spec.seed, spec.search_rtol) == ("RISE-TAS", 200, 2,
+                                                                           None)
+    assert [(d.name, d.low, d.high, d.log) for d in spec.design] == [("k2", 5.0, 40.0, True)]
+    camp = spec.campaign
+    assert (camp.cases, camp.samples, camp.seed, camp.sample_time) == ((1,), 20, 4, 1e-3)
+    assert not camp.delay and loop_sensors(camp) == Sensors()
+    assert [(u.name, u.distribution.as_dict()["low"], u.distribution.as_dict()["high"])
+            for u in camp.uncertain] == [("load.m", -0.15, 0.15)]
+    assert [o.label for o in spec.objectives] == ["p95 tracking_Me [deg]"]
