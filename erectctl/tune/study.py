@@ -18,8 +18,8 @@ SIGTERM, ``kill -9``) and resumed asks the same designs as one that ran
 through.  A trial left RUNNING by a kill is marked FAIL on resume (the
 study's user attribute ``interrupted_trials`` lists their numbers) and its
 design index is asked again, so no design is lost and none is counted twice:
-the complete trials carry the design indices 0 .. trials - 1 once each.  The runs are deterministic, so
-the objective values do not depend on the executor.
+the complete trials carry the design indices 0 .. trials - 1 once each.  The
+runs are deterministic, so the objective values do not depend on the executor.
 
 Constraints. TPE and NSGA-II get them as optuna constraints
 (``optuna.trial.Trial.set_constraint``, one per name of
