@@ -25,12 +25,13 @@ test meets by shorter steps (at most :data:`MAX_ERR_TEST_FAILS` failed tests
 in one step), keeping its step size, order history and Jacobian (the last
 Jacobian is handed back once after each jump of the commands).  With
 0 < tau < T the sample instant is no switch: the state read there is CVODE's
-interpolant.  Error of this scheme (``benchmarks/bench_sampled.py``, case 1,
-1 kHz, tau = T/2, realistic sensors, against the same run at rtol 1e-10):
-tracking and sync M_e within 1e-4 (relative) for PID-CC; for RISE-TAS within
-1.2 % and 4 % (within about 1 % of rtol 1e-12), where the rtol 1e-10..1e-12
-references themselves differ by 0.3 % and 4 % (its noisy loop amplifies any
-integration difference).  It costs PID-CC a quarter of the restarting
+interpolant.  Error of this scheme at the default rtol 1e-6
+(``benchmarks/bench_sampled.py``, case 1, 1 kHz, tau = T/2, realistic
+sensors, against the same run at rtol 1e-10): tracking and sync M_e within
+1e-5 (relative) for PID-CC; for RISE-TAS within 2.1 % and 4.6 %, where the
+rtol 1e-8..1e-12 references themselves spread by 1.3 % and 2.8 % (the
+encoder's count through the rate estimate makes its loop a discontinuous
+map, which amplifies any integration difference).  It costs PID-CC a quarter of the restarting
 scheme's RHS evaluations; RISE-TAS, whose commands chatter, about the same.
 An output time within :data:`TIME_TOLERANCE` (relative) of a
 switch, where ``t_k + tau`` and the output grid round to neighbouring floats,
