@@ -250,3 +250,17 @@ def test_the_benchmark_spec_is_the_issue_s_minimal_spec():
     assert [(u.name, u.distribution.as_dict()["low"], u.distribution.as_dict()["high"])
             for u in camp.uncertain] == [("load.m", -0.15, 0.15)]
     assert [o.label for o in spec.objectives] == ["p95 tracking_Me [deg]"]
+
+
+def test_the_timed_search_spec_is_the_minimal_spec_with_a_search_rtol():
+    """benchmarks/specs/tune_minimal_search.toml: the minimal spec and search_rtol 1e-3."""
+    import dataclasses
+
+    from helpers import REPO
+    base = load_tune_spec(REPO / "benchmarks" / "specs" / "tune_minimal.toml")
+    timed = load_tune_spec(REPO / "benchmarks" / "specs" / "tune_minimal_search.toml")
+    assert timed.search_rtol == 1e-3
+    same = dataclasses.replace(timed, search_rtol=None, source=base.source,
+                               campaign=dataclasses.replace(timed.campaign,
+                                                            name=base.campaign.name))
+    assert same == base                  # named after its file, otherwise the same spec
