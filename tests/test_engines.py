@@ -153,7 +153,7 @@ DIVERGING = ("RISE-NN-TAS", 2)
 #: The series of the run whose error diverges.
 SERIES_APART = pytest.mark.xfail(strict=True, reason=(
     "measured on the limited charge supply: RISE-NN-TAS case 2 diverges (the compiled "
-    "engine's sync series 10.7 % of the reference's M_e apart once it has); its M_e, mu "
+    "engine's sync series 31 % of the reference's M_e apart once it has); its M_e, mu "
     "and sigma are judged by test_engine_is_within_two_percent_of_the_reference"))
 
 
