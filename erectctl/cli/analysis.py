@@ -22,7 +22,7 @@ from .._io import json_safe
 from .common import (CONTROLLER_HELP, CONTROLLER_METAVAR, PAPER_LAMBDA_GAINS, Command,
                      UsageError, add_gains_option, add_params_option, controller_argument,
                      finite_float, load_controller_option, load_gains, load_params,
-                     positive_float)
+                     own_hold_state_is_usage, positive_float, refuse_for_own_controller)
 
 __all__ = ["commands", "linearize_report", "check_gains_report", "TREATMENT_CHOICES",
            "LAMBDA_CHOICES"]
@@ -149,19 +149,10 @@ def _run_linearize(args):
     if gains is not None and args.controller is None:
         raise UsageError("--gains needs --controller (the plant alone has no gains)")
     controller = None if args.controller is None else load_controller_option(args.controller)
-    if gains is not None and not isinstance(controller, str):
-        raise UsageError(f"--gains is for the paper's controllers; controller "
-                         f"{controller.name!r} of {args.controller} carries its own "
-                         f"parameters")
-    from ..errors import HoldStateError
-    try:
+    refuse_for_own_controller(controller, args.controller, [("--gains", gains is not None)])
+    with own_hold_state_is_usage(controller, args.controller):
         rep = linearize_report(args.angle, controller, params, gains=gains,
                                treatment=args.treatment)
-    except HoldStateError as exc:
-        if controller is None or isinstance(controller, str):
-            raise
-        # as in erectctl frest: the user's controller lacks what a linear model needs
-        raise UsageError(f"--controller {args.controller}: {exc}") from None
     if args.json:
         print(json.dumps(json_safe(rep), allow_nan=False))
     else:

@@ -11,6 +11,7 @@ Layer: command line.
 """
 
 import argparse
+import contextlib
 import math
 import os
 import pathlib
@@ -22,6 +23,7 @@ from typing import Callable
 __all__ = ["PROG", "Command", "ArgumentParser", "UsageError", "one_line", "finite_float",
            "positive_float", "duration", "volts", "add_params_option", "load_params",
            "add_gains_option", "load_gains",
+           "refuse_for_own_controller", "own_hold_state_is_usage",
            "check_out", "add_folders_report_arguments", "write_folders_report",
            "interrupted", "check_interrupt", "EXIT_OK", "EXIT_FAILED",
            "EXIT_USAGE", "EXIT_NOT_ERECTED", "EXIT_INTERRUPTED", "EXIT_BROKEN_PIPE",
@@ -205,6 +207,39 @@ def load_controller_option(text, option="--controller"):
         return load_controller(text)
     except ParameterError as exc:
         raise UsageError(f"{option}: {exc}") from None
+
+
+def refuse_for_own_controller(controller, text, options):
+    """Refuse the paper controllers' options for a user's :class:`erectctl.Controller`.
+
+    ``options`` are (option, given) pairs; a Controller (not a paper name, not
+    None) with any option given is a :class:`UsageError` naming the option and
+    the controller, which carries its own parameters.
+    """
+    if controller is None or isinstance(controller, str):
+        return
+    for option, given in options:
+        if given:
+            raise UsageError(f"{option} is for the paper's controllers; controller "
+                             f"{controller.name!r} of {text} carries its own parameters")
+
+
+@contextlib.contextmanager
+def own_hold_state_is_usage(controller, text):
+    """Inside: a user's Controller without a state at the hold is a usage error.
+
+    :class:`erectctl.errors.HoldStateError` of a user's ``controller`` (given
+    as ``--controller text``) becomes one :class:`UsageError` line (exit 2):
+    the controller lacks what a linear model needs, found before any
+    simulation.  For a paper controller it propagates.
+    """
+    from ..errors import HoldStateError
+    try:
+        yield
+    except HoldStateError as exc:
+        if controller is None or isinstance(controller, str):
+            raise
+        raise UsageError(f"--controller {text}: {exc}") from None
 
 
 def add_params_option(parser):

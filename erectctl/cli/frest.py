@@ -20,14 +20,15 @@ from .common import (
     CONTROLLER_HELP,
     CONTROLLER_METAVAR,
     Command,
-    UsageError,
     add_gains_option,
     add_params_option,
     controller_argument,
     load_controller_option,
     load_gains,
     load_params,
+    own_hold_state_is_usage,
     positive_float,
+    refuse_for_own_controller,
 )
 
 __all__ = ["commands", "frest_report"]
@@ -110,23 +111,13 @@ def _arguments(parser):
 
 
 def _run(args):
-    from ..errors import HoldStateError
     params = load_params(args.params)
     gains = load_gains(args.gains)
     controller = load_controller_option(args.controller)
-    own = not isinstance(controller, str)
-    if gains is not None and own:
-        raise UsageError(f"--gains is for the paper's controllers; controller "
-                         f"{controller.name!r} of {args.controller} carries its own "
-                         f"parameters")
-    try:
+    refuse_for_own_controller(controller, args.controller, [("--gains", gains is not None)])
+    with own_hold_state_is_usage(controller, args.controller):
         rep = frest_report(controller, args.angle, args.loop, motion=args.motion,
                            amplitude=args.amplitude, params=params, gains=gains)
-    except HoldStateError as exc:
-        if not own:
-            raise
-        # found before any simulation: the user's controller lacks what frest needs
-        raise UsageError(f"--controller {args.controller}: {exc}") from None
     if args.json:
         print(json.dumps(rep, allow_nan=False))
     else:

@@ -30,7 +30,7 @@ from .common import (CENTRES_CHOICES, CONTROLLER_CHOICES, CONTROLLER_HELP, CONTR
                      DEFAULT_OUTPUT_DIR, ENGINE_CHOICES, EXIT_NOT_ERECTED, EXIT_OK, Command,
                      UsageError, add_gains_option, check_interrupt, check_out,
                      controller_argument, duration, finite_float, load_controller_option,
-                     load_gains, load_params, print_diagnostics)
+                     load_gains, load_params, print_diagnostics, refuse_for_own_controller)
 
 __all__ = ["commands", "compare_status", "assumption_entries", "DEFAULT_FIGURE_DIR",
            "DEFAULT_REPORT_DIR"]
@@ -119,13 +119,8 @@ def _controllers(args):
     if args.controller == _ALL:
         return CONTROLLER_CHOICES
     ctrl = load_controller_option(args.controller)
-    if not isinstance(ctrl, str):
-        for option, given in (("--gains", args.gains is not None),
-                              ("--centres", args.centres != "paper")):
-            if given:
-                raise UsageError(f"{option} is for the paper's controllers; controller "
-                                 f"{ctrl.name!r} of {args.controller} carries its own "
-                                 f"parameters")
+    refuse_for_own_controller(ctrl, args.controller, [("--gains", args.gains is not None),
+                                                      ("--centres", args.centres != "paper")])
     return (ctrl,)
 
 
