@@ -130,7 +130,6 @@ def recover(study, note):
     if stale:
         done = study.user_attrs.get("interrupted_trials", [])
         study.set_user_attr("interrupted_trials", sorted(done + [t.number for t in stale]))
-    if stale:
         note(f"{len(stale)} trial(s) left running by an interrupted study "
              f"({', '.join(str(t.number) for t in stale)}) marked failed; their designs "
              f"are evaluated again")
