@@ -427,3 +427,50 @@ def test_the_trials_run_at_search_rtol_and_the_validation_at_the_default(tmp_pat
     nominal = simulate("RISE-TAS", 1, t_final=2.0, gains=best, params=base,
                        nominal=nominal_parameters(base)).tracking.Me
     assert res.summary["validation"]["nominal"][0]["tracking_Me"] == nominal
+
+
+def test_an_option_is_tuned_by_choice_and_passes_counts_the_thresholds(tmp_path):
+    """A categorical design variable (``collision``, an option of erectctl.Gains) beside a
+    number: every trial's runs use the chosen option (its objective is simulate's with that
+    option), the trials see every choice, gains.toml and the reports carry the option by
+    name; ``passes`` is the bound minus the share of a trial's runs that meet every
+    threshold."""
+    from erectctl import simulate
+    from erectctl.campaign.sampling import sample_parameters, sample_values
+    from erectctl.controllers.nominal import nominal_parameters
+    text = (SPEC.replace("trials = 5", "trials = 6")
+            .replace("lambda_positive = true", "lambda_positive = true\npasses = 0.5")
+            .replace('[design."k_r"]', '[design."collision"]\nchoices = ["off", "full"]\n\n'
+                                       '[design."k_r"]')
+            .replace('tracking_Me = "p95"', 'tracking_Me = "max"'))
+    res = run(text, out=tmp_path, workers=1, progress=False)
+    spec = load_tune_spec(text)
+    assert [d.choices for d in spec.design if d.name == "collision"] == [("off", "full")]
+    base = spec.campaign.base
+    values = sample_values(spec.campaign)
+    trials = complete_trials(open_study(tmp_path))
+    assert {t.params["collision"] for t in trials} == {"off", "full"}
+    ran = [t for t in trials if "runs" in t.user_attrs]
+    assert len({t.params["collision"] for t in ran}) == 2, "both options should have run"
+    thresholds = spec.campaign.thresholds
+    for t in ran:
+        gains = design_gains(spec, t.params)
+        assert gains.rise.collision.value == t.params["collision"]
+        results = [simulate("RISE-TAS", 1, t_final=2.0, gains=gains,
+                            params=sample_parameters(base, spec.campaign.parameter_names, v),
+                            nominal=nominal_parameters(base)) for v in values]
+        assert t.user_attrs["objectives"][0] == max(r.tracking.Me for r in results)
+        passed = sum(1 for r in results if r.ok and r.tracking.Me <= thresholds.tracking_Me_deg
+                     and r.sync.Me <= thresholds.sync_Me_mm)
+        assert t.user_attrs["passed"] == passed
+        names = t.user_attrs["constraint_names"]
+        assert t.user_attrs["constraints"][names.index("passes")] == pytest.approx(
+            0.5 - passed / len(results))
+    best = res.summary["best"]
+    assert best["gains"]["collision"] in ("off", "full")
+    loaded = GainSet.from_toml(tmp_path / "gains.toml")
+    assert loaded.rise.collision.value == best["gains"]["collision"]
+    assert loaded == design_gains(spec, best["gains"])
+    html = (tmp_path / "report.html").read_text(encoding="utf-8")
+    assert "`collision` in {off, full}" in html or "collision</code> in {off, full}" in html
+    assert f"<td>{best['gains']['collision']}</td>" in html

@@ -69,9 +69,27 @@ def test_the_minimal_spec_of_the_issue_loads():
     (("design", "kP"), {"low": 1.0, "high": 2.0}, ["design.\"kP\"", "not a gain of RISE-TAS"]),
     (("design", "k2", "high"), "big", ["design.\"k2\".high", "expected a number", "'big'"]),
     (("design", "k2", "step"), 1.0, ["design.\"k2\".step", "unknown key"]),
+    (("design", "collision"), {"low": 0.0, "high": 1.0},
+     ["design.\"collision\".choices", "required", "is an option", "'events'"]),
+    (("design", "collision"), {"choices": ["paper", "some"]},
+     ["design.\"collision\".choices[1]", "'some'", "'full'"]),
+    (("design", "collision"), {"choices": "full"},
+     ["design.\"collision\".choices", "'full'", "non-empty list"]),
+    (("design", "collision"), {"choices": ["full", "full"]},
+     ["design.\"collision\".choices[1]", "given twice"]),
+    (("design", "anti_windup"), {"choices": ["off"], "log": True},
+     ["design.\"anti_windup\".log", "choices or a range, not both"]),
+    (("design", "stage_lambda"), {"low": 0.1, "high": 0.9},
+     ["design.\"stage_lambda\"", "not a gain of RISE-TAS"]),
+    (("design", "k1"), {"choices": [1.0, "two"]},
+     ["design.\"k1\".choices[1]", "expected a number", "'two'"]),
+    (("design", "k1"), {"choices": [1.0, -2.0]}, ["design.\"k1\".choices[1]", "-2.0", "gains.k1"]),
     (("objectives", "tracking_Me"), "p99", ["objectives.tracking_Me", "'p99'", "'p95'"]),
     (("objectives", "overshoot"), "max", ["objectives.overshoot", "unknown key"]),
     (("constraints", "pump_saturation"), 1.5, ["constraints.pump_saturation", "1.5", "< 1"]),
+    (("constraints", "passes"), 0.0, ["constraints.passes", "0.0", "(0, 1]"]),
+    (("constraints", "passes"), 1.2, ["constraints.passes", "1.2", "(0, 1]"]),
+    (("constraints", "passes"), True, ["constraints.passes", "expected a number"]),
     (("constraints", "margins"), {"angles_deg": [95.0], "gain_margin_db": 6.0},
      ["constraints.margins.angles_deg", "95.0", "(0, 90)"]),
     (("constraints", "margins"), {"angles_deg": [30.0]},
@@ -156,6 +174,27 @@ def test_the_run_constraints_count_the_runs_that_miss_them():
     cons = constraint_values(spec, rows, GainSet())
     assert cons == pytest.approx({"pump_saturation": 0.2, "relief_open": 1 / 3,
                                   "run_ok": 1 / 3})
+
+
+def test_passes_is_its_bound_less_the_share_of_runs_that_pass():
+    spec = load_tune_spec(_with(("constraints",), {"passes": 0.95}))
+    assert spec.constraints.names() == ("run_ok", "passes")
+    rows = [{"error": "", "ok": True, "passed": p} for p in (True, True, False, True)]
+    assert constraint_values(spec, rows, GainSet())["passes"] == pytest.approx(0.95 - 0.75)
+    rows = [dict(r, passed=True) for r in rows]
+    assert constraint_values(spec, rows, GainSet())["passes"] == pytest.approx(-0.05)
+
+
+def test_an_option_takes_its_choices_and_reaches_the_gains():
+    spec = load_tune_spec(_with(("design", "collision"), {"choices": ["paper", "full"]}))
+    var = spec.design[-1]
+    assert var.categorical and var.choices == ("paper", "full") and var.low is None
+    assert var.describe() == "`collision` in {paper, full}"
+    gains = design_gains(spec, {"k2": 12.0, "collision": "full"})
+    assert gains.rise.collision.value == "full" and gains.rise.k2 == 12.0
+    numbers = load_tune_spec(_with(("design", "k2"), {"choices": [5, 10.0]}))
+    assert numbers.design[0].choices == (5.0, 10.0)
+    assert design_gains(numbers, {"k2": 10.0}).rise.k2 == 10.0
 
 
 def test_the_margin_constraint_is_met_or_missed_around_the_loops_own_margin():

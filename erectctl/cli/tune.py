@@ -30,6 +30,7 @@ import json
 import pathlib
 import sys
 
+from ..reports.format import format_gain
 from .common import (EXIT_INTERRUPTED, PROG, Command, UsageError, add_folders_report_arguments,
                      check_interrupt, check_out, set_interrupted, write_folders_report)
 
@@ -81,7 +82,8 @@ def _print_summary(res, stream):
           f"({st['feasible']} feasible, {st['failed']} failed), {res.computed} computed in "
           f"{res.wall_s:.1f} s on {res.executor}", file=stream)
     print(f"  best: trial {best['trial']} ({'feasible' if best['feasible'] else 'NOT feasible'})"
-          f" " + ", ".join(f"{k} = {v:.6g}" for k, v in best["gains"].items()), file=stream)
+          f" " + ", ".join(f"{k} = {format_gain(v, 6)}" for k, v in best["gains"].items()),
+          file=stream)
     for k, v in best["objectives"].items():
         print(f"    {k}: {_fmt(v)}", file=stream)
     for key, label in (("validation", "tuned"), ("picked_validation", "picked"),

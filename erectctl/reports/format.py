@@ -7,11 +7,12 @@ report and the campaign reports.  They format; they compute nothing.
 Layer: reports.  Imports nothing of the package.
 """
 
+import enum
 import math
 import re
 
-__all__ = ["format_number", "format_optional", "sig4", "hz", "ms", "yes", "percent", "slug",
-           "KN", "ERROR_UNITS", "ERROR_LABELS", "INDEX_METRICS"]
+__all__ = ["format_number", "format_optional", "format_gain", "sig4", "hz", "ms", "yes",
+           "percent", "slug", "KN", "ERROR_UNITS", "ERROR_LABELS", "INDEX_METRICS"]
 
 #: Newtons to kilonewtons [kN/N].
 KN = 1e-3
@@ -37,6 +38,16 @@ def format_number(value, digits=4):
 def format_optional(value, digits=3):
     """:func:`format_number` of ``value``, ``-`` for None (a statistic not computed)."""
     return "-" if value is None else format_number(value, digits)
+
+
+def format_gain(value, digits=4):
+    """A gain's value: an option (``collision = "full"``, a string or an enum) as its
+    name, a number with ``digits`` significant digits, ``-`` for None."""
+    if isinstance(value, enum.Enum):
+        value = value.value
+    if value is None:
+        return "-"
+    return value if isinstance(value, str) else f"{float(value):.{digits}g}"
 
 
 def sig4(value):

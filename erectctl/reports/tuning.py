@@ -23,6 +23,7 @@ import os
 import pathlib
 
 from .document import Document, render_markdown
+from .format import format_gain
 from .format import format_optional as _g
 from .format import percent as _pct
 
@@ -363,7 +364,7 @@ def build_tuning_report(numbers):
     doc.h(2, "The tuned designs")
     for st in studies:
         b = st["best"]
-        gains = ", ".join(f"{k} = {v:.4g}" for k, v in b["gains"].items())
+        gains = ", ".join(f"{k} = {format_gain(v)}" for k, v in b["gains"].items())
         link = f" ([report]({st['report']}))" if st["report"] else ""
         labels = list(b["objectives"])
         state = "feasible" if b["feasible"] else (

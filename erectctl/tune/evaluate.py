@@ -28,6 +28,8 @@ value is how far it misses:
                        the bound
 ``relief_open``        share of runs that open a relief valve
 ``run_ok``             share of runs with an error or a fatal warning
+``passes``             the bound minus the share of runs that meet every
+                       threshold of the campaign's ``[thresholds]``
 =====================  ====================================================
 
 Layer: tune.  Imports the campaign, analysis, controllers and model layers.
@@ -96,7 +98,7 @@ def design_gains(spec, params, base=None):
     those parameters (:meth:`~erectctl.Controller.replace`).
     """
     if isinstance(spec.controller, Controller):
-        return spec.controller.replace(**{k: float(v) for k, v in params.items()})
+        return spec.controller.replace(**{k: _value(v) for k, v in params.items()})
     base = GainSet() if base is None else base
     if spec.controller == "PID-CC":
         return GainSet(rise=base.rise, pid=_replace(base.pid, params),
@@ -104,8 +106,14 @@ def design_gains(spec, params, base=None):
     return GainSet(rise=_replace(base.rise, params), pid=base.pid, allocation=base.allocation)
 
 
+def _value(v):
+    """A design variable's value as the gain takes it: an option's string as is, a
+    number as a float."""
+    return v if isinstance(v, str) else float(v)
+
+
 def _replace(obj, params):
-    return dataclasses.replace(obj, **{k: float(v) for k, v in params.items()})
+    return dataclasses.replace(obj, **{k: _value(v) for k, v in params.items()})
 
 
 def baseline_design(spec):
@@ -299,4 +307,6 @@ def constraint_values(spec, rows, gains, margin=None):
         out["relief_open"] = sum(1 for r in rows if r["relief_open"]) / n
     if c.run_ok:
         out["run_ok"] = sum(1 for r in rows if r["error"] or not r["ok"]) / n
+    if c.passes is not None:
+        out["passes"] = c.passes - sum(1 for r in rows if r["passed"]) / n
     return out

@@ -19,7 +19,7 @@ import numpy as np
 from ..controllers.gainfile import GainSet
 from ..controllers.nominal import nominal_parameters
 from ..reports.document import Document, render_html
-from ..reports.format import format_number
+from ..reports.format import format_gain, format_number
 from ..controllers.protocol import Controller
 from .evaluate import baseline_design, loop_arguments, loop_sensors
 from .spec import controller_name
@@ -258,15 +258,14 @@ def render_report(data):
           f"{spec.seed}; each trial ran {camp.n_runs} runs ({camp.samples} samples, "
           f"{sampled}); held-out validation on {s['validation']['samples']} samples of seed "
           f"{s['validation']['seed']}.  Design variables: "
-          + ", ".join(f"`{d.name}` in [{d.low:g}, {d.high:g}]{' (log)' if d.log else ''}"
-                      for d in spec.design) + ".")
+          + ", ".join(d.describe() for d in spec.design) + ".")
     best = s["best"]
     doc.h(2, "Chosen design")
     base = baseline_design(spec)
     given = (base.parameter if isinstance(base, Controller)
              else lambda k: getattr(base.for_controller(spec.controller), k))
     doc.table(["gain", "tuned", "paper" if isinstance(base, GainSet) else "given"],
-              [[k, _fmt(v, 4), _fmt(given(k), 4)] for k, v in best["gains"].items()],
+              [[k, format_gain(v), format_gain(given(k))] for k, v in best["gains"].items()],
               caption=f"trial {best['trial']} (design {best['design_index']}), "
                       f"{'feasible' if best['feasible'] else 'NOT feasible'}; gains.toml "
                       f"holds the {s['gains_file']} design")

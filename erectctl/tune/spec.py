@@ -24,6 +24,10 @@ on the machine as a campaign samples it) plus four tables of its own::
     high = 40.0
     log = true
 
+    [design."collision"]       # or a choice among values: the option fields of
+    choices = ["paper", "full"]  # erectctl.Gains (collision, anti_windup, nn_units) take
+                               # nothing else; a number may take choices too
+
     [objectives]               # each minimised over the runs of a trial
     tracking_Me = "p95"        # p50 | p95 | max | mean (deg)
     # sync_Me = "p95"          # (mm)
@@ -36,6 +40,7 @@ on the machine as a campaign samples it) plus four tables of its own::
     # pump_saturation = 0.05   # largest share of a run's time a pump command is at u_max
     # relief_open = false      # no run opens a relief valve
     # run_ok = true            # every run completes without a fatal warning (default true)
+    # passes = 0.95            # at least this share of the runs meets every [thresholds]
     # [constraints.margins]    # the loop's margins (in motion; discrete, at rest, if sampled)
     # angles_deg = [20.0, 45.0, 70.0]
     # gain_margin_db = 6.0
@@ -96,11 +101,11 @@ LAMBDA_FAMILY = ("RISE-NN-TAS", "RISE-TAS", "RFC-TAS")
 _BETA_FAMILY = ("RISE-NN-TAS", "RISE-TAS")
 _OWN_TABLES = ("tune", "design", "objectives", "constraints")
 _CONSTRAINT_KEYS = ("lambda_positive", "beta_bound", "pump_saturation", "relief_open",
-                    "run_ok", "margins")
+                    "run_ok", "passes", "margins")
 _MARGIN_KEYS = ("angles_deg", "gain_margin_db", "phase_margin_deg", "loops")
 _MARGIN_LOOPS = ("u1", "u2", "common", "differential")
-#: Fields of the gain dataclasses that are not numbers to tune.
-_NOT_TUNABLE = ("collision", "stage_lambda", "anti_windup")
+#: Fields of the gain dataclasses that no design may tune (``None`` means derived).
+_NOT_TUNABLE = ("stage_lambda",)
 
 
 def _fail(key, why):
@@ -144,26 +149,45 @@ def _choice(key, value, choices):
 
 @dataclass(frozen=True)
 class DesignVariable:
-    """One gain to tune: its name, bounds and scale.
+    """One gain to tune: its name and its range (bounds and scale) or its choices.
 
     Attributes
     ----------
     name : str
         A field of :class:`erectctl.Gains` (RISE family) or
-        :class:`erectctl.PIDGains` (PID-CC).
-    low, high : float
-        Bounds, in the field's unit (low < high).
+        :class:`erectctl.PIDGains` (PID-CC), or a parameter of a
+        :class:`~erectctl.Controller`.
+    low, high : float or None
+        Bounds, in the field's unit (low < high); None for a choice.
     log : bool
         Sampled on a log scale (low > 0).
+    choices : tuple or None
+        The values a categorical variable takes (an option field such as
+        ``collision``, or a number restricted to a few values); None for a
+        range.
     """
 
     name: str
-    low: float
-    high: float
+    low: float | None
+    high: float | None
     log: bool = False
+    choices: tuple | None = None
+
+    @property
+    def categorical(self) -> bool:
+        return self.choices is not None
+
+    def describe(self) -> str:
+        """The variable's range or choices, as the reports print it."""
+        if self.categorical:
+            return f"`{self.name}` in {{{', '.join(map(str, self.choices))}}}"
+        return f"`{self.name}` in [{self.low:g}, {self.high:g}]{' (log)' if self.log else ''}"
 
     def as_dict(self):
-        return {"name": self.name, "low": self.low, "high": self.high, "log": self.log}
+        out = {"name": self.name, "low": self.low, "high": self.high, "log": self.log}
+        if self.categorical:
+            out["choices"] = list(self.choices)
+        return out
 
 
 @dataclass(frozen=True)
@@ -234,6 +258,9 @@ class Constraints:
         False: no run may open a relief valve.
     run_ok : bool
         Every run completes without error or fatal warning.
+    passes : float or None
+        Least share of the runs that meet every threshold of the campaign's
+        ``[thresholds]`` (the share that the validation's yield counts) [-].
     margins : MarginConstraint or None
     """
 
@@ -242,6 +269,7 @@ class Constraints:
     pump_saturation: float | None = None
     relief_open: bool | None = None
     run_ok: bool = True
+    passes: float | None = None
     margins: MarginConstraint | None = None
 
     def names(self):
@@ -259,6 +287,8 @@ class Constraints:
             out.append("relief_open")
         if self.run_ok:
             out.append("run_ok")
+        if self.passes is not None:
+            out.append("passes")
         return tuple(out)
 
     def as_dict(self):
@@ -409,13 +439,15 @@ def controller_name(controller):
 
 
 def design_fields(controller):
-    """{field: metadata} of the numeric gains of ``controller`` that a design may tune
-    (of a :class:`~erectctl.Controller`: its parameters, with no metadata)."""
+    """{field: metadata} of the gains of ``controller`` that a design may tune: the
+    numbers (metadata with a ``unit``) and the options (metadata with ``choices``,
+    tuned by choice only); of a :class:`~erectctl.Controller`: its parameters, with
+    no metadata."""
     if isinstance(controller, Controller):
         return {name: {} for name in controller.parameter_names}
     cls = PIDGains if controller == "PID-CC" else Gains
     return {f.name: f.metadata for f in dataclasses.fields(cls)
-            if f.name not in _NOT_TUNABLE and "unit" in f.metadata}
+            if f.name not in _NOT_TUNABLE and ("unit" in f.metadata or "choices" in f.metadata)}
 
 
 def _check_bound(controller, key, name, value):
@@ -446,7 +478,10 @@ def _design(data, controller):
             _fail(key, f"{name!r} is not a gain of {controller_name(controller)} to tune; known: "
                        f"{', '.join(known)}")
         spec = _table(key, spec)
-        _known(key, spec, ("low", "high", "log"))
+        _known(key, spec, ("low", "high", "log", "choices"))
+        if "choices" in spec or "choices" in known[name]:
+            out.append(_categorical(key, name, spec, known[name], controller))
+            continue
         for k in ("low", "high"):
             if k not in spec:
                 _fail(f"{key}.{k}", "required")
@@ -461,6 +496,32 @@ def _design(data, controller):
         _check_bound(controller, f"{key}.high", name, high)
         out.append(DesignVariable(name, low, high, log))
     return tuple(out)
+
+
+def _categorical(key, name, spec, meta, controller):
+    """A ``choices`` design variable: every choice checked as the gain's own value."""
+    option = "choices" in meta
+    if "choices" not in spec:
+        _fail(f"{key}.choices", f"required: {name!r} is an option, tuned by choice among "
+                                f"{', '.join(map(repr, meta['choices']))}")
+    for k in ("low", "high", "log"):
+        if k in spec:
+            _fail(f"{key}.{k}", "a design variable has choices or a range, not both")
+    choices = spec["choices"]
+    if not isinstance(choices, list) or not choices:
+        _fail(f"{key}.choices", f"{choices!r} must be a non-empty list")
+    out = []
+    for i, value in enumerate(choices):
+        where = f"{key}.choices[{i}]"
+        if option:
+            _choice(where, value, tuple(meta["choices"]))
+        else:
+            value = _number(where, value)
+            _check_bound(controller, where, name, value)
+        if value in out:
+            _fail(where, f"{value!r} is given twice")
+        out.append(value)
+    return DesignVariable(name, None, None, False, tuple(out))
 
 
 def _objectives(data):
@@ -524,6 +585,9 @@ def _constraints(data, controller):
     if "relief_open" in table:
         value = _boolean("constraints.relief_open", table["relief_open"])
         out["relief_open"] = None if value else False
+    if "passes" in table:
+        out["passes"] = _number("constraints.passes", table["passes"], lo=0.0, lo_open=True,
+                                hi=1.0)
     if "margins" in table:
         out["margins"] = _margins(table["margins"])
     return Constraints(**out)

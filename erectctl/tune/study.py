@@ -82,7 +82,8 @@ def make_sampler(spec, index):
 
 def _distributions(spec):
     import optuna
-    return {d.name: optuna.distributions.FloatDistribution(d.low, d.high, log=d.log)
+    return {d.name: (optuna.distributions.CategoricalDistribution(d.choices) if d.categorical
+                     else optuna.distributions.FloatDistribution(d.low, d.high, log=d.log))
             for d in spec.design}
 
 
