@@ -39,8 +39,21 @@ SPECS = ("tunes/rise_tas.toml", "tunes/rise_nn_tas.toml", "tunes/pid_cc.toml")
 
 
 def _paper_design(spec):
+    """The paper's gains as a design: a number clipped into its bounds, an option (a
+    choice) as the paper's when it is among the choices."""
     paper = GainSet().for_controller(spec.controller)
-    return {d.name: min(max(float(getattr(paper, d.name)), d.low), d.high) for d in spec.design}
+
+    def value(d):
+        v = getattr(paper, d.name)
+        if d.categorical:
+            v = getattr(v, "value", v)
+            if v not in d.choices:
+                raise SystemExit(f"{spec.source}: the paper's {d.name} = {v!r} is not among "
+                                 f"the choices {d.choices}")
+            return v
+        return min(max(float(v), d.low), d.high)
+
+    return {d.name: value(d) for d in spec.design}
 
 
 def _children_cpu():

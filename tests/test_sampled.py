@@ -202,3 +202,24 @@ def test_the_cli_refuses_bad_sampling_options(argv, match, capsys):
     status, out, err = run_cli(["simulate", "--case", "1", "--controller", "PID-CC", "--json"]
                                + argv, capsys)
     assert status == 2 and out == "" and match in err and len(err.strip().splitlines()) == 1
+
+
+def test_realistic_sensors_press_the_load_into_the_end_stops_unless_the_law_unloads_them():
+    """The reference ends at 90 deg, the full stroke.  Continuous and with ideal sensors
+    RISE-TAS stops short of the extended stops (docs/model.md, Section 9); at 1 kHz with
+    realistic_sensors() its paper-gain run passes the full stroke after the reference's
+    end, presses into the stops and opens a relief valve there, which the in-position
+    unloading of collision 'full' prevents (docs/tuning.md, "What the design space must
+    hold")."""
+    kw = dict(sample_time=1e-3, delay=5e-4, sensors=erectctl.realistic_sensors())
+    full_stroke = erectctl.Parameters().cylinder.stroke1 + erectctl.Parameters().cylinder.stroke2
+    paper = erectctl.simulate("RISE-TAS", CASE, **kw)
+    unloaded = erectctl.simulate("RISE-TAS", CASE, gains=erectctl.Gains(collision="full"), **kw)
+    after = paper.t > paper.t_end
+    assert np.max(paper.signals["xp1"][after]) > full_stroke
+    assert np.max(paper.signals["theta"][after]) > math.radians(90.0)
+    relief = [w.time for w in paper.warnings if w.kind == "relief_open"]
+    assert relief and min(relief) > paper.t_end
+    assert not [w for w in unloaded.warnings if w.kind == "relief_open"]
+    assert unloaded.ok and unloaded.tracking.Me < 0.5 and unloaded.sync.Me < 2.0
+    assert paper.tracking.Me > 0.5 and paper.sync.Me > 2.0

@@ -88,6 +88,7 @@ def test_the_minimal_spec_of_the_issue_loads():
     (("objectives", "overshoot"), "max", ["objectives.overshoot", "unknown key"]),
     (("constraints", "pump_saturation"), 1.5, ["constraints.pump_saturation", "1.5", "< 1"]),
     (("constraints", "passes"), 0.0, ["constraints.passes", "0.0", "(0, 1]"]),
+    (("constraints", "peak_pressure"), -3.0, ["constraints.peak_pressure", "-3.0", "(0, inf]"]),
     (("constraints", "passes"), 1.2, ["constraints.passes", "1.2", "(0, 1]"]),
     (("constraints", "passes"), True, ["constraints.passes", "expected a number"]),
     (("constraints", "margins"), {"angles_deg": [95.0], "gain_margin_db": 6.0},
@@ -174,6 +175,15 @@ def test_the_run_constraints_count_the_runs_that_miss_them():
     cons = constraint_values(spec, rows, GainSet())
     assert cons == pytest.approx({"pump_saturation": 0.2, "relief_open": 1 / 3,
                                   "run_ok": 1 / 3})
+
+
+def test_peak_pressure_is_the_largest_peak_of_the_runs_less_its_bound():
+    spec = load_tune_spec(_with(("constraints",), {"peak_pressure": 20.0, "run_ok": False}))
+    assert spec.constraints.names() == ("peak_pressure",)
+    rows = [{"peak_pressure_MPa": p} for p in (12.5, 21.75, math.nan, 18.0)]
+    assert constraint_values(spec, rows, GainSet()) == {"peak_pressure": 1.75}
+    rows = [{"peak_pressure_MPa": p} for p in (12.5, 19.0)]
+    assert constraint_values(spec, rows, GainSet()) == {"peak_pressure": -1.0}
 
 
 def test_passes_is_its_bound_less_the_share_of_runs_that_pass():

@@ -51,8 +51,10 @@ CONSTRAINT_LABELS = {
     "beta_bound": "beta above the Eq. 53 bound",
     "margins": "in-motion margins",
     "pump_saturation": "pump saturation share",
+    "peak_pressure": "peak chamber pressure",
     "relief_open": "no relief opening",
     "run_ok": "every run completes",
+    "passes": "share of runs meeting the thresholds",
 }
 _VALIDATIONS = ("validation", "paper_gains_validation")
 

@@ -26,6 +26,8 @@ value is how far it misses:
                        closed loop is unstable
 ``pump_saturation``    largest share of a run's time at |u| >= u_max minus
                        the bound
+``peak_pressure``      largest chamber pressure of any run [MPa] minus the
+                       bound
 ``relief_open``        share of runs that open a relief valve
 ``run_ok``             share of runs with an error or a fatal warning
 ``passes``             the bound minus the share of runs that meet every
@@ -303,6 +305,9 @@ def constraint_values(spec, rows, gains, margin=None):
     if c.pump_saturation is not None:
         share = statistic([r["pump_saturation_share"] for r in rows], "max")
         out["pump_saturation"] = min(share, 1.0) - c.pump_saturation
+    if c.peak_pressure is not None:
+        out["peak_pressure"] = statistic([r["peak_pressure_MPa"] for r in rows],
+                                         "max") - c.peak_pressure
     if c.relief_open is False:
         out["relief_open"] = sum(1 for r in rows if r["relief_open"]) / n
     if c.run_ok:

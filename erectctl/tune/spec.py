@@ -38,6 +38,7 @@ on the machine as a campaign samples it) plus four tables of its own::
     lambda_positive = true     # kappa_min(Lambda of Eq. 60) > 0 (RISE family)
     # beta_bound = true        # beta >= the Eq. 53 bound of every sample (checks.beta)
     # pump_saturation = 0.05   # largest share of a run's time a pump command is at u_max
+    # peak_pressure = 20.0     # largest chamber pressure of any run [MPa] (relief: 21)
     # relief_open = false      # no run opens a relief valve
     # run_ok = true            # every run completes without a fatal warning (default true)
     # passes = 0.95            # at least this share of the runs meets every [thresholds]
@@ -100,8 +101,8 @@ TUNE_KEYS = ("controller", "trials", "seed", "sampler", "startup_trials", "popul
 LAMBDA_FAMILY = ("RISE-NN-TAS", "RISE-TAS", "RFC-TAS")
 _BETA_FAMILY = ("RISE-NN-TAS", "RISE-TAS")
 _OWN_TABLES = ("tune", "design", "objectives", "constraints")
-_CONSTRAINT_KEYS = ("lambda_positive", "beta_bound", "pump_saturation", "relief_open",
-                    "run_ok", "passes", "margins")
+_CONSTRAINT_KEYS = ("lambda_positive", "beta_bound", "pump_saturation", "peak_pressure",
+                    "relief_open", "run_ok", "passes", "margins")
 _MARGIN_KEYS = ("angles_deg", "gain_margin_db", "phase_margin_deg", "loops")
 _MARGIN_LOOPS = ("u1", "u2", "common", "differential")
 #: Fields of the gain dataclasses that no design may tune (``None`` means derived).
@@ -254,6 +255,11 @@ class Constraints:
     pump_saturation : float or None
         Largest share of a run's time that a pump command is at or beyond
         ``pump.u_max`` [-].
+    peak_pressure : float or None
+        Largest chamber pressure of any run [MPa] (absolute): below the
+        relief valves' cracking pressure (``fluid.P_relief``, 21 MPa) it
+        keeps them closed with a margin, and its value grades a design by how
+        far it misses, where ``relief_open`` counts runs.
     relief_open : bool or None
         False: no run may open a relief valve.
     run_ok : bool
@@ -267,6 +273,7 @@ class Constraints:
     lambda_positive: bool = False
     beta_bound: bool = False
     pump_saturation: float | None = None
+    peak_pressure: float | None = None
     relief_open: bool | None = None
     run_ok: bool = True
     passes: float | None = None
@@ -283,6 +290,8 @@ class Constraints:
             out.append("margins")
         if self.pump_saturation is not None:
             out.append("pump_saturation")
+        if self.peak_pressure is not None:
+            out.append("peak_pressure")
         if self.relief_open is False:
             out.append("relief_open")
         if self.run_ok:
@@ -582,6 +591,9 @@ def _constraints(data, controller):
         if share >= 1.0:
             _fail("constraints.pump_saturation", f"{share!r} is a share of time: must be < 1")
         out["pump_saturation"] = share
+    if "peak_pressure" in table:
+        out["peak_pressure"] = _number("constraints.peak_pressure", table["peak_pressure"],
+                                       lo=0.0, lo_open=True)
     if "relief_open" in table:
         value = _boolean("constraints.relief_open", table["relief_open"])
         out["relief_open"] = None if value else False
