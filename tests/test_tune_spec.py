@@ -84,6 +84,11 @@ def test_the_minimal_spec_of_the_issue_loads():
     (("design", "k1"), {"choices": [1.0, "two"]},
      ["design.\"k1\".choices[1]", "expected a number", "'two'"]),
     (("design", "k1"), {"choices": [1.0, -2.0]}, ["design.\"k1\".choices[1]", "-2.0", "gains.k1"]),
+    (("design", "k2", "also"), ["k2"], ["design.\"k2\".also[0]", "a design variable of its own"]),
+    (("design", "k2", "also"), ["k4", "k4"], ["design.\"k2\".also[1]", "tied to 'k2' already"]),
+    (("design", "k2", "also"), ["kP"], ["design.\"k2\".also[0]", "'kP' is not a gain"]),
+    (("design", "k2", "also"), ["collision"], ["design.\"k2\".also[0]", "not options"]),
+    (("design", "k2", "also"), "k4", ["design.\"k2\".also", "a list of gain names"]),
     (("objectives", "tracking_Me"), "p99", ["objectives.tracking_Me", "'p99'", "'p95'"]),
     (("objectives", "overshoot"), "max", ["objectives.overshoot", "unknown key"]),
     (("constraints", "pump_saturation"), 1.5, ["constraints.pump_saturation", "1.5", "< 1"]),
@@ -193,6 +198,20 @@ def test_passes_is_its_bound_less_the_share_of_runs_that_pass():
     assert constraint_values(spec, rows, GainSet())["passes"] == pytest.approx(0.95 - 0.75)
     rows = [dict(r, passed=True) for r in rows]
     assert constraint_values(spec, rows, GainSet())["passes"] == pytest.approx(-0.05)
+
+
+def test_also_ties_gains_to_a_design_variable():
+    spec = load_tune_spec(_with(("design", "k2", "also"), ["k3", "k4"]))
+    assert spec.design[0].also == ("k3", "k4")
+    assert spec.design[0].describe() == "`k2` (= `k3`) (= `k4`) in [5, 40] (log)"
+    g = design_gains(spec, {"k2": 7.5}).rise
+    assert (g.k2, g.k3, g.k4, g.k1) == (7.5, 7.5, 7.5, GainSet().rise.k1)
+    # the bounds hold for the tied gains too, and only tied specs change the fingerprint
+    with pytest.raises(ParameterError, match=r'design\."beta"\.low: .*gains\.eps_sign'):
+        load_tune_spec(_with(("design", "beta"), {"low": 0.0, "high": 5.0,
+                                                  "also": ["eps_sign"]}))
+    assert load_tune_spec(BASE).fingerprint() == load_tune_spec(
+        _with(("design", "k2", "also"), [])).fingerprint()
 
 
 def test_an_option_takes_its_choices_and_reaches_the_gains():

@@ -92,13 +92,18 @@ def pump_metrics(result, true):
 
 
 def design_gains(spec, params, base=None):
-    """The design ``params`` ({variable: value}) as what the runs use.
+    """The design ``params`` ({variable: value}) as what the runs use (a variable's
+    ``also`` gains take its value).
 
     A paper controller: its :class:`~erectctl.GainSet`, ``base`` (default the
     paper's) with the design's fields of the tuned controller's table
     replaced.  A user's :class:`~erectctl.Controller`: the controller with
     those parameters (:meth:`~erectctl.Controller.replace`).
     """
+    params = dict(params)
+    for d in spec.design:
+        if d.name in params:
+            params.update({a: params[d.name] for a in d.also})
     if isinstance(spec.controller, Controller):
         return spec.controller.replace(**{k: _value(v) for k, v in params.items()})
     base = GainSet() if base is None else base

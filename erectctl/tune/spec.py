@@ -24,6 +24,8 @@ on the machine as a campaign samples it) plus four tables of its own::
     high = 40.0
     log = true
 
+    # also = ["k4"]            # the same value for these gains (a symmetric pair)
+
     [design."collision"]       # or a choice among values: the option fields of
     choices = ["paper", "full"]  # erectctl.Gains (collision, anti_windup, nn_units) take
                                # nothing else; a number may take choices too
@@ -166,6 +168,9 @@ class DesignVariable:
         The values a categorical variable takes (an option field such as
         ``collision``, or a number restricted to a few values); None for a
         range.
+    also : tuple of str
+        Other gains that take the same value (``k4`` with ``k3``: the two
+        cylinders' thrust gains of a symmetric machine), not tuned apart.
     """
 
     name: str
@@ -173,6 +178,7 @@ class DesignVariable:
     high: float | None
     log: bool = False
     choices: tuple | None = None
+    also: tuple = ()
 
     @property
     def categorical(self) -> bool:
@@ -180,14 +186,18 @@ class DesignVariable:
 
     def describe(self) -> str:
         """The variable's range or choices, as the reports print it."""
+        tied = "".join(f" (= `{a}`)" for a in self.also)
         if self.categorical:
-            return f"`{self.name}` in {{{', '.join(map(str, self.choices))}}}"
-        return f"`{self.name}` in [{self.low:g}, {self.high:g}]{' (log)' if self.log else ''}"
+            return f"`{self.name}`{tied} in {{{', '.join(map(str, self.choices))}}}"
+        return (f"`{self.name}`{tied} in [{self.low:g}, {self.high:g}]"
+                f"{' (log)' if self.log else ''}")
 
     def as_dict(self):
         out = {"name": self.name, "low": self.low, "high": self.high, "log": self.log}
         if self.categorical:
             out["choices"] = list(self.choices)
+        if self.also:
+            out["also"] = list(self.also)
         return out
 
 
@@ -481,15 +491,22 @@ def _design(data, controller):
         _fail("design", "required: at least one [design.\"<gain>\"] table")
     known = design_fields(controller)
     out = []
+    tied = {}
     for name, spec in table.items():
         key = f'design."{name}"'
         if name not in known:
             _fail(key, f"{name!r} is not a gain of {controller_name(controller)} to tune; known: "
                        f"{', '.join(known)}")
         spec = _table(key, spec)
-        _known(key, spec, ("low", "high", "log", "choices"))
+        _known(key, spec, ("low", "high", "log", "choices", "also"))
+        also = _also(key, name, spec.get("also", []), known, table, tied)
         if "choices" in spec or "choices" in known[name]:
-            out.append(_categorical(key, name, spec, known[name], controller))
+            var = _categorical(key, name, {k: v for k, v in spec.items() if k != "also"},
+                               known[name], controller)
+            for a in also:
+                for i, value in enumerate(var.choices):
+                    _check_bound(controller, f"{key}.choices[{i}]", a, value)
+            out.append(dataclasses.replace(var, also=also))
             continue
         for k in ("low", "high"):
             if k not in spec:
@@ -501,10 +518,29 @@ def _design(data, controller):
         log = _boolean(f"{key}.log", spec.get("log", False))
         if log and low <= 0.0:
             _fail(f"{key}.low", f"{low!r} must be > 0 with log = true")
-        _check_bound(controller, f"{key}.low", name, low)
-        _check_bound(controller, f"{key}.high", name, high)
-        out.append(DesignVariable(name, low, high, log))
+        for gain in (name, *also):
+            _check_bound(controller, f"{key}.low", gain, low)
+            _check_bound(controller, f"{key}.high", gain, high)
+        out.append(DesignVariable(name, low, high, log, also=also))
     return tuple(out)
+
+
+def _also(key, name, value, known, table, tied):
+    """The gains ``also`` ties to ``name``: numbers, known, tuned nowhere else."""
+    if not isinstance(value, list) or not all(isinstance(a, str) for a in value):
+        _fail(f"{key}.also", f"{value!r} must be a list of gain names")
+    for i, a in enumerate(value):
+        where = f"{key}.also[{i}]"
+        if a not in known:
+            _fail(where, f"{a!r} is not a gain of the controller; known: {', '.join(known)}")
+        if a == name or a in table:
+            _fail(where, f"{a!r} is a design variable of its own")
+        if a in tied:
+            _fail(where, f"{a!r} is tied to {tied[a]!r} already")
+        if "choices" in known[a] or "choices" in known[name]:
+            _fail(where, f"{a!r}: only numbers are tied, not options")
+        tied[a] = name
+    return tuple(value)
 
 
 def _categorical(key, name, spec, meta, controller):
