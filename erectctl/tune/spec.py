@@ -187,7 +187,7 @@ class DesignVariable:
     def describe(self) -> str:
         """The variable's range or choices, as the reports print it."""
         tied = "".join(f" (= `{a}`)" for a in self.also)
-        if self.categorical:
+        if self.choices is not None:
             return f"`{self.name}`{tied} in {{{', '.join(map(str, self.choices))}}}"
         return (f"`{self.name}`{tied} in [{self.low:g}, {self.high:g}]"
                 f"{' (log)' if self.log else ''}")
