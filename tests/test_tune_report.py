@@ -174,6 +174,12 @@ def test_the_committed_report_is_what_tune_report_writes_from_the_committed_stud
     text = again.read_text(encoding="utf-8").replace(
         str(pathlib.Path(os.path.relpath(REPO / "reports", tmp_path)).as_posix()) + "/", "")
     assert text == committed
+    # the RISE studies tune one thrust gain for both cylinders: the gain file has k4 = k3
+    for name in ("rise_tas", "rise_nn_tas"):
+        from erectctl.controllers.gainfile import GainSet
+        gains = GainSet.from_toml(REPO / "reports" / "tunes" / name / "gains.toml").rise
+        assert gains.k4 == gains.k3
+        assert f"k3 = k4 = {gains.k3:.4g}" in committed
 
 
 @pytest.mark.parametrize("name", COMMITTED)
@@ -192,3 +198,33 @@ def test_the_committed_study_reports_render_in_headless_chromium(name, tmp_path)
     match = re.search(r'<div id="imgcheck">(\d+)/(\d+)</div>', dom.stdout)
     assert match, f"no image check in the DOM (rc {dom.returncode}): {dom.stderr[-500:]}"
     assert int(match.group(1)) == int(match.group(2)) == n_images
+
+
+def test_the_tradeoff_counts_the_trials_that_meet_each_threshold_alone():
+    """Over the simulated trials that met every constraint but ``passes``: those within
+    the tracking threshold and their least sync objective, the other way round, and the
+    verdict's sentence says the two conflict only when no trial met both."""
+    from erectctl.reports.tuning import _tradeoff, _tradeoff_text
+    summary = {"tune": {"objectives": [{"metric": "tracking_Me", "statistic": "p95"},
+                                       {"metric": "sync_Me", "statistic": "max"}]}}
+    thresholds = {"tracking_Me_deg": 0.5, "sync_Me_mm": 2.0}
+
+    def trial(tr, sy, relief=0.0, passes=0.5, simulated=True):
+        return {"objectives": [tr, sy], "simulated": simulated,
+                "constraints": {"relief_open": relief, "passes": passes}}
+
+    trials = [trial(0.4, 3.1), trial(0.3, 4.0), trial(1.1, 1.5), trial(0.9, 1.9),
+              trial(0.1, 0.5, relief=0.2),                      # another constraint missed
+              trial(0.1, 0.5, simulated=False)]
+    trade = _tradeoff(summary, trials, thresholds)
+    assert trade == {"trials": 4, "statistics": {"tracking_Me": "p95", "sync_Me": "max"},
+                     "tracking_ok": 2, "sync_at_least": 3.1, "sync_ok": 2,
+                     "tracking_at_least": 0.9, "both": 0}
+    text = _tradeoff_text(trade, thresholds)
+    assert "2 had a p95 tracking M_e within 0.5 deg, with a max sync M_e of 3.1 mm" in text
+    assert "2 had a max sync M_e within 2 mm, with a p95 tracking M_e of 0.9 deg" in text
+    assert "no design met the two thresholds together" in text
+    both = _tradeoff(summary, trials + [trial(0.45, 1.8)], thresholds)
+    assert both["both"] == 1 and "1 met both" in _tradeoff_text(both, thresholds)
+    assert _tradeoff({"tune": {"objectives": summary["tune"]["objectives"][:1]}}, trials,
+                     thresholds) is None

@@ -263,9 +263,16 @@ def test_the_committed_studies_are_those_of_part_5_with_equal_budgets():
         assert dists["fluid.beta_e"]["sigma"] == 0.3
         assert dists["fluid.beta_e"]["median"] == Parameters().fluid.beta_e
     # one budget for the three (the files say why it is not the issue's 200 x 20)
-    budgets = {(s.trials, s.campaign.samples, s.sampler, s.population, s.validation_factor,
-                s.search_rtol) for s in specs.values()}
-    assert budgets == {(80, 10, "nsga2", 10, 5, 1e-3)}
+    budgets = {(s.trials, s.campaign.samples, s.sampler, s.startup_trials,
+                s.validation_factor, s.search_rtol, s.constraints.peak_pressure,
+                s.constraints.relief_open, s.constraints.passes) for s in specs.values()}
+    assert budgets == {(80, 10, "tpe", 10, 5, 1e-3, 20.0, False, 0.95)}
+    # the options that decide what happens at the stops are the RISE studies' to choose
+    for name in ("rise_tas", "rise_nn_tas"):
+        options = {d.name: d.choices for d in specs[name].design if d.categorical}
+        assert options == {"collision": ("off", "paper", "events", "full"),
+                           "anti_windup": ("off", "freeze")}
+        assert [d.also for d in specs[name].design if d.name == "k3"] == [("k4",)]
     scenario_sets = {_scenario_set(s.campaign) for s in specs.values()}
     assert len(scenario_sets) == 1
 

@@ -115,8 +115,45 @@ def _trials(db):
     for t in study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)):
         names = t.user_attrs.get("constraint_names", [])
         out.append({"constraints": dict(zip(names, t.user_attrs.get("constraints", []))),
+                    "objectives": list(t.user_attrs.get("objectives", [])),
                     "simulated": "runs" in t.user_attrs})
     return out
+
+
+#: The objective metrics whose thresholds the trade-off of a study compares.
+_TRADE = (("tracking_Me", "tracking_Me_deg"), ("sync_Me", "sync_Me_mm"))
+
+
+def _tradeoff(summary, trials, thresholds):
+    """How the study's trials met the tracking and the sync threshold, each alone.
+
+    Over the trials that met every constraint but ``passes`` and whose two
+    objectives are the tracking and the sync M_e (a statistic of each over the
+    study's runs, compared with the threshold of one run): how many had the
+    tracking objective within its threshold and the least sync objective among
+    them, the same the other way round, and how many had both.  None when the
+    study's objectives or thresholds are not these.
+    """
+    objectives = summary["tune"].get("objectives", [])
+    metrics = [o["metric"] for o in objectives]
+    index = {}
+    for metric, key in _TRADE:
+        if metric not in metrics or thresholds.get(key) is None:
+            return None
+        index[metric] = metrics.index(metric)
+    ok = [t for t in trials if t["simulated"] and t["objectives"]
+          and all(v <= 0.0 for k, v in t["constraints"].items() if k != "passes")]
+    (m1, k1), (m2, k2) = _TRADE
+    a = [t["objectives"][index[m1]] for t in ok]
+    b = [t["objectives"][index[m2]] for t in ok]
+    first = [y for x, y in zip(a, b) if x <= thresholds[k1]]
+    second = [x for x, y in zip(a, b) if y <= thresholds[k2]]
+    return {"trials": len(ok),
+            "statistics": {m: objectives[index[m]]["statistic"] for m in index},
+            "tracking_ok": len(first), "sync_at_least": min(first) if first else None,
+            "sync_ok": len(second), "tracking_at_least": min(second) if second else None,
+            "both": sum(1 for x, y in zip(a, b)
+                        if x <= thresholds[k1] and y <= thresholds[k2])}
 
 
 def _row(v):
@@ -195,7 +232,10 @@ def tuning_numbers(studies, *, base=None):
         tuned yield minus the paper gains'); ``search`` is ``{"complete",
         "feasible", "simulated", "constraints", "least"}`` (the share of the
         trials checked for each constraint that miss it, and its smallest
-        value over them).
+        value over them, and ``tradeoff``: over the trials that met every
+        constraint but ``passes``, how many met the tracking threshold and
+        their least sync objective, the other way round, and how many met
+        both; None unless the objectives are the tracking and the sync M_e).
     """
     out = []
     for st in studies:
@@ -214,6 +254,8 @@ def tuning_numbers(studies, *, base=None):
             "budget": _budget(s), "thresholds": thresholds,
             "best": {"trial": s["best"]["trial"], "feasible": s["best"]["feasible"],
                      "gains": dict(s["best"]["gains"]),
+                     "tied": {d["name"]: list(d["also"]) for d in s["tune"].get("design", [])
+                              if d.get("also")},
                      "objectives": dict(s["best"]["objectives"]),
                      "constraints": dict(s["best"]["constraints"])},
             "tuned": tuned, "paper": paper,
@@ -225,7 +267,8 @@ def tuning_numbers(studies, *, base=None):
                         "gain": (None if tuned["yield"] is None or paper["yield"] is None
                                  else tuned["yield"] - paper["yield"])},
             "search": {"complete": s["study"]["complete"], "feasible": s["study"]["feasible"],
-                       "simulated": simulated, "constraints": shares, "least": least},
+                       "simulated": simulated, "constraints": shares, "least": least,
+                       "tradeoff": _tradeoff(s, st["trials"], thresholds)},
         })
     keys = ("trials", "samples", "sampler", "population", "search_rtol", "held_out",
             "validation_rtol")
@@ -318,6 +361,32 @@ def _verdict_text(st, target):
     elif not v["meets"]:
         text += (f" {search['feasible']} of {search['complete']} trials met every "
                  f"constraint of the search.")
+    trade = search.get("tradeoff")
+    if not v["meets"] and trade is not None and trade["trials"]:
+        text += " " + _tradeoff_text(trade, st["thresholds"])
+    return text
+
+
+def _tradeoff_text(trade, thresholds):
+    st_t, st_s = trade["statistics"]["tracking_Me"], trade["statistics"]["sync_Me"]
+    text = f"Of the {trade['trials']} trials that met every other constraint, "
+    if trade["tracking_ok"]:
+        text += (f"{trade['tracking_ok']} had a {st_t} tracking M_e within "
+                 f"{thresholds['tracking_Me_deg']:g} deg, with a {st_s} sync M_e of "
+                 f"{_g(trade['sync_at_least'])} mm at least; ")
+    else:
+        text += f"none had a {st_t} tracking M_e within {thresholds['tracking_Me_deg']:g} deg; "
+    if trade["sync_ok"]:
+        text += (f"{trade['sync_ok']} had a {st_s} sync M_e within "
+                 f"{thresholds['sync_Me_mm']:g} mm, with a {st_t} tracking M_e of "
+                 f"{_g(trade['tracking_at_least'])} deg at least")
+    else:
+        text += f"none had a {st_s} sync M_e within {thresholds['sync_Me_mm']:g} mm"
+    if trade["both"] == 0:
+        text += (": on the study's samples no design met the two thresholds together, "
+                 "the tracking and the sync M_e trade against each other.")
+    else:
+        text += f"; {trade['both']} met both."
     return text
 
 
@@ -366,7 +435,9 @@ def build_tuning_report(numbers):
     doc.h(2, "The tuned designs")
     for st in studies:
         b = st["best"]
-        gains = ", ".join(f"{k} = {format_gain(v)}" for k, v in b["gains"].items())
+        tied = b.get("tied", {})
+        gains = ", ".join(" = ".join([k, *tied.get(k, [])]) + f" = {format_gain(v)}"
+                          for k, v in b["gains"].items())
         link = f" ([report]({st['report']}))" if st["report"] else ""
         labels = list(b["objectives"])
         state = "feasible" if b["feasible"] else (
