@@ -368,26 +368,26 @@ def _verdict_text(st, target):
 
 
 def _tradeoff_text(trade, thresholds):
-    st_t, st_s = trade["statistics"]["tracking_Me"], trade["statistics"]["sync_Me"]
-    text = f"Of the {trade['trials']} trials that met every other constraint, "
-    if trade["tracking_ok"]:
-        text += (f"{trade['tracking_ok']} had a {st_t} tracking M_e within "
-                 f"{thresholds['tracking_Me_deg']:g} deg, with a {st_s} sync M_e of "
-                 f"{_g(trade['sync_at_least'])} mm at least; ")
-    else:
-        text += f"none had a {st_t} tracking M_e within {thresholds['tracking_Me_deg']:g} deg; "
-    if trade["sync_ok"]:
-        text += (f"{trade['sync_ok']} had a {st_s} sync M_e within "
-                 f"{thresholds['sync_Me_mm']:g} mm, with a {st_t} tracking M_e of "
-                 f"{_g(trade['tracking_at_least'])} deg at least")
-    else:
-        text += f"none had a {st_s} sync M_e within {thresholds['sync_Me_mm']:g} mm"
+    stat = trade["statistics"]
+    limits = {"tracking_Me": (thresholds["tracking_Me_deg"], "deg", "tracking"),
+              "sync_Me": (thresholds["sync_Me_mm"], "mm", "sync")}
+
+    def alone(metric, other, count, least):
+        limit, unit, word = limits[metric]
+        _, other_unit, other_word = limits[other]
+        if not count:
+            return f"none had a {stat[metric]} {word} M_e within {limit:g} {unit}"
+        return (f"{count} had a {stat[metric]} {word} M_e within {limit:g} {unit}, with a "
+                f"{stat[other]} {other_word} M_e of {_g(least)} {other_unit} at least")
+
+    text = (f"Of the {trade['trials']} trials that met every other constraint, "
+            + alone("tracking_Me", "sync_Me", trade["tracking_ok"], trade["sync_at_least"])
+            + "; "
+            + alone("sync_Me", "tracking_Me", trade["sync_ok"], trade["tracking_at_least"]))
     if trade["both"] == 0:
-        text += (": on the study's samples no design met the two thresholds together, "
-                 "the tracking and the sync M_e trade against each other.")
-    else:
-        text += f"; {trade['both']} met both."
-    return text
+        return text + (": on the study's samples no design met the two thresholds together, "
+                       "the tracking and the sync M_e trade against each other.")
+    return text + f"; {trade['both']} met both."
 
 
 def build_tuning_report(numbers):
